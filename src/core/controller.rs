@@ -1,0 +1,255 @@
+//! Controller recovery from Q (2-14) and its independent verification by
+//! time simulation of the generalized plant closed by the controller.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::lti::{StateSpace, eigenvalues, spectral_radius};
+use super::plant::{GeneralizedPlant, NW};
+use super::qparam::Stabilizer;
+
+/// The controller `u = C(z) y` (input the measured output including n,
+/// output u; the plant receives d - u), order n + m.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    pub sys: StateSpace,
+    pub sample_time: f64,
+    /// The FIR taps q_0 .. q_m it was built from.
+    pub q: Vec<f64>,
+}
+
+impl Controller {
+    /// (2-14) with the FIR Q as a shift register
+    /// (x_Q = [e(k-1) .. e(k-m)], A_Q the down-shift, B_Q = e_1,
+    /// C_Q = [q_1 .. q_m], D_Q = q_0):
+    ///
+    /// ```text
+    /// A_k = [A - Bu L - K Cy - Bu q0 Cy,  Bu CQ ;  -BQ Cy,  AQ]
+    /// B_k = [K + Bu q0 ;  BQ]
+    /// C_k = [-L - q0 Cy,  CQ],   D_k = q0
+    /// ```
+    /// States: the observer's x_hat (n), then x_Q (m).
+    pub fn recover(p: &GeneralizedPlant, s: &Stabilizer, q: &[f64]) -> Self {
+        let n = p.order();
+        let m = q.len() - 1;
+        let q0 = q[0];
+        let nk = n + m;
+        let mut ak = DMatrix::zeros(nk, nk);
+        let top = &p.a - &p.bu * &s.l - &s.k * &p.cy - &p.bu * &p.cy * q0;
+        ak.view_mut((0, 0), (n, n)).copy_from(&top);
+        for j in 0..m {
+            for i in 0..n {
+                ak[(i, n + j)] = p.bu[(i, 0)] * q[j + 1];
+            }
+        }
+        // -BQ Cy: only the first Q state sees e
+        if m > 0 {
+            for j in 0..n {
+                ak[(n, j)] = -p.cy[(0, j)];
+            }
+        }
+        for i in 1..m {
+            ak[(n + i, n + i - 1)] = 1.0;
+        }
+        let mut bk = DMatrix::zeros(nk, 1);
+        bk.view_mut((0, 0), (n, 1)).copy_from(&(&s.k + &p.bu * q0));
+        if m > 0 {
+            bk[(n, 0)] = 1.0;
+        }
+        let mut ck = DMatrix::zeros(1, nk);
+        ck.view_mut((0, 0), (1, n)).copy_from(&(-&s.l - &p.cy * q0));
+        for j in 0..m {
+            ck[(0, n + j)] = q[j + 1];
+        }
+        let dk = DMatrix::from_element(1, 1, q0);
+        Self {
+            sys: StateSpace::new(ak, bk, ck, dk).expect("sizes of (2-14) fit by construction"),
+            sample_time: p.sample_time,
+            q: q.to_vec(),
+        }
+    }
+
+    pub fn order(&self) -> usize {
+        self.sys.order()
+    }
+}
+
+/// Closed-loop step responses by time simulation of the interconnection
+/// `y = Cy x + Dyw w`, `u = Ck xc + Dk y`, `x+ = A x + Bw w + Bu u`,
+/// `xc+ = Ak xc + Bk y`, `z = Cz x + Dzw w + Dzu u`, from zero state, for a
+/// unit step in each exogenous input. Returns `[input][sample] -> z` (nz).
+pub fn simulate_steps(p: &GeneralizedPlant, c: &Controller, samples: usize) -> Vec<Vec<DVector<f64>>> {
+    let n = p.order();
+    let k = &c.sys;
+    (0..NW)
+        .map(|j| {
+            let mut w = DVector::zeros(NW);
+            w[j] = 1.0;
+            let mut x = DVector::zeros(n);
+            let mut xc = DVector::zeros(k.order());
+            let mut out = Vec::with_capacity(samples);
+            for _ in 0..samples {
+                let y = &p.cy * &x + &p.dyw * &w;
+                let u = &k.c * &xc + &k.d * &y;
+                let z = &p.cz * &x + &p.dzw * &w + &p.dzu * &u;
+                let x_next = &p.a * &x + &p.bw * &w + &p.bu * &u;
+                xc = &k.a * &xc + &k.b * &y;
+                x = x_next;
+                out.push(z);
+            }
+            out
+        })
+        .collect()
+}
+
+/// The closed-loop state matrix of plant and controller, states [x; xc]:
+/// `[[A + Bu Dk Cy, Bu Ck], [Bk Cy, Ak]]`.
+pub fn closed_loop_matrix(p: &GeneralizedPlant, c: &Controller) -> DMatrix<f64> {
+    let n = p.order();
+    let k = &c.sys;
+    let nk = k.order();
+    let mut a = DMatrix::zeros(n + nk, n + nk);
+    a.view_mut((0, 0), (n, n))
+        .copy_from(&(&p.a + &p.bu * &k.d * &p.cy));
+    a.view_mut((0, n), (n, nk)).copy_from(&(&p.bu * &k.c));
+    a.view_mut((n, 0), (nk, n)).copy_from(&(&k.b * &p.cy));
+    a.view_mut((n, n), (nk, nk)).copy_from(&k.a);
+    a
+}
+
+/// Closed-loop poles through the block-triangular structure.
+///
+/// In the coordinates `(e = x - x_hat, x_Q, x)` the closed-loop matrix is
+/// block lower triangular with diagonal blocks `A - K Cy`, `A_Q`
+/// (nilpotent: m poles exactly at 0) and `A - Bu L`. Computing the
+/// eigenvalues of the full matrix would smear the m-fold pole at 0 into a
+/// circle of radius ~eps^(1/m); the blocks give them exactly.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClosedLoopPoles {
+    /// Largest pole modulus.
+    pub max_modulus: f64,
+    /// `max |off-triangular block entry| / max(1, ||A_cl||)`: ~1e-16 when
+    /// the controller has the structure of (2-14).
+    pub structure_residual: f64,
+    /// Whether the x_Q block is the exact shift (nilpotent).
+    pub q_block_nilpotent: bool,
+}
+
+pub fn closed_loop_poles(p: &GeneralizedPlant, c: &Controller) -> ClosedLoopPoles {
+    let n = p.order();
+    let nk = c.order();
+    let m = nk - n;
+    let acl = closed_loop_matrix(p, c);
+    // ξ = S [x; x_hat; x_Q] with S = [[I, -I, 0], [0, 0, I], [I, 0, 0]]
+    let dim = n + nk;
+    let mut s = DMatrix::<f64>::zeros(dim, dim);
+    let mut s_inv = DMatrix::<f64>::zeros(dim, dim);
+    for i in 0..n {
+        s[(i, i)] = 1.0;
+        s[(i, n + i)] = -1.0;
+        s[(n + m + i, i)] = 1.0;
+        // x = ξ3, x_hat = ξ3 - ξ1, x_Q = ξ2
+        s_inv[(i, n + m + i)] = 1.0;
+        s_inv[(n + i, n + m + i)] = 1.0;
+        s_inv[(n + i, i)] = -1.0;
+    }
+    for i in 0..m {
+        s[(n + i, 2 * n + i)] = 1.0;
+        s_inv[(2 * n + i, n + i)] = 1.0;
+    }
+    let t = &s * &acl * &s_inv;
+    let scale = acl.norm().max(1.0);
+    // above the block diagonal of blocks (n, m, n) must vanish
+    let bounds = [0, n, n + m, dim];
+    let mut off: f64 = 0.0;
+    for bi in 0..3 {
+        for bj in bi + 1..3 {
+            for i in bounds[bi]..bounds[bi + 1] {
+                for j in bounds[bj]..bounds[bj + 1] {
+                    off = off.max(t[(i, j)].abs());
+                }
+            }
+        }
+    }
+    let aq = t.view((n, n), (m, m)).into_owned();
+    let nilpotent = (0..m).all(|i| (0..m).all(|j| aq[(i, j)] == if i == j + 1 { 1.0 } else { 0.0 }));
+    let structure_residual = off / scale;
+    let max_modulus = if structure_residual < 1e-9 {
+        let e = spectral_radius(&t.view((0, 0), (n, n)).into_owned());
+        let x = spectral_radius(&t.view((n + m, n + m), (n, n)).into_owned());
+        let q = if nilpotent { 0.0 } else { spectral_radius(&aq) };
+        e.max(x).max(q)
+    } else {
+        eigenvalues(&acl).iter().map(|l| l.norm()).fold(0.0, f64::max)
+    };
+    ClosedLoopPoles {
+        max_modulus,
+        structure_residual,
+        q_block_nilpotent: nilpotent,
+    }
+}
+
+/// DC gains of the closed loop w -> z, `C_cl (I - A_cl)^-1 B_cl + D_cl`,
+/// independent of the LP's `W(1) + R(1) Q(1)`. None when the loop has a
+/// pole at 1.
+pub fn closed_loop_dc(p: &GeneralizedPlant, c: &Controller) -> Option<DMatrix<f64>> {
+    let n = p.order();
+    let k = &c.sys;
+    let nk = k.order();
+    let acl = closed_loop_matrix(p, c);
+    let mut bcl = DMatrix::zeros(n + nk, NW);
+    bcl.view_mut((0, 0), (n, NW))
+        .copy_from(&(&p.bw + &p.bu * &k.d * &p.dyw));
+    bcl.view_mut((n, 0), (nk, NW)).copy_from(&(&k.b * &p.dyw));
+    let mut ccl = DMatrix::zeros(p.nz(), n + nk);
+    ccl.view_mut((0, 0), (p.nz(), n))
+        .copy_from(&(&p.cz + &p.dzu * &k.d * &p.cy));
+    ccl.view_mut((0, n), (p.nz(), nk)).copy_from(&(&p.dzu * &k.c));
+    let dcl = &p.dzw + &p.dzu * &k.d * &p.dyw;
+    let sys = StateSpace::new(acl, bcl, ccl, dcl).ok()?;
+    sys.dc_gain().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::lp::SteadyState;
+    use crate::core::plant::{MassSpringParameters, Plant};
+    use crate::core::qparam::{MarkovData, QParameterization, StabilizerKind};
+    use proptest::prelude::*;
+
+    fn mass_spring() -> GeneralizedPlant {
+        GeneralizedPlant::rejection(&Plant::mass_spring(&MassSpringParameters::thesis(), 0.05).unwrap())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        /// For random FIR Q: T11 + T12 Q T21 (from the Markov data) equals
+        /// the closed loop of the recovered controller, by time
+        /// simulation, to 1e-8.
+        #[test]
+        fn q_parameterization_matches_simulation(q in proptest::collection::vec(-1.0f64..1.0, 1..12)) {
+            let _ = SteadyState::Horizon;
+            let g = mass_spring();
+            let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
+            let len = 40;
+            let md = MarkovData::new(&QParameterization::new(&g, &s), len).unwrap();
+            let c = Controller::recover(&g, &s, &q);
+            prop_assert_eq!(c.order(), 4 + q.len() - 1);
+            let sim = simulate_steps(&g, &c, len);
+            for i in 0..g.nz() {
+                for j in 0..NW {
+                    let pm = md.pair(i, j);
+                    for k in 0..len {
+                        let pred: f64 = (0..=k.min(q.len() - 1)).map(|l| pm.step_r[k - l] * q[l]).sum::<f64>() + pm.step_w[k];
+                        let err = (sim[j][k][i] - pred).abs();
+                        prop_assert!(err < 1e-8 * (1.0 + pred.abs()), "pair ({i},{j}) k {k}: {err}");
+                    }
+                }
+            }
+            let poles = closed_loop_poles(&g, &c);
+            prop_assert!(poles.structure_residual < 1e-12);
+            prop_assert!(poles.q_block_nilpotent);
+            prop_assert!(poles.max_modulus < 1.0);
+        }
+    }
+}

@@ -1,0 +1,343 @@
+//! One design from end to end: the shared, axis-independent part
+//! ([`PreparedPlant`]), a [`DesignPoint`] solved into a [`DesignResult`],
+//! and its [`Verification`] by time simulation.
+
+use super::CoreError;
+use super::bounds::{BoundIssue, BoundSpec, Pair, PairBounds, Side};
+use super::controller::{
+    ClosedLoopPoles, Controller, closed_loop_dc, closed_loop_poles, simulate_steps,
+};
+use super::lp::{LpProblem, SolveStatus, SteadyState};
+use super::plant::{GeneralizedPlant, NW, Plant};
+use super::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
+
+/// Slack allowed on gamma <= 1 for a design to count as feasible.
+pub const FEASIBILITY_TOL: f64 = 1e-7;
+
+/// Everything that does not depend on a design's bounds or Q order: the
+/// generalized plant, the stabilizer and the Markov data up to `samples`.
+/// Built once, shared read-only.
+#[derive(Debug, Clone)]
+pub struct PreparedPlant {
+    pub plant: GeneralizedPlant,
+    pub stabilizer: Stabilizer,
+    pub qparam: QParameterization,
+    pub markov: MarkovData,
+}
+
+impl PreparedPlant {
+    pub fn new(plant: &Plant, kind: StabilizerKind, samples: usize) -> Result<Self, CoreError> {
+        let g = GeneralizedPlant::rejection(plant);
+        let stabilizer = Stabilizer::new(&g, kind)?;
+        let qparam = QParameterization::new(&g, &stabilizer);
+        let markov = MarkovData::new(&qparam, samples)?;
+        Ok(Self {
+            plant: g,
+            stabilizer,
+            qparam,
+            markov,
+        })
+    }
+
+    /// Markov samples a design needs: 0..=last constrained sample.
+    pub fn samples_needed(horizon: usize, mode: SteadyState) -> usize {
+        mode.last_sample(horizon) + 1
+    }
+}
+
+/// What varies between designs: horizon N, Q order m, steady-state mode,
+/// and the bound on each constrained pair.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignPoint {
+    pub horizon: usize,
+    pub q_order: usize,
+    pub steady_state: SteadyState,
+    pub bounds: Vec<(Pair, BoundSpec)>,
+}
+
+/// A pair's part in the optimum.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairDual {
+    pub pair: Pair,
+    /// Sum of the dual variables of the pair's rows.
+    pub dual_mass: f64,
+    /// `sum z_i |b_i - d_i|` over the pair's rows: the shares of all pairs
+    /// add up to 1 at an optimum (dual feasibility for the gamma column).
+    pub dual_share: f64,
+    /// The pair limits gamma (the thesis's "critical bounds").
+    pub binding: bool,
+}
+
+/// The solved LP of one design.
+#[derive(Debug, Clone)]
+pub struct DesignResult {
+    pub status: SolveStatus,
+    pub gamma: Option<f64>,
+    /// solved and gamma <= 1 + FEASIBILITY_TOL.
+    pub feasible: bool,
+    pub q: Vec<f64>,
+    pub iterations: u32,
+    pub lp_rows: usize,
+    pub lp_variables: usize,
+    pub pairs: Vec<PairDual>,
+    /// Expanded bounds, in the order of [`DesignPoint::bounds`].
+    pub expanded: Vec<PairBounds>,
+    pub notes: Vec<String>,
+    /// Set when the status is `invalid_spec`.
+    pub invalid: Option<(Pair, BoundIssue)>,
+}
+
+impl DesignResult {
+    pub fn binding(&self) -> Vec<Pair> {
+        self.pairs.iter().filter(|p| p.binding).map(|p| p.pair).collect()
+    }
+}
+
+/// Checks a design point's bounds; the first problem found, with its pair.
+pub fn check_bounds(point: &DesignPoint) -> Result<(), (Pair, BoundIssue)> {
+    for (pair, spec) in &point.bounds {
+        spec.validate(point.horizon).map_err(|e| (*pair, e))?;
+    }
+    Ok(())
+}
+
+/// Solves one design on a prepared plant (whose Markov data must reach the
+/// design's last constrained sample).
+pub fn solve_design(prep: &PreparedPlant, point: &DesignPoint) -> Result<DesignResult, CoreError> {
+    let n_var = point.q_order + 2;
+    let mut result = DesignResult {
+        status: SolveStatus::InvalidSpec,
+        gamma: None,
+        feasible: false,
+        q: Vec::new(),
+        iterations: 0,
+        lp_rows: 0,
+        lp_variables: n_var,
+        pairs: Vec::new(),
+        expanded: Vec::new(),
+        notes: Vec::new(),
+        invalid: None,
+    };
+    if let Err(e) = check_bounds(point) {
+        if !e.1.invalid_spec {
+            return Err(CoreError::Spec(format!(
+                "{}: {}: {}",
+                e.0.label(&prep.plant.output_names),
+                e.1.field,
+                e.1.message
+            )));
+        }
+        result.invalid = Some(e);
+        return Ok(result);
+    }
+    let h = prep.plant.sample_time;
+    result.expanded = point
+        .bounds
+        .iter()
+        .map(|(p, s)| s.expand(*p, point.horizon, h))
+        .collect();
+    for pb in &result.expanded {
+        for note in &pb.notes {
+            result
+                .notes
+                .push(format!("{}: {note}", pb.pair.label(&prep.plant.output_names)));
+        }
+    }
+    let lp = LpProblem::assemble(
+        &prep.markov,
+        &result.expanded,
+        point.q_order,
+        point.horizon,
+        point.steady_state,
+    )?;
+    result.lp_rows = lp.n_rows();
+    let sol = lp.solve();
+    result.status = sol.status;
+    result.iterations = sol.iterations;
+    result.gamma = sol.gamma;
+    result.feasible = sol.status == SolveStatus::Solved
+        && sol.gamma.is_some_and(|g| g <= 1.0 + FEASIBILITY_TOL);
+    result.q = sol.q;
+    if sol.status == SolveStatus::Solved {
+        let mut mass = vec![0.0; point.bounds.len()];
+        let mut share = vec![0.0; point.bounds.len()];
+        let mut hard = vec![0.0f64; point.bounds.len()];
+        for (meta, z) in lp.meta.iter().zip(&sol.duals) {
+            let z = z.max(0.0);
+            let width = (meta.bound.bound - meta.bound.desired).abs();
+            mass[meta.pair] += z;
+            share[meta.pair] += z * width;
+            if width == 0.0 {
+                hard[meta.pair] = hard[meta.pair].max(z);
+            }
+        }
+        let total: f64 = mass.iter().sum::<f64>().max(1.0);
+        result.pairs = point
+            .bounds
+            .iter()
+            .enumerate()
+            .map(|(i, (pair, _))| PairDual {
+                pair: *pair,
+                dual_mass: mass[i],
+                dual_share: share[i],
+                binding: share[i] > 1e-6 || hard[i] > 1e-6 * total,
+            })
+            .collect();
+    }
+    Ok(result)
+}
+
+/// One pair's behaviour beyond the horizon.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairTail {
+    pub pair: Pair,
+    /// Closed-loop DC gain of the pair (its final value for a unit step).
+    pub final_value: f64,
+    /// The desired value at N, if the pair has one.
+    pub desired: Option<f64>,
+    /// Final value within the bounds in force at N.
+    pub final_in_bounds: bool,
+    /// Largest excursion outside the bounds in force at N over samples
+    /// N+1 ..= 3N and at the final value (0 when inside).
+    pub tail_max_violation: f64,
+}
+
+/// Independent check of a solved design by time simulation.
+#[derive(Debug, Clone)]
+pub struct Verification {
+    pub controller: Controller,
+    /// Samples simulated: 0 ..= max(3N, last constrained sample).
+    pub samples: usize,
+    /// Simulated responses `[pair index in DesignPoint::bounds][k]`.
+    pub responses: Vec<Vec<f64>>,
+    /// max |simulated - LP-predicted| over every pair (constrained or not)
+    /// and every sample the LP sees (0..=N, or ..=tail in `held`).
+    pub max_prediction_error: f64,
+    pub poles: ClosedLoopPoles,
+    pub tails: Vec<PairTail>,
+    /// Every constrained pair stays in the bounds in force at N over
+    /// N+1 ..= 3N and at its final value.
+    pub tail_ok: bool,
+}
+
+/// Recovers the controller of a solved design and simulates the closed loop.
+pub fn verify(prep: &PreparedPlant, point: &DesignPoint, result: &DesignResult) -> Option<Verification> {
+    if result.q.is_empty() {
+        return None;
+    }
+    let g = &prep.plant;
+    let controller = Controller::recover(g, &prep.stabilizer, &result.q);
+    let n = point.horizon;
+    let last = point.steady_state.last_sample(n);
+    let samples = (3 * n).max(last) + 1;
+    let sim = simulate_steps(g, &controller, samples);
+    let q = &result.q;
+    let mut max_err: f64 = 0.0;
+    for i in 0..g.nz() {
+        for j in 0..NW {
+            let pm = prep.markov.pair(i, j);
+            for k in 0..=last.min(prep.markov.len - 1) {
+                let pred: f64 = (0..=k.min(q.len() - 1))
+                    .map(|l| pm.step_r[k - l] * q[l])
+                    .sum::<f64>()
+                    + pm.step_w[k];
+                max_err = max_err.max((sim[j][k][i] - pred).abs());
+            }
+        }
+    }
+    let dc = closed_loop_dc(g, &controller);
+    let responses: Vec<Vec<f64>> = point
+        .bounds
+        .iter()
+        .map(|(p, _)| sim[p.input].iter().map(|z| z[p.output]).collect())
+        .collect();
+    let mut tails = Vec::new();
+    for (pb, resp) in result.expanded.iter().zip(&responses) {
+        let p = pb.pair;
+        let final_value = dc.as_ref().map_or(f64::NAN, |d| d[(p.output, p.input)]);
+        let excess = |s: f64| -> f64 {
+            pb.at_horizon
+                .iter()
+                .map(|b| match b.side {
+                    Side::Upper => s - b.bound,
+                    Side::Lower => b.bound - s,
+                })
+                .fold(0.0, f64::max)
+        };
+        let tol = |s: f64| -> bool {
+            pb.at_horizon.iter().all(|b| {
+                let over = match b.side {
+                    Side::Upper => s - b.bound,
+                    Side::Lower => b.bound - s,
+                };
+                over <= 1e-6 * b.bound.abs().max(1.0)
+            })
+        };
+        let final_excess = if final_value.is_finite() {
+            excess(final_value)
+        } else {
+            f64::INFINITY
+        };
+        let tail_excess = resp[n + 1..=3 * n.max(1)].iter().map(|s| excess(*s)).fold(0.0, f64::max);
+        let in_tail = resp[n + 1..=3 * n.max(1)].iter().all(|s| tol(*s));
+        tails.push((
+            PairTail {
+                pair: p,
+                final_value,
+                desired: pb.desired,
+                final_in_bounds: final_value.is_finite() && tol(final_value),
+                tail_max_violation: tail_excess.max(final_excess),
+            },
+            in_tail,
+        ));
+    }
+    let tail_ok = tails.iter().all(|(t, in_tail)| *in_tail && t.final_in_bounds);
+    Some(Verification {
+        poles: closed_loop_poles(g, &controller),
+        controller,
+        samples,
+        responses,
+        max_prediction_error: max_err,
+        tails: tails.into_iter().map(|(t, _)| t).collect(),
+        tail_ok,
+    })
+}
+
+/// Which rows a design's LP holds, for reports: per pair and sample the
+/// (lower, upper) bounds that the LP constrains, including the held tail.
+pub fn constrained_bounds(
+    result: &DesignResult,
+    point: &DesignPoint,
+    samples: usize,
+) -> Vec<Vec<(Option<f64>, Option<f64>, Option<f64>)>> {
+    // (lower, upper, desired) per pair per sample
+    let last = point.steady_state.last_sample(point.horizon);
+    result
+        .expanded
+        .iter()
+        .map(|pb| {
+            let mut v = vec![(None, None, None); samples];
+            let mut put = |k: usize, side: Side, b: f64, d: f64| {
+                if k < samples {
+                    let e: &mut (Option<f64>, Option<f64>, Option<f64>) = &mut v[k];
+                    match side {
+                        Side::Upper => e.1 = Some(e.1.map_or(b, |u: f64| u.min(b))),
+                        Side::Lower => e.0 = Some(e.0.map_or(b, |l: f64| l.max(b))),
+                    }
+                    e.2 = Some(d);
+                }
+            };
+            for r in &pb.rows {
+                put(r.k, r.side, r.bound, r.desired);
+            }
+            if matches!(point.steady_state, SteadyState::Held { .. }) {
+                for k in point.horizon + 1..=last {
+                    for r in &pb.at_horizon {
+                        put(k, r.side, r.bound, r.desired);
+                    }
+                }
+            }
+            v
+        })
+        .collect()
+}

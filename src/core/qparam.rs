@@ -1,0 +1,297 @@
+//! The Q-parameterization: stabilizer (L, K), the closed-loop matrices
+//! T11, T12, T21 of (2-11), and the step-response data of R = T12 T21 and
+//! W = T11 per (output, input) pair that every LP row is built from.
+
+use nalgebra::{Complex, DMatrix};
+
+use super::CoreError;
+use super::lti::{StateSpace, cumulative, convolve, is_schur, spectral_radius};
+use super::plant::{GeneralizedPlant, NW};
+use super::riccati::{ackermann, dlqr};
+
+/// How the stabilizing state feedback L and observer gain K are chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StabilizerKind {
+    /// `L = dlqr(A, Bu, I, 1)`, `K = dlqr(A', Cy', I, 1)'` (the default).
+    Dlqr,
+    /// `L = K = 0`: only for Schur-stable A (the thesis `senslp` path).
+    None,
+    /// Pole placement by Ackermann's formula: eig(A - Bu L) = `state`,
+    /// eig(A - K Cy) = `observer` (n poles each, complex in conjugate pairs).
+    Place {
+        state: Vec<Complex<f64>>,
+        observer: Vec<Complex<f64>>,
+    },
+}
+
+impl StabilizerKind {
+    /// Short name for reports: `dlqr`, `none` or `place`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Dlqr => "dlqr",
+            Self::None => "none",
+            Self::Place { .. } => "place",
+        }
+    }
+}
+
+/// A stabilizer: L (1×n) with A - Bu L Schur and K (n×1) with A - K Cy Schur.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stabilizer {
+    pub kind: StabilizerKind,
+    pub l: DMatrix<f64>,
+    pub k: DMatrix<f64>,
+}
+
+impl Stabilizer {
+    /// Computes L and K for `plant` and checks that both loops are Schur.
+    ///
+    /// Errors: (A, Bu) not stabilizable, (A, Cy) not detectable, `none` on
+    /// a plant that is not Schur stable, a wrong number of poles, or poles
+    /// outside the unit circle.
+    pub fn new(plant: &GeneralizedPlant, kind: StabilizerKind) -> Result<Self, CoreError> {
+        let n = plant.order();
+        let a = &plant.a;
+        let (l, k) = match &kind {
+            StabilizerKind::Dlqr => {
+                let q = DMatrix::identity(n, n);
+                let r = DMatrix::identity(1, 1);
+                let l = dlqr(a, &plant.bu, &q, &r).map_err(|e| match e {
+                    CoreError::NotStabilizable(m) => {
+                        CoreError::NotStabilizable(format!("(A, B) is not stabilizable: {m}"))
+                    }
+                    e => e,
+                })?;
+                let kt = dlqr(&a.transpose(), &plant.cy.transpose(), &q, &r).map_err(|e| {
+                    match e {
+                        CoreError::NotStabilizable(m) => CoreError::NotStabilizable(format!(
+                            "(A, C) is not detectable from the measured output: {m}"
+                        )),
+                        e => e,
+                    }
+                })?;
+                (l, kt.transpose())
+            }
+            StabilizerKind::None => {
+                if !is_schur(a) {
+                    return Err(CoreError::Spec(format!(
+                        "stabilizer `none` needs a Schur-stable plant, but the spectral radius of A is {:.6}",
+                        spectral_radius(a)
+                    )));
+                }
+                (DMatrix::zeros(1, n), DMatrix::zeros(n, 1))
+            }
+            StabilizerKind::Place { state, observer } => {
+                for p in state.iter().chain(observer) {
+                    if p.norm() >= 1.0 {
+                        return Err(CoreError::Spec(format!(
+                            "pole {}{:+}i lies outside the unit circle",
+                            p.re, p.im
+                        )));
+                    }
+                }
+                let l = ackermann(a, &plant.bu, state).map_err(|e| match e {
+                    CoreError::NotStabilizable(_) => {
+                        CoreError::NotStabilizable("(A, B) is not controllable".into())
+                    }
+                    e => e,
+                })?;
+                let kt = ackermann(&a.transpose(), &plant.cy.transpose(), observer).map_err(
+                    |e| match e {
+                        CoreError::NotStabilizable(_) => CoreError::NotStabilizable(
+                            "(A, C) is not observable from the measured output".into(),
+                        ),
+                        e => e,
+                    },
+                )?;
+                (l, kt.transpose())
+            }
+        };
+        let s = Self { kind, l, k };
+        if !is_schur(&s.state_loop(plant)) || !is_schur(&s.observer_loop(plant)) {
+            return Err(CoreError::Numerical(
+                "the stabilizer does not stabilize the plant (A - Bu L or A - K Cy not Schur)"
+                    .into(),
+            ));
+        }
+        Ok(s)
+    }
+
+    /// `A - Bu L`.
+    pub fn state_loop(&self, p: &GeneralizedPlant) -> DMatrix<f64> {
+        &p.a - &p.bu * &self.l
+    }
+
+    /// `A - K Cy`.
+    pub fn observer_loop(&self, p: &GeneralizedPlant) -> DMatrix<f64> {
+        &p.a - &self.k * &p.cy
+    }
+}
+
+/// The realization (2-11) of `[[T11, T12], [T21, 0]]`, with states
+/// `[x; x - x_hat]` (2n), inputs `[w; r]` (NW + 1), outputs `[z; e]` (nz + 1):
+///
+/// ```text
+/// A_T = [A - Bu L, Bu L; 0, A - K Cy]
+/// B_T = [Bw, Bu; Bw - K Dyw, 0]      (the thesis prints Bu - K Dyw: a typo)
+/// C_T = [Cz - Dzu L, Dzu L; 0, Cy]
+/// D_T = [Dzw, Dzu; Dyw, 0]
+/// ```
+#[derive(Debug, Clone)]
+pub struct QParameterization {
+    pub t: StateSpace,
+    pub nz: usize,
+}
+
+impl QParameterization {
+    pub fn new(p: &GeneralizedPlant, s: &Stabilizer) -> Self {
+        let n = p.order();
+        let nz = p.nz();
+        let mut at = DMatrix::zeros(2 * n, 2 * n);
+        at.view_mut((0, 0), (n, n)).copy_from(&s.state_loop(p));
+        at.view_mut((0, n), (n, n)).copy_from(&(&p.bu * &s.l));
+        at.view_mut((n, n), (n, n)).copy_from(&s.observer_loop(p));
+        let mut bt = DMatrix::zeros(2 * n, NW + 1);
+        bt.view_mut((0, 0), (n, NW)).copy_from(&p.bw);
+        bt.view_mut((0, NW), (n, 1)).copy_from(&p.bu);
+        bt.view_mut((n, 0), (n, NW))
+            .copy_from(&(&p.bw - &s.k * &p.dyw));
+        let mut ct = DMatrix::zeros(nz + 1, 2 * n);
+        ct.view_mut((0, 0), (nz, n))
+            .copy_from(&(&p.cz - &p.dzu * &s.l));
+        ct.view_mut((0, n), (nz, n)).copy_from(&(&p.dzu * &s.l));
+        ct.view_mut((nz, n), (1, n)).copy_from(&p.cy);
+        let mut dt = DMatrix::zeros(nz + 1, NW + 1);
+        dt.view_mut((0, 0), (nz, NW)).copy_from(&p.dzw);
+        dt.view_mut((0, NW), (nz, 1)).copy_from(&p.dzu);
+        dt.view_mut((nz, 0), (1, NW)).copy_from(&p.dyw);
+        let t = StateSpace::new(at, bt, ct, dt).expect("sizes of (2-11) fit by construction");
+        Self { t, nz }
+    }
+}
+
+/// Step-response data of one (output i, input j) pair: `H_ij = R_ij Q + W_ij`
+/// with `R_ij = T12_i T21_j`, `W_ij = T11_ij`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairMarkov {
+    /// `stepR(k) = sum_{t<=k} r_t`, k = 0..len.
+    pub step_r: Vec<f64>,
+    /// `stepW(k) = sum_{t<=k} w_t`, k = 0..len.
+    pub step_w: Vec<f64>,
+    /// `R_ij(1)`: the DC gain of R.
+    pub r_dc: f64,
+    /// `W_ij(1)`: the DC gain of W.
+    pub w_dc: f64,
+}
+
+/// Markov data of every pair up to a number of samples: built once per
+/// (plant, stabilizer, length) and shared read-only by any number of LPs.
+#[derive(Debug, Clone)]
+pub struct MarkovData {
+    /// Samples 0..len are available.
+    pub len: usize,
+    pub nz: usize,
+    /// Indexed `i * NW + j`.
+    pub pairs: Vec<PairMarkov>,
+}
+
+impl MarkovData {
+    /// Markov parameters of T11, T12, T21 from the realization (2-11),
+    /// R_ij by convolution (series connection), DC values from
+    /// `T(1) = C_T (I - A_T)^-1 B_T + D_T` (A_T is Schur, so I - A_T is
+    /// invertible).
+    pub fn new(qp: &QParameterization, len: usize) -> Result<Self, CoreError> {
+        let nz = qp.nz;
+        let h = qp.t.markov(len);
+        let dc = qp.t.dc_gain()?;
+        let mut pairs = Vec::with_capacity(nz * NW);
+        for i in 0..nz {
+            let t12: Vec<f64> = h.iter().map(|m| m[(i, NW)]).collect();
+            for j in 0..NW {
+                let t21: Vec<f64> = h.iter().map(|m| m[(nz, j)]).collect();
+                let w: Vec<f64> = h.iter().map(|m| m[(i, j)]).collect();
+                let r = convolve(&t12, &t21, len);
+                pairs.push(PairMarkov {
+                    step_r: cumulative(&r),
+                    step_w: cumulative(&w),
+                    r_dc: dc[(i, NW)] * dc[(nz, j)],
+                    w_dc: dc[(i, j)],
+                });
+            }
+        }
+        Ok(Self { len, nz, pairs })
+    }
+
+    pub fn pair(&self, output: usize, input: usize) -> &PairMarkov {
+        &self.pairs[output * NW + input]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::lti::TransferFunction;
+    use crate::core::plant::{Plant, TimeDomain};
+
+    fn tank() -> GeneralizedPlant {
+        let tf = TransferFunction {
+            num: vec![0.030, 0.026],
+            den: vec![1.0, -1.65, 0.68],
+        };
+        GeneralizedPlant::rejection(
+            &Plant::from_transfer_function(&tf, TimeDomain::Discrete, 1.0, "y".into()).unwrap(),
+        )
+    }
+
+    /// With L = K = 0 on a stable plant, (2-9) holds: u = Q P d + Q n, so
+    /// R_{u,d} = P (T12_u = 1, T21_d = P) and W_{u,d} = 0, and the pair
+    /// (y, n) has W = 1 and R = -P.
+    #[test]
+    fn none_stabilizer_reproduces_2_9() {
+        let g = tank();
+        let s = Stabilizer::new(&g, StabilizerKind::None).unwrap();
+        let md = MarkovData::new(&QParameterization::new(&g, &s), 30).unwrap();
+        let p = TransferFunction {
+            num: vec![0.030, 0.026],
+            den: vec![1.0, -1.65, 0.68],
+        }
+        .to_state_space()
+        .unwrap();
+        let sp: Vec<f64> = p.step(30).iter().map(|m| m[(0, 0)]).collect();
+        let ud = md.pair(0, 0);
+        let yn = md.pair(1, 1);
+        for k in 0..30 {
+            assert!((ud.step_r[k] - sp[k]).abs() < 1e-12);
+            assert_eq!(ud.step_w[k], 0.0);
+            assert!((yn.step_r[k] + sp[k]).abs() < 1e-12);
+            assert!((yn.step_w[k] - 1.0).abs() < 1e-15);
+        }
+        assert!((ud.r_dc - 0.056 / 0.03).abs() < 1e-12);
+    }
+
+    #[test]
+    fn none_refused_on_unstable_plant() {
+        let tf = TransferFunction {
+            num: vec![1.0],
+            den: vec![1.0, -1.2],
+        };
+        let g = GeneralizedPlant::rejection(
+            &Plant::from_transfer_function(&tf, TimeDomain::Discrete, 1.0, "y".into()).unwrap(),
+        );
+        assert!(Stabilizer::new(&g, StabilizerKind::None).is_err());
+        assert!(Stabilizer::new(&g, StabilizerKind::Dlqr).is_ok());
+    }
+
+    /// The DC values agree with the step responses of a stable system at a
+    /// long horizon.
+    #[test]
+    fn dc_values_match_long_step() {
+        let g = tank();
+        let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
+        let md = MarkovData::new(&QParameterization::new(&g, &s), 400).unwrap();
+        for p in &md.pairs {
+            assert!((p.step_r[399] - p.r_dc).abs() < 1e-9 * (1.0 + p.r_dc.abs()));
+            assert!((p.step_w[399] - p.w_dc).abs() < 1e-9 * (1.0 + p.w_dc.abs()));
+        }
+    }
+}
