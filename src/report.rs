@@ -1,0 +1,340 @@
+//! `qsweep design`: one design solved, verified and written out
+//! (summary.json, responses.csv, controller.json).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use nalgebra::DMatrix;
+use serde_json::{Value, json};
+use thiserror::Error;
+
+use crate::core::design::{
+    DesignPoint, DesignResult, PreparedPlant, Verification, constrained_bounds, solve_design,
+    verify,
+};
+use crate::core::lp::SolveStatus;
+use crate::core::qparam::StabilizerKind;
+use crate::spec::{DesignSpec, SpecError, core_error};
+
+/// Errors of `qsweep design`: bad input (exit code 2) or failing output.
+#[derive(Debug, Error)]
+pub enum DesignError {
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// A solved and verified design with what is needed to report it.
+pub struct DesignOutcome {
+    pub spec: DesignSpec,
+    pub point: DesignPoint,
+    pub prep: PreparedPlant,
+    pub result: DesignResult,
+    pub verification: Option<Verification>,
+}
+
+impl DesignOutcome {
+    /// Validates the base design (a desired value outside its bounds is an
+    /// input error here), prepares the plant, solves and verifies.
+    pub fn compute(spec: DesignSpec) -> Result<Self, SpecError> {
+        spec.validate(false)?;
+        let point = spec.point();
+        let samples = PreparedPlant::samples_needed(point.horizon, point.steady_state);
+        let prep = PreparedPlant::new(&spec.plant, spec.stabilizer.clone(), samples)
+            .map_err(|e| core_error(&spec, &e))?;
+        let result = solve_design(&prep, &point).map_err(|e| core_error(&spec, &e))?;
+        let verification = verify(&prep, &point, &result);
+        Ok(Self {
+            spec,
+            point,
+            prep,
+            result,
+            verification,
+        })
+    }
+
+    fn labels(&self) -> Vec<String> {
+        self.spec.bounds.iter().map(|b| b.label.clone()).collect()
+    }
+
+    fn names(&self) -> Vec<String> {
+        self.spec.output_names()
+    }
+
+    /// summary.json.
+    pub fn summary_json(&self) -> Value {
+        let r = &self.result;
+        let names = self.names();
+        let binding: Vec<String> = r.binding().iter().map(|p| p.label(&names)).collect();
+        let pairs: Vec<Value> = self
+            .spec
+            .bounds
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                let dual = r.pairs.get(i);
+                let tail = self.verification.as_ref().and_then(|v| v.tails.get(i));
+                json!({
+                    "pair": b.label,
+                    "dual_mass": dual.map(|d| d.dual_mass),
+                    "dual_share": dual.map(|d| d.dual_share),
+                    "binding": dual.map(|d| d.binding),
+                    "desired": tail.and_then(|t| t.desired),
+                    "final_value": tail.map(|t| finite(t.final_value)),
+                    "final_in_bounds": tail.map(|t| t.final_in_bounds),
+                    "tail_max_violation": tail.map(|t| finite(t.tail_max_violation)),
+                })
+            })
+            .collect();
+        let verification = self.verification.as_ref().map(|v| {
+            json!({
+                "simulated_samples": v.samples,
+                "max_prediction_error": v.max_prediction_error,
+                "closed_loop_pole_max": v.poles.max_modulus,
+                "closed_loop_stable": v.poles.max_modulus < 1.0,
+                "structure_residual": v.poles.structure_residual,
+                "q_block_nilpotent": v.poles.q_block_nilpotent,
+                "tail_ok": v.tail_ok,
+            })
+        });
+        json!({
+            "tool": format!("qsweep {}", env!("CARGO_PKG_VERSION")),
+            "sweep_file": self.spec.file,
+            "name": self.spec.name,
+            "status": r.status.as_str(),
+            "gamma": r.gamma,
+            "feasible": r.feasible,
+            "binding": binding,
+            "controller_order": self.verification.as_ref().map(|v| v.controller.order()),
+            "plant_order": self.prep.plant.order(),
+            "q_order": self.point.q_order,
+            "horizon": self.point.horizon,
+            "sample_time": self.prep.plant.sample_time,
+            "steady_state": self.point.steady_state.name(),
+            "last_constrained_sample": self.point.steady_state.last_sample(self.point.horizon),
+            "stabilizer": self.spec.stabilizer.name(),
+            "lp": {
+                "solver": "clarabel",
+                "rows": r.lp_rows,
+                "variables": r.lp_variables,
+                "iterations": r.iterations,
+            },
+            "invalid_spec": r.invalid.as_ref().map(|(p, i)| format!("{}: {}: {}", p.label(&names), i.field, i.message)),
+            "notes": r.notes,
+            "pairs": pairs,
+            "verification": verification,
+        })
+    }
+
+    /// controller.json, or None when the LP gave no Q.
+    pub fn controller_json(&self) -> Option<Value> {
+        let v = self.verification.as_ref()?;
+        let c = &v.controller;
+        let meas = &self.spec.plant.output_names[self.spec.plant.measured];
+        Some(json!({
+            "sample_time": c.sample_time,
+            "order": c.order(),
+            "input": format!("{meas} + n (the measured output, including sensor noise)"),
+            "output": "u (the plant input is d - u: u is the compensating action)",
+            "a": rows(&c.sys.a),
+            "b": rows(&c.sys.b),
+            "c": rows(&c.sys.c),
+            "d": rows(&c.sys.d),
+            "q": c.q,
+            "stabilizer": {
+                "kind": self.spec.stabilizer.name(),
+                "l": rows(&self.prep.stabilizer.l),
+                "k": rows(&self.prep.stabilizer.k),
+            },
+        }))
+    }
+
+    /// responses.csv: one row per simulated sample; per pair the simulated
+    /// response, the constrained lower/upper bounds and desired value at
+    /// that sample, and the tightened bounds d + gamma (b - d).
+    pub fn responses_csv(&self) -> Option<Vec<u8>> {
+        let v = self.verification.as_ref()?;
+        let gamma = self.result.gamma?;
+        let cons = constrained_bounds(&self.result, &self.point, v.samples);
+        let mut w = csv::Writer::from_writer(Vec::new());
+        let mut header = vec!["sample".to_string(), "time".to_string()];
+        for l in self.labels() {
+            for suffix in ["", ".lower", ".upper", ".desired", ".lower_tight", ".upper_tight"] {
+                header.push(format!("{l}{suffix}"));
+            }
+        }
+        w.write_record(&header).ok()?;
+        let h = self.prep.plant.sample_time;
+        let opt = |x: Option<f64>| x.map(fmt_num).unwrap_or_default();
+        for k in 0..v.samples {
+            let mut rec = vec![k.to_string(), fmt_num(k as f64 * h)];
+            for (pi, resp) in v.responses.iter().enumerate() {
+                let (lo, up, d) = cons[pi][k];
+                let tight = |b: Option<f64>| b.zip(d).map(|(b, d)| d + gamma * (b - d));
+                rec.push(fmt_num(resp[k]));
+                rec.push(opt(lo));
+                rec.push(opt(up));
+                rec.push(opt(d));
+                rec.push(opt(tight(lo)));
+                rec.push(opt(tight(up)));
+            }
+            w.write_record(&rec).ok()?;
+        }
+        w.into_inner().ok()
+    }
+
+    /// Writes the three files into `dir` (created if needed): each to a
+    /// temporary name first, then all renamed, so a failure leaves no
+    /// partial file under the final names.
+    pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>, DesignError> {
+        let io = |p: &Path| {
+            let path = p.display().to_string();
+            move |source| DesignError::Io { path, source }
+        };
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        let mut files: Vec<(&str, Vec<u8>)> = Vec::new();
+        let mut summary = serde_json::to_vec_pretty(&self.summary_json()).expect("json");
+        summary.push(b'\n');
+        files.push(("summary.json", summary));
+        if let Some(c) = self.controller_json() {
+            let mut b = serde_json::to_vec_pretty(&c).expect("json");
+            b.push(b'\n');
+            files.push(("controller.json", b));
+        }
+        if let Some(csv) = self.responses_csv() {
+            files.push(("responses.csv", csv));
+        }
+        let mut tmps = Vec::new();
+        for (name, bytes) in &files {
+            let tmp = dir.join(format!(".{name}.tmp"));
+            let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+            f.write_all(bytes).map_err(io(&tmp))?;
+            f.sync_all().map_err(io(&tmp))?;
+            tmps.push((tmp, dir.join(name)));
+        }
+        // stale outputs of an earlier design with a Q must not survive
+        for stale in ["controller.json", "responses.csv"] {
+            if !files.iter().any(|(n, _)| *n == stale) {
+                let p = dir.join(stale);
+                if p.exists() {
+                    std::fs::remove_file(&p).map_err(io(&p))?;
+                }
+            }
+        }
+        let mut out = Vec::new();
+        for (tmp, dest) in tmps {
+            std::fs::rename(&tmp, &dest).map_err(io(&dest))?;
+            out.push(dest);
+        }
+        Ok(out)
+    }
+
+    /// A few lines for the terminal.
+    pub fn human_summary(&self) -> String {
+        let r = &self.result;
+        let names = self.names();
+        let mut s = String::new();
+        let gamma = r
+            .gamma
+            .map(|g| format!(", gamma = {g:.6}"))
+            .unwrap_or_default();
+        let verdict = match (r.status, r.feasible) {
+            (SolveStatus::Solved, true) => " (bounds met)",
+            (SolveStatus::Solved, false) => " (bounds NOT met: gamma > 1)",
+            _ => "",
+        };
+        s += &format!("{}: {}{gamma}{verdict}\n", self.spec.name, r.status);
+        let stab = match &self.spec.stabilizer {
+            StabilizerKind::Place { .. } => "pole placement".to_string(),
+            k => k.name().to_string(),
+        };
+        s += &format!(
+            "  N = {} (samples 0..{}), m = {}, steady_state = {}, stabilizer = {stab}, LP {} rows x {} variables, {} iterations\n",
+            self.point.horizon,
+            self.point.horizon,
+            self.point.q_order,
+            self.point.steady_state.name(),
+            r.lp_rows,
+            r.lp_variables,
+            r.iterations
+        );
+        if let Some((p, i)) = &r.invalid {
+            s += &format!("  invalid spec: {}: {}\n", p.label(&names), i.message);
+        }
+        if !r.pairs.is_empty() {
+            let b: Vec<String> = r.binding().iter().map(|p| p.label(&names)).collect();
+            s += &format!("  binding pairs: {}\n", if b.is_empty() { "none".into() } else { b.join(", ") });
+        }
+        for n in &r.notes {
+            s += &format!("  note: {n}\n");
+        }
+        if let Some(v) = &self.verification {
+            s += &format!(
+                "  controller order {} (n = {} + m = {}); closed loop |z|max = {:.6} ({})\n",
+                v.controller.order(),
+                self.prep.plant.order(),
+                self.point.q_order,
+                v.poles.max_modulus,
+                if v.poles.max_modulus < 1.0 { "stable" } else { "UNSTABLE" }
+            );
+            s += &format!(
+                "  simulation vs LP prediction: max |error| = {:.1e}; tail to sample {}: {}\n",
+                v.max_prediction_error,
+                v.samples - 1,
+                if v.tail_ok {
+                    "stays in the bounds in force at N".to_string()
+                } else {
+                    let worst: Vec<String> = v
+                        .tails
+                        .iter()
+                        .filter(|t| t.tail_max_violation > 1e-6)
+                        .map(|t| format!("{} by {:.3}", t.pair.label(&names), t.tail_max_violation))
+                        .collect();
+                    format!("LEAVES the bounds in force at N ({})", worst.join(", "))
+                }
+            );
+        }
+        s
+    }
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
+}
+
+/// A number in the shortest form that round-trips, in plain notation for
+/// ordinary magnitudes and scientific notation otherwise.
+pub fn fmt_num(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if x.is_finite() && (1e-5..1e16).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fmt_num;
+
+    #[test]
+    fn numbers_round_trip() {
+        for x in [0.1, 1.0 / 3.0, -2.5e-9, 1e20, 0.30000000000000004, 123.0] {
+            assert_eq!(fmt_num(x).parse::<f64>().unwrap(), x);
+        }
+        assert_eq!(fmt_num(0.35), "0.35");
+        assert_eq!(fmt_num(1e-7), "1e-7");
+    }
+}
