@@ -71,7 +71,8 @@ fn run(cli: Cli) -> Result<(), DesignError> {
                 })?;
                 spec.set(k.trim(), &parse_set_value(v.trim()))?;
             }
-            let dir = out.unwrap_or_else(|| PathBuf::from("results").join(&spec.name).join("design"));
+            let dir =
+                out.unwrap_or_else(|| PathBuf::from("results").join(&spec.name).join("design"));
             let outcome = DesignOutcome::compute(spec)?;
             let written = outcome.write(&dir)?;
             if !quiet {

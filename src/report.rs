@@ -164,7 +164,14 @@ impl DesignOutcome {
         let mut w = csv::Writer::from_writer(Vec::new());
         let mut header = vec!["sample".to_string(), "time".to_string()];
         for l in self.labels() {
-            for suffix in ["", ".lower", ".upper", ".desired", ".lower_tight", ".upper_tight"] {
+            for suffix in [
+                "",
+                ".lower",
+                ".upper",
+                ".desired",
+                ".lower_tight",
+                ".upper_tight",
+            ] {
                 header.push(format!("{l}{suffix}"));
             }
         }
@@ -174,7 +181,8 @@ impl DesignOutcome {
         for k in 0..v.samples {
             let mut rec = vec![k.to_string(), fmt_num(k as f64 * h)];
             for (pi, resp) in v.responses.iter().enumerate() {
-                let (lo, up, d) = cons[pi][k];
+                let cb = cons[pi][k];
+                let (lo, up, d) = (cb.lower, cb.upper, cb.desired);
                 let tight = |b: Option<f64>| b.zip(d).map(|(b, d)| d + gamma * (b - d));
                 rec.push(fmt_num(resp[k]));
                 rec.push(opt(lo));
@@ -268,7 +276,14 @@ impl DesignOutcome {
         }
         if !r.pairs.is_empty() {
             let b: Vec<String> = r.binding().iter().map(|p| p.label(&names)).collect();
-            s += &format!("  binding pairs: {}\n", if b.is_empty() { "none".into() } else { b.join(", ") });
+            s += &format!(
+                "  binding pairs: {}\n",
+                if b.is_empty() {
+                    "none".into()
+                } else {
+                    b.join(", ")
+                }
+            );
         }
         for n in &r.notes {
             s += &format!("  note: {n}\n");
@@ -280,7 +295,11 @@ impl DesignOutcome {
                 self.prep.plant.order(),
                 self.point.q_order,
                 v.poles.max_modulus,
-                if v.poles.max_modulus < 1.0 { "stable" } else { "UNSTABLE" }
+                if v.poles.max_modulus < 1.0 {
+                    "stable"
+                } else {
+                    "UNSTABLE"
+                }
             );
             s += &format!(
                 "  simulation vs LP prediction: max |error| = {:.1e}; tail to sample {}: {}\n",

@@ -107,9 +107,11 @@ impl DesignSpec {
             let msg = e.message().trim().replace('\n', " ");
             let at = e.span().map(|s| line_col(text, s.start));
             match at {
-                Some((l, c)) => {
-                    SpecError::new(file, "", format!("TOML syntax error at line {l}, column {c}: {msg}"))
-                }
+                Some((l, c)) => SpecError::new(
+                    file,
+                    "",
+                    format!("TOML syntax error at line {l}, column {c}: {msg}"),
+                ),
                 None => SpecError::new(file, "", format!("TOML syntax error: {msg}")),
             }
         })?;
@@ -171,7 +173,11 @@ impl DesignSpec {
             });
         }
         if bounds.is_empty() {
-            return Err(SpecError::new(file, "bounds", "expected at least one bounded pair"));
+            return Err(SpecError::new(
+                file,
+                "bounds",
+                "expected at least one bounded pair",
+            ));
         }
         bounds.sort_by_key(|b| b.pair);
         let sweep = top.opt_table("sweep")?;
@@ -218,7 +224,11 @@ impl DesignSpec {
             horizon: self.horizon,
             q_order: self.q_order,
             steady_state: self.steady_state(),
-            bounds: self.bounds.iter().map(|b| (b.pair, b.bound.clone())).collect(),
+            bounds: self
+                .bounds
+                .iter()
+                .map(|b| (b.pair, b.bound.clone()))
+                .collect(),
         }
     }
 
@@ -232,7 +242,12 @@ impl DesignSpec {
                 if issue.invalid_spec && allow_invalid_spec {
                     continue;
                 }
-                let key = format!("bounds.{}.{}.{}", quote_key(&b.label), kind_key(&b.bound), issue.field);
+                let key = format!(
+                    "bounds.{}.{}.{}",
+                    quote_key(&b.label),
+                    kind_key(&b.bound),
+                    issue.field
+                );
                 return Err(SpecError::new(&self.file, key, issue.message));
             }
         }
@@ -253,14 +268,22 @@ impl DesignSpec {
             return Err(SpecError::new(
                 &self.file,
                 "design.tail_samples",
-                format!("expected a sample after the horizon {}, got {t}", self.horizon),
+                format!(
+                    "expected a sample after the horizon {}, got {t}",
+                    self.horizon
+                ),
             ));
         }
         for b in &self.bounds {
             if let Err(issue) = b.bound.validate(self.horizon)
                 && !issue.invalid_spec
             {
-                let key = format!("bounds.{}.{}.{}", quote_key(&b.label), kind_key(&b.bound), issue.field);
+                let key = format!(
+                    "bounds.{}.{}.{}",
+                    quote_key(&b.label),
+                    kind_key(&b.bound),
+                    issue.field
+                );
                 return Err(SpecError::new(&self.file, key, issue.message));
             }
         }
@@ -289,7 +312,9 @@ impl DesignSpec {
                     .as_str()
                     .ok_or_else(|| err(expected("a string", value)))?;
                 self.steady_state = SteadyStateMode::parse(s).ok_or_else(|| {
-                    err(format!("expected \"horizon\", \"final\" or \"held\", got \"{s}\""))
+                    err(format!(
+                        "expected \"horizon\", \"final\" or \"held\", got \"{s}\""
+                    ))
                 })?;
             }
             "stabilizer" => match value.as_str() {
@@ -328,7 +353,9 @@ impl DesignSpec {
                 let v = num()?;
                 let mut hit = false;
                 for b in &mut self.bounds {
-                    if let (0, BoundSpec::Action { upper, lower, .. }) = (b.pair.output, &mut b.bound) {
+                    if let (0, BoundSpec::Action { upper, lower, .. }) =
+                        (b.pair.output, &mut b.bound)
+                    {
                         *upper = Some(v);
                         if lower.is_some() {
                             *lower = Some(-v);
@@ -365,10 +392,22 @@ pub fn set_bound_field(b: &mut BoundSpec, field: &str, v: f64) -> Result<(), Str
         (BoundSpec::Action { lower, .. }, "lower") => *lower = Some(v),
         (BoundSpec::Reject { desired, .. }, "desired") => *desired = v,
         (BoundSpec::Reject { limit, .. }, "limit") => *limit = v,
-        (BoundSpec::Reject { settling: Some(s), .. }, "settle_time") => s.settle_time = v,
-        (BoundSpec::Reject { settling: Some(s), .. }, "steady_error") => s.steady_error = v,
+        (
+            BoundSpec::Reject {
+                settling: Some(s), ..
+            },
+            "settle_time",
+        ) => s.settle_time = v,
+        (
+            BoundSpec::Reject {
+                settling: Some(s), ..
+            },
+            "steady_error",
+        ) => s.steady_error = v,
         (BoundSpec::Action { .. }, f) => {
-            return Err(format!("an action bound has desired, upper, lower; not `{f}`"));
+            return Err(format!(
+                "an action bound has desired, upper, lower; not `{f}`"
+            ));
         }
         (BoundSpec::Reject { .. }, f) => {
             return Err(format!(
@@ -411,8 +450,7 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
 
 fn quote_key(k: &str) -> String {
     if !k.is_empty()
-        && k
-            .chars()
+        && k.chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
     {
         k.to_string()
@@ -486,7 +524,9 @@ impl FromValue for String {
 
 impl FromValue for Vec<f64> {
     fn from_value(v: &Value) -> Result<Self, String> {
-        let a = v.as_array().ok_or_else(|| expected("an array of numbers", v))?;
+        let a = v
+            .as_array()
+            .ok_or_else(|| expected("an array of numbers", v))?;
         a.iter()
             .enumerate()
             .map(|(i, x)| f64::from_value(x).map_err(|m| format!("entry {i}: {m}")))
@@ -609,7 +649,10 @@ fn read_plant(r: &mut Reader) -> Result<Plant, SpecError> {
     let plant = if has("model") {
         let model: String = r.req("model")?;
         if model != "mass_spring" {
-            return Err(r.err("model", format!("unknown model \"{model}\" (known: mass_spring)")));
+            return Err(r.err(
+                "model",
+                format!("unknown model \"{model}\" (known: mass_spring)"),
+            ));
         }
         let mut pr = r.table("parameters")?;
         let mut get = |k: &str| -> Result<f64, SpecError> {
@@ -651,7 +694,9 @@ fn read_plant(r: &mut Reader) -> Result<Plant, SpecError> {
             let output: String = r.opt("output")?.unwrap_or_else(|| "y".into());
             check_output_name(r, "output", &output)?;
             let tf = TransferFunction { num, den };
-            let sys = tf.to_state_space().map_err(|e| r.err("den", e.to_string()))?;
+            let sys = tf
+                .to_state_space()
+                .map_err(|e| r.err("den", e.to_string()))?;
             if sys.d[(0, 0)] != 0.0 {
                 return Err(r.err(
                     "num",
@@ -691,7 +736,10 @@ fn read_state_space(r: &mut Reader, domain: TimeDomain, h: f64) -> Result<Plant,
         if row.len() != n {
             return Err(r.err(
                 "a",
-                format!("expected a square matrix: row {i} has {} entries, not {n}", row.len()),
+                format!(
+                    "expected a square matrix: row {i} has {} entries, not {n}",
+                    row.len()
+                ),
             ));
         }
     }
@@ -699,11 +747,19 @@ fn read_state_space(r: &mut Reader, domain: TimeDomain, h: f64) -> Result<Plant,
     if b.len() != n {
         return Err(r.err(
             "b",
-            format!("expected {n} entries (the order of plant.a), got {}", b.len()),
+            format!(
+                "expected {n} entries (the order of plant.a), got {}",
+                b.len()
+            ),
         ));
     }
     let outputs = match r.raw("outputs") {
-        None => return Err(r.err("outputs", "missing (required): a table of output name = C row")),
+        None => {
+            return Err(r.err(
+                "outputs",
+                "missing (required): a table of output name = C row",
+            ));
+        }
         Some(Value::Table(t)) => t,
         Some(v) => return Err(r.err("outputs", expected("a table of output name = C row", v))),
     };
@@ -721,7 +777,10 @@ fn read_state_space(r: &mut Reader, domain: TimeDomain, h: f64) -> Result<Plant,
             return Err(SpecError::new(
                 r.file,
                 key,
-                format!("expected {n} entries (the order of plant.a), got {}", row.len()),
+                format!(
+                    "expected {n} entries (the order of plant.a), got {}",
+                    row.len()
+                ),
             ));
         }
         for (j, x) in row.iter().enumerate() {
@@ -735,22 +794,32 @@ fn read_state_space(r: &mut Reader, domain: TimeDomain, h: f64) -> Result<Plant,
         None => {
             return Err(r.err(
                 "measured",
-                format!("missing: name the measured output (one of {})", names.join(", ")),
+                format!(
+                    "missing: name the measured output (one of {})",
+                    names.join(", ")
+                ),
             ));
         }
     };
     let mi = names.iter().position(|x| *x == measured).ok_or_else(|| {
         r.err(
             "measured",
-            format!("unknown output \"{measured}\" (expected one of {})", names.join(", ")),
+            format!(
+                "unknown output \"{measured}\" (expected one of {})",
+                names.join(", ")
+            ),
         )
     })?;
     let mut d = DMatrix::zeros(names.len(), 1);
     if let Some(v) = r.raw("feedthrough") {
         let key = r.path_of("feedthrough");
-        let t = v
-            .as_table()
-            .ok_or_else(|| SpecError::new(r.file, key.clone(), expected("a table of output name = D", v)))?;
+        let t = v.as_table().ok_or_else(|| {
+            SpecError::new(
+                r.file,
+                key.clone(),
+                expected("a table of output name = D", v),
+            )
+        })?;
         for (name, x) in t {
             let k = format!("{key}.{}", quote_key(name));
             let i = names.iter().position(|o| o == name).ok_or_else(|| {
@@ -775,7 +844,13 @@ fn read_state_space(r: &mut Reader, domain: TimeDomain, h: f64) -> Result<Plant,
 
 fn read_poles(r: &Reader, key: &str, v: &Value) -> Result<Vec<Complex<f64>>, SpecError> {
     let a = v.as_array().ok_or_else(|| {
-        r.err(key, expected("an array of poles (numbers, or [re, im] for a pair re ± im·i)", v))
+        r.err(
+            key,
+            expected(
+                "an array of poles (numbers, or [re, im] for a pair re ± im·i)",
+                v,
+            ),
+        )
     })?;
     let mut out = Vec::new();
     for (i, p) in a.iter().enumerate() {
@@ -862,8 +937,12 @@ fn read_bound(r: &mut Reader) -> Result<BoundSpec, SpecError> {
                     steady_error,
                 }),
                 (None, None) => None,
-                (Some(_), None) => return Err(a.err("steady_error", "missing: settle_time needs steady_error")),
-                (None, Some(_)) => return Err(a.err("settle_time", "missing: steady_error needs settle_time")),
+                (Some(_), None) => {
+                    return Err(a.err("steady_error", "missing: settle_time needs steady_error"));
+                }
+                (None, Some(_)) => {
+                    return Err(a.err("settle_time", "missing: steady_error needs settle_time"));
+                }
             };
             a.finish()?;
             Ok(BoundSpec::Reject {
@@ -875,15 +954,23 @@ fn read_bound(r: &mut Reader) -> Result<BoundSpec, SpecError> {
         _ => {
             let key = r.path_of("samples");
             let v = r.raw("samples").expect("checked above");
-            let list = v
-                .as_array()
-                .ok_or_else(|| SpecError::new(r.file, key.clone(), expected("an array of { t, bound, desired }", v)))?;
+            let list = v.as_array().ok_or_else(|| {
+                SpecError::new(
+                    r.file,
+                    key.clone(),
+                    expected("an array of { t, bound, desired }", v),
+                )
+            })?;
             let mut out = Vec::new();
             for (i, e) in list.iter().enumerate() {
                 let ek = format!("{key}[{i}]");
-                let t = e
-                    .as_table()
-                    .ok_or_else(|| SpecError::new(r.file, ek.clone(), expected("a table { t, bound, desired }", e)))?;
+                let t = e.as_table().ok_or_else(|| {
+                    SpecError::new(
+                        r.file,
+                        ek.clone(),
+                        expected("a table { t, bound, desired }", e),
+                    )
+                })?;
                 let mut er = Reader::new(r.file, &ek, t);
                 out.push(RawBound {
                     t: er.req("t")?,
@@ -957,7 +1044,10 @@ steady_state = "horizon"
         let e = err_of(&TANK.replace("num = [0.030, 0.026]", "num = [1.0, 0.030, 0.026]"));
         assert_eq!(e.key, "plant.num");
         let e = err_of("name = [");
-        assert!(e.to_string().starts_with("t.toml: TOML syntax error at line 1"));
+        assert!(
+            e.to_string()
+                .starts_with("t.toml: TOML syntax error at line 1")
+        );
     }
 
     #[test]
@@ -971,7 +1061,9 @@ steady_state = "horizon"
         assert_eq!(s.q_order, 19);
         assert_eq!(s.steady_state(), SteadyState::Held { tail_samples: 147 });
         match &s.bounds[1].bound {
-            BoundSpec::Reject { limit, settling, .. } => {
+            BoundSpec::Reject {
+                limit, settling, ..
+            } => {
                 assert_eq!(*limit, 1.5);
                 assert_eq!(settling.unwrap().settle_time, 30.0);
             }

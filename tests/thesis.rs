@@ -50,14 +50,25 @@ fn thesis_cases_with_horizon_mode_solve_and_verify() {
         let (r, v) = solve(&s);
         let v = v.unwrap();
         assert_eq!(r.status, SolveStatus::Solved, "{name}");
-        assert!(r.feasible && r.gamma.unwrap() <= 1.0, "{name}: gamma {:?}", r.gamma);
+        assert!(
+            r.feasible && r.gamma.unwrap() <= 1.0,
+            "{name}: gamma {:?}",
+            r.gamma
+        );
         assert_eq!(v.controller.order(), order, "{name}");
-        assert!(v.max_prediction_error < 1e-8, "{name}: {}", v.max_prediction_error);
+        assert!(
+            v.max_prediction_error < 1e-8,
+            "{name}: {}",
+            v.max_prediction_error
+        );
         assert!(v.poles.max_modulus < 1.0, "{name}");
         assert!(v.poles.structure_residual < 1e-12, "{name}");
         // the dual shares of the pairs add up to 1 (dual feasibility of the gamma column)
         let total: f64 = r.pairs.iter().map(|p| p.dual_share).sum();
-        assert!((total - 1.0).abs() < 1e-6, "{name}: dual shares sum to {total}");
+        assert!(
+            (total - 1.0).abs() < 1e-6,
+            "{name}: dual shares sum to {total}"
+        );
         assert!(!r.binding().is_empty());
     }
 }
@@ -148,7 +159,10 @@ fn gamma_is_non_increasing_in_the_q_order() {
         let mut last = f64::INFINITY;
         for m in orders {
             let g = gamma(&with(base.clone(), &[("q_order", &m.to_string())]));
-            assert!(g <= last * (1.0 + 1e-7) + 1e-9, "{name}: gamma({m}) = {g} > {last}");
+            assert!(
+                g <= last * (1.0 + 1e-7) + 1e-9,
+                "{name}: gamma({m}) = {g} > {last}"
+            );
             last = g;
         }
     }
@@ -169,7 +183,11 @@ fn thesis_points_solve_in_all_three_modes() {
 /// design with gamma <= 1 must have tail_ok; a failure is a bug.
 #[test]
 fn held_designs_that_meet_their_bounds_have_tail_ok() {
-    for (name, m) in [("double_tank", "15"), ("mass_spring", "19"), ("mass_spring", "30")] {
+    for (name, m) in [
+        ("double_tank", "15"),
+        ("mass_spring", "19"),
+        ("mass_spring", "30"),
+    ] {
         let s = with(load(name), &[("q_order", m)]);
         assert!(matches!(s.steady_state(), SteadyState::Held { .. }));
         let (r, v) = solve(&s);
@@ -184,7 +202,10 @@ fn held_designs_that_meet_their_bounds_have_tail_ok() {
 /// `horizon` does not guarantee it for the mass-spring (DESIGN.md §2).
 #[test]
 fn final_mode_puts_the_final_values_in_the_bounds() {
-    let s = with(load("mass_spring"), &[("steady_state", "final"), ("q_order", "19")]);
+    let s = with(
+        load("mass_spring"),
+        &[("steady_state", "final"), ("q_order", "19")],
+    );
     let (r, v) = solve(&s);
     assert!(r.feasible);
     for t in &v.unwrap().tails {

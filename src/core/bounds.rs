@@ -171,9 +171,7 @@ impl BoundSpec {
                 {
                     return Err(BoundIssue {
                         field: "upper",
-                        message: format!(
-                            "desired value {desired} lies above the upper bound {u}"
-                        ),
+                        message: format!("desired value {desired} lies above the upper bound {u}"),
                         invalid_spec: true,
                     });
                 }
@@ -182,9 +180,7 @@ impl BoundSpec {
                 {
                     return Err(BoundIssue {
                         field: "lower",
-                        message: format!(
-                            "desired value {desired} lies below the lower bound {l}"
-                        ),
+                        message: format!("desired value {desired} lies below the lower bound {l}"),
                         invalid_spec: true,
                     });
                 }
@@ -334,9 +330,19 @@ mod tests {
     #[test]
     fn pair_labels_round_trip() {
         let p = Pair::parse("n->y2", &names()).unwrap();
-        assert_eq!(p, Pair { output: 1, input: 1 });
+        assert_eq!(
+            p,
+            Pair {
+                output: 1,
+                input: 1
+            }
+        );
         assert_eq!(p.label(&names()), "n->y2");
-        assert!(Pair::parse("x->u", &names()).unwrap_err().contains("unknown input"));
+        assert!(
+            Pair::parse("x->u", &names())
+                .unwrap_err()
+                .contains("unknown input")
+        );
         assert!(Pair::parse("d->y3", &names()).unwrap_err().contains("y3"));
         assert!(Pair::parse("du", &names()).is_err());
     }
@@ -359,9 +365,22 @@ mod tests {
                 steady_error: 0.01,
             }),
         };
-        let pb = b.expand(Pair { output: 1, input: 1 }, 19, 0.05);
+        let pb = b.expand(
+            Pair {
+                output: 1,
+                input: 1,
+            },
+            19,
+            0.05,
+        );
         assert_eq!(pb.rows.len(), 40);
-        let at = |k: usize, side| pb.rows.iter().find(|r| r.k == k && r.side == side).unwrap().bound;
+        let at = |k: usize, side| {
+            pb.rows
+                .iter()
+                .find(|r| r.k == k && r.side == side)
+                .unwrap()
+                .bound
+        };
         assert_eq!(at(15, Side::Upper), 2.0);
         assert_eq!(at(15, Side::Lower), -4.0);
         assert!((at(16, Side::Upper) - -0.99).abs() < 1e-15);
@@ -377,7 +396,14 @@ mod tests {
                 steady_error: 0.01,
             }),
         }
-        .expand(Pair { output: 1, input: 0 }, 19, 0.05);
+        .expand(
+            Pair {
+                output: 1,
+                input: 0,
+            },
+            19,
+            0.05,
+        );
         assert!(late.rows.iter().all(|r| r.bound.abs() == 3.0));
         assert_eq!(late.notes.len(), 1);
     }
@@ -390,7 +416,19 @@ mod tests {
             lower: None,
         };
         assert!(ok.validate(49).is_ok());
-        assert_eq!(ok.expand(Pair { output: 0, input: 0 }, 49, 1.0).rows.len(), 50);
+        assert_eq!(
+            ok.expand(
+                Pair {
+                    output: 0,
+                    input: 0
+                },
+                49,
+                1.0
+            )
+            .rows
+            .len(),
+            50
+        );
         let bad = BoundSpec::Action {
             desired: 1.0,
             upper: Some(0.8),
@@ -404,13 +442,32 @@ mod tests {
     #[test]
     fn raw_samples_use_getbounds_rule() {
         let b = BoundSpec::Samples(vec![
-            RawBound { t: 1, bound: 2.0, desired: 0.0 },
-            RawBound { t: 1, bound: 1.0, desired: 1.0 },
-            RawBound { t: 0, bound: -1.0, desired: 0.0 },
+            RawBound {
+                t: 1,
+                bound: 2.0,
+                desired: 0.0,
+            },
+            RawBound {
+                t: 1,
+                bound: 1.0,
+                desired: 1.0,
+            },
+            RawBound {
+                t: 0,
+                bound: -1.0,
+                desired: 0.0,
+            },
         ]);
         assert!(b.validate(4).is_ok());
         assert!(b.validate(0).is_err());
-        let pb = b.expand(Pair { output: 0, input: 0 }, 4, 1.0);
+        let pb = b.expand(
+            Pair {
+                output: 0,
+                input: 0,
+            },
+            4,
+            1.0,
+        );
         assert_eq!(pb.rows[0].side, Side::Lower);
         assert_eq!(pb.rows[1].side, Side::Upper);
         // desired == bound: a lower bound (hard row), as getBounds does

@@ -77,7 +77,11 @@ impl Controller {
 /// `y = Cy x + Dyw w`, `u = Ck xc + Dk y`, `x+ = A x + Bw w + Bu u`,
 /// `xc+ = Ak xc + Bk y`, `z = Cz x + Dzw w + Dzu u`, from zero state, for a
 /// unit step in each exogenous input. Returns `[input][sample] -> z` (nz).
-pub fn simulate_steps(p: &GeneralizedPlant, c: &Controller, samples: usize) -> Vec<Vec<DVector<f64>>> {
+pub fn simulate_steps(
+    p: &GeneralizedPlant,
+    c: &Controller,
+    samples: usize,
+) -> Vec<Vec<DVector<f64>>> {
     let n = p.order();
     let k = &c.sys;
     (0..NW)
@@ -171,7 +175,8 @@ pub fn closed_loop_poles(p: &GeneralizedPlant, c: &Controller) -> ClosedLoopPole
         }
     }
     let aq = t.view((n, n), (m, m)).into_owned();
-    let nilpotent = (0..m).all(|i| (0..m).all(|j| aq[(i, j)] == if i == j + 1 { 1.0 } else { 0.0 }));
+    let nilpotent =
+        (0..m).all(|i| (0..m).all(|j| aq[(i, j)] == if i == j + 1 { 1.0 } else { 0.0 }));
     let structure_residual = off / scale;
     let max_modulus = if structure_residual < 1e-9 {
         let e = spectral_radius(&t.view((0, 0), (n, n)).into_owned());
@@ -179,7 +184,10 @@ pub fn closed_loop_poles(p: &GeneralizedPlant, c: &Controller) -> ClosedLoopPole
         let q = if nilpotent { 0.0 } else { spectral_radius(&aq) };
         e.max(x).max(q)
     } else {
-        eigenvalues(&acl).iter().map(|l| l.norm()).fold(0.0, f64::max)
+        eigenvalues(&acl)
+            .iter()
+            .map(|l| l.norm())
+            .fold(0.0, f64::max)
     };
     ClosedLoopPoles {
         max_modulus,
@@ -203,13 +211,15 @@ pub fn closed_loop_dc(p: &GeneralizedPlant, c: &Controller) -> Option<DMatrix<f6
     let mut ccl = DMatrix::zeros(p.nz(), n + nk);
     ccl.view_mut((0, 0), (p.nz(), n))
         .copy_from(&(&p.cz + &p.dzu * &k.d * &p.cy));
-    ccl.view_mut((0, n), (p.nz(), nk)).copy_from(&(&p.dzu * &k.c));
+    ccl.view_mut((0, n), (p.nz(), nk))
+        .copy_from(&(&p.dzu * &k.c));
     let dcl = &p.dzw + &p.dzu * &k.d * &p.dyw;
     let sys = StateSpace::new(acl, bcl, ccl, dcl).ok()?;
     sys.dc_gain().ok()
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use crate::core::lp::SteadyState;
@@ -218,7 +228,9 @@ mod tests {
     use proptest::prelude::*;
 
     fn mass_spring() -> GeneralizedPlant {
-        GeneralizedPlant::rejection(&Plant::mass_spring(&MassSpringParameters::thesis(), 0.05).unwrap())
+        GeneralizedPlant::rejection(
+            &Plant::mass_spring(&MassSpringParameters::thesis(), 0.05).unwrap(),
+        )
     }
 
     proptest! {

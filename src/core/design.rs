@@ -89,7 +89,11 @@ pub struct DesignResult {
 
 impl DesignResult {
     pub fn binding(&self) -> Vec<Pair> {
-        self.pairs.iter().filter(|p| p.binding).map(|p| p.pair).collect()
+        self.pairs
+            .iter()
+            .filter(|p| p.binding)
+            .map(|p| p.pair)
+            .collect()
     }
 }
 
@@ -138,9 +142,10 @@ pub fn solve_design(prep: &PreparedPlant, point: &DesignPoint) -> Result<DesignR
         .collect();
     for pb in &result.expanded {
         for note in &pb.notes {
-            result
-                .notes
-                .push(format!("{}: {note}", pb.pair.label(&prep.plant.output_names)));
+            result.notes.push(format!(
+                "{}: {note}",
+                pb.pair.label(&prep.plant.output_names)
+            ));
         }
     }
     let lp = LpProblem::assemble(
@@ -155,8 +160,8 @@ pub fn solve_design(prep: &PreparedPlant, point: &DesignPoint) -> Result<DesignR
     result.status = sol.status;
     result.iterations = sol.iterations;
     result.gamma = sol.gamma;
-    result.feasible = sol.status == SolveStatus::Solved
-        && sol.gamma.is_some_and(|g| g <= 1.0 + FEASIBILITY_TOL);
+    result.feasible =
+        sol.status == SolveStatus::Solved && sol.gamma.is_some_and(|g| g <= 1.0 + FEASIBILITY_TOL);
     result.q = sol.q;
     if sol.status == SolveStatus::Solved {
         let mut mass = vec![0.0; point.bounds.len()];
@@ -221,7 +226,11 @@ pub struct Verification {
 }
 
 /// Recovers the controller of a solved design and simulates the closed loop.
-pub fn verify(prep: &PreparedPlant, point: &DesignPoint, result: &DesignResult) -> Option<Verification> {
+pub fn verify(
+    prep: &PreparedPlant,
+    point: &DesignPoint,
+    result: &DesignResult,
+) -> Option<Verification> {
     if result.q.is_empty() {
         return None;
     }
@@ -233,6 +242,7 @@ pub fn verify(prep: &PreparedPlant, point: &DesignPoint, result: &DesignResult) 
     let sim = simulate_steps(g, &controller, samples);
     let q = &result.q;
     let mut max_err: f64 = 0.0;
+    #[allow(clippy::needless_range_loop)] // k, i, j index three structures at once
     for i in 0..g.nz() {
         for j in 0..NW {
             let pm = prep.markov.pair(i, j);
@@ -278,7 +288,10 @@ pub fn verify(prep: &PreparedPlant, point: &DesignPoint, result: &DesignResult) 
         } else {
             f64::INFINITY
         };
-        let tail_excess = resp[n + 1..=3 * n.max(1)].iter().map(|s| excess(*s)).fold(0.0, f64::max);
+        let tail_excess = resp[n + 1..=3 * n.max(1)]
+            .iter()
+            .map(|s| excess(*s))
+            .fold(0.0, f64::max);
         let in_tail = resp[n + 1..=3 * n.max(1)].iter().all(|s| tol(*s));
         tails.push((
             PairTail {
@@ -291,7 +304,9 @@ pub fn verify(prep: &PreparedPlant, point: &DesignPoint, result: &DesignResult) 
             in_tail,
         ));
     }
-    let tail_ok = tails.iter().all(|(t, in_tail)| *in_tail && t.final_in_bounds);
+    let tail_ok = tails
+        .iter()
+        .all(|(t, in_tail)| *in_tail && t.final_in_bounds);
     Some(Verification {
         poles: closed_loop_poles(g, &controller),
         controller,
@@ -303,28 +318,35 @@ pub fn verify(prep: &PreparedPlant, point: &DesignPoint, result: &DesignResult) 
     })
 }
 
-/// Which rows a design's LP holds, for reports: per pair and sample the
-/// (lower, upper) bounds that the LP constrains, including the held tail.
+/// The bounds an LP constrains at one sample of one pair.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ConstrainedBound {
+    pub lower: Option<f64>,
+    pub upper: Option<f64>,
+    pub desired: Option<f64>,
+}
+
+/// Which rows a design's LP holds, for reports: per pair (in the order of
+/// [`DesignPoint::bounds`]) and sample the tightest lower and upper bound the
+/// LP constrains, including the held tail.
 pub fn constrained_bounds(
     result: &DesignResult,
     point: &DesignPoint,
     samples: usize,
-) -> Vec<Vec<(Option<f64>, Option<f64>, Option<f64>)>> {
-    // (lower, upper, desired) per pair per sample
+) -> Vec<Vec<ConstrainedBound>> {
     let last = point.steady_state.last_sample(point.horizon);
     result
         .expanded
         .iter()
         .map(|pb| {
-            let mut v = vec![(None, None, None); samples];
+            let mut v = vec![ConstrainedBound::default(); samples];
             let mut put = |k: usize, side: Side, b: f64, d: f64| {
-                if k < samples {
-                    let e: &mut (Option<f64>, Option<f64>, Option<f64>) = &mut v[k];
+                if let Some(e) = v.get_mut(k) {
                     match side {
-                        Side::Upper => e.1 = Some(e.1.map_or(b, |u: f64| u.min(b))),
-                        Side::Lower => e.0 = Some(e.0.map_or(b, |l: f64| l.max(b))),
+                        Side::Upper => e.upper = Some(e.upper.map_or(b, |u| u.min(b))),
+                        Side::Lower => e.lower = Some(e.lower.map_or(b, |l| l.max(b))),
                     }
-                    e.2 = Some(d);
+                    e.desired = Some(d);
                 }
             };
             for r in &pb.rows {

@@ -143,7 +143,14 @@ impl LpProblem {
         Ok(lp)
     }
 
-    fn push_sample(&mut self, pair: usize, sb: SampleBound, step_r: &[f64], step_w: &[f64], m: usize) {
+    fn push_sample(
+        &mut self,
+        pair: usize,
+        sb: SampleBound,
+        step_r: &[f64],
+        step_w: &[f64],
+        m: usize,
+    ) {
         let sigma = sign(sb.side);
         let k = sb.k;
         let row_start = self.a.len();
@@ -316,6 +323,7 @@ impl LpSolution {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use crate::core::bounds::{BoundSpec, Pair, RawBound};
@@ -348,12 +356,27 @@ mod tests {
         let mut raw = Vec::new();
         for (i, l) in lo.iter().enumerate() {
             let mid = l + 0.5;
-            raw.push(RawBound { t: i + 1, bound: l + 1.0, desired: mid });
-            raw.push(RawBound { t: i + 1, bound: *l, desired: mid });
+            raw.push(RawBound {
+                t: i + 1,
+                bound: l + 1.0,
+                desired: mid,
+            });
+            raw.push(RawBound {
+                t: i + 1,
+                bound: *l,
+                desired: mid,
+            });
         }
         let spec = BoundSpec::Samples(raw);
         spec.validate(4).unwrap();
-        let pb = spec.expand(Pair { output: 0, input: 0 }, 4, 1.0);
+        let pb = spec.expand(
+            Pair {
+                output: 0,
+                input: 0,
+            },
+            4,
+            1.0,
+        );
         (md, vec![pb])
     }
 
@@ -397,13 +420,38 @@ mod tests {
     fn hard_conflicting_rows_are_infeasible_and_one_sided_unbounded() {
         let (md, _) = section_2_5();
         // s(1) >= 2 hard (raw, desired = bound) and s <= 1 hard (action, upper = desired)
-        let p = Pair { output: 0, input: 0 };
-        let low = BoundSpec::Samples(vec![RawBound { t: 1, bound: 2.0, desired: 2.0 }]).expand(p, 4, 1.0);
-        let high = BoundSpec::Action { desired: 1.0, upper: Some(1.0), lower: Some(-1.0) }.expand(p, 4, 1.0);
-        let lp = LpProblem::assemble(&md, &[low.clone(), high], 3, 4, SteadyState::Horizon).unwrap();
+        let p = Pair {
+            output: 0,
+            input: 0,
+        };
+        let low = BoundSpec::Samples(vec![RawBound {
+            t: 1,
+            bound: 2.0,
+            desired: 2.0,
+        }])
+        .expand(p, 4, 1.0);
+        let high = BoundSpec::Action {
+            desired: 1.0,
+            upper: Some(1.0),
+            lower: Some(-1.0),
+        }
+        .expand(p, 4, 1.0);
+        let lp =
+            LpProblem::assemble(&md, &[low.clone(), high], 3, 4, SteadyState::Horizon).unwrap();
         assert_eq!(lp.solve().status, SolveStatus::Infeasible);
-        let upper_only = BoundSpec::Samples(vec![RawBound { t: 2, bound: 1.0, desired: 0.0 }])
-            .expand(Pair { output: 0, input: 0 }, 4, 1.0);
+        let upper_only = BoundSpec::Samples(vec![RawBound {
+            t: 2,
+            bound: 1.0,
+            desired: 0.0,
+        }])
+        .expand(
+            Pair {
+                output: 0,
+                input: 0,
+            },
+            4,
+            1.0,
+        );
         let lp = LpProblem::assemble(&md, &[upper_only], 3, 4, SteadyState::Horizon).unwrap();
         assert_eq!(lp.solve().status, SolveStatus::Unbounded);
     }

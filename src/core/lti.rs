@@ -93,10 +93,9 @@ impl StateSpace {
     pub fn dc_gain(&self) -> Result<DMatrix<f64>, CoreError> {
         let n = self.order();
         let m = DMatrix::<f64>::identity(n, n) - &self.a;
-        let x = m
-            .lu()
-            .solve(&self.b)
-            .ok_or_else(|| CoreError::Numerical("DC gain: the system has a pole at z = 1".into()))?;
+        let x = m.lu().solve(&self.b).ok_or_else(|| {
+            CoreError::Numerical("DC gain: the system has a pole at z = 1".into())
+        })?;
         Ok(&self.c * x + &self.d)
     }
 }
@@ -255,7 +254,11 @@ mod tests {
     #[test]
     fn zoh_double_integrator_closed_form() {
         let h = 0.05;
-        let d = zoh(&ss(&[0.0, 1.0, 0.0, 0.0], 2, &[0.0, 1.0], &[1.0, 0.0], 0.0), h).unwrap();
+        let d = zoh(
+            &ss(&[0.0, 1.0, 0.0, 0.0], 2, &[0.0, 1.0], &[1.0, 0.0], 0.0),
+            h,
+        )
+        .unwrap();
         let want_a = [1.0, h, 0.0, 1.0];
         for (i, w) in want_a.iter().enumerate() {
             assert!((d.a[(i / 2, i % 2)] - w).abs() < 1e-15);

@@ -5,7 +5,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use super::CoreError;
-use super::lti::{StateSpace, cumulative, convolve, is_schur, spectral_radius};
+use super::lti::{StateSpace, convolve, cumulative, is_schur, spectral_radius};
 use super::plant::{GeneralizedPlant, NW};
 use super::riccati::{ackermann, dlqr};
 
@@ -62,14 +62,13 @@ impl Stabilizer {
                     }
                     e => e,
                 })?;
-                let kt = dlqr(&a.transpose(), &plant.cy.transpose(), &q, &r).map_err(|e| {
-                    match e {
+                let kt =
+                    dlqr(&a.transpose(), &plant.cy.transpose(), &q, &r).map_err(|e| match e {
                         CoreError::NotStabilizable(m) => CoreError::NotStabilizable(format!(
                             "(A, C) is not detectable from the measured output: {m}"
                         )),
                         e => e,
-                    }
-                })?;
+                    })?;
                 (l, kt.transpose())
             }
             StabilizerKind::None => {
@@ -228,6 +227,7 @@ impl MarkovData {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use crate::core::lti::TransferFunction;
