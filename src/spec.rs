@@ -44,6 +44,10 @@ impl SpecError {
     }
 }
 
+/// Largest horizon, Q order and tail length accepted: the LP holds a dense
+/// row per pair, side and sample and a column per tap.
+pub const MAX_SAMPLES: usize = 2000;
+
 /// The steady-state mode as written (tail length resolved per horizon).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SteadyStateMode {
@@ -255,6 +259,21 @@ impl DesignSpec {
     }
 
     fn check_fields(&self) -> Result<(), SpecError> {
+        for (key, v) in [
+            ("design.horizon", Some(self.horizon)),
+            ("design.q_order", Some(self.q_order)),
+            ("design.tail_samples", self.tail_samples),
+        ] {
+            if let Some(v) = v
+                && v > MAX_SAMPLES
+            {
+                return Err(SpecError::new(
+                    &self.file,
+                    key,
+                    format!("expected at most {MAX_SAMPLES} (the LP is dense in it), got {v}"),
+                ));
+            }
+        }
         if self.horizon == 0 {
             return Err(SpecError::new(
                 &self.file,
@@ -1079,5 +1098,49 @@ steady_state = "horizon"
         assert!(s.set("nonsense", &parse_set_value("1")).is_err());
         assert!(s.set("q_order", &parse_set_value("-1")).is_err());
         assert!(s.set("horizon", &parse_set_value("0")).is_err());
+    }
+
+    #[test]
+    fn reads_samples_place_and_state_space() {
+        let text = r#"
+name = "ss"
+[plant]
+time = "continuous"
+sample_time = 0.1
+a = [[0.0, 1.0], [-2.0, -0.5]]
+b = [0.0, 1.0]
+outputs = { pos = [1.0, 0.0], vel = [0.0, 1.0] }
+measured = "pos"
+feedthrough = { vel = 0.25 }
+[design]
+horizon = 10
+q_order = 4
+stabilizer = { place = { state = [[0.5, 0.1]], observer = [0.2, 0.3] } }
+steady_state = "final"
+[bounds]
+"d->vel" = { samples = [ { t = 3, bound = 1.0, desired = 0.0 }, { t = 3, bound = -1.0, desired = 0.0 } ] }
+"n->u" = { action = { desired = 0.0, lower = -2.0 } }
+"#;
+        let s = DesignSpec::from_str(text, "ss.toml").unwrap();
+        assert_eq!(s.output_names(), vec!["u", "pos", "vel"]);
+        assert_eq!(s.plant.measured, 0);
+        assert_eq!(s.plant.sys.d[(1, 0)], 0.25);
+        match &s.stabilizer {
+            StabilizerKind::Place { state, observer } => {
+                assert_eq!(state.len(), 2);
+                assert_eq!(state[1], Complex::new(0.5, -0.1));
+                assert_eq!(observer.len(), 2);
+            }
+            k => panic!("{k:?}"),
+        }
+        // canonical order: n->u (output 0) before d->vel (output 2)
+        assert_eq!(s.bounds[0].label, "n->u");
+        assert!(matches!(&s.bounds[1].bound, BoundSpec::Samples(v) if v.len() == 2));
+        let e = DesignSpec::from_str(&text.replace("t = 3, bound = 1.0", "t = 11, bound = 1.0"), "ss.toml").unwrap_err();
+        assert_eq!(e.key, "bounds.\"d->vel\".samples.t");
+        let e = DesignSpec::from_str(&text.replace("feedthrough = { vel", "feedthrough = { pos"), "ss.toml").unwrap_err();
+        assert_eq!(e.key, "plant.feedthrough.pos");
+        let e = DesignSpec::from_str(&text.replace("[[0.5, 0.1]]", "[[0.5, 0.1, 3]]"), "ss.toml").unwrap_err();
+        assert_eq!(e.key, "design.stabilizer.place.state");
     }
 }

@@ -455,4 +455,58 @@ mod tests {
         let lp = LpProblem::assemble(&md, &[upper_only], 3, 4, SteadyState::Horizon).unwrap();
         assert_eq!(lp.solve().status, SolveStatus::Unbounded);
     }
+
+    /// Optimality of clarabel's answer checked by the KKT conditions of
+    /// `min c'x s.t. Ax <= b` (dual: `A'z + c = 0, z >= 0`, zero gap
+    /// `c'x + b'z`), independently of the solver's own status, on the
+    /// thesis mass-spring LP in every steady-state mode.
+    #[test]
+    fn clarabel_optimum_satisfies_kkt_on_the_mass_spring_lp() {
+        use crate::core::bounds::Settling;
+        use crate::core::design::PreparedPlant;
+        use crate::core::plant::{MassSpringParameters, Plant};
+        use crate::core::qparam::StabilizerKind;
+        let plant = Plant::mass_spring(&MassSpringParameters::thesis(), 0.05).unwrap();
+        let rej = |d: f64| BoundSpec::Reject {
+            desired: d,
+            limit: 3.0,
+            settling: Some(Settling { settle_time: 0.8, steady_error: 0.01 }),
+        };
+        let specs = [
+            (Pair { output: 0, input: 0 }, BoundSpec::Action { desired: 1.0, upper: Some(4.0), lower: Some(-4.0) }),
+            (Pair { output: 0, input: 1 }, BoundSpec::Action { desired: 0.0, upper: Some(4.0), lower: Some(-4.0) }),
+            (Pair { output: 1, input: 0 }, rej(0.0)),
+            (Pair { output: 1, input: 1 }, rej(-1.0)),
+            (Pair { output: 2, input: 0 }, rej(0.0)),
+            (Pair { output: 2, input: 1 }, rej(0.0)),
+        ];
+        for mode in [SteadyState::Horizon, SteadyState::Final, SteadyState::Held { tail_samples: 57 }] {
+            let prep = PreparedPlant::new(&plant, StabilizerKind::Dlqr, mode.last_sample(19) + 1).unwrap();
+            let pbs: Vec<PairBounds> = specs.iter().map(|(p, s)| s.expand(*p, 19, 0.05)).collect();
+            let lp = LpProblem::assemble(&prep.markov, &pbs, 8, 19, mode).unwrap();
+            let sol = lp.solve();
+            assert_eq!(sol.status, SolveStatus::Solved);
+            let mut x = sol.q.clone();
+            x.push(sol.gamma.unwrap());
+            let n = lp.n_var;
+            let bnorm = lp.b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            let mut dual = vec![0.0; n];
+            dual[n - 1] = 1.0; // c
+            let mut gap = x[n - 1];
+            for i in 0..lp.n_rows() {
+                let row = lp.row(i);
+                let ax: f64 = row.iter().zip(&x).map(|(a, v)| a * v).sum();
+                assert!(ax - lp.b[i] <= 1e-8 * bnorm, "{mode:?} row {i} violated by {}", ax - lp.b[i]);
+                let z = sol.duals[i];
+                assert!(z >= -1e-12);
+                for j in 0..n {
+                    dual[j] += row[j] * z;
+                }
+                gap += lp.b[i] * z;
+            }
+            let dres = dual.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            assert!(dres < 1e-8, "{mode:?}: dual residual {dres}");
+            assert!(gap.abs() < 1e-8, "{mode:?}: duality gap {gap}");
+        }
+    }
 }

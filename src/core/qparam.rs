@@ -294,4 +294,36 @@ mod tests {
             assert!((p.step_w[399] - p.w_dc).abs() < 1e-9 * (1.0 + p.w_dc.abs()));
         }
     }
+
+    #[test]
+    fn undetectable_plant_is_a_clear_error() {
+        use crate::core::lti::StateSpace;
+        // the unstable mode 1.5 does not reach the measured output
+        let sys = StateSpace::new(
+            DMatrix::from_row_slice(2, 2, &[1.5, 0.0, 0.0, 0.5]),
+            DMatrix::from_row_slice(2, 1, &[1.0, 1.0]),
+            DMatrix::from_row_slice(1, 2, &[0.0, 1.0]),
+            DMatrix::zeros(1, 1),
+        )
+        .unwrap();
+        let p = Plant::from_state_space(sys, TimeDomain::Discrete, 1.0, vec!["y".into()], 0).unwrap();
+        let g = GeneralizedPlant::rejection(&p);
+        let e = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap_err();
+        assert!(e.to_string().contains("not detectable"), "{e}");
+    }
+
+    /// A continuous transfer function b/(s + a) discretized by ZOH is
+    /// b (1 - e^{-ah}) / a / (z - e^{-ah}): its step response at sample k is
+    /// b/a (1 - e^{-a h k}).
+    #[test]
+    fn continuous_transfer_function_zoh_step() {
+        let (a, b, h) = (0.7, 2.0, 0.5);
+        let tf = TransferFunction { num: vec![b], den: vec![1.0, a] };
+        let p = Plant::from_transfer_function(&tf, TimeDomain::Continuous, h, "y".into()).unwrap();
+        let st = p.sys.step(10);
+        for (k, s) in st.iter().enumerate() {
+            let want = b / a * (1.0 - (-a * h * k as f64).exp());
+            assert!((s[(0, 0)] - want).abs() < 1e-14, "k {k}");
+        }
+    }
 }
