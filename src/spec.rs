@@ -1136,11 +1136,20 @@ steady_state = "final"
         // canonical order: n->u (output 0) before d->vel (output 2)
         assert_eq!(s.bounds[0].label, "n->u");
         assert!(matches!(&s.bounds[1].bound, BoundSpec::Samples(v) if v.len() == 2));
-        let e = DesignSpec::from_str(&text.replace("t = 3, bound = 1.0", "t = 11, bound = 1.0"), "ss.toml").unwrap_err();
+        let e = DesignSpec::from_str(
+            &text.replace("t = 3, bound = 1.0", "t = 11, bound = 1.0"),
+            "ss.toml",
+        )
+        .unwrap_err();
         assert_eq!(e.key, "bounds.\"d->vel\".samples.t");
-        let e = DesignSpec::from_str(&text.replace("feedthrough = { vel", "feedthrough = { pos"), "ss.toml").unwrap_err();
+        let e = DesignSpec::from_str(
+            &text.replace("feedthrough = { vel", "feedthrough = { pos"),
+            "ss.toml",
+        )
+        .unwrap_err();
         assert_eq!(e.key, "plant.feedthrough.pos");
-        let e = DesignSpec::from_str(&text.replace("[[0.5, 0.1]]", "[[0.5, 0.1, 3]]"), "ss.toml").unwrap_err();
+        let e = DesignSpec::from_str(&text.replace("[[0.5, 0.1]]", "[[0.5, 0.1, 3]]"), "ss.toml")
+            .unwrap_err();
         assert_eq!(e.key, "design.stabilizer.place.state");
     }
 }

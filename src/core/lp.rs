@@ -470,18 +470,70 @@ mod tests {
         let rej = |d: f64| BoundSpec::Reject {
             desired: d,
             limit: 3.0,
-            settling: Some(Settling { settle_time: 0.8, steady_error: 0.01 }),
+            settling: Some(Settling {
+                settle_time: 0.8,
+                steady_error: 0.01,
+            }),
         };
         let specs = [
-            (Pair { output: 0, input: 0 }, BoundSpec::Action { desired: 1.0, upper: Some(4.0), lower: Some(-4.0) }),
-            (Pair { output: 0, input: 1 }, BoundSpec::Action { desired: 0.0, upper: Some(4.0), lower: Some(-4.0) }),
-            (Pair { output: 1, input: 0 }, rej(0.0)),
-            (Pair { output: 1, input: 1 }, rej(-1.0)),
-            (Pair { output: 2, input: 0 }, rej(0.0)),
-            (Pair { output: 2, input: 1 }, rej(0.0)),
+            (
+                Pair {
+                    output: 0,
+                    input: 0,
+                },
+                BoundSpec::Action {
+                    desired: 1.0,
+                    upper: Some(4.0),
+                    lower: Some(-4.0),
+                },
+            ),
+            (
+                Pair {
+                    output: 0,
+                    input: 1,
+                },
+                BoundSpec::Action {
+                    desired: 0.0,
+                    upper: Some(4.0),
+                    lower: Some(-4.0),
+                },
+            ),
+            (
+                Pair {
+                    output: 1,
+                    input: 0,
+                },
+                rej(0.0),
+            ),
+            (
+                Pair {
+                    output: 1,
+                    input: 1,
+                },
+                rej(-1.0),
+            ),
+            (
+                Pair {
+                    output: 2,
+                    input: 0,
+                },
+                rej(0.0),
+            ),
+            (
+                Pair {
+                    output: 2,
+                    input: 1,
+                },
+                rej(0.0),
+            ),
         ];
-        for mode in [SteadyState::Horizon, SteadyState::Final, SteadyState::Held { tail_samples: 57 }] {
-            let prep = PreparedPlant::new(&plant, StabilizerKind::Dlqr, mode.last_sample(19) + 1).unwrap();
+        for mode in [
+            SteadyState::Horizon,
+            SteadyState::Final,
+            SteadyState::Held { tail_samples: 57 },
+        ] {
+            let prep =
+                PreparedPlant::new(&plant, StabilizerKind::Dlqr, mode.last_sample(19) + 1).unwrap();
             let pbs: Vec<PairBounds> = specs.iter().map(|(p, s)| s.expand(*p, 19, 0.05)).collect();
             let lp = LpProblem::assemble(&prep.markov, &pbs, 8, 19, mode).unwrap();
             let sol = lp.solve();
@@ -496,7 +548,11 @@ mod tests {
             for i in 0..lp.n_rows() {
                 let row = lp.row(i);
                 let ax: f64 = row.iter().zip(&x).map(|(a, v)| a * v).sum();
-                assert!(ax - lp.b[i] <= 1e-8 * bnorm, "{mode:?} row {i} violated by {}", ax - lp.b[i]);
+                assert!(
+                    ax - lp.b[i] <= 1e-8 * bnorm,
+                    "{mode:?} row {i} violated by {}",
+                    ax - lp.b[i]
+                );
                 let z = sol.duals[i];
                 assert!(z >= -1e-12);
                 for j in 0..n {

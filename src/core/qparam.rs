@@ -306,7 +306,8 @@ mod tests {
             DMatrix::zeros(1, 1),
         )
         .unwrap();
-        let p = Plant::from_state_space(sys, TimeDomain::Discrete, 1.0, vec!["y".into()], 0).unwrap();
+        let p =
+            Plant::from_state_space(sys, TimeDomain::Discrete, 1.0, vec!["y".into()], 0).unwrap();
         let g = GeneralizedPlant::rejection(&p);
         let e = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap_err();
         assert!(e.to_string().contains("not detectable"), "{e}");
@@ -318,7 +319,10 @@ mod tests {
     #[test]
     fn continuous_transfer_function_zoh_step() {
         let (a, b, h) = (0.7, 2.0, 0.5);
-        let tf = TransferFunction { num: vec![b], den: vec![1.0, a] };
+        let tf = TransferFunction {
+            num: vec![b],
+            den: vec![1.0, a],
+        };
         let p = Plant::from_transfer_function(&tf, TimeDomain::Continuous, h, "y".into()).unwrap();
         let st = p.sys.step(10);
         for (k, s) in st.iter().enumerate() {

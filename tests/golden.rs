@@ -1,0 +1,75 @@
+//! The committed base designs under results/ are golden baselines: a fresh
+//! `qsweep design` must reproduce their status, feasibility, binding pairs,
+//! controller order and LP size exactly, and gamma and the final values to
+//! tolerance. A change here is a change of the numbers the tool reports:
+//! regenerate with `qsweep design sweeps/NAME.toml` and say why.
+
+use std::path::Path;
+use std::process::Command;
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+#[test]
+fn base_designs_match_their_goldens() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["mass_spring", "double_tank"] {
+        let out = dir.path().join(name);
+        let o = Command::new(env!("CARGO_BIN_EXE_qsweep"))
+            .arg("design")
+            .arg(root.join("sweeps").join(format!("{name}.toml")))
+            .arg("--out")
+            .arg(&out)
+            .arg("--quiet")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let new = json(&out.join("summary.json"));
+        let old = json(
+            &root
+                .join("results")
+                .join(name)
+                .join("design")
+                .join("summary.json"),
+        );
+        for key in [
+            "status",
+            "feasible",
+            "binding",
+            "controller_order",
+            "steady_state",
+            "q_order",
+            "horizon",
+        ] {
+            assert_eq!(new[key], old[key], "{name}: {key}");
+        }
+        assert_eq!(new["lp"]["rows"], old["lp"]["rows"], "{name}: LP rows");
+        assert_eq!(
+            new["verification"]["tail_ok"], old["verification"]["tail_ok"],
+            "{name}: tail_ok"
+        );
+        let (g1, g0) = (
+            new["gamma"].as_f64().unwrap(),
+            old["gamma"].as_f64().unwrap(),
+        );
+        assert!(
+            (g1 - g0).abs() <= 1e-7 * g0.abs(),
+            "{name}: gamma {g1} vs golden {g0}"
+        );
+        let pairs = |v: &serde_json::Value| v["pairs"].as_array().unwrap().clone();
+        for (p1, p0) in pairs(&new).iter().zip(pairs(&old).iter()) {
+            assert_eq!(p1["pair"], p0["pair"]);
+            let (f1, f0) = (
+                p1["final_value"].as_f64().unwrap(),
+                p0["final_value"].as_f64().unwrap(),
+            );
+            assert!(
+                (f1 - f0).abs() <= 1e-6 * (1.0 + f0.abs()),
+                "{name} {}: final {f1} vs {f0}",
+                p0["pair"]
+            );
+        }
+    }
+}
