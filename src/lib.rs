@@ -4,8 +4,10 @@
 //! Programming"; conventions in DESIGN.md).
 //!
 //! Layers: [`core`] holds the numerics and knows nothing of files;
-//! [`spec`] reads sweep files; [`report`] writes the outputs of a design.
+//! [`spec`] reads sweep files; [`report`] writes the outputs of a design;
+//! [`batch`] expands grids and runs them in parallel.
 
+pub mod batch;
 pub mod core;
 pub mod report;
 pub mod spec;

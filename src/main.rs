@@ -1,10 +1,19 @@
-//! The `qsweep` binary: parses the command line, calls the library, maps
-//! errors to exit codes (2: bad input, 1: any other failure).
+//! The `qsweep` binary: parses the command line, builds a run
+//! configuration, calls the library, maps errors to exit codes
+//! (2: bad input, 1: any other failure, 130: interrupted).
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
+use anyhow::Context;
 use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use qsweep::batch::RunError;
+use qsweep::batch::grid::{DEFAULT_MAX_DESIGNS, Grid};
+use qsweep::batch::merge::merge;
+use qsweep::batch::runner::{Progress, RunConfig, Shard, run_sweep};
 use qsweep::report::{DesignError, DesignOutcome};
 use qsweep::spec::{DesignSpec, SpecError, parse_set_value};
 
@@ -21,6 +30,56 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Solve every design of a sweep file's grid, in parallel, into
+    /// designs.csv and run.json (default directory results/<name>).
+    Run {
+        /// The sweep file (TOML).
+        sweep: PathBuf,
+        /// Output directory.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long, value_name = "N", default_value_t = 0)]
+        threads: usize,
+        /// Overwrite existing results.
+        #[arg(long, conflicts_with = "resume")]
+        force: bool,
+        /// Continue an interrupted run: keep its finished rows.
+        #[arg(long)]
+        resume: bool,
+        /// Run only shard K of N (designs with design_id % N == K-1) into
+        /// a part file; default from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT,
+        /// or JOB_COMPLETION_INDEX with QSWEEP_SHARD_COUNT, when set.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// Refuse grids with more designs than this.
+        #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_DESIGNS)]
+        max_designs: u64,
+        /// Print the plan and stop.
+        #[arg(long)]
+        dry_run: bool,
+        /// No progress bar and no summary.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Print a sweep's axes, design count and the work shared between designs.
+    Plan {
+        sweep: PathBuf,
+        #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_DESIGNS)]
+        max_designs: u64,
+    },
+    /// Join shard part files (designs.part-K-of-N.csv) into one designs.csv.
+    Merge {
+        /// Directories holding the parts.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory (default: the first DIR).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Overwrite an existing designs.csv.
+        #[arg(long)]
+        force: bool,
+    },
     /// Solve and verify the base design of a sweep file in full detail.
     ///
     /// Writes summary.json, responses.csv and controller.json into the
@@ -42,22 +101,232 @@ enum Command {
     },
 }
 
-fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("qsweep: error: {e}");
-            match e {
-                DesignError::Spec(_) => ExitCode::from(2),
-                DesignError::Io { .. } => ExitCode::from(1),
-            }
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// An error with its exit code.
+struct Failure {
+    code: u8,
+    error: anyhow::Error,
+}
+
+impl From<RunError> for Failure {
+    fn from(e: RunError) -> Self {
+        Self {
+            code: e.exit_code(),
+            error: e.into(),
         }
     }
 }
 
-fn run(cli: Cli) -> Result<(), DesignError> {
+impl From<SpecError> for Failure {
+    fn from(e: SpecError) -> Self {
+        Self {
+            code: 2,
+            error: e.into(),
+        }
+    }
+}
+
+impl From<DesignError> for Failure {
+    fn from(e: DesignError) -> Self {
+        let code = match e {
+            DesignError::Spec(_) => 2,
+            DesignError::Io { .. } => 1,
+        };
+        Self {
+            code,
+            error: e.into(),
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => ExitCode::from(code),
+        Err(f) => {
+            eprintln!("qsweep: error: {:#}", f.error);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+struct Bar(ProgressBar);
+
+impl Progress for Bar {
+    fn start(&self, total: u64, done: u64) {
+        self.0.set_length(total);
+        self.0.set_position(done);
+        self.0.reset_eta();
+    }
+    fn advance(&self, n: u64) {
+        self.0.inc(n);
+    }
+    fn finish(&self) {
+        self.0.finish_and_clear();
+    }
+}
+
+fn shard_from_env() -> Result<Option<Shard>, Failure> {
+    let var = |k: &str| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.trim().parse::<u64>().ok())
+    };
+    let input = |m: String| Failure {
+        code: 2,
+        error: anyhow::anyhow!(m),
+    };
+    if let (Some(id), Some(count)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
+        let min = var("SLURM_ARRAY_TASK_MIN").unwrap_or(0);
+        let index = id.checked_sub(min).map(|k| k + 1);
+        return match index.filter(|k| *k <= count) {
+            Some(index) => Ok(Some(Shard { index, count })),
+            None => Err(input(format!(
+                "SLURM_ARRAY_TASK_ID {id} does not fit SLURM_ARRAY_TASK_MIN {min} and SLURM_ARRAY_TASK_COUNT {count}: use --shard K/N"
+            ))),
+        };
+    }
+    if let Some(idx) = var("JOB_COMPLETION_INDEX") {
+        let count = var("QSWEEP_SHARD_COUNT").ok_or_else(|| {
+            input("JOB_COMPLETION_INDEX is set but QSWEEP_SHARD_COUNT is not: give the number of shards, or --shard K/N".into())
+        })?;
+        if idx >= count {
+            return Err(input(format!(
+                "JOB_COMPLETION_INDEX {idx} >= QSWEEP_SHARD_COUNT {count}"
+            )));
+        }
+        return Ok(Some(Shard {
+            index: idx + 1,
+            count,
+        }));
+    }
+    Ok(None)
+}
+
+fn run(cli: Cli) -> Result<u8, Failure> {
     match cli.command {
+        Command::Run {
+            sweep,
+            out,
+            threads,
+            force,
+            resume,
+            shard,
+            max_designs,
+            dry_run,
+            quiet,
+        } => {
+            let bytes = std::fs::read(&sweep).map_err(|e| {
+                SpecError::new(
+                    &sweep.display().to_string(),
+                    "",
+                    format!("cannot read: {e}"),
+                )
+            })?;
+            let text = String::from_utf8_lossy(&bytes);
+            let spec = DesignSpec::from_str(&text, &sweep.display().to_string())?;
+            spec.validate(true)?;
+            let grid = Grid::new(&spec, max_designs)?;
+            let shard = match shard {
+                Some(s) => Some(Shard::parse(&s).ok_or_else(|| Failure {
+                    code: 2,
+                    error: anyhow::anyhow!("--shard {s}: expected K/N with 1 <= K <= N"),
+                })?),
+                None => shard_from_env()?,
+            };
+            if dry_run {
+                print!(
+                    "{}",
+                    grid.describe(&spec, shard.map(|s| (s.index, s.count)))
+                );
+                return Ok(0);
+            }
+            if let Some(s) = shard
+                && !quiet
+            {
+                eprintln!("qsweep: running shard {}/{}", s.index, s.count);
+            }
+            let cfg = RunConfig {
+                out_dir: out.unwrap_or_else(|| PathBuf::from("results").join(&spec.name)),
+                threads,
+                force,
+                resume,
+                shard,
+            };
+            ctrlc::set_handler(|| {
+                if STOP.swap(true, Ordering::SeqCst) {
+                    std::process::exit(130);
+                }
+            })
+            .context("installing the Ctrl-C handler")
+            .map_err(|error| Failure { code: 1, error })?;
+            let bar = if quiet || !std::io::stderr().is_terminal() {
+                ProgressBar::hidden()
+            } else {
+                let b = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
+                b.set_style(
+                    ProgressStyle::with_template(
+                        "{pos}/{len} designs [{bar:30}] {per_sec} ETA {eta}",
+                    )
+                    .expect("valid template")
+                    .progress_chars("=> "),
+                );
+                b
+            };
+            let summary = run_sweep(&spec, &bytes, &grid, &cfg, &Bar(bar), &STOP)?;
+            if !quiet {
+                let counts: Vec<String> = summary
+                    .counts
+                    .iter()
+                    .map(|(s, n)| format!("{n} {s}"))
+                    .collect();
+                let now = summary.finished - summary.resumed_from;
+                println!(
+                    "{}: {} of {} designs ({}), {} feasible; {} solved now in {:.2} s ({:.0} designs/s, {} threads)",
+                    spec.name,
+                    summary.finished,
+                    summary.total,
+                    counts.join(", "),
+                    summary.feasible,
+                    now,
+                    summary.wall_seconds,
+                    now as f64 / summary.wall_seconds.max(1e-9),
+                    summary.threads
+                );
+                println!(
+                    "  wrote {} and {}",
+                    summary.csv.display(),
+                    summary.json.display()
+                );
+            }
+            if summary.interrupted {
+                eprintln!(
+                    "qsweep: interrupted after {} of {} designs; continue with --resume",
+                    summary.finished, summary.total
+                );
+                return Ok(130);
+            }
+            Ok(0)
+        }
+        Command::Plan { sweep, max_designs } => {
+            let spec = DesignSpec::from_file(&sweep)?;
+            spec.validate(true)?;
+            let grid = Grid::new(&spec, max_designs)?;
+            print!("{}", grid.describe(&spec, None));
+            Ok(0)
+        }
+        Command::Merge { dirs, out, force } => {
+            let out = out.unwrap_or_else(|| dirs[0].clone());
+            let s = merge(&dirs, &out, force)?;
+            println!(
+                "merged {} parts, {} designs into {}",
+                s.parts,
+                s.rows,
+                s.csv.display()
+            );
+            Ok(0)
+        }
         Command::Design {
             sweep,
             set,
@@ -83,7 +352,7 @@ fn run(cli: Cli) -> Result<(), DesignError> {
                     .collect();
                 println!("  wrote {} into {}", names.join(", "), dir.display());
             }
-            Ok(())
+            Ok(0)
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The committed base designs under results/ are golden baselines: a fresh
 //! `qsweep design` must reproduce their status, feasibility, binding pairs,
-//! controller order and LP size exactly, and gamma and the final values to
-//! tolerance. A change here is a change of the numbers the tool reports:
+//! controller order and LP size exactly, and gamma to 1e-7 relative.
+//! A change here is a change of the numbers the tool reports:
 //! regenerate with `qsweep design sweeps/NAME.toml` and say why.
 
 use std::path::Path;
@@ -58,18 +58,8 @@ fn base_designs_match_their_goldens() {
             (g1 - g0).abs() <= 1e-7 * g0.abs(),
             "{name}: gamma {g1} vs golden {g0}"
         );
-        let pairs = |v: &serde_json::Value| v["pairs"].as_array().unwrap().clone();
-        for (p1, p0) in pairs(&new).iter().zip(pairs(&old).iter()) {
-            assert_eq!(p1["pair"], p0["pair"]);
-            let (f1, f0) = (
-                p1["final_value"].as_f64().unwrap(),
-                p0["final_value"].as_f64().unwrap(),
-            );
-            assert!(
-                (f1 - f0).abs() <= 1e-6 * (1.0 + f0.abs()),
-                "{name} {}: final {f1} vs {f0}",
-                p0["pair"]
-            );
-        }
+        // final values and responses are not compared: on a degenerate
+        // optimum (the tank's gamma is the same for m = 15..49) q, and with
+        // it the response, is not unique; gamma is.
     }
 }

@@ -1,6 +1,9 @@
 //! LP assembly (DESIGN.md §1, thesis 2-17..2-21, plus the steady-state
 //! rows) and its solution with clarabel.
 
+// dense linear algebra over rows and columns reads best with indices
+#![allow(clippy::needless_range_loop)]
+
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
@@ -177,13 +180,102 @@ impl LpProblem {
     }
 
     /// Solves the LP with clarabel (P = 0, nonnegative cone, verbose off,
-    /// gap and feasibility tolerances 1e-10).
+    /// rows scaled to unit infinity norm) and makes the answer exact.
+    ///
+    /// Attempts, in turn, until one gives a verdict: gap and feasibility
+    /// tolerances 1e-10; the same without equilibration; with a shorter
+    /// step (max_step_fraction 0.95); clarabel's default tolerances 1e-8.
+    /// A verdict is infeasible or unbounded as clarabel reports it, or a
+    /// (possibly "almost") solved point that passes [`LpProblem::kkt_ok`].
+    ///
+    /// A solved point is then certified ([`LpProblem::certify`]): gamma is
+    /// raised just enough to make x feasible, and kept when it is within
+    /// 1e-9 (relative) of the dual bound. Otherwise it is polished into an
+    /// exact optimal vertex by the simplex method ([`LpProblem::polish`]):
+    /// these LPs can be so ill-conditioned that a residual of 1e-10 moves
+    /// gamma by 1e-4 (seen on the shipped mass-spring grid at gamma ~ 2500).
     pub fn solve(&self) -> LpSolution {
+        let mut iterations = 0;
+        let mut last = LpSolution::unsolved(SolveStatus::Numerical);
+        for (tol, variant) in [
+            (1e-10, Variant::Default),
+            (1e-10, Variant::NoEquilibration),
+            (1e-10, Variant::ShortStep),
+            (1e-8, Variant::Default),
+        ] {
+            let sol = self.solve_with(tol, variant);
+            iterations += sol.iterations;
+            let clean = matches!(
+                sol.status,
+                SolveStatus::Solved | SolveStatus::Infeasible | SolveStatus::Unbounded
+            );
+            last = LpSolution { iterations, ..sol };
+            if clean {
+                break;
+            }
+        }
+        last
+    }
+
+    /// KKT conditions of `min gamma s.t. A x <= b` at (x, z), relative to
+    /// the data: `max(A x - b)+ <= 1e-8 max(1, |b|inf)`,
+    /// `|A'z + e_gamma|inf <= 1e-8 max(1, |A|inf |z|1)`, `z >= -1e-12`, and
+    /// `|gamma + b'z| <= 1e-8 max(1, |gamma|)`.
+    pub fn kkt_ok(&self, x: &[f64], z: &[f64]) -> bool {
+        let r = self.kkt_residuals(x, z);
+        r.primal <= 1e-8 && r.dual <= 1e-8 && r.gap <= 1e-8 && r.dual_sign <= 1e-12
+    }
+
+    /// Relative KKT residuals of `min gamma s.t. A x <= b` at (x, z); see
+    /// [`KktResiduals`].
+    pub fn kkt_residuals(&self, x: &[f64], z: &[f64]) -> KktResiduals {
+        let n = self.n_var;
+        let xnorm = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut dual = vec![0.0; n];
+        dual[n - 1] = 1.0;
+        let mut gap = x[n - 1];
+        let mut primal: f64 = 0.0;
+        let mut dual_sign: f64 = 0.0;
+        let mut zterm: f64 = 1.0;
+        for i in 0..self.n_rows() {
+            let row = self.row(i);
+            let rnorm = row.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let ax: f64 = row.iter().zip(x).map(|(a, v)| a * v).sum();
+            primal =
+                primal.max((ax - self.b[i]) / (1.0f64).max(self.b[i].abs()).max(rnorm * xnorm));
+            dual_sign = dual_sign.max(-z[i]);
+            for j in 0..n {
+                dual[j] += row[j] * z[i];
+                zterm = zterm.max((row[j] * z[i]).abs());
+            }
+            gap += self.b[i] * z[i];
+        }
+        let dres = dual.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        KktResiduals {
+            primal,
+            dual: dres / zterm,
+            gap: gap.abs() / x[n - 1].abs().max(1.0),
+            dual_sign,
+        }
+    }
+
+    fn solve_with(&self, tol: f64, variant: Variant) -> LpSolution {
         let n = self.n_var;
         let m = self.n_rows();
         if m == 0 {
             return LpSolution::unsolved(SolveStatus::Unbounded);
         }
+        // Rows scaled to unit infinity norm (the solution is unchanged; the
+        // duals are scaled back below): the step coefficients of a row can
+        // be 1e4 times its gamma coefficient, which stalls the interior
+        // point method otherwise.
+        let scale: Vec<f64> = (0..m)
+            .map(|i| {
+                let r = self.row(i).iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+                if r > 0.0 { 1.0 / r } else { 1.0 }
+            })
+            .collect();
+        let b: Vec<f64> = self.b.iter().zip(&scale).map(|(b, s)| b * s).collect();
         // CSC from the dense row-major rows, dropping exact zeros
         let mut colptr = Vec::with_capacity(n + 1);
         let mut rowval = Vec::new();
@@ -194,7 +286,7 @@ impl LpProblem {
                 let v = self.a[i * n + j];
                 if v != 0.0 {
                     rowval.push(i);
-                    nzval.push(v);
+                    nzval.push(v * scale[i]);
                 }
             }
             colptr.push(rowval.len());
@@ -204,22 +296,35 @@ impl LpProblem {
         let mut c = vec![0.0; n];
         c[n - 1] = 1.0;
         let cones = [NonnegativeConeT(m)];
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
+        let mut bld = DefaultSettingsBuilder::default();
+        bld.verbose(false)
             .max_iter(200)
-            .tol_gap_abs(1e-10)
-            .tol_gap_rel(1e-10)
-            .tol_feas(1e-10)
-            .build()
-            .expect("valid clarabel settings");
-        let mut solver = match DefaultSolver::new(&p, &c, &a, &self.b, &cones, settings) {
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol);
+        match variant {
+            Variant::Default => {}
+            Variant::ShortStep => {
+                bld.max_step_fraction(0.95);
+            }
+            Variant::NoEquilibration => {
+                bld.equilibrate_enable(false);
+            }
+        }
+        let settings = bld.build().expect("valid clarabel settings");
+        let mut solver = match DefaultSolver::new(&p, &c, &a, &b, &cones, settings) {
             Ok(s) => s,
             Err(_) => return LpSolution::unsolved(SolveStatus::Numerical),
         };
         solver.solve();
         let sol = &solver.solution;
+        let unscaled_z: Vec<f64> = sol.z.iter().zip(&scale).map(|(z, s)| z * s).collect();
         let status = match sol.status {
-            SolverStatus::Solved => SolveStatus::Solved,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+                if self.kkt_ok(&sol.x, &unscaled_z) =>
+            {
+                SolveStatus::Solved
+            }
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
                 SolveStatus::Infeasible
             }
@@ -235,14 +340,274 @@ impl LpProblem {
                 ..LpSolution::unsolved(status)
             };
         }
+        let (x, duals) = match self.certify(&sol.x, &unscaled_z) {
+            Some((x_feasible, lower))
+                if x_feasible[n - 1] - lower <= 1e-9 * lower.abs().max(1.0) =>
+            {
+                (x_feasible, unscaled_z)
+            }
+            cert => self
+                .polish(&sol.x, &unscaled_z)
+                .unwrap_or_else(|| match cert {
+                    Some((x_feasible, _)) => (x_feasible, unscaled_z),
+                    None => (sol.x.clone(), unscaled_z),
+                }),
+        };
         LpSolution {
             status,
-            gamma: Some(sol.x[n - 1]),
-            q: sol.x[..n - 1].to_vec(),
-            duals: sol.z.clone(),
+            gamma: Some(x[n - 1]),
+            q: x[..n - 1].to_vec(),
+            duals,
             iterations: sol.iterations,
         }
     }
+
+    /// Bounds the optimum from an interior-point answer (x, z): returns a
+    /// feasible point, x with gamma raised just enough to absorb every row
+    /// violation (an upper bound on gamma*), and the dual bound `-b'z`
+    /// (a lower bound, by weak duality, for z >= 0 with A'z = -e_gamma).
+    /// None when a hard row (gamma coefficient 0) is violated by more than
+    /// 1e-12 relative, so that raising gamma cannot make x feasible.
+    pub fn certify(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, f64)> {
+        let n = self.n_var;
+        let xnorm = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut raise: f64 = 0.0;
+        for i in 0..self.n_rows() {
+            let row = self.row(i);
+            let ax: f64 = row.iter().zip(x).map(|(a, v)| a * v).sum();
+            let viol = ax - self.b[i];
+            if viol > 0.0 {
+                let g = row[n - 1];
+                if g < 0.0 {
+                    raise = raise.max(viol / -g);
+                } else {
+                    let rnorm = row.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    if viol > 1e-12 * self.b[i].abs().max(1.0).max(rnorm * xnorm) {
+                        return None;
+                    }
+                }
+            }
+        }
+        let mut xf = x.to_vec();
+        // one ulp of slack on top, so that the raised point is feasible in
+        // floating point too
+        xf[n - 1] += raise * (1.0 + 1e-12) + f64::EPSILON * xf[n - 1].abs();
+        let lower: f64 = -self
+            .b
+            .iter()
+            .zip(z)
+            .map(|(b, z)| b * z.max(0.0))
+            .sum::<f64>();
+        Some((xf, lower))
+    }
+
+    /// Polishes an interior-point optimum into an exact optimal vertex.
+    ///
+    /// Method: a starting basis of k linearly independent rows (k = number
+    /// of variables that some row involves; the others are set to 0), the
+    /// rows with the largest duals first (active at the optimum by
+    /// complementarity), then the smallest slacks; then the dual simplex
+    /// method on `min gamma s.t. A x <= b` from that basis: the vertex
+    /// `A_B x = b_B` with basis duals `A_B' z_B = -e_gamma >= 0`; while some
+    /// row is violated, the most violated enters and the ratio test on
+    /// `z_B - t A_B'^-1 a_j` picks the row that leaves (Bland's rule after
+    /// 10 k pivots, against cycling). The result is a vertex that is primal
+    /// feasible (to 1e-12 relative) with a non-negative dual certificate:
+    /// an optimum to rounding, however ill-conditioned the LP.
+    ///
+    /// Returns (x, z) with z the basis duals, or None (starting basis not
+    /// dual feasible, rank too low, iteration limit): the interior-point
+    /// answer stands then.
+    pub fn polish(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+        use nalgebra::{DMatrix, DVector};
+        let n = self.n_var;
+        let m = self.n_rows();
+        let cols: Vec<usize> = (0..n)
+            .filter(|&j| (0..m).any(|i| self.a[i * n + j] != 0.0))
+            .collect();
+        let k = cols.len();
+        let g = cols.iter().position(|&j| j == n - 1)?;
+        // the rows restricted to the columns in use, row-major m x k
+        let ar: Vec<f64> = (0..m)
+            .flat_map(|i| cols.iter().map(move |&j| (i, j)))
+            .map(|(i, j)| self.a[i * n + j])
+            .collect();
+        let row = |i: usize| -> &[f64] { &ar[i * k..(i + 1) * k] };
+        let rnorm: Vec<f64> = (0..m)
+            .map(|i| self.row(i).iter().map(|v| v * v).sum::<f64>().sqrt())
+            .collect();
+        let slack0: Vec<f64> = (0..m)
+            .map(|i| {
+                let ax: f64 = self.row(i).iter().zip(x).map(|(a, v)| a * v).sum();
+                (self.b[i] - ax) / rnorm[i].max(1e-300)
+            })
+            .collect();
+        let zmax = z.iter().fold(0.0f64, |a, v| a.max(*v));
+        let weight = |i: usize| z[i] * rnorm[i];
+        let wmax = (0..m).map(weight).fold(0.0f64, f64::max).max(1e-300);
+        let strong = |i: usize| weight(i) > 1e-7 * wmax && zmax > 0.0;
+        let mut order: Vec<usize> = (0..m).filter(|i| rnorm[*i] > 0.0).collect();
+        order.sort_by(|&i, &j| {
+            match (strong(i), strong(j)) {
+                (true, true) => weight(j).total_cmp(&weight(i)),
+                (true, false) => std::cmp::Ordering::Less,
+                (false, true) => std::cmp::Ordering::Greater,
+                (false, false) => slack0[i].total_cmp(&slack0[j]),
+            }
+            .then(i.cmp(&j))
+        });
+        let mut ortho: Vec<Vec<f64>> = Vec::with_capacity(k);
+        let mut basis = Vec::with_capacity(k);
+        for i in order {
+            let mut v: Vec<f64> = row(i).iter().map(|a| a / rnorm[i]).collect();
+            for _ in 0..2 {
+                for q in &ortho {
+                    let d: f64 = q.iter().zip(&v).map(|(a, b)| a * b).sum();
+                    v.iter_mut().zip(q).for_each(|(vi, qi)| *vi -= d * qi);
+                }
+            }
+            let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+            if norm > 1e-8 {
+                v.iter_mut().for_each(|a| *a /= norm);
+                ortho.push(v);
+                basis.push(i);
+                if basis.len() == k {
+                    break;
+                }
+            }
+        }
+        if basis.len() < k {
+            return None;
+        }
+        let mut cvec = DVector::zeros(k);
+        cvec[g] = -1.0;
+        let max_iter = 50 * k + 100;
+        let mut slack = vec![0.0; m];
+        // phase A: a shifted cost for which the start is dual feasible,
+        // until primal feasible; phase B: the true cost (None)
+        let mut shifted: Option<DVector<f64>> = None;
+        for iter in 0..max_iter {
+            let bland = iter >= 10 * k;
+            let ab = DMatrix::from_fn(k, k, |r, c| self.a[basis[r] * n + cols[c]]);
+            let bb = DVector::from_iterator(k, basis.iter().map(|i| self.b[*i]));
+            let ab_lu = ab.clone().lu();
+            let xv = ab_lu.solve(&bb)?;
+            let abt = ab.transpose().lu();
+            let zb = abt.solve(shifted.as_ref().unwrap_or(&cvec))?;
+            let zb_max = zb.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let xnorm = xv.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            // most violated row (Bland: the first violated one, late on)
+            let mut enter: Option<(usize, f64)> = None;
+            for i in 0..m {
+                if rnorm[i] == 0.0 {
+                    continue;
+                }
+                let ax: f64 = row(i).iter().zip(xv.iter()).map(|(a, v)| a * v).sum();
+                slack[i] = self.b[i] - ax;
+                let viol = -slack[i] / self.b[i].abs().max(1.0).max(rnorm[i] * xnorm);
+                if viol > 1e-12 && enter.is_none_or(|(_, w)| viol > w && !bland) {
+                    enter = Some((i, viol));
+                }
+            }
+            // most negative basis dual (Bland: the first)
+            let mut negative: Option<(usize, f64)> = None;
+            #[allow(clippy::needless_range_loop)]
+            for r in 0..k {
+                if zb[r] < -1e-9 * zb_max && negative.is_none_or(|(_, v)| zb[r] < v && !bland) {
+                    negative = Some((r, zb[r]));
+                }
+            }
+            if shifted.is_some() {
+                if enter.is_none() {
+                    shifted = None; // primal feasible: back to the true cost
+                    continue;
+                }
+                negative = None; // dual feasible for c~ by construction
+            } else if enter.is_some() && negative.is_some() {
+                // c~ = -A_B' |z_B|: the basis is dual feasible for c~
+                let zabs = zb.map(|v| v.abs().max(1e-12 * zb_max));
+                shifted = Some(-(ab.transpose() * zabs));
+                continue;
+            }
+            match (enter, negative) {
+                (None, None) => {
+                    let mut x_full = vec![0.0; n];
+                    for (c, &col) in cols.iter().enumerate() {
+                        x_full[col] = xv[c];
+                    }
+                    let mut z_full = vec![0.0; m];
+                    for (r, &i) in basis.iter().enumerate() {
+                        z_full[i] = zb[r].max(0.0);
+                    }
+                    return Some((x_full, z_full));
+                }
+                (Some((j, _)), None) => {
+                    // dual simplex: row j enters; the ratio test on
+                    // z_B - t w, A_B' w = a_j, picks the row that leaves
+                    let w = abt.solve(&DVector::from_column_slice(row(j)))?;
+                    let wmax_abs = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    let mut leave: Option<(usize, f64)> = None;
+                    for r in 0..k {
+                        if w[r] > 1e-12 * wmax_abs {
+                            let t = zb[r].max(0.0) / w[r];
+                            if leave
+                                .is_none_or(|(lr, lt)| t < lt || (t == lt && basis[r] < basis[lr]))
+                            {
+                                leave = Some((r, t));
+                            }
+                        }
+                    }
+                    basis[leave?.0] = j;
+                }
+                (None, Some((r, _))) => {
+                    // primal simplex: row r leaves along A_B d = -e_r;
+                    // the ratio test on the slacks picks the row that enters
+                    let mut er = DVector::zeros(k);
+                    er[r] = -1.0;
+                    let d = ab_lu.solve(&er)?;
+                    let dnorm = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    let mut enter: Option<(usize, f64)> = None;
+                    for i in 0..m {
+                        if rnorm[i] == 0.0 || basis.contains(&i) {
+                            continue;
+                        }
+                        let ad: f64 = row(i).iter().zip(d.iter()).map(|(a, v)| a * v).sum();
+                        if ad > 1e-12 * rnorm[i] * dnorm {
+                            let t = slack[i].max(0.0) / ad;
+                            if enter.is_none_or(|(ei, et)| t < et || (t == et && i < ei)) {
+                                enter = Some((i, t));
+                            }
+                        }
+                    }
+                    basis[r] = enter?.0;
+                }
+                (Some(_), Some(_)) => unreachable!("shifted above"),
+            }
+        }
+        None
+    }
+}
+
+/// Relative KKT residuals of an LP point (x, z) (dual `A'z + c = 0`,
+/// `z >= 0`, gap `c'x + b'z`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KktResiduals {
+    /// `max_i (a_i x - b_i) / max(1, |b_i|, |a_i|inf |x|inf)`, > 0 when violated.
+    pub primal: f64,
+    /// `|A'z + c|inf / max(1, max |a_ij z_i|)`.
+    pub dual: f64,
+    /// `|gamma + b'z| / max(1, |gamma|)`.
+    pub gap: f64,
+    /// `max(-z_i)`.
+    pub dual_sign: f64,
+}
+
+/// clarabel settings tried in turn by [`LpProblem::solve`].
+#[derive(Debug, Clone, Copy)]
+enum Variant {
+    Default,
+    ShortStep,
+    NoEquilibration,
 }
 
 fn sign(side: Side) -> f64 {

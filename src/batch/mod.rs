@@ -1,0 +1,83 @@
+//! The batch layer: sweep grids, the parallel runner, shards and merging.
+//! Knows files and threads; the numerics below it do not.
+
+pub mod grid;
+pub mod merge;
+pub mod runner;
+
+use std::io::Write;
+use std::path::Path;
+
+use thiserror::Error;
+
+use crate::spec::SpecError;
+
+/// Errors of a run or merge. `Spec`, `Exists`, `Resume` and `Merge` are
+/// input errors (exit code 2); `Io` is any other failure (exit code 1).
+#[derive(Debug, Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    #[error("{0}")]
+    Exists(String),
+    #[error("cannot resume: {0}")]
+    Resume(String),
+    #[error("cannot merge: {0}")]
+    Merge(String),
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl RunError {
+    /// The process exit code for this error.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Self::Io { .. } => 1,
+            _ => 2,
+        }
+    }
+}
+
+/// FNV-1a, 64 bits, of a sweep file's bytes, as `fnv1a64:<16 hex digits>`:
+/// identifies the sweep a run, a resumed run or a shard belongs to.
+pub fn content_hash(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("fnv1a64:{h:016x}")
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same
+/// directory and a rename, so readers see the old or the new file, never
+/// a partial one.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
+    let io = |source| RunError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    f.write_all(bytes).map_err(io)?;
+    f.sync_all().map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn fnv_reference_values() {
+        // FNV-1a 64 test vectors (Fowler/Noll/Vo): "" and "a"
+        assert_eq!(super::content_hash(b""), "fnv1a64:cbf29ce484222325");
+        assert_eq!(super::content_hash(b"a"), "fnv1a64:af63dc4c8601ec8c");
+    }
+}

@@ -1,0 +1,451 @@
+//! `qsweep run`: solves every design of a grid in parallel and streams one
+//! CSV row per design, in design_id order, to disk. Resumable and shardable.
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde_json::{Value, json};
+
+use super::grid::Grid;
+use super::{RunError, atomic_write, content_hash};
+use crate::core::design::{PreparedPlant, solve_design, verify};
+use crate::core::lp::SolveStatus;
+use crate::report::fmt_num;
+use crate::spec::{DesignSpec, core_error};
+
+/// A deterministic 1/count of the designs: those with
+/// `design_id % count == index - 1`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// 1-based.
+    pub index: u64,
+    pub count: u64,
+}
+
+impl Shard {
+    /// Parses `K/N` with 1 <= K <= N.
+    pub fn parse(s: &str) -> Option<Self> {
+        let (k, n) = s.split_once('/')?;
+        let (index, count) = (k.trim().parse().ok()?, n.trim().parse().ok()?);
+        (1..=count)
+            .contains(&index)
+            .then_some(Self { index, count })
+    }
+
+    fn ids(&self, total: u64) -> impl Iterator<Item = u64> + use<> {
+        let (k, n) = (self.index - 1, self.count);
+        (k..total).step_by(n as usize)
+    }
+
+    fn len(&self, total: u64) -> u64 {
+        let k = self.index - 1;
+        if total <= k {
+            0
+        } else {
+            (total - k).div_ceil(self.count)
+        }
+    }
+
+    /// The part file's stem: `part-K-of-N`.
+    pub fn stem(&self) -> String {
+        format!("part-{}-of-{}", self.index, self.count)
+    }
+}
+
+/// How a run is carried out.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    pub out_dir: PathBuf,
+    /// 0: all cores.
+    pub threads: usize,
+    pub force: bool,
+    pub resume: bool,
+    pub shard: Option<Shard>,
+}
+
+/// Progress reporting, implemented by the binary (indicatif) or not at all.
+pub trait Progress: Sync {
+    fn start(&self, _total: u64, _done: u64) {}
+    fn advance(&self, _n: u64) {}
+    fn finish(&self) {}
+}
+
+/// No progress output.
+pub struct NoProgress;
+impl Progress for NoProgress {}
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    pub csv: PathBuf,
+    pub json: PathBuf,
+    /// Designs this run (or shard) covers.
+    pub total: u64,
+    /// Rows on disk at the end.
+    pub finished: u64,
+    /// Rows that were already on disk (resume).
+    pub resumed_from: u64,
+    pub counts: Vec<(SolveStatus, u64)>,
+    pub feasible: u64,
+    pub wall_seconds: f64,
+    pub threads: usize,
+    pub interrupted: bool,
+}
+
+/// designs.csv's header.
+pub fn header(grid: &Grid) -> Vec<String> {
+    let mut h = vec!["design_id".to_string()];
+    h.extend(grid.axes.iter().map(|a| a.name.clone()));
+    for c in [
+        "status",
+        "gamma",
+        "feasible",
+        "tail_ok",
+        "binding",
+        "controller_order",
+    ] {
+        h.push(c.into());
+    }
+    h
+}
+
+/// One row: solved, verified and formatted. Never fails: any trouble is
+/// the row's status.
+pub fn evaluate(
+    prep: &PreparedPlant,
+    grid: &Grid,
+    names: &[String],
+    id: u64,
+) -> (SolveStatus, bool, Vec<String>) {
+    let point = grid.point(id);
+    let mut rec = vec![id.to_string()];
+    rec.extend(grid.values(id).iter().map(|v| fmt_num(*v)));
+    let (status, gamma, feasible, tail_ok, binding, order) = match solve_design(prep, &point) {
+        Ok(r) => {
+            let v = if r.status == SolveStatus::Solved {
+                verify(prep, &point, &r)
+            } else {
+                None
+            };
+            let binding: Vec<String> = r.binding().iter().map(|p| p.label(names)).collect();
+            (
+                r.status,
+                r.gamma,
+                r.feasible,
+                v.as_ref().map(|v| v.tail_ok),
+                binding.join(";"),
+                v.as_ref().map(|v| v.controller.order()),
+            )
+        }
+        Err(crate::core::CoreError::Spec(_)) => (
+            SolveStatus::InvalidSpec,
+            None,
+            false,
+            None,
+            String::new(),
+            None,
+        ),
+        Err(_) => (
+            SolveStatus::Numerical,
+            None,
+            false,
+            None,
+            String::new(),
+            None,
+        ),
+    };
+    rec.push(status.as_str().into());
+    rec.push(gamma.map(fmt_num).unwrap_or_default());
+    rec.push(feasible.to_string());
+    rec.push(tail_ok.map(|b| b.to_string()).unwrap_or_default());
+    rec.push(binding);
+    rec.push(order.map(|o| o.to_string()).unwrap_or_default());
+    (status, feasible, rec)
+}
+
+fn csv_line(fields: &[String]) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(fields).expect("in-memory write");
+    w.into_inner().expect("in-memory write")
+}
+
+/// Output file names for a run or a shard.
+pub fn output_paths(dir: &Path, shard: Option<Shard>) -> (PathBuf, PathBuf) {
+    match shard {
+        None => (dir.join("designs.csv"), dir.join("run.json")),
+        Some(s) => (
+            dir.join(format!("designs.{}.csv", s.stem())),
+            dir.join(format!("run.{}.json", s.stem())),
+        ),
+    }
+}
+
+/// Runs the sweep. `stop` is polled between batches (Ctrl-C, SIGTERM): the
+/// rows finished by then are on disk and `--resume` continues from them.
+pub fn run_sweep(
+    spec: &DesignSpec,
+    spec_bytes: &[u8],
+    grid: &Grid,
+    cfg: &RunConfig,
+    progress: &dyn Progress,
+    stop: &AtomicBool,
+) -> Result<RunSummary, RunError> {
+    let started = Instant::now();
+    let hash = content_hash(spec_bytes);
+    let prep = PreparedPlant::new(&spec.plant, spec.stabilizer.clone(), grid.samples_needed())
+        .map_err(|e| RunError::Spec(core_error(spec, &e)))?;
+    let names = spec.output_names();
+    let shard = cfg.shard.unwrap_or(Shard { index: 1, count: 1 });
+    let total = shard.len(grid.count);
+    let (csv_path, json_path) = output_paths(&cfg.out_dir, cfg.shard);
+    let head = csv_line(&header(grid));
+    let io = |p: &Path| {
+        let path = p.display().to_string();
+        move |source| RunError::Io { path, source }
+    };
+
+    let mut counts = std::collections::BTreeMap::<SolveStatus, u64>::new();
+    let mut feasible = 0u64;
+    let exists = csv_path.exists() || json_path.exists();
+    let mut done = 0u64;
+    if exists && !cfg.force && !cfg.resume {
+        return Err(RunError::Exists(format!(
+            "{} already holds results of a run: use --resume to continue it or --force to overwrite it",
+            cfg.out_dir.display()
+        )));
+    }
+    std::fs::create_dir_all(&cfg.out_dir).map_err(io(&cfg.out_dir))?;
+    if exists && cfg.resume {
+        let (kept, c, f) = check_resume(&csv_path, &json_path, &hash, &head, shard, grid.count)?;
+        done = kept;
+        counts = c;
+        feasible = f;
+    } else {
+        if exists {
+            for p in [&csv_path, &json_path] {
+                if p.exists() {
+                    std::fs::remove_file(p).map_err(io(p))?;
+                }
+            }
+        }
+        let mut f = File::create(&csv_path).map_err(io(&csv_path))?;
+        f.write_all(&head).map_err(io(&csv_path))?;
+        f.sync_all().map_err(io(&csv_path))?;
+    }
+    let resumed_from = done;
+    let threads = if cfg.threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        cfg.threads
+    };
+    let meta = |complete: bool,
+                finished: u64,
+                counts: &std::collections::BTreeMap<SolveStatus, u64>,
+                feasible: u64,
+                wall: f64|
+     -> Value {
+        let solved_now = finished - resumed_from;
+        json!({
+            "tool": format!("qsweep {}", env!("CARGO_PKG_VERSION")),
+            "sweep_file": spec.file,
+            "sweep_hash": hash,
+            "name": spec.name,
+            "axes": grid.axes.iter().map(|a| json!({
+                "name": a.name,
+                "count": a.values.len(),
+                "values": if a.values.len() <= 1000 { json!(a.values) } else { json!([a.values[0], a.values[a.values.len() - 1]]) },
+                "sets": a.sets,
+            })).collect::<Vec<_>>(),
+            "grid_designs": grid.count,
+            "shard": cfg.shard.map(|s| json!({"index": s.index, "count": s.count})),
+            "designs": total,
+            "complete": complete,
+            "finished": finished,
+            "resumed_from": resumed_from,
+            "status_counts": SolveStatus::ALL.iter().map(|s| (s.as_str().to_string(), json!(counts.get(s).copied().unwrap_or(0)))).collect::<serde_json::Map<_, _>>(),
+            "feasible": feasible,
+            "wall_time_s": wall,
+            "designs_per_second": if wall > 0.0 { solved_now as f64 / wall } else { 0.0 },
+            "threads": threads,
+        })
+    };
+    atomic_write(
+        &json_path,
+        &pretty(&meta(false, done, &counts, feasible, 0.0)),
+    )?;
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| RunError::Io {
+            path: "thread pool".into(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+    let mut file = OpenOptions::new()
+        .append(true)
+        .open(&csv_path)
+        .map_err(io(&csv_path))?;
+    progress.start(total, done);
+    let batch = (128 * threads).max(64) as u64;
+    let mut ids = shard.ids(grid.count).skip(done as usize).peekable();
+    let mut interrupted = false;
+    let mut last_sync = Instant::now();
+    while ids.peek().is_some() {
+        if stop.load(Ordering::SeqCst) {
+            interrupted = true;
+            break;
+        }
+        let chunk: Vec<u64> = ids.by_ref().take(batch as usize).collect();
+        let rows: Vec<Option<(SolveStatus, bool, Vec<u8>)>> = pool.install(|| {
+            chunk
+                .par_iter()
+                .map(|&id| {
+                    if stop.load(Ordering::Relaxed) {
+                        return None;
+                    }
+                    let (s, f, rec) = evaluate(&prep, grid, &names, id);
+                    progress.advance(1);
+                    Some((s, f, csv_line(&rec)))
+                })
+                .collect()
+        });
+        let mut buf = Vec::new();
+        for r in rows {
+            let Some((s, f, line)) = r else {
+                interrupted = true;
+                break;
+            };
+            *counts.entry(s).or_default() += 1;
+            feasible += f as u64;
+            buf.extend_from_slice(&line);
+            done += 1;
+        }
+        file.write_all(&buf).map_err(io(&csv_path))?;
+        if last_sync.elapsed().as_secs_f64() > 2.0 {
+            file.sync_data().map_err(io(&csv_path))?;
+            last_sync = Instant::now();
+        }
+        if interrupted {
+            break;
+        }
+    }
+    file.sync_all().map_err(io(&csv_path))?;
+    progress.finish();
+    let wall = started.elapsed().as_secs_f64();
+    let complete = done == total;
+    atomic_write(
+        &json_path,
+        &pretty(&meta(complete, done, &counts, feasible, wall)),
+    )?;
+    Ok(RunSummary {
+        csv: csv_path,
+        json: json_path,
+        total,
+        finished: done,
+        resumed_from,
+        counts: counts.into_iter().collect(),
+        feasible,
+        wall_seconds: wall,
+        threads,
+        interrupted: interrupted && !complete,
+    })
+}
+
+fn pretty(v: &Value) -> Vec<u8> {
+    let mut b = serde_json::to_vec_pretty(v).expect("json");
+    b.push(b'\n');
+    b
+}
+
+type Counts = std::collections::BTreeMap<SolveStatus, u64>;
+
+/// Checks an interrupted run's files and truncates designs.csv to its
+/// complete rows (a torn last line is dropped). Returns the rows kept and
+/// their status counts.
+fn check_resume(
+    csv_path: &Path,
+    json_path: &Path,
+    hash: &str,
+    head: &[u8],
+    shard: Shard,
+    grid_count: u64,
+) -> Result<(u64, Counts, u64), RunError> {
+    let bad = |m: String| RunError::Resume(m);
+    let meta: Value = std::fs::read(json_path)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .ok_or_else(|| {
+            bad(format!(
+                "{}: missing or unreadable: cannot check what the rows belong to",
+                json_path.display()
+            ))
+        })?;
+    if meta["sweep_hash"].as_str() != Some(hash) {
+        return Err(bad(format!(
+            "{}: the sweep file changed since the run started (hash {} vs {hash}): use --force to start over",
+            json_path.display(),
+            meta["sweep_hash"].as_str().unwrap_or("?")
+        )));
+    }
+    let f = File::open(csv_path).map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
+    let mut rd = BufReader::new(f);
+    let mut line = Vec::new();
+    rd.read_until(b'\n', &mut line)
+        .map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
+    if line != head {
+        return Err(bad(format!(
+            "{}: its header does not match this sweep's columns",
+            csv_path.display()
+        )));
+    }
+    let mut valid_len = line.len() as u64;
+    let mut expected = shard.ids(grid_count);
+    let mut kept = 0u64;
+    let mut counts = Counts::new();
+    let mut feasible = 0u64;
+    let statuses: Vec<&str> = SolveStatus::ALL.iter().map(|s| s.as_str()).collect();
+    let ncols = head.iter().filter(|b| **b == b',').count() + 1;
+    loop {
+        line.clear();
+        let n = rd
+            .read_until(b'\n', &mut line)
+            .map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
+        if n == 0 || line.last() != Some(&b'\n') {
+            break; // end, or a torn last line: dropped
+        }
+        let text = String::from_utf8_lossy(&line[..line.len() - 1]).into_owned();
+        let cols: Vec<&str> = text.split(',').collect();
+        let want = expected.next();
+        let ok = cols.len() == ncols
+            && cols[0].parse::<u64>().ok() == want
+            && statuses.contains(&cols[ncols - 6]);
+        if !ok {
+            // a row that is not what this run writes at this place: keep
+            // everything before it, recompute from here
+            break;
+        }
+        let s = SolveStatus::ALL[statuses
+            .iter()
+            .position(|x| *x == cols[ncols - 6])
+            .expect("checked")];
+        *counts.entry(s).or_default() += 1;
+        feasible += (cols[ncols - 4] == "true") as u64;
+        kept += 1;
+        valid_len += line.len() as u64;
+    }
+    drop(rd);
+    let f = OpenOptions::new()
+        .write(true)
+        .open(csv_path)
+        .map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
+    f.set_len(valid_len)
+        .map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
+    let mut f = f;
+    f.seek(SeekFrom::End(0)).ok();
+    f.sync_all().ok();
+    Ok((kept, counts, feasible))
+}
