@@ -103,6 +103,18 @@ enum Command {
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
+/// Writes to stdout, ignoring a closed pipe (`qsweep ... | head`).
+fn say(text: &str) {
+    use std::io::Write;
+    let _ = std::io::stdout().write_all(text.as_bytes());
+}
+
+macro_rules! sayln {
+    ($($arg:tt)*) => {
+        say(&format!("{}\n", format!($($arg)*)))
+    };
+}
+
 /// An error with its exit code.
 struct Failure {
     code: u8,
@@ -236,10 +248,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                 None => shard_from_env()?,
             };
             if dry_run {
-                print!(
-                    "{}",
-                    grid.describe(&spec, shard.map(|s| (s.index, s.count)))
-                );
+                say(&grid.describe(&spec, shard.map(|s| (s.index, s.count))));
                 return Ok(0);
             }
             if let Some(s) = shard
@@ -282,7 +291,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                     .map(|(s, n)| format!("{n} {s}"))
                     .collect();
                 let now = summary.finished - summary.resumed_from;
-                println!(
+                sayln!(
                     "{}: {} of {} designs ({}), {} feasible; {} solved now in {:.2} s ({:.0} designs/s, {} threads)",
                     spec.name,
                     summary.finished,
@@ -294,7 +303,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                     now as f64 / summary.wall_seconds.max(1e-9),
                     summary.threads
                 );
-                println!(
+                sayln!(
                     "  wrote {} and {}",
                     summary.csv.display(),
                     summary.json.display()
@@ -313,13 +322,13 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             let spec = DesignSpec::from_file(&sweep)?;
             spec.validate(true)?;
             let grid = Grid::new(&spec, max_designs)?;
-            print!("{}", grid.describe(&spec, None));
+            say(&grid.describe(&spec, None));
             Ok(0)
         }
         Command::Merge { dirs, out, force } => {
             let out = out.unwrap_or_else(|| dirs[0].clone());
             let s = merge(&dirs, &out, force)?;
-            println!(
+            sayln!(
                 "merged {} parts, {} designs into {}",
                 s.parts,
                 s.rows,
@@ -345,12 +354,12 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             let outcome = DesignOutcome::compute(spec)?;
             let written = outcome.write(&dir)?;
             if !quiet {
-                print!("{}", outcome.human_summary());
+                say(&outcome.human_summary());
                 let names: Vec<String> = written
                     .iter()
                     .filter_map(|p| p.file_name().map(|f| f.to_string_lossy().into_owned()))
                     .collect();
-                println!("  wrote {} into {}", names.join(", "), dir.display());
+                sayln!("  wrote {} into {}", names.join(", "), dir.display());
             }
             Ok(0)
         }

@@ -219,8 +219,12 @@ pub fn run_sweep(
         )));
     }
     std::fs::create_dir_all(&cfg.out_dir).map_err(io(&cfg.out_dir))?;
-    if exists && cfg.resume {
-        let (kept, c, f) = check_resume(&csv_path, &json_path, &hash, &head, shard, grid.count)?;
+    let resumed = if exists && cfg.resume {
+        check_resume(&csv_path, &json_path, &hash, &head, shard, grid.count)?
+    } else {
+        None
+    };
+    if let Some((kept, c, f)) = resumed {
         done = kept;
         counts = c;
         feasible = f;
@@ -365,7 +369,8 @@ type Counts = std::collections::BTreeMap<SolveStatus, u64>;
 
 /// Checks an interrupted run's files and truncates designs.csv to its
 /// complete rows (a torn last line is dropped). Returns the rows kept and
-/// their status counts.
+/// their status counts, or None when nothing was finished yet (no data
+/// row, e.g. killed while writing the header): the run starts afresh.
 fn check_resume(
     csv_path: &Path,
     json_path: &Path,
@@ -373,17 +378,23 @@ fn check_resume(
     head: &[u8],
     shard: Shard,
     grid_count: u64,
-) -> Result<(u64, Counts, u64), RunError> {
+) -> Result<Option<(u64, Counts, u64)>, RunError> {
     let bad = |m: String| RunError::Resume(m);
-    let meta: Value = std::fs::read(json_path)
+    let existing = std::fs::read(csv_path).unwrap_or_default();
+    let no_rows = existing.len() <= head.len() && head.starts_with(&existing);
+    let meta: Option<Value> = std::fs::read(json_path)
         .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok())
-        .ok_or_else(|| {
-            bad(format!(
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    let meta = match meta {
+        Some(m) => m,
+        None if no_rows => return Ok(None),
+        None => {
+            return Err(bad(format!(
                 "{}: missing or unreadable: cannot check what the rows belong to",
                 json_path.display()
-            ))
-        })?;
+            )));
+        }
+    };
     if meta["sweep_hash"].as_str() != Some(hash) {
         return Err(bad(format!(
             "{}: the sweep file changed since the run started (hash {} vs {hash}): use --force to start over",
@@ -397,6 +408,9 @@ fn check_resume(
     rd.read_until(b'\n', &mut line)
         .map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
     if line != head {
+        if no_rows {
+            return Ok(None);
+        }
         return Err(bad(format!(
             "{}: its header does not match this sweep's columns",
             csv_path.display()
@@ -447,5 +461,5 @@ fn check_resume(
     let mut f = f;
     f.seek(SeekFrom::End(0)).ok();
     f.sync_all().ok();
-    Ok((kept, counts, feasible))
+    Ok(Some((kept, counts, feasible)))
 }

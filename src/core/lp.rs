@@ -179,42 +179,56 @@ impl LpProblem {
         &self.a[i * self.n_var..(i + 1) * self.n_var]
     }
 
-    /// Solves the LP with clarabel (P = 0, nonnegative cone, verbose off,
-    /// rows scaled to unit infinity norm) and makes the answer exact.
+    /// Solves the LP with clarabel (P = 0, nonnegative cone, verbose off)
+    /// and makes the answer trustworthy.
     ///
-    /// Attempts, in turn, until one gives a verdict: gap and feasibility
-    /// tolerances 1e-10; the same without equilibration; with a shorter
-    /// step (max_step_fraction 0.95); clarabel's default tolerances 1e-8.
-    /// A verdict is infeasible or unbounded as clarabel reports it, or a
-    /// (possibly "almost") solved point that passes [`LpProblem::kkt_ok`].
-    ///
-    /// A solved point is then certified ([`LpProblem::certify`]): gamma is
-    /// raised just enough to make x feasible, and kept when it is within
-    /// 1e-9 (relative) of the dual bound. Otherwise it is polished into an
-    /// exact optimal vertex by the simplex method ([`LpProblem::polish`]):
-    /// these LPs can be so ill-conditioned that a residual of 1e-10 moves
-    /// gamma by 1e-4 (seen on the shipped mass-spring grid at gamma ~ 2500).
+    /// Each attempt ([`ATTEMPTS`]: tolerances 1e-10 on the rows as
+    /// assembled, then rows scaled to unit norm, no equilibration, a shorter
+    /// step, and clarabel's default 1e-8) gives a verdict or not. Infeasible
+    /// and unbounded are taken as clarabel reports them. A (possibly
+    /// "almost") solved point is certified ([`LpProblem::certify`]): gamma
+    /// is raised just enough to make x feasible and kept when within 1e-8
+    /// (relative) of the dual bound; otherwise it is polished into an exact
+    /// optimal vertex by the simplex method ([`LpProblem::polish`]). These
+    /// LPs can be so ill-conditioned that a residual of 1e-10 moves gamma
+    /// by 1e-4 (seen on the shipped mass-spring grid at gamma ~ 2500, and
+    /// by 7e-5 at gamma = 0.467). When no attempt is certified, the
+    /// narrowest certificate is accepted if below 1e-6, else the status is
+    /// `numerical`.
     pub fn solve(&self) -> LpSolution {
         let mut iterations = 0;
         let mut last = LpSolution::unsolved(SolveStatus::Numerical);
-        for (tol, variant) in [
-            (1e-10, Variant::Default),
-            (1e-10, Variant::NoEquilibration),
-            (1e-10, Variant::ShortStep),
-            (1e-8, Variant::Default),
-        ] {
-            let sol = self.solve_with(tol, variant);
+        let mut best: Option<(LpSolution, f64)> = None;
+        for attempt in ATTEMPTS {
+            let (sol, width) = self.solve_with(attempt);
             iterations += sol.iterations;
-            let clean = matches!(
-                sol.status,
-                SolveStatus::Solved | SolveStatus::Infeasible | SolveStatus::Unbounded
-            );
-            last = LpSolution { iterations, ..sol };
-            if clean {
-                break;
+            match sol.status {
+                SolveStatus::Infeasible | SolveStatus::Unbounded => {
+                    return LpSolution { iterations, ..sol };
+                }
+                SolveStatus::Solved if width <= CERTIFIED => {
+                    return LpSolution { iterations, ..sol };
+                }
+                SolveStatus::Solved => {
+                    if best.as_ref().is_none_or(|(_, w)| width < *w) {
+                        best = Some((sol, width));
+                    }
+                }
+                _ => last = sol,
             }
         }
-        last
+        match best {
+            // a feasible design whose gamma is within 1e-6 of the optimum
+            Some((sol, width)) if width <= 1e-6 => LpSolution { iterations, ..sol },
+            _ => LpSolution {
+                iterations,
+                ..LpSolution::unsolved(if last.status == SolveStatus::Solved {
+                    SolveStatus::Numerical
+                } else {
+                    last.status
+                })
+            },
+        }
     }
 
     /// KKT conditions of `min gamma s.t. A x <= b` at (x, z), relative to
@@ -259,11 +273,14 @@ impl LpProblem {
         }
     }
 
-    fn solve_with(&self, tol: f64, variant: Variant) -> LpSolution {
+    /// One clarabel attempt; a solved answer comes with the relative width
+    /// of its certificate (0 for a polished vertex).
+    fn solve_with(&self, attempt: Attempt) -> (LpSolution, f64) {
+        let tol = attempt.tol;
         let n = self.n_var;
         let m = self.n_rows();
         if m == 0 {
-            return LpSolution::unsolved(SolveStatus::Unbounded);
+            return (LpSolution::unsolved(SolveStatus::Unbounded), f64::INFINITY);
         }
         // Rows scaled to unit infinity norm (the solution is unchanged; the
         // duals are scaled back below): the step coefficients of a row can
@@ -272,7 +289,11 @@ impl LpProblem {
         let scale: Vec<f64> = (0..m)
             .map(|i| {
                 let r = self.row(i).iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-                if r > 0.0 { 1.0 / r } else { 1.0 }
+                if r > 0.0 && attempt.scale_rows {
+                    1.0 / r
+                } else {
+                    1.0
+                }
             })
             .collect();
         let b: Vec<f64> = self.b.iter().zip(&scale).map(|(b, s)| b * s).collect();
@@ -302,29 +323,22 @@ impl LpProblem {
             .tol_gap_abs(tol)
             .tol_gap_rel(tol)
             .tol_feas(tol);
-        match variant {
-            Variant::Default => {}
-            Variant::ShortStep => {
-                bld.max_step_fraction(0.95);
-            }
-            Variant::NoEquilibration => {
-                bld.equilibrate_enable(false);
-            }
+        if !attempt.equilibrate {
+            bld.equilibrate_enable(false);
+        }
+        if attempt.short_step {
+            bld.max_step_fraction(0.95);
         }
         let settings = bld.build().expect("valid clarabel settings");
         let mut solver = match DefaultSolver::new(&p, &c, &a, &b, &cones, settings) {
             Ok(s) => s,
-            Err(_) => return LpSolution::unsolved(SolveStatus::Numerical),
+            Err(_) => return (LpSolution::unsolved(SolveStatus::Numerical), f64::INFINITY),
         };
         solver.solve();
         let sol = &solver.solution;
         let unscaled_z: Vec<f64> = sol.z.iter().zip(&scale).map(|(z, s)| z * s).collect();
         let status = match sol.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved
-                if self.kkt_ok(&sol.x, &unscaled_z) =>
-            {
-                SolveStatus::Solved
-            }
+            SolverStatus::Solved | SolverStatus::AlmostSolved => SolveStatus::Solved,
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
                 SolveStatus::Infeasible
             }
@@ -335,37 +349,47 @@ impl LpProblem {
             _ => SolveStatus::Numerical,
         };
         if status != SolveStatus::Solved {
-            return LpSolution {
+            let unsolved = LpSolution {
                 iterations: sol.iterations,
                 ..LpSolution::unsolved(status)
             };
+            return (unsolved, f64::INFINITY);
         }
-        let (x, duals) = match self.certify(&sol.x, &unscaled_z) {
-            Some((x_feasible, lower))
-                if x_feasible[n - 1] - lower <= 1e-9 * lower.abs().max(1.0) =>
-            {
-                (x_feasible, unscaled_z)
+        // (x, z): certified near the dual bound, else an exact vertex, else
+        // the feasible point with the width of its certificate
+        let cert = self.certify(&sol.x, &unscaled_z);
+        let width = |xf: &[f64], lower: f64| (xf[n - 1] - lower).max(0.0) / lower.abs().max(1.0);
+        let (x, duals, w) = match cert {
+            Some((xf, lower)) if width(&xf, lower) <= CERTIFIED => {
+                let w = width(&xf, lower);
+                (xf, unscaled_z, w)
             }
-            cert => self
-                .polish(&sol.x, &unscaled_z)
-                .unwrap_or_else(|| match cert {
-                    Some((x_feasible, _)) => (x_feasible, unscaled_z),
-                    None => (sol.x.clone(), unscaled_z),
-                }),
+            cert => match self.polish(&sol.x, &unscaled_z) {
+                Some((x, z)) => (x, z, 0.0),
+                None => match cert {
+                    Some((xf, lower)) => {
+                        let w = width(&xf, lower);
+                        (xf, unscaled_z, w)
+                    }
+                    None => (sol.x.clone(), unscaled_z, f64::INFINITY),
+                },
+            },
         };
-        LpSolution {
+        let solved = LpSolution {
             status,
             gamma: Some(x[n - 1]),
             q: x[..n - 1].to_vec(),
             duals,
             iterations: sol.iterations,
-        }
+        };
+        (solved, w)
     }
 
     /// Bounds the optimum from an interior-point answer (x, z): returns a
     /// feasible point, x with gamma raised just enough to absorb every row
-    /// violation (an upper bound on gamma*), and the dual bound `-b'z`
-    /// (a lower bound, by weak duality, for z >= 0 with A'z = -e_gamma).
+    /// violation (an upper bound on gamma*), and the dual bound
+    /// `-b'z - |A'z + e_gamma|inf |x|1` (weak duality, with the dual
+    /// residual charged against an estimate of |x*|1).
     /// None when a hard row (gamma coefficient 0) is violated by more than
     /// 1e-12 relative, so that raising gamma cannot make x feasible.
     pub fn certify(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, f64)> {
@@ -392,12 +416,26 @@ impl LpProblem {
         // one ulp of slack on top, so that the raised point is feasible in
         // floating point too
         xf[n - 1] += raise * (1.0 + 1e-12) + f64::EPSILON * xf[n - 1].abs();
+        // gamma* = c'x* >= -b'z + r'x* with r = c + A'z for z >= 0 and
+        // any feasible x*; |r'x*| is bounded by |r|inf |x*|1, with |x*|1
+        // estimated by the near-optimal point's
+        let mut r = vec![0.0; n];
+        r[n - 1] = 1.0;
+        for (i, zi) in z.iter().enumerate() {
+            let zi = zi.max(0.0);
+            for (rj, a) in r.iter_mut().zip(self.row(i)) {
+                *rj += a * zi;
+            }
+        }
+        let r_inf = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let x1: f64 = xf.iter().map(|v| v.abs()).sum();
         let lower: f64 = -self
             .b
             .iter()
             .zip(z)
             .map(|(b, z)| b * z.max(0.0))
-            .sum::<f64>();
+            .sum::<f64>()
+            - r_inf * x1;
         Some((xf, lower))
     }
 
@@ -602,13 +640,53 @@ pub struct KktResiduals {
     pub dual_sign: f64,
 }
 
-/// clarabel settings tried in turn by [`LpProblem::solve`].
+/// A certificate narrower than this (relative) makes an answer final.
+const CERTIFIED: f64 = 1e-8;
+
+/// One way of calling clarabel.
 #[derive(Debug, Clone, Copy)]
-enum Variant {
-    Default,
-    ShortStep,
-    NoEquilibration,
+struct Attempt {
+    tol: f64,
+    scale_rows: bool,
+    equilibrate: bool,
+    short_step: bool,
 }
+
+/// The attempts of [`LpProblem::solve`], in order: the rows as assembled
+/// (fastest on the shipped grids), rows scaled to unit norm, no
+/// equilibration, a shorter step, and clarabel's default tolerance.
+const ATTEMPTS: [Attempt; 5] = [
+    Attempt {
+        tol: 1e-10,
+        scale_rows: false,
+        equilibrate: true,
+        short_step: false,
+    },
+    Attempt {
+        tol: 1e-10,
+        scale_rows: true,
+        equilibrate: true,
+        short_step: false,
+    },
+    Attempt {
+        tol: 1e-10,
+        scale_rows: false,
+        equilibrate: false,
+        short_step: false,
+    },
+    Attempt {
+        tol: 1e-10,
+        scale_rows: true,
+        equilibrate: true,
+        short_step: true,
+    },
+    Attempt {
+        tol: 1e-8,
+        scale_rows: false,
+        equilibrate: true,
+        short_step: false,
+    },
+];
 
 fn sign(side: Side) -> f64 {
     match side {

@@ -1,0 +1,565 @@
+//! `qsweep run`, `plan` and `merge` through the binary, on temporary
+//! directories.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn qsweep() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_qsweep"))
+}
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn sweep(name: &str) -> PathBuf {
+    root().join("sweeps").join(format!("{name}.toml"))
+}
+
+/// A small tank sweep (24 designs) for the fault tests.
+fn small_sweep(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(sweep("double_tank")).unwrap();
+    let base = &text[..text.find("[sweep]").unwrap()];
+    let p = dir.join("small.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "{base}[sweep]\nsettle_time = [20, 25, 30]\nsteady_error = [0.01, 0.02]\nactuator_limit = {{ values = [1.5, 2], sets = [\"d->u.upper\", \"n->u.upper\"] }}\nq_order = [5, 10]\n"
+        ),
+    )
+    .unwrap();
+    p
+}
+
+fn run(args: &[&str], sweep: &Path, out: &Path) -> Output {
+    qsweep()
+        .arg("run")
+        .arg(sweep)
+        .arg("--out")
+        .arg(out)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "exit {:?}: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap()
+}
+
+struct Row {
+    values: Vec<f64>,
+    status: String,
+    gamma: Option<f64>,
+    feasible: bool,
+}
+
+fn rows(csv_path: &Path) -> (Vec<String>, Vec<Row>) {
+    let mut r = csv::Reader::from_path(csv_path).unwrap();
+    let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let naxes = h.len() - 7;
+    let mut out = Vec::new();
+    for (i, rec) in r.records().enumerate() {
+        let rec = rec.unwrap();
+        assert_eq!(rec[0].parse::<usize>().unwrap(), i, "design_id order");
+        out.push(Row {
+            values: (1..=naxes).map(|k| rec[k].parse().unwrap()).collect(),
+            status: rec[naxes + 1].to_string(),
+            gamma: rec[naxes + 2].parse().ok(),
+            feasible: &rec[naxes + 3] == "true",
+        });
+    }
+    (h[1..=naxes].to_vec(), out)
+}
+
+/// gamma is non-increasing along every loosening axis (a larger settle
+/// time, steady error, actuator limit or Q order), within 1e-7 relative,
+/// and `feasible` agrees with gamma.
+fn check_monotone(csv_path: &Path) {
+    let (axes, rows) = rows(csv_path);
+    let n = axes.len();
+    let mut sizes = vec![0usize; n];
+    for (k, size) in sizes.iter_mut().enumerate() {
+        let mut v: Vec<f64> = rows.iter().map(|r| r.values[k]).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        *size = v.len();
+    }
+    let mut strides = vec![1usize; n];
+    for k in (0..n - 1).rev() {
+        strides[k] = strides[k + 1] * sizes[k + 1];
+    }
+    assert_eq!(rows.len(), strides[0] * sizes[0]);
+    let mut checked = 0;
+    for (id, r) in rows.iter().enumerate() {
+        if let Some(g) = r.gamma {
+            assert_eq!(
+                r.feasible,
+                r.status == "solved" && g <= 1.0 + 1e-7,
+                "design {id}"
+            );
+        } else {
+            assert!(!r.feasible);
+        }
+        for k in 0..n {
+            let idx = (id / strides[k]) % sizes[k];
+            if idx + 1 == sizes[k] {
+                continue;
+            }
+            let next = &rows[id + strides[k]];
+            assert!(next.values[k] > r.values[k]);
+            if let (Some(a), Some(b)) = (r.gamma, next.gamma) {
+                assert!(
+                    b <= a + 1e-7 * a.abs().max(1.0),
+                    "{}: design {id} gamma {a} -> design {} gamma {b}",
+                    axes[k],
+                    id + strides[k]
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > rows.len(), "too few comparisons: {checked}");
+}
+
+/// The shipped sweeps: monotone, identical for 1 and 2 threads, and in
+/// agreement with the committed results (status, feasibility, gamma).
+#[test]
+fn shipped_sweeps_are_monotone_thread_independent_and_match_results() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["mass_spring", "double_tank"] {
+        let two = dir.path().join(format!("{name}-2"));
+        ok(&run(&["--threads", "2", "--quiet"], &sweep(name), &two));
+        check_monotone(&two.join("designs.csv"));
+        if name == "mass_spring" {
+            let one = dir.path().join(format!("{name}-1"));
+            ok(&run(&["--threads", "1", "--quiet"], &sweep(name), &one));
+            assert!(
+                read(&one.join("designs.csv")) == read(&two.join("designs.csv")),
+                "designs.csv differs between 1 and 2 threads"
+            );
+        }
+        let (_, new) = rows(&two.join("designs.csv"));
+        let (_, old) = rows(&root().join("results").join(name).join("designs.csv"));
+        assert_eq!(new.len(), old.len());
+        for (i, (a, b)) in new.iter().zip(&old).enumerate() {
+            assert_eq!(a.status, b.status, "{name} design {i}");
+            assert_eq!(a.feasible, b.feasible, "{name} design {i}");
+            if let (Some(x), Some(y)) = (a.gamma, b.gamma) {
+                assert!(
+                    (x - y).abs() <= 1e-7 * y.abs().max(1.0),
+                    "{name} design {i}: {x} vs {y}"
+                );
+            }
+        }
+        let meta: serde_json::Value = serde_json::from_slice(&read(&two.join("run.json"))).unwrap();
+        assert_eq!(meta["complete"], true);
+        assert_eq!(meta["finished"], meta["designs"]);
+    }
+}
+
+#[test]
+fn plan_prints_axes_in_expansion_order_and_counts() {
+    let o = qsweep()
+        .arg("plan")
+        .arg(sweep("mass_spring"))
+        .output()
+        .unwrap();
+    ok(&o);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.starts_with("mass_spring: 2744 designs"), "{s}");
+    let order: Vec<usize> = ["settle_time", "steady_error", "actuator_limit", "q_order"]
+        .iter()
+        .map(|a| s.find(&format!("    {a} ")).unwrap())
+        .collect();
+    assert!(order.windows(2).all(|w| w[0] < w[1]), "{s}");
+    assert!(s.contains("14 values: 0.3, 0.35, ..., 0.95"), "{s}");
+    let o = qsweep()
+        .arg("plan")
+        .arg(sweep("double_tank"))
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.starts_with("double_tank: 2400 designs"), "{s}");
+    assert!(s.contains("sets d->u.upper, n->u.upper"), "{s}");
+}
+
+#[test]
+fn rows_follow_row_major_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = small_sweep(dir.path());
+    let out = dir.path().join("o");
+    ok(&run(&["--quiet"], &sw, &out));
+    let (axes, rows) = rows(&out.join("designs.csv"));
+    assert_eq!(
+        axes,
+        ["settle_time", "steady_error", "actuator_limit", "q_order"]
+    );
+    assert_eq!(rows.len(), 24);
+    // the last axis fastest
+    assert_eq!(rows[0].values, [20.0, 0.01, 1.5, 5.0]);
+    assert_eq!(rows[1].values, [20.0, 0.01, 1.5, 10.0]);
+    assert_eq!(rows[2].values, [20.0, 0.01, 2.0, 5.0]);
+    assert_eq!(rows[4].values, [20.0, 0.02, 1.5, 5.0]);
+    assert_eq!(rows[8].values, [25.0, 0.01, 1.5, 5.0]);
+    assert_eq!(rows[23].values, [30.0, 0.02, 2.0, 10.0]);
+}
+
+#[test]
+fn existing_results_are_not_overwritten_without_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = small_sweep(dir.path());
+    let out = dir.path().join("o");
+    ok(&run(&["--quiet"], &sw, &out));
+    let before = read(&out.join("designs.csv"));
+    let o = run(&["--quiet"], &sw, &out);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+    assert_eq!(read(&out.join("designs.csv")), before);
+    ok(&run(&["--quiet", "--force"], &sw, &out));
+    assert_eq!(read(&out.join("designs.csv")), before);
+}
+
+/// An interrupted run, cut at any byte (a torn last line included), is
+/// completed by --resume into the same bytes as an uninterrupted run.
+#[test]
+fn resume_after_a_cut_at_any_point_equals_the_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = small_sweep(dir.path());
+    let full = dir.path().join("full");
+    ok(&run(&["--quiet"], &sw, &full));
+    let want = read(&full.join("designs.csv"));
+    let json = read(&full.join("run.json"));
+    let header_len = want.iter().position(|b| *b == b'\n').unwrap() + 1;
+    let cuts = [
+        0,
+        header_len - 3,
+        header_len,
+        header_len + 1,
+        want.len() / 3,
+        want.len() / 2 + 7,
+        want.len() - 1,
+        want.len(),
+    ];
+    for cut in cuts {
+        let out = dir.path().join(format!("cut{cut}"));
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join("designs.csv"), &want[..cut]).unwrap();
+        let mut meta: serde_json::Value = serde_json::from_slice(&json).unwrap();
+        meta["complete"] = serde_json::Value::Bool(false);
+        std::fs::write(out.join("run.json"), serde_json::to_vec(&meta).unwrap()).unwrap();
+        ok(&run(&["--quiet", "--resume"], &sw, &out));
+        assert!(read(&out.join("designs.csv")) == want, "cut at byte {cut}");
+    }
+}
+
+#[test]
+fn resume_refuses_a_changed_sweep() {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = small_sweep(dir.path());
+    let out = dir.path().join("o");
+    ok(&run(&["--quiet"], &sw, &out));
+    let text = std::fs::read_to_string(&sw).unwrap();
+    std::fs::write(&sw, text.replace("q_order = [5, 10]", "q_order = [5, 11]")).unwrap();
+    let o = run(&["--quiet", "--resume"], &sw, &out);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("sweep file changed"));
+}
+
+/// The uninterrupted shipped tank sweep, run once for the tests that
+/// compare against it.
+fn full_tank_run() -> &'static [u8] {
+    static FULL: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    FULL.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let full = dir.path().join("full");
+        ok(&run(&["--quiet"], &sweep("double_tank"), &full));
+        read(&full.join("designs.csv"))
+    })
+}
+
+#[cfg(unix)]
+fn interrupt_and_resume(signal: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = sweep("double_tank");
+    let out = dir.path().join("cut");
+    let mut child = qsweep()
+        .arg("run")
+        .arg(&sw)
+        .arg("--out")
+        .arg(&out)
+        .args(["--quiet", "--threads", "2"])
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    let status = child.wait().unwrap();
+    if signal == "-INT" {
+        assert_eq!(status.code(), Some(130), "Ctrl-C exits 130 after flushing");
+        let meta: serde_json::Value = serde_json::from_slice(&read(&out.join("run.json"))).unwrap();
+        assert_eq!(meta["complete"], false);
+    }
+    ok(&run(&["--quiet", "--resume"], &sw, &out));
+    assert!(
+        read(&out.join("designs.csv")) == full_tank_run(),
+        "resumed run after {signal} differs"
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_then_resume_equals_the_uninterrupted_run() {
+    interrupt_and_resume("-INT");
+}
+
+#[cfg(unix)]
+#[test]
+fn kill_9_then_resume_equals_the_uninterrupted_run() {
+    interrupt_and_resume("-KILL");
+}
+
+#[test]
+fn shards_merge_into_the_single_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = small_sweep(dir.path());
+    let single = dir.path().join("single");
+    ok(&run(&["--quiet"], &sw, &single));
+    let parts = dir.path().join("parts");
+    for k in 1..=3 {
+        ok(&run(
+            &["--quiet", "--shard", &format!("{k}/3")],
+            &sw,
+            &parts,
+        ));
+    }
+    let merged = dir.path().join("merged");
+    let o = qsweep()
+        .arg("merge")
+        .arg(&parts)
+        .arg("--out")
+        .arg(&merged)
+        .output()
+        .unwrap();
+    ok(&o);
+    assert!(read(&merged.join("designs.csv")) == read(&single.join("designs.csv")));
+
+    // a missing part
+    let two = dir.path().join("two");
+    std::fs::create_dir_all(&two).unwrap();
+    for k in [1, 2] {
+        for f in [
+            format!("designs.part-{k}-of-3.csv"),
+            format!("run.part-{k}-of-3.json"),
+        ] {
+            std::fs::copy(parts.join(&f), two.join(&f)).unwrap();
+        }
+    }
+    let o = qsweep()
+        .arg("merge")
+        .arg(&two)
+        .arg("--out")
+        .arg(dir.path().join("m2"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("shard 3/3 is missing"));
+    assert!(!dir.path().join("m2").join("designs.csv").exists());
+
+    // a duplicated part (the same part in two directories)
+    let o = qsweep()
+        .arg("merge")
+        .arg(&parts)
+        .arg(&two)
+        .arg("--out")
+        .arg(dir.path().join("m3"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("given 2 times"));
+
+    // a part file with a duplicated row
+    let dup = dir.path().join("dup");
+    std::fs::create_dir_all(&dup).unwrap();
+    for k in 1..=3 {
+        for f in [
+            format!("designs.part-{k}-of-3.csv"),
+            format!("run.part-{k}-of-3.json"),
+        ] {
+            std::fs::copy(parts.join(&f), dup.join(&f)).unwrap();
+        }
+    }
+    let p1 = dup.join("designs.part-1-of-3.csv");
+    let mut bytes = read(&p1);
+    let last_line_start = bytes[..bytes.len() - 1]
+        .iter()
+        .rposition(|b| *b == b'\n')
+        .unwrap()
+        + 1;
+    let last = bytes[last_line_start..].to_vec();
+    bytes.extend_from_slice(&last);
+    std::fs::write(&p1, bytes).unwrap();
+    let o = qsweep()
+        .arg("merge")
+        .arg(&dup)
+        .arg("--out")
+        .arg(dir.path().join("m4"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("more than once"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+
+    // a part of another sweep
+    let other = dir.path().join("other.toml");
+    let text = std::fs::read_to_string(&sw).unwrap();
+    std::fs::write(&other, format!("{text}\n# another sweep\n")).unwrap();
+    let mixed = dir.path().join("mixed");
+    for k in [1, 2] {
+        ok(&run(
+            &["--quiet", "--shard", &format!("{k}/3")],
+            &sw,
+            &mixed,
+        ));
+    }
+    ok(&run(&["--quiet", "--shard", "3/3"], &other, &mixed));
+    let o = qsweep()
+        .arg("merge")
+        .arg(&mixed)
+        .arg("--out")
+        .arg(dir.path().join("m5"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("another sweep"));
+}
+
+#[test]
+fn slurm_environment_selects_the_shard() {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = small_sweep(dir.path());
+    let out = dir.path().join("o");
+    let o = qsweep()
+        .arg("run")
+        .arg(&sw)
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .env("SLURM_ARRAY_TASK_ID", "2")
+        .env("SLURM_ARRAY_TASK_COUNT", "3")
+        .env("SLURM_ARRAY_TASK_MIN", "1")
+        .output()
+        .unwrap();
+    ok(&o);
+    let text = std::fs::read_to_string(out.join("designs.part-2-of-3.csv")).unwrap();
+    let ids: Vec<u64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(ids, vec![1, 4, 7, 10, 13, 16, 19, 22]);
+}
+
+/// Bad sweep input: exit code 2, one line naming the file and the key,
+/// nothing written.
+#[test]
+fn bad_sweeps_are_one_line_errors_with_exit_code_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = small_sweep(dir.path());
+    let text = std::fs::read_to_string(&sw).unwrap();
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "unknown axis key",
+            text.replace("values = [1.5, 2]", "vals = [1.5, 2]"),
+            "sweep.actuator_limit.vals",
+        ),
+        (
+            "wrong type",
+            text.replace("q_order = [5, 10]", "q_order = \"5\""),
+            "sweep.q_order",
+        ),
+        (
+            "empty axis",
+            text.replace("q_order = [5, 10]", "q_order = []"),
+            "sweep.q_order",
+        ),
+        (
+            "zero step",
+            text.replace(
+                "settle_time = [20, 25, 30]",
+                "settle_time = { start = 20, stop = 30, step = 0 }",
+            ),
+            "sweep.settle_time.step",
+        ),
+        (
+            "negative step",
+            text.replace(
+                "settle_time = [20, 25, 30]",
+                "settle_time = { start = 20, stop = 30, step = -1 }",
+            ),
+            "sweep.settle_time.step",
+        ),
+        (
+            "axis naming no field",
+            text.replace("q_order = [5, 10]", "q_order = [5, 10]\nwidth = [1, 2]"),
+            "sweep.width",
+        ),
+        (
+            "field of no bound",
+            text.replace(
+                "sets = [\"d->u.upper\", \"n->u.upper\"]",
+                "sets = [\"d->u.limit\"]",
+            ),
+            "sweep.actuator_limit.sets",
+        ),
+        (
+            "fractional order",
+            text.replace("q_order = [5, 10]", "q_order = [5, 10.5]"),
+            "sweep.q_order",
+        ),
+        (
+            "negative steady error",
+            text.replace(
+                "steady_error = [0.01, 0.02]",
+                "steady_error = [-0.01, 0.02]",
+            ),
+            "sweep.steady_error",
+        ),
+        (
+            "bad name",
+            text.replace("name = \"double_tank\"", "name = \"../up\""),
+            "name",
+        ),
+    ];
+    for (what, t, key) in cases {
+        let file = dir.path().join("bad.toml");
+        std::fs::write(&file, &t).unwrap();
+        let out = dir.path().join("out");
+        let o = run(&["--quiet"], &file, &out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{what}: {err}");
+        assert!(err.contains("bad.toml"), "{what}: {err}");
+        assert!(err.contains(key), "{what}: expected {key} in {err}");
+        assert!(!out.exists(), "{what}: output written");
+    }
+    // the cap on the grid size names the count
+    let out = dir.path().join("out");
+    let o = run(&["--quiet", "--max-designs", "10"], &sw, &out);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("24 designs"));
+    assert!(!out.exists());
+}
