@@ -246,16 +246,20 @@ impl DesignSpec {
                 if issue.invalid_spec && allow_invalid_spec {
                     continue;
                 }
-                let key = format!(
-                    "bounds.{}.{}.{}",
-                    quote_key(&b.label),
-                    kind_key(&b.bound),
-                    issue.field
-                );
-                return Err(SpecError::new(&self.file, key, issue.message));
+                return Err(self.bound_error(b, issue));
             }
         }
         Ok(())
+    }
+
+    fn bound_error(&self, b: &PairSpec, issue: crate::core::bounds::BoundIssue) -> SpecError {
+        let key = format!(
+            "bounds.{}.{}.{}",
+            quote_key(&b.label),
+            kind_key(&b.bound),
+            issue.field
+        );
+        SpecError::new(&self.file, key, issue.message)
     }
 
     fn check_fields(&self) -> Result<(), SpecError> {
@@ -297,13 +301,7 @@ impl DesignSpec {
             if let Err(issue) = b.bound.validate(self.horizon)
                 && !issue.invalid_spec
             {
-                let key = format!(
-                    "bounds.{}.{}.{}",
-                    quote_key(&b.label),
-                    kind_key(&b.bound),
-                    issue.field
-                );
-                return Err(SpecError::new(&self.file, key, issue.message));
+                return Err(self.bound_error(b, issue));
             }
         }
         Ok(())
@@ -467,7 +465,9 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
-fn quote_key(k: &str) -> String {
+/// A TOML key as written in a dotted path: bare when it can be, quoted
+/// otherwise.
+pub(crate) fn quote_key(k: &str) -> String {
     if !k.is_empty()
         && k.chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
@@ -478,7 +478,8 @@ fn quote_key(k: &str) -> String {
     }
 }
 
-fn type_name(v: &Value) -> &'static str {
+/// "a string", "an integer", ... for error messages.
+pub(crate) fn type_name(v: &Value) -> &'static str {
     match v {
         Value::String(_) => "a string",
         Value::Integer(_) => "an integer",

@@ -6,7 +6,9 @@ use toml::{Table, Value};
 use crate::core::bounds::BoundSpec;
 use crate::core::design::DesignPoint;
 use crate::core::lp::SteadyState;
-use crate::spec::{DesignSpec, MAX_SAMPLES, SpecError, SteadyStateMode};
+use crate::spec::{
+    DesignSpec, MAX_SAMPLES, SpecError, SteadyStateMode, quote_key as quote, type_name,
+};
 
 /// Grids larger than this are refused unless `--max-designs` says otherwise.
 pub const DEFAULT_MAX_DESIGNS: u64 = 10_000_000;
@@ -698,28 +700,6 @@ pub fn range_count(start: f64, stop: f64, count: usize) -> Vec<f64> {
             round_to(x, d)
         })
         .collect()
-}
-
-fn quote(k: &str) -> String {
-    if k.chars()
-        .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-    {
-        k.to_string()
-    } else {
-        format!("\"{k}\"")
-    }
-}
-
-fn type_name(v: &Value) -> &'static str {
-    match v {
-        Value::String(_) => "a string",
-        Value::Integer(_) => "an integer",
-        Value::Float(_) => "a float",
-        Value::Boolean(_) => "a boolean",
-        Value::Datetime(_) => "a datetime",
-        Value::Array(_) => "an array",
-        Value::Table(_) => "a table",
-    }
 }
 
 #[cfg(test)]
