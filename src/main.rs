@@ -10,10 +10,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use qsweep::batch::RunError;
+use qsweep::batch::frontier::{FrontierSpec, run_frontier};
 use qsweep::batch::grid::{DEFAULT_MAX_DESIGNS, Grid};
 use qsweep::batch::merge::merge;
 use qsweep::batch::runner::{Progress, RunConfig, Shard, run_sweep};
+use qsweep::batch::{RunError, atomic_write, content_hash};
 use qsweep::report::{DesignError, DesignOutcome};
 use qsweep::spec::{DesignSpec, SpecError, parse_set_value};
 
@@ -58,6 +59,9 @@ enum Command {
         /// Print the plan and stop.
         #[arg(long)]
         dry_run: bool,
+        /// Compute only the frontier of the [frontier] table, not the grid.
+        #[arg(long)]
+        frontier_only: bool,
         /// No progress bar and no summary.
         #[arg(long, short)]
         quiet: bool,
@@ -179,6 +183,31 @@ impl Progress for Bar {
     }
 }
 
+/// Adds the frontier's figures to run.json (written atomically), creating
+/// a minimal one for a frontier-only run.
+fn add_to_run_json(
+    path: &std::path::Path,
+    spec: &DesignSpec,
+    bytes: &[u8],
+    frontier: serde_json::Value,
+) -> Result<(), RunError> {
+    let mut meta: serde_json::Value = std::fs::read(path)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or_else(|| {
+            serde_json::json!({
+                "tool": format!("qsweep {}", env!("CARGO_PKG_VERSION")),
+                "sweep_file": spec.file,
+                "sweep_hash": content_hash(bytes),
+                "name": spec.name,
+            })
+        });
+    meta["frontier"] = frontier;
+    let mut b = serde_json::to_vec_pretty(&meta).expect("json");
+    b.push(b'\n');
+    atomic_write(path, &b)
+}
+
 fn shard_from_env() -> Result<Option<Shard>, Failure> {
     let var = |k: &str| {
         std::env::var(k)
@@ -227,6 +256,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             shard,
             max_designs,
             dry_run,
+            frontier_only,
             quiet,
         } => {
             let bytes = std::fs::read(&sweep).map_err(|e| {
@@ -240,6 +270,15 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             let spec = DesignSpec::from_str(&text, &sweep.display().to_string())?;
             spec.validate(true)?;
             let grid = Grid::new(&spec, max_designs)?;
+            let frontier = FrontierSpec::new(&spec, &grid)?;
+            if frontier_only && frontier.is_none() {
+                return Err(SpecError::new(
+                    &spec.file,
+                    "frontier",
+                    "--frontier-only needs a [frontier] table",
+                )
+                .into());
+            }
             let shard = match shard {
                 Some(s) => Some(Shard::parse(&s).ok_or_else(|| Failure {
                     code: 2,
@@ -283,38 +322,86 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                 );
                 b
             };
-            let summary = run_sweep(&spec, &bytes, &grid, &cfg, &Bar(bar), &STOP)?;
-            if !quiet {
-                let counts: Vec<String> = summary
+            if !frontier_only {
+                let summary = run_sweep(&spec, &bytes, &grid, &cfg, &Bar(bar), &STOP)?;
+                if !quiet {
+                    let counts: Vec<String> = summary
+                        .counts
+                        .iter()
+                        .map(|(s, n)| format!("{n} {s}"))
+                        .collect();
+                    let now = summary.finished - summary.resumed_from;
+                    sayln!(
+                        "{}: {} of {} designs ({}), {} feasible; {} solved now in {:.2} s ({:.0} designs/s, {} threads)",
+                        spec.name,
+                        summary.finished,
+                        summary.total,
+                        counts.join(", "),
+                        summary.feasible,
+                        now,
+                        summary.wall_seconds,
+                        now as f64 / summary.wall_seconds.max(1e-9),
+                        summary.threads
+                    );
+                    sayln!(
+                        "  wrote {} and {}",
+                        summary.csv.display(),
+                        summary.json.display()
+                    );
+                }
+                if summary.interrupted {
+                    eprintln!(
+                        "qsweep: interrupted after {} of {} designs; continue with --resume",
+                        summary.finished, summary.total
+                    );
+                    return Ok(130);
+                }
+            }
+            if let Some(fs) = frontier {
+                if shard.is_some() {
+                    if !quiet {
+                        eprintln!(
+                            "qsweep: a shard does not compute the frontier; run with --frontier-only once"
+                        );
+                    }
+                    return Ok(0);
+                }
+                let f = run_frontier(
+                    &spec,
+                    &grid,
+                    &fs,
+                    &cfg.out_dir,
+                    threads,
+                    force || resume || !frontier_only,
+                )?;
+                let counts: Vec<String> = f
                     .counts
                     .iter()
-                    .map(|(s, n)| format!("{n} {s}"))
+                    .map(|(v, n)| format!("{n} {}", v.as_str()))
                     .collect();
-                let now = summary.finished - summary.resumed_from;
-                sayln!(
-                    "{}: {} of {} designs ({}), {} feasible; {} solved now in {:.2} s ({:.0} designs/s, {} threads)",
-                    spec.name,
-                    summary.finished,
-                    summary.total,
-                    counts.join(", "),
-                    summary.feasible,
-                    now,
-                    summary.wall_seconds,
-                    now as f64 / summary.wall_seconds.max(1e-9),
-                    summary.threads
-                );
-                sayln!(
-                    "  wrote {} and {}",
-                    summary.csv.display(),
-                    summary.json.display()
-                );
-            }
-            if summary.interrupted {
-                eprintln!(
-                    "qsweep: interrupted after {} of {} designs; continue with --resume",
-                    summary.finished, summary.total
-                );
-                return Ok(130);
+                let info = serde_json::json!({
+                    "minimize": fs.name(&grid),
+                    "combinations": f.rows,
+                    "verdicts": f.counts.iter().map(|(v, n)| (v.as_str().to_string(), serde_json::json!(n))).collect::<serde_json::Map<_, _>>(),
+                    "lps": f.lps,
+                    "grid_lps": f.grid_lps,
+                    "lp_ratio": f.lps as f64 / f.grid_lps.max(1) as f64,
+                    "wall_time_s": f.wall_seconds,
+                });
+                add_to_run_json(&cfg.out_dir.join("run.json"), &spec, &bytes, info)?;
+                if !quiet {
+                    sayln!(
+                        "  frontier of {} over {} combinations: {}; {} LPs ({:.0} % of the {} of the full grid) in {:.2} s",
+                        fs.name(&grid),
+                        f.rows,
+                        counts.join(", "),
+                        f.lps,
+                        100.0 * f.lps as f64 / f.grid_lps.max(1) as f64,
+                        f.grid_lps,
+                        f.wall_seconds
+                    );
+                    sayln!("  wrote {}", f.csv.display());
+                }
             }
             Ok(0)
         }

@@ -147,6 +147,7 @@ fn shipped_sweeps_are_monotone_thread_independent_and_match_results() {
                 "designs.csv differs between 1 and 2 threads"
             );
         }
+        check_frontier_against_grid(&two, if name == "mass_spring" { 0.05 } else { 1.0 });
         let (_, new) = rows(&two.join("designs.csv"));
         let (_, old) = rows(&root().join("results").join(name).join("designs.csv"));
         assert_eq!(new.len(), old.len());
@@ -164,6 +165,63 @@ fn shipped_sweeps_are_monotone_thread_independent_and_match_results() {
         assert_eq!(meta["complete"], true);
         assert_eq!(meta["finished"], meta["designs"]);
     }
+}
+
+/// The bisection frontier agrees with the frontier read off the full grid
+/// at the listed values: for each combination of the other axes, the
+/// smallest listed settle time that is feasible in designs.csv is the
+/// smallest listed one whose settle sample is at or after the bisection's
+/// frontier sample (feasibility depends on the settle time only through
+/// its sample, monotonically).
+fn check_frontier_against_grid(dir: &Path, h: f64) {
+    let (axes, grid) = rows(&dir.join("designs.csv"));
+    assert_eq!(axes[0], "settle_time");
+    let listed: Vec<f64> = {
+        let mut v: Vec<f64> = grid.iter().map(|r| r.values[0]).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v
+    };
+    let per_combo = grid.len() / listed.len();
+    let sample = |t: f64| (t / h + 1e-9).floor() as usize;
+    let mut r = csv::Reader::from_path(dir.join("frontier.csv")).unwrap();
+    let h_row: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let col = |n: &str| h_row.iter().position(|x| x == n).unwrap();
+    let fronts: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    assert_eq!(fronts.len(), per_combo);
+    let mut ok = 0;
+    for (c, f) in fronts.iter().enumerate() {
+        // designs of this combination: ids c, c + per_combo, ... (settle_time outermost)
+        let first_feasible = (0..listed.len())
+            .map(|i| &grid[i * per_combo + c])
+            .find(|d| d.feasible)
+            .map(|d| d.values[0]);
+        for (k, name) in axes[1..].iter().enumerate() {
+            let v: f64 = f[col(name)].parse().unwrap();
+            assert_eq!(v, grid[c].values[k + 1], "combination {c}: {name}");
+        }
+        match &f[col("verdict")] {
+            "infeasible_in_range" => assert_eq!(first_feasible, None, "combination {c}"),
+            verdict => {
+                let ks: usize = f[col("settle_sample")].parse().unwrap();
+                let want = listed.iter().copied().find(|t| sample(*t) >= ks);
+                assert_eq!(
+                    first_feasible, want,
+                    "combination {c} ({verdict}, frontier sample {ks})"
+                );
+                let g: f64 = f[col("gamma")].parse().unwrap();
+                assert!(g <= 1.0 + 1e-7);
+                if let Ok(gt) = f[col("gamma_tighter")].parse::<f64>() {
+                    assert!(
+                        gt > 1.0 + 1e-7,
+                        "combination {c}: one sample tighter is feasible"
+                    );
+                }
+                ok += 1;
+            }
+        }
+    }
+    assert!(ok > 0, "no combination has a frontier in range");
 }
 
 #[test]

@@ -236,10 +236,16 @@ impl Grid {
 
     /// The design point of `id`.
     pub fn point(&self, id: u64) -> DesignPoint {
+        self.point_at(&self.values(id))
+    }
+
+    /// The design point with the given value of every axis (in axis
+    /// order), on or off the grid's listed values.
+    pub fn point_at(&self, values: &[f64]) -> DesignPoint {
         let mut p = self.base.clone();
         let mut tail = self.tail_samples;
-        for (a, v) in self.axes.iter().zip(self.values(id)) {
-            apply(&mut p, &mut tail, a, v);
+        for (a, v) in self.axes.iter().zip(values) {
+            apply(&mut p, &mut tail, a, *v);
         }
         self.finish_point(p, tail)
     }

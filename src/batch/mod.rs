@@ -1,6 +1,7 @@
 //! The batch layer: sweep grids, the parallel runner, shards and merging.
 //! Knows files and threads; the numerics below it do not.
 
+pub mod frontier;
 pub mod grid;
 pub mod merge;
 pub mod runner;

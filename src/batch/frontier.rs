@@ -1,0 +1,422 @@
+//! Performance-limitation frontiers: for every combination of the other
+//! axes, the smallest feasible value of one axis, found by bisection on the
+//! monotonicity of gamma (DESIGN.md §4) instead of the full grid.
+
+use rayon::prelude::*;
+use toml::Value;
+
+use super::grid::{Grid, Target};
+use crate::core::bounds::settle_sample;
+use crate::core::design::{PreparedPlant, solve_design};
+use crate::core::lp::SolveStatus;
+use crate::report::fmt_num;
+use crate::spec::{DesignSpec, SpecError};
+
+/// The axes a frontier may push: larger values are looser for all four.
+pub const FRONTIER_AXES: [&str; 4] = ["settle_time", "steady_error", "actuator_limit", "q_order"];
+
+/// How the frontier axis is searched.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Resolution {
+    /// settle_time: every integer settle sample between the axis' smallest
+    /// and largest value (candidate times k·h).
+    SettleSamples { sample_time: f64 },
+    /// An integer axis (q_order): every integer in the range.
+    Integers,
+    /// A continuous axis: bisection down to this absolute tolerance.
+    Tolerance(f64),
+}
+
+/// A `[frontier]` table, resolved against the grid.
+#[derive(Debug, Clone)]
+pub struct FrontierSpec {
+    /// Index of the pushed axis in the grid.
+    pub axis: usize,
+    pub resolution: Resolution,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl FrontierSpec {
+    /// Reads `[frontier]` (`minimize = AXIS`, default settle_time;
+    /// `tolerance` for a continuous axis, default 1/1000 of its range).
+    pub fn new(spec: &DesignSpec, grid: &Grid) -> Result<Option<Self>, SpecError> {
+        let Some(t) = &spec.frontier else {
+            return Ok(None);
+        };
+        let err = |k: &str, m: String| SpecError::new(&spec.file, format!("frontier.{k}"), m);
+        for k in t.keys() {
+            if k != "minimize" && k != "tolerance" {
+                return Err(err(k, "unknown key (expected minimize, tolerance)".into()));
+            }
+        }
+        let name = match t.get("minimize") {
+            None => "settle_time",
+            Some(Value::String(s)) => s.as_str(),
+            Some(_) => return Err(err("minimize", "expected an axis name (a string)".into())),
+        };
+        if !FRONTIER_AXES.contains(&name) {
+            return Err(err(
+                "minimize",
+                format!(
+                    "expected one of {}, got \"{name}\"",
+                    FRONTIER_AXES.join(", ")
+                ),
+            ));
+        }
+        let axis = grid
+            .axes
+            .iter()
+            .position(|a| a.name == name)
+            .ok_or_else(|| {
+                err(
+                    "minimize",
+                    format!("the [sweep] table has no axis `{name}`"),
+                )
+            })?;
+        let a = &grid.axes[axis];
+        let lo = a.values.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = a.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let tolerance = match t.get("tolerance") {
+            None => None,
+            Some(v) => {
+                let x = v.as_float().or(v.as_integer().map(|i| i as f64));
+                match x {
+                    Some(x) if x > 0.0 && x.is_finite() => Some(x),
+                    _ => return Err(err("tolerance", "expected a positive number".into())),
+                }
+            }
+        };
+        let resolution = if name == "settle_time" {
+            Resolution::SettleSamples {
+                sample_time: spec.plant.sample_time,
+            }
+        } else if a.integer || a.targets.iter().any(|t| matches!(t, Target::QOrder)) {
+            Resolution::Integers
+        } else {
+            Resolution::Tolerance(tolerance.unwrap_or((hi - lo) / 1000.0).max(1e-12))
+        };
+        Ok(Some(Self {
+            axis,
+            resolution,
+            lo,
+            hi,
+        }))
+    }
+
+    /// Name of the pushed axis.
+    pub fn name<'g>(&self, grid: &'g Grid) -> &'g str {
+        &grid.axes[self.axis].name
+    }
+}
+
+/// Where a combination's frontier lies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    Ok,
+    /// Not feasible even at the loosest value.
+    InfeasibleInRange,
+    /// Already feasible at the tightest value.
+    FeasibleAtMin,
+}
+
+impl Verdict {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Ok => "ok",
+            Self::InfeasibleInRange => "infeasible_in_range",
+            Self::FeasibleAtMin => "feasible_at_min",
+        }
+    }
+}
+
+/// One design evaluated for the frontier.
+#[derive(Debug, Clone)]
+struct Probe {
+    feasible: bool,
+    gamma: Option<f64>,
+    binding: String,
+}
+
+/// One frontier row.
+#[derive(Debug, Clone)]
+pub struct FrontierRow {
+    /// Values of the other axes, in grid order.
+    pub others: Vec<f64>,
+    /// The smallest feasible value (None when infeasible in range).
+    pub value: Option<f64>,
+    /// Its settle sample, for a settle_time frontier.
+    pub settle_sample: Option<usize>,
+    pub gamma: Option<f64>,
+    pub gamma_tighter: Option<f64>,
+    pub gamma_looser: Option<f64>,
+    pub binding: String,
+    pub lps: u64,
+    pub verdict: Verdict,
+}
+
+/// The frontier of every combination of the other axes, in the grid's
+/// row-major order (the pushed axis left out), computed in parallel.
+pub fn compute(
+    prep: &PreparedPlant,
+    grid: &Grid,
+    fs: &FrontierSpec,
+    names: &[String],
+    threads: usize,
+) -> Vec<FrontierRow> {
+    let others: Vec<usize> = (0..grid.axes.len()).filter(|k| *k != fs.axis).collect();
+    let sizes: Vec<usize> = others.iter().map(|k| grid.axes[*k].values.len()).collect();
+    let combos: usize = sizes.iter().product();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
+    pool.install(|| {
+        (0..combos)
+            .into_par_iter()
+            .map(|c| {
+                let mut rest = c;
+                let mut idx = vec![0usize; others.len()];
+                for k in (0..others.len()).rev() {
+                    idx[k] = rest % sizes[k];
+                    rest /= sizes[k];
+                }
+                let other_values: Vec<f64> = others
+                    .iter()
+                    .zip(&idx)
+                    .map(|(a, i)| grid.axes[*a].values[*i])
+                    .collect();
+                search(prep, grid, fs, names, &others, other_values)
+            })
+            .collect()
+    })
+}
+
+fn search(
+    prep: &PreparedPlant,
+    grid: &Grid,
+    fs: &FrontierSpec,
+    names: &[String],
+    others: &[usize],
+    other_values: Vec<f64>,
+) -> FrontierRow {
+    let mut lps = 0u64;
+    let mut probe = |v: f64| -> Probe {
+        let mut values = vec![0.0; grid.axes.len()];
+        for (k, x) in others.iter().zip(&other_values) {
+            values[*k] = *x;
+        }
+        values[fs.axis] = v;
+        let point = grid.point_at(&values);
+        lps += 1;
+        match solve_design(prep, &point) {
+            Ok(r) => Probe {
+                feasible: r.feasible,
+                gamma: r.gamma.filter(|_| r.status == SolveStatus::Solved),
+                binding: r
+                    .binding()
+                    .iter()
+                    .map(|p| p.label(names))
+                    .collect::<Vec<_>>()
+                    .join(";"),
+            },
+            Err(_) => Probe {
+                feasible: false,
+                gamma: None,
+                binding: String::new(),
+            },
+        }
+    };
+    // the candidate values, as an index range with a value per index
+    let (n_idx, value_of): (i64, Box<dyn Fn(i64) -> f64>) = match fs.resolution {
+        Resolution::SettleSamples { sample_time } => {
+            let k0 = settle_sample(fs.lo, sample_time) as i64;
+            let k1 = settle_sample(fs.hi, sample_time) as i64;
+            (
+                k1 - k0 + 1,
+                Box::new(move |i| (k0 + i) as f64 * sample_time),
+            )
+        }
+        Resolution::Integers => {
+            let (a, b) = (fs.lo as i64, fs.hi as i64);
+            (b - a + 1, Box::new(move |i| (a + i) as f64))
+        }
+        Resolution::Tolerance(tol) => {
+            let steps = ((fs.hi - fs.lo) / tol).ceil().max(1.0) as i64;
+            let (lo, hi) = (fs.lo, fs.hi);
+            (
+                steps + 1,
+                Box::new(move |i| if i >= steps { hi } else { lo + i as f64 * tol }),
+            )
+        }
+    };
+    let last = n_idx - 1;
+    let top = probe(value_of(last));
+    let mut row = FrontierRow {
+        others: other_values.clone(),
+        value: None,
+        settle_sample: None,
+        gamma: top.gamma,
+        gamma_tighter: None,
+        gamma_looser: None,
+        binding: top.binding.clone(),
+        lps: 0,
+        verdict: Verdict::InfeasibleInRange,
+    };
+    if !top.feasible {
+        row.lps = lps;
+        return row;
+    }
+    let bottom = if last > 0 {
+        probe(value_of(0))
+    } else {
+        top.clone()
+    };
+    let (frontier, at, tighter) = if bottom.feasible {
+        (0, bottom, None)
+    } else {
+        // invariant: lo infeasible, hi feasible
+        let (mut lo, mut hi) = (0i64, last);
+        let (mut at, mut below) = (top, bottom);
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            let p = probe(value_of(mid));
+            if p.feasible {
+                hi = mid;
+                at = p;
+            } else {
+                lo = mid;
+                below = p;
+            }
+        }
+        (hi, at, Some(below))
+    };
+    let looser = if frontier < last {
+        probe(value_of(frontier + 1)).gamma
+    } else {
+        None
+    };
+    let value = value_of(frontier);
+    row.value = Some(value);
+    if let Resolution::SettleSamples { sample_time } = fs.resolution {
+        row.settle_sample = Some(settle_sample(value, sample_time));
+    }
+    row.gamma = at.gamma;
+    row.binding = at.binding;
+    row.gamma_tighter = tighter.and_then(|p| p.gamma);
+    row.gamma_looser = looser;
+    row.verdict = if frontier == 0 {
+        Verdict::FeasibleAtMin
+    } else {
+        Verdict::Ok
+    };
+    row.lps = lps;
+    row
+}
+
+/// frontier.csv: the other axes, the frontier value (and its settle
+/// sample), gamma at the frontier and one step tighter and looser, the
+/// binding pairs, the LPs solved and the verdict.
+pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut h: Vec<String> = (0..grid.axes.len())
+        .filter(|k| *k != fs.axis)
+        .map(|k| grid.axes[k].name.clone())
+        .collect();
+    h.push(fs.name(grid).to_string());
+    let settle = matches!(fs.resolution, Resolution::SettleSamples { .. });
+    if settle {
+        h.push("settle_sample".into());
+    }
+    for c in [
+        "gamma",
+        "gamma_tighter",
+        "gamma_looser",
+        "binding",
+        "lps",
+        "verdict",
+    ] {
+        h.push(c.into());
+    }
+    w.write_record(&h).expect("in memory");
+    let opt = |x: Option<f64>| x.map(fmt_num).unwrap_or_default();
+    for r in rows {
+        let mut rec: Vec<String> = r.others.iter().map(|v| fmt_num(*v)).collect();
+        rec.push(opt(r.value));
+        if settle {
+            rec.push(r.settle_sample.map(|k| k.to_string()).unwrap_or_default());
+        }
+        rec.push(opt(r.gamma));
+        rec.push(opt(r.gamma_tighter));
+        rec.push(opt(r.gamma_looser));
+        rec.push(r.binding.clone());
+        rec.push(r.lps.to_string());
+        rec.push(r.verdict.as_str().into());
+        w.write_record(&rec).expect("in memory");
+    }
+    w.into_inner().expect("in memory")
+}
+
+/// What a frontier run did.
+#[derive(Debug, Clone)]
+pub struct FrontierSummary {
+    pub csv: std::path::PathBuf,
+    pub rows: usize,
+    pub lps: u64,
+    /// LPs of the full grid the frontier replaces (combinations × values
+    /// of the pushed axis).
+    pub grid_lps: u64,
+    pub counts: Vec<(Verdict, usize)>,
+    pub wall_seconds: f64,
+}
+
+/// Computes the frontier and writes `frontier.csv` into `out_dir`
+/// atomically; refuses to overwrite one without `force`.
+pub fn run_frontier(
+    spec: &DesignSpec,
+    grid: &Grid,
+    fs: &FrontierSpec,
+    out_dir: &std::path::Path,
+    threads: usize,
+    force: bool,
+) -> Result<FrontierSummary, super::RunError> {
+    let started = std::time::Instant::now();
+    let csv = out_dir.join("frontier.csv");
+    if csv.exists() && !force {
+        return Err(super::RunError::Exists(format!(
+            "{} exists: use --force to overwrite it",
+            csv.display()
+        )));
+    }
+    let prep = PreparedPlant::new(&spec.plant, spec.stabilizer.clone(), grid.samples_needed())
+        .map_err(|e| super::RunError::Spec(crate::spec::core_error(spec, &e)))?;
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    let rows = compute(&prep, grid, fs, &spec.output_names(), threads);
+    std::fs::create_dir_all(out_dir).map_err(|source| super::RunError::Io {
+        path: out_dir.display().to_string(),
+        source,
+    })?;
+    super::atomic_write(&csv, &to_csv(grid, fs, &rows))?;
+    let lps = rows.iter().map(|r| r.lps).sum();
+    let combos = rows.len() as u64;
+    let counts = [
+        Verdict::Ok,
+        Verdict::FeasibleAtMin,
+        Verdict::InfeasibleInRange,
+    ]
+    .into_iter()
+    .map(|v| (v, rows.iter().filter(|r| r.verdict == v).count()))
+    .collect();
+    Ok(FrontierSummary {
+        csv,
+        rows: rows.len(),
+        lps,
+        grid_lps: combos * grid.axes[fs.axis].values.len() as u64,
+        counts,
+        wall_seconds: started.elapsed().as_secs_f64(),
+    })
+}
