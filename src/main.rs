@@ -10,6 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use qsweep::batch::compare::{TableKind, compare};
 use qsweep::batch::frontier::{FrontierSpec, run_frontier};
 use qsweep::batch::grid::{DEFAULT_MAX_DESIGNS, Grid};
 use qsweep::batch::merge::merge;
@@ -83,6 +84,19 @@ enum Command {
         /// Overwrite an existing designs.csv.
         #[arg(long)]
         force: bool,
+    },
+    /// Compare two designs.csv or two frontier.csv tables keyed by their
+    /// axis values: exit 0 when they agree, 1 on a regression, 2 on
+    /// unusable input.
+    Compare {
+        baseline: PathBuf,
+        new: PathBuf,
+        /// Relative tolerance on gamma and frontier values.
+        #[arg(long, default_value_t = 1e-6)]
+        rtol: f64,
+        /// Absolute tolerance on gamma and frontier values.
+        #[arg(long, default_value_t = 1e-9)]
+        atol: f64,
     },
     /// Solve and verify the base design of a sweep file in full detail.
     ///
@@ -411,6 +425,38 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             let grid = Grid::new(&spec, max_designs)?;
             say(&grid.describe(&spec, None));
             Ok(0)
+        }
+        Command::Compare {
+            baseline,
+            new,
+            rtol,
+            atol,
+        } => {
+            let c = compare(&baseline, &new, rtol, atol)?;
+            let kind = match c.kind {
+                Some(TableKind::Frontier) => "frontier",
+                _ => "designs",
+            };
+            for f in c.findings.iter().take(100) {
+                sayln!("{f}");
+            }
+            if c.findings.len() > 100 {
+                sayln!("... and {} more", c.findings.len() - 100);
+            }
+            if c.regressed() {
+                sayln!(
+                    "REGRESSION: {} findings over {} {kind} rows (rtol {rtol}, atol {atol})",
+                    c.findings.len(),
+                    c.rows_compared
+                );
+                Ok(1)
+            } else {
+                sayln!(
+                    "ok: {} {kind} rows agree (rtol {rtol}, atol {atol}), monotone",
+                    c.rows_compared
+                );
+                Ok(0)
+            }
         }
         Command::Merge { dirs, out, force } => {
             let out = out.unwrap_or_else(|| dirs[0].clone());

@@ -148,6 +148,21 @@ fn shipped_sweeps_are_monotone_thread_independent_and_match_results() {
             );
         }
         check_frontier_against_grid(&two, if name == "mass_spring" { 0.05 } else { 1.0 });
+        // the golden baselines of the frontier shapes (and of the grids)
+        for table in ["frontier.csv", "designs.csv"] {
+            let o = qsweep()
+                .arg("compare")
+                .arg(root().join("results/golden").join(name).join(table))
+                .arg(two.join(table))
+                .output()
+                .unwrap();
+            assert_eq!(
+                o.status.code(),
+                Some(0),
+                "{name}/{table} against its golden: {}",
+                String::from_utf8_lossy(&o.stdout)
+            );
+        }
         let (_, new) = rows(&two.join("designs.csv"));
         let (_, old) = rows(&root().join("results").join(name).join("designs.csv"));
         assert_eq!(new.len(), old.len());
@@ -222,6 +237,68 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
         }
     }
     assert!(ok > 0, "no combination has a frontier in range");
+}
+
+/// The regression check can fail: the mass-spring with a 20 % heavier load
+/// mass moves frontier points, and `compare` says so and exits 1.
+#[test]
+fn a_heavier_load_mass_moves_the_frontier_and_compare_exits_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(sweep("mass_spring")).unwrap();
+    assert!(text.contains("m2 = 2.044"));
+    let heavy = dir.path().join("heavy.toml");
+    std::fs::write(&heavy, text.replace("m2 = 2.044", "m2 = 2.4528")).unwrap();
+    let out = dir.path().join("o");
+    ok(&run(&["--quiet", "--frontier-only"], &heavy, &out));
+    let o = qsweep()
+        .arg("compare")
+        .arg(root().join("results/golden/mass_spring/frontier.csv"))
+        .arg(out.join("frontier.csv"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("frontier settle_time moved"), "{stdout}");
+    assert!(stdout.contains("REGRESSION"), "{stdout}");
+}
+
+#[test]
+fn compare_refuses_unusable_input_and_reports_monotonicity() {
+    let dir = tempfile::tempdir().unwrap();
+    let golden = root().join("results/golden/double_tank");
+    let o = qsweep()
+        .arg("compare")
+        .arg(golden.join("designs.csv"))
+        .arg(golden.join("frontier.csv"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let o = qsweep()
+        .arg("compare")
+        .arg(root().join("README.md"))
+        .arg(golden.join("frontier.csv"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    // raise one gamma along q_order: a changed gamma and broken monotonicity
+    let text = std::fs::read_to_string(golden.join("designs.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut f: Vec<String> = lines[2].split(',').map(String::from).collect();
+    let g: f64 = f[6].parse().unwrap();
+    f[6] = format!("{}", g * 2.0 + 1.0);
+    lines[2] = f.join(",");
+    let bad = dir.path().join("designs.csv");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    let o = qsweep()
+        .arg("compare")
+        .arg(golden.join("designs.csv"))
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("gamma"), "{stdout}");
+    assert!(stdout.contains("monotonicity broken"), "{stdout}");
 }
 
 #[test]

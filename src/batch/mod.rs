@@ -1,6 +1,7 @@
 //! The batch layer: sweep grids, the parallel runner, shards and merging.
 //! Knows files and threads; the numerics below it do not.
 
+pub mod compare;
 pub mod frontier;
 pub mod grid;
 pub mod merge;
@@ -13,7 +14,7 @@ use thiserror::Error;
 
 use crate::spec::SpecError;
 
-/// Errors of a run or merge. `Spec`, `Exists`, `Resume` and `Merge` are
+/// Errors of a run, merge or compare. All but `Io` are
 /// input errors (exit code 2); `Io` is any other failure (exit code 1).
 #[derive(Debug, Error)]
 pub enum RunError {
@@ -25,6 +26,8 @@ pub enum RunError {
     Resume(String),
     #[error("cannot merge: {0}")]
     Merge(String),
+    #[error("cannot compare: {0}")]
+    Compare(String),
     #[error("{path}: {source}")]
     Io {
         path: String,

@@ -1,0 +1,284 @@
+//! `qsweep compare`: two designs.csv or two frontier.csv tables, keyed by
+//! their axis values, checked for regressions.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::RunError;
+
+/// Columns after the axes of each table kind.
+const DESIGN_TAIL: [&str; 6] = [
+    "status",
+    "gamma",
+    "feasible",
+    "tail_ok",
+    "binding",
+    "controller_order",
+];
+const FRONTIER_TAIL: [&str; 6] = [
+    "gamma",
+    "gamma_tighter",
+    "gamma_looser",
+    "binding",
+    "lps",
+    "verdict",
+];
+/// Axes along which a larger value is looser (gamma and frontiers must not
+/// get worse along them).
+const LOOSENING: [&str; 4] = ["settle_time", "steady_error", "actuator_limit", "q_order"];
+
+/// Which qsweep table a file is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TableKind {
+    Designs,
+    Frontier,
+}
+
+struct Table {
+    kind: TableKind,
+    axes: Vec<String>,
+    /// frontier tables: the pushed axis' column.
+    value_col: Option<usize>,
+    header: Vec<String>,
+    rows: BTreeMap<Vec<u64>, Vec<String>>,
+}
+
+fn read_table(path: &Path) -> Result<Table, RunError> {
+    let bad = |m: String| RunError::Compare(format!("{}: {m}", path.display()));
+    let mut r = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    let header: Vec<String> = r
+        .headers()
+        .map_err(|e| bad(e.to_string()))?
+        .iter()
+        .map(String::from)
+        .collect();
+    let ends_with = |tail: &[&str]| {
+        header.len() > tail.len()
+            && header[header.len() - tail.len()..]
+                .iter()
+                .zip(tail)
+                .all(|(a, b)| a == b)
+    };
+    let (kind, axes, value_col) =
+        if header.first().map(String::as_str) == Some("design_id") && ends_with(&DESIGN_TAIL) {
+            (
+                TableKind::Designs,
+                header[1..header.len() - 6].to_vec(),
+                None,
+            )
+        } else if ends_with(&FRONTIER_TAIL) {
+            let mut end = header.len() - 6;
+            if header[end - 1] == "settle_sample" {
+                end -= 1;
+            }
+            if end == 0 {
+                return Err(bad("not a qsweep table (no frontier column)".into()));
+            }
+            (
+                TableKind::Frontier,
+                header[..end - 1].to_vec(),
+                Some(end - 1),
+            )
+        } else {
+            return Err(bad(
+                "not a qsweep designs.csv or frontier.csv (unknown columns)".into(),
+            ));
+        };
+    let key_cols: Vec<usize> = axes
+        .iter()
+        .map(|a| header.iter().position(|h| h == a).expect("axis"))
+        .collect();
+    let mut rows = BTreeMap::new();
+    for rec in r.records() {
+        let rec = rec.map_err(|e| bad(e.to_string()))?;
+        let fields: Vec<String> = rec.iter().map(String::from).collect();
+        if fields.len() != header.len() {
+            return Err(bad("a row with the wrong number of fields".into()));
+        }
+        let key: Result<Vec<u64>, _> = key_cols
+            .iter()
+            .map(|c| fields[*c].parse::<f64>().map(|v| v.to_bits()))
+            .collect();
+        let key = key.map_err(|_| bad("an axis value that is not a number".into()))?;
+        if rows.insert(key, fields).is_some() {
+            return Err(bad("two rows with the same axis values".into()));
+        }
+    }
+    Ok(Table {
+        kind,
+        axes,
+        value_col,
+        header,
+        rows,
+    })
+}
+
+/// The outcome of a comparison: readable findings, and whether any is a
+/// regression.
+#[derive(Debug, Clone, Default)]
+pub struct Comparison {
+    pub kind: Option<TableKind>,
+    pub rows_compared: usize,
+    pub findings: Vec<String>,
+}
+
+impl Comparison {
+    pub fn regressed(&self) -> bool {
+        !self.findings.is_empty()
+    }
+}
+
+fn num(s: &str) -> Option<f64> {
+    s.parse().ok()
+}
+
+fn close(a: f64, b: f64, rtol: f64, atol: f64) -> bool {
+    (a - b).abs() <= atol + rtol * a.abs().max(b.abs())
+}
+
+fn key_text(axes: &[String], key: &[u64]) -> String {
+    axes.iter()
+        .zip(key)
+        .map(|(a, k)| format!("{a}={}", f64::from_bits(*k)))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Compares NEW against BASELINE. Errors (exit code 2) when a file is not
+/// a qsweep table or the two have different kinds or axes.
+pub fn compare(baseline: &Path, new: &Path, rtol: f64, atol: f64) -> Result<Comparison, RunError> {
+    let old = read_table(baseline)?;
+    let cur = read_table(new)?;
+    if old.kind != cur.kind {
+        return Err(RunError::Compare(format!(
+            "{} is a {:?} table, {} a {:?} table",
+            baseline.display(),
+            old.kind,
+            new.display(),
+            cur.kind
+        )));
+    }
+    if old.axes != cur.axes || old.header != cur.header {
+        return Err(RunError::Compare(format!(
+            "the tables have different columns: [{}] vs [{}]",
+            old.header.join(","),
+            cur.header.join(",")
+        )));
+    }
+    let col = |n: &str| {
+        cur.header
+            .iter()
+            .position(|h| h == n)
+            .expect("known column")
+    };
+    let mut out = Comparison {
+        kind: Some(cur.kind),
+        ..Default::default()
+    };
+    let axes = &cur.axes;
+    for key in old.rows.keys().filter(|k| !cur.rows.contains_key(*k)) {
+        out.findings
+            .push(format!("only in the baseline: {}", key_text(axes, key)));
+    }
+    for key in cur.rows.keys().filter(|k| !old.rows.contains_key(*k)) {
+        out.findings
+            .push(format!("only in the new table: {}", key_text(axes, key)));
+    }
+    let gamma = col("gamma");
+    for (key, a) in &old.rows {
+        let Some(b) = cur.rows.get(key) else { continue };
+        out.rows_compared += 1;
+        let at = key_text(axes, key);
+        match cur.kind {
+            TableKind::Designs => {
+                for c in ["status", "feasible"] {
+                    if a[col(c)] != b[col(c)] {
+                        out.findings
+                            .push(format!("{at}: {c} {} -> {}", a[col(c)], b[col(c)]));
+                    }
+                }
+            }
+            TableKind::Frontier => {
+                let v = cur.value_col.expect("frontier");
+                if a[col("verdict")] != b[col("verdict")] {
+                    out.findings.push(format!(
+                        "{at}: verdict {} -> {}",
+                        a[col("verdict")],
+                        b[col("verdict")]
+                    ));
+                }
+                match (num(&a[v]), num(&b[v])) {
+                    (Some(x), Some(y)) if !close(x, y, rtol, atol) => out
+                        .findings
+                        .push(format!("{at}: frontier {} moved {x} -> {y}", cur.header[v])),
+                    (Some(_), None) | (None, Some(_)) => out.findings.push(format!(
+                        "{at}: frontier {} '{}' -> '{}'",
+                        cur.header[v], a[v], b[v]
+                    )),
+                    _ => {}
+                }
+            }
+        }
+        match (num(&a[gamma]), num(&b[gamma])) {
+            (Some(x), Some(y)) if !close(x, y, rtol, atol) => {
+                out.findings.push(format!("{at}: gamma {x} -> {y}"))
+            }
+            (Some(_), None) | (None, Some(_)) => out
+                .findings
+                .push(format!("{at}: gamma '{}' -> '{}'", a[gamma], b[gamma])),
+            _ => {}
+        }
+    }
+    out.findings.extend(monotonicity(&cur, rtol, atol));
+    Ok(out)
+}
+
+/// Monotonicity broken in a table: along each loosening axis (others
+/// fixed), gamma (designs) or the frontier value (frontier) must not
+/// increase.
+fn monotonicity(t: &Table, rtol: f64, atol: f64) -> Vec<String> {
+    let mut found = Vec::new();
+    let target = match t.kind {
+        TableKind::Designs => t.header.iter().position(|h| h == "gamma").expect("gamma"),
+        TableKind::Frontier => t.value_col.expect("frontier"),
+    };
+    for (k, axis) in t.axes.iter().enumerate() {
+        if !LOOSENING.contains(&axis.as_str()) {
+            continue;
+        }
+        // group the rows by the other axes; the map is ordered by key, but
+        // the key's order is by bits, so sort by value within each group
+        let mut groups: BTreeMap<Vec<u64>, Vec<(f64, f64)>> = BTreeMap::new();
+        for (key, row) in &t.rows {
+            let Some(y) = num(&row[target]) else { continue };
+            let mut g = key.clone();
+            g.remove(k);
+            groups
+                .entry(g)
+                .or_default()
+                .push((f64::from_bits(key[k]), y));
+        }
+        for (g, mut pts) in groups {
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for w in pts.windows(2) {
+                let ((x0, y0), (x1, y1)) = (w[0], w[1]);
+                if y1 > y0 && !close(y0, y1, rtol, atol) {
+                    let others: Vec<String> = t
+                        .axes
+                        .iter()
+                        .enumerate()
+                        .filter(|(i, _)| *i != k)
+                        .zip(&g)
+                        .map(|((_, a), v)| format!("{a}={}", f64::from_bits(*v)))
+                        .collect();
+                    found.push(format!(
+                        "monotonicity broken in the new table along {axis} ({}): {} {y0} at {x0} -> {y1} at {x1}",
+                        others.join(" "),
+                        t.header[target]
+                    ));
+                }
+            }
+        }
+    }
+    found
+}
