@@ -1,0 +1,151 @@
+//! Invariants on random stable and unstable plants (proptest): gamma is
+//! non-increasing in the Q order, constant from m* on, and at m* the same
+//! for every stabilizer (DESIGN.md §2).
+
+use nalgebra::Complex;
+use proptest::prelude::*;
+use qsweep::core::bounds::{BoundSpec, Pair, Settling};
+use qsweep::core::design::{DesignPoint, PreparedPlant, solve_design};
+use qsweep::core::lp::{SolveStatus, SteadyState};
+use qsweep::core::lti::TransferFunction;
+use qsweep::core::plant::{Plant, TimeDomain};
+use qsweep::core::qparam::StabilizerKind;
+use qsweep::core::riccati::poly_from_roots;
+
+const N: usize = 12;
+
+fn plant(poles: &[(f64, f64)], zero: f64, gain: f64) -> Plant {
+    // poles (re, im): im != 0 gives the pair re ± im i
+    let mut roots = Vec::new();
+    for (re, im) in poles {
+        if *im == 0.0 {
+            roots.push(Complex::new(*re, 0.0));
+        } else {
+            roots.push(Complex::new(*re, *im));
+            roots.push(Complex::new(*re, -*im));
+        }
+    }
+    let den = poly_from_roots(&roots);
+    // strictly proper: a zero only when the denominator has degree >= 2
+    let num = if den.len() > 2 {
+        vec![gain, -gain * zero]
+    } else {
+        vec![gain]
+    };
+    Plant::from_transfer_function(
+        &TransferFunction { num, den },
+        TimeDomain::Discrete,
+        1.0,
+        "y".into(),
+    )
+    .unwrap()
+}
+
+fn point(m: usize, mode: SteadyState) -> DesignPoint {
+    let rej = |d: f64| BoundSpec::Reject {
+        desired: d,
+        limit: 2.0,
+        settling: Some(Settling {
+            settle_time: 6.0,
+            steady_error: 0.05,
+        }),
+    };
+    DesignPoint {
+        horizon: N,
+        q_order: m,
+        steady_state: mode,
+        bounds: vec![
+            (
+                Pair {
+                    output: 0,
+                    input: 0,
+                },
+                BoundSpec::Action {
+                    desired: 1.0,
+                    upper: Some(3.0),
+                    lower: Some(-3.0),
+                },
+            ),
+            (
+                Pair {
+                    output: 0,
+                    input: 1,
+                },
+                BoundSpec::Action {
+                    desired: 0.0,
+                    upper: Some(3.0),
+                    lower: Some(-3.0),
+                },
+            ),
+            (
+                Pair {
+                    output: 1,
+                    input: 0,
+                },
+                rej(0.0),
+            ),
+            (
+                Pair {
+                    output: 1,
+                    input: 1,
+                },
+                rej(0.0),
+            ),
+        ],
+    }
+}
+
+fn gamma(p: &Plant, kind: &StabilizerKind, m: usize, mode: SteadyState) -> Option<f64> {
+    let prep = PreparedPlant::new(p, kind.clone(), mode.last_sample(N) + 1).ok()?;
+    let r = solve_design(&prep, &point(m, mode)).ok()?;
+    (r.status == SolveStatus::Solved).then_some(r.gamma?)
+}
+
+fn pole() -> impl Strategy<Value = (f64, f64)> {
+    prop_oneof![
+        (-1.3f64..1.3).prop_map(|r| (r, 0.0)),
+        (-0.9f64..0.9, 0.05f64..0.8).prop_map(|(r, i)| (r, i)),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    #[test]
+    fn gamma_monotone_in_q_order_and_invariant_at_the_limit(
+        poles in proptest::collection::vec(pole(), 1..3),
+        zero in -0.9f64..0.9,
+        gain in 0.2f64..3.0,
+        mode_pick in 0usize..2,
+    ) {
+        let p = plant(&poles, zero, gain);
+        let mode = if mode_pick == 0 { SteadyState::Horizon } else { SteadyState::Final };
+        let m_star = mode.limit_order(N);
+        let g: Vec<Option<f64>> = (0..=m_star + 2).map(|m| gamma(&p, &StabilizerKind::Dlqr, m, mode)).collect();
+        prop_assume!(g.iter().all(|x| x.is_some()));
+        let g: Vec<f64> = g.into_iter().map(|x| x.unwrap()).collect();
+        for m in 1..g.len() {
+            prop_assert!(g[m] <= g[m - 1] + 1e-7 * g[m - 1].abs().max(1.0),
+                "gamma rises from m = {} ({}) to {} ({})", m - 1, g[m - 1], m, g[m]);
+        }
+        for m in m_star..g.len() {
+            prop_assert!((g[m] - g[m_star]).abs() <= 1e-6 * g[m_star].abs().max(1.0),
+                "gamma({m}) = {} differs from gamma(m*) = {}", g[m], g[m_star]);
+        }
+        // another stabilizer: poles placed at random-but-fixed stable spots
+        let n = p.sys.order();
+        let place = StabilizerKind::Place {
+            state: (0..n).map(|i| Complex::new(0.2 + 0.15 * i as f64, 0.0)).collect(),
+            observer: (0..n).map(|i| Complex::new(-0.3 + 0.2 * i as f64, 0.0)).collect(),
+        };
+        if let Some(gp) = gamma(&p, &place, m_star, mode) {
+            prop_assert!((gp - g[m_star]).abs() <= 1e-6 * g[m_star].abs().max(1.0),
+                "gamma_limit: dlqr {} vs place {gp}", g[m_star]);
+        }
+        if poles.iter().all(|(r, i)| (r * r + i * i).sqrt() < 0.999) {
+            if let Some(gn) = gamma(&p, &StabilizerKind::None, m_star, mode) {
+                prop_assert!((gn - g[m_star]).abs() <= 1e-6 * g[m_star].abs().max(1.0),
+                    "gamma_limit: dlqr {} vs none {gn}", g[m_star]);
+            }
+        }
+    }
+}
