@@ -141,11 +141,10 @@ proptest! {
             prop_assert!((gp - g[m_star]).abs() <= 1e-6 * g[m_star].abs().max(1.0),
                 "gamma_limit: dlqr {} vs place {gp}", g[m_star]);
         }
-        if poles.iter().all(|(r, i)| (r * r + i * i).sqrt() < 0.999) {
-            if let Some(gn) = gamma(&p, &StabilizerKind::None, m_star, mode) {
-                prop_assert!((gn - g[m_star]).abs() <= 1e-6 * g[m_star].abs().max(1.0),
-                    "gamma_limit: dlqr {} vs none {gn}", g[m_star]);
-            }
+        let stable = poles.iter().all(|(r, i)| (r * r + i * i).sqrt() < 0.999);
+        if stable && let Some(gn) = gamma(&p, &StabilizerKind::None, m_star, mode) {
+            prop_assert!((gn - g[m_star]).abs() <= 1e-6 * g[m_star].abs().max(1.0),
+                "gamma_limit: dlqr {} vs none {gn}", g[m_star]);
         }
     }
 }
