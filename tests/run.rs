@@ -31,6 +31,25 @@ fn small_sweep(dir: &Path) -> PathBuf {
     p
 }
 
+/// A mass-spring sweep of 224 designs (all settle times and steady errors,
+/// two actuator limits, two Q orders) with its frontier: a few seconds.
+fn medium_sweep(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(sweep("mass_spring")).unwrap();
+    let text = text
+        .replace(
+            "actuator_limit = [1, 1.5, 2, 3, 4, 6, 8]",
+            "actuator_limit = [2, 4]",
+        )
+        .replace(
+            "q_order        = [4, 6, 8, 10, 12, 15, 19]",
+            "q_order = [8, 19]",
+        );
+    assert!(text.contains("q_order = [8, 19]") && text.contains("actuator_limit = [2, 4]"));
+    let p = dir.join("medium.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
 fn run(args: &[&str], sweep: &Path, out: &Path) -> Output {
     qsweep()
         .arg("run")
@@ -60,12 +79,13 @@ struct Row {
     status: String,
     gamma: Option<f64>,
     feasible: bool,
+    gamma_limit: Option<f64>,
 }
 
 fn rows(csv_path: &Path) -> (Vec<String>, Vec<Row>) {
     let mut r = csv::Reader::from_path(csv_path).unwrap();
     let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
-    let naxes = h.len() - 7;
+    let naxes = h.len() - 8;
     let mut out = Vec::new();
     for (i, rec) in r.records().enumerate() {
         let rec = rec.unwrap();
@@ -75,6 +95,7 @@ fn rows(csv_path: &Path) -> (Vec<String>, Vec<Row>) {
             status: rec[naxes + 1].to_string(),
             gamma: rec[naxes + 2].parse().ok(),
             feasible: &rec[naxes + 3] == "true",
+            gamma_limit: rec[naxes + 7].parse().ok(),
         });
     }
     (h[1..=naxes].to_vec(), out)
@@ -130,23 +151,15 @@ fn check_monotone(csv_path: &Path) {
     assert!(checked > rows.len(), "too few comparisons: {checked}");
 }
 
-/// The shipped sweeps: monotone, identical for 1 and 2 threads, and in
-/// agreement with the committed results (status, feasibility, gamma).
+/// The shipped sweeps: monotone, in agreement with the committed results
+/// (status, feasibility, gamma) and with the golden baselines.
 #[test]
-fn shipped_sweeps_are_monotone_thread_independent_and_match_results() {
+fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
     let dir = tempfile::tempdir().unwrap();
     for name in ["mass_spring", "double_tank"] {
         let two = dir.path().join(format!("{name}-2"));
         ok(&run(&["--threads", "2", "--quiet"], &sweep(name), &two));
         check_monotone(&two.join("designs.csv"));
-        if name == "mass_spring" {
-            let one = dir.path().join(format!("{name}-1"));
-            ok(&run(&["--threads", "1", "--quiet"], &sweep(name), &one));
-            assert!(
-                read(&one.join("designs.csv")) == read(&two.join("designs.csv")),
-                "designs.csv differs between 1 and 2 threads"
-            );
-        }
         check_frontier_against_grid(&two, if name == "mass_spring" { 0.05 } else { 1.0 });
         // the golden baselines of the frontier shapes (and of the grids)
         for table in ["frontier.csv", "designs.csv"] {
@@ -154,6 +167,8 @@ fn shipped_sweeps_are_monotone_thread_independent_and_match_results() {
                 .arg("compare")
                 .arg(root().join("results/golden").join(name).join(table))
                 .arg(two.join(table))
+                // gamma_limit is certified to 1e-6 only (LIMIT_CERTIFIED)
+                .args(["--rtol", "1e-5"])
                 .output()
                 .unwrap();
             assert_eq!(
@@ -328,6 +343,18 @@ fn plan_prints_axes_in_expansion_order_and_counts() {
 }
 
 #[test]
+fn designs_csv_is_identical_for_1_and_2_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = medium_sweep(dir.path());
+    let one = dir.path().join("one");
+    let two = dir.path().join("two");
+    ok(&run(&["--quiet", "--threads", "1"], &sw, &one));
+    ok(&run(&["--quiet", "--threads", "2"], &sw, &two));
+    assert!(read(&one.join("designs.csv")) == read(&two.join("designs.csv")));
+    assert!(read(&one.join("frontier.csv")) == read(&two.join("frontier.csv")));
+}
+
+#[test]
 fn rows_follow_row_major_order() {
     let dir = tempfile::tempdir().unwrap();
     let sw = small_sweep(dir.path());
@@ -409,14 +436,14 @@ fn resume_refuses_a_changed_sweep() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("sweep file changed"));
 }
 
-/// The uninterrupted shipped tank sweep, run once for the tests that
-/// compare against it.
-fn full_tank_run() -> &'static [u8] {
+/// The uninterrupted medium sweep, run once for the tests that compare
+/// against it.
+fn full_medium_run() -> &'static [u8] {
     static FULL: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
     FULL.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let full = dir.path().join("full");
-        ok(&run(&["--quiet"], &sweep("double_tank"), &full));
+        ok(&run(&["--quiet"], &medium_sweep(dir.path()), &full));
         read(&full.join("designs.csv"))
     })
 }
@@ -424,7 +451,7 @@ fn full_tank_run() -> &'static [u8] {
 #[cfg(unix)]
 fn interrupt_and_resume(signal: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let sw = sweep("double_tank");
+    let sw = medium_sweep(dir.path());
     let out = dir.path().join("cut");
     let mut child = qsweep()
         .arg("run")
@@ -434,7 +461,7 @@ fn interrupt_and_resume(signal: &str) {
         .args(["--quiet", "--threads", "2"])
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    std::thread::sleep(std::time::Duration::from_millis(1000));
     Command::new("kill")
         .args([signal, &child.id().to_string()])
         .status()
@@ -447,7 +474,7 @@ fn interrupt_and_resume(signal: &str) {
     }
     ok(&run(&["--quiet", "--resume"], &sw, &out));
     assert!(
-        read(&out.join("designs.csv")) == full_tank_run(),
+        read(&out.join("designs.csv")) == full_medium_run(),
         "resumed run after {signal} differs"
     );
 }

@@ -7,21 +7,23 @@ use std::path::Path;
 use super::RunError;
 
 /// Columns after the axes of each table kind.
-const DESIGN_TAIL: [&str; 6] = [
+const DESIGN_TAIL: [&str; 7] = [
     "status",
     "gamma",
     "feasible",
     "tail_ok",
     "binding",
     "controller_order",
+    "gamma_limit",
 ];
-const FRONTIER_TAIL: [&str; 6] = [
+const FRONTIER_TAIL: [&str; 7] = [
     "gamma",
     "gamma_tighter",
     "gamma_looser",
     "binding",
     "lps",
     "verdict",
+    "gamma_limit",
 ];
 /// Axes along which a larger value is looser (gamma and frontiers must not
 /// get worse along them).
@@ -63,11 +65,11 @@ fn read_table(path: &Path) -> Result<Table, RunError> {
         if header.first().map(String::as_str) == Some("design_id") && ends_with(&DESIGN_TAIL) {
             (
                 TableKind::Designs,
-                header[1..header.len() - 6].to_vec(),
+                header[1..header.len() - DESIGN_TAIL.len()].to_vec(),
                 None,
             )
         } else if ends_with(&FRONTIER_TAIL) {
-            let mut end = header.len() - 6;
+            let mut end = header.len() - FRONTIER_TAIL.len();
             if header[end - 1] == "settle_sample" {
                 end -= 1;
             }
@@ -219,14 +221,16 @@ pub fn compare(baseline: &Path, new: &Path, rtol: f64, atol: f64) -> Result<Comp
                 }
             }
         }
-        match (num(&a[gamma]), num(&b[gamma])) {
-            (Some(x), Some(y)) if !close(x, y, rtol, atol) => {
-                out.findings.push(format!("{at}: gamma {x} -> {y}"))
+        for g in [gamma, col("gamma_limit")] {
+            match (num(&a[g]), num(&b[g])) {
+                (Some(x), Some(y)) if !close(x, y, rtol, atol) => out
+                    .findings
+                    .push(format!("{at}: {} {x} -> {y}", cur.header[g])),
+                (Some(_), None) | (None, Some(_)) => out
+                    .findings
+                    .push(format!("{at}: {} '{}' -> '{}'", cur.header[g], a[g], b[g])),
+                _ => {}
             }
-            (Some(_), None) | (None, Some(_)) => out
-                .findings
-                .push(format!("{at}: gamma '{}' -> '{}'", a[gamma], b[gamma])),
-            _ => {}
         }
     }
     out.findings.extend(monotonicity(&cur, rtol, atol));

@@ -7,10 +7,15 @@ use toml::Value;
 
 use super::grid::{Grid, Target};
 use crate::core::bounds::settle_sample;
-use crate::core::design::{PreparedPlant, solve_design};
+use crate::core::design::{PreparedPlant, solve_design, solve_design_to};
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, SpecError};
+
+/// Certificate width (relative) accepted for gamma_limit: its LP has
+/// m* + 2 columns (60 for the mass-spring, 150 for the tank in `held`),
+/// and six digits are what a reader compares it with.
+pub const LIMIT_CERTIFIED: f64 = 1e-6;
 
 /// The axes a frontier may push: larger values are looser for all four.
 pub const FRONTIER_AXES: [&str; 4] = ["settle_time", "steady_error", "actuator_limit", "q_order"];
@@ -153,6 +158,9 @@ pub struct FrontierRow {
     pub binding: String,
     pub lps: u64,
     pub verdict: Verdict,
+    /// gamma at m* with the bounds at the frontier value (at the loosest
+    /// value when infeasible in range): what no controller can beat.
+    pub gamma_limit: Option<f64>,
 }
 
 /// The frontier of every combination of the other axes, in the grid's
@@ -201,13 +209,20 @@ fn search(
     other_values: Vec<f64>,
 ) -> FrontierRow {
     let mut lps = 0u64;
-    let mut probe = |v: f64| -> Probe {
+    let point_of = |v: f64| {
         let mut values = vec![0.0; grid.axes.len()];
         for (k, x) in others.iter().zip(&other_values) {
             values[*k] = *x;
         }
         values[fs.axis] = v;
-        let point = grid.point_at(&values);
+        grid.point_at(&values)
+    };
+    let limit_of = |v: f64| -> Option<f64> {
+        let r = solve_design_to(prep, &Grid::limit_point(point_of(v)), LIMIT_CERTIFIED).ok()?;
+        (r.status == SolveStatus::Solved).then_some(r.gamma?)
+    };
+    let mut probe = |v: f64| -> Probe {
+        let point = point_of(v);
         lps += 1;
         match solve_design(prep, &point) {
             Ok(r) => Probe {
@@ -262,9 +277,11 @@ fn search(
         binding: top.binding.clone(),
         lps: 0,
         verdict: Verdict::InfeasibleInRange,
+        gamma_limit: None,
     };
     if !top.feasible {
-        row.lps = lps;
+        row.gamma_limit = limit_of(value_of(last));
+        row.lps = lps + 1;
         return row;
     }
     let bottom = if last > 0 {
@@ -310,7 +327,8 @@ fn search(
     } else {
         Verdict::Ok
     };
-    row.lps = lps;
+    row.gamma_limit = limit_of(value);
+    row.lps = lps + 1;
     row
 }
 
@@ -335,6 +353,7 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
         "binding",
         "lps",
         "verdict",
+        "gamma_limit",
     ] {
         h.push(c.into());
     }
@@ -352,6 +371,7 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
         rec.push(r.binding.clone());
         rec.push(r.lps.to_string());
         rec.push(r.verdict.as_str().into());
+        rec.push(opt(r.gamma_limit));
         w.write_record(&rec).expect("in memory");
     }
     w.into_inner().expect("in memory")

@@ -239,6 +239,24 @@ impl Grid {
         self.point_at(&self.values(id))
     }
 
+    /// The values of the axes that shape the bounds (all but those that set
+    /// only q_order): designs with the same key share their gamma_limit.
+    pub fn limit_key(&self, id: u64) -> Vec<u64> {
+        self.values(id)
+            .iter()
+            .zip(&self.axes)
+            .filter(|(_, a)| !a.targets.iter().all(|t| matches!(t, Target::QOrder)))
+            .map(|(v, _)| v.to_bits())
+            .collect()
+    }
+
+    /// `point` at the Q order m* of its steady-state mode, where the LP is
+    /// exact over every stable Q (DESIGN.md §2): its gamma is gamma_limit.
+    pub fn limit_point(mut point: DesignPoint) -> DesignPoint {
+        point.q_order = point.steady_state.limit_order(point.horizon);
+        point
+    }
+
     /// The design point with the given value of every axis (in axis
     /// order), on or off the grid's listed values.
     pub fn point_at(&self, values: &[f64]) -> DesignPoint {

@@ -12,7 +12,7 @@ use serde_json::{Value, json};
 
 use super::grid::Grid;
 use super::{RunError, atomic_write, content_hash};
-use crate::core::design::{PreparedPlant, solve_design, verify};
+use crate::core::design::{PreparedPlant, solve_design, solve_design_to, verify};
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, core_error};
@@ -107,10 +107,23 @@ pub fn header(grid: &Grid) -> Vec<String> {
         "tail_ok",
         "binding",
         "controller_order",
+        "gamma_limit",
     ] {
         h.push(c.into());
     }
     h
+}
+
+/// gamma at m* for the design's bounds ([`Grid::limit_point`]): the best
+/// any stable Q of any order can do; None unless solved.
+pub fn gamma_limit(prep: &PreparedPlant, grid: &Grid, id: u64) -> Option<f64> {
+    let r = solve_design_to(
+        prep,
+        &Grid::limit_point(grid.point(id)),
+        super::frontier::LIMIT_CERTIFIED,
+    )
+    .ok()?;
+    (r.status == SolveStatus::Solved).then_some(r.gamma?)
 }
 
 /// One row: solved, verified and formatted. Never fails: any trouble is
@@ -120,6 +133,7 @@ pub fn evaluate(
     grid: &Grid,
     names: &[String],
     id: u64,
+    gamma_limit: Option<f64>,
 ) -> (SolveStatus, bool, Vec<String>) {
     let point = grid.point(id);
     let mut rec = vec![id.to_string()];
@@ -164,6 +178,7 @@ pub fn evaluate(
     rec.push(tail_ok.map(|b| b.to_string()).unwrap_or_default());
     rec.push(binding);
     rec.push(order.map(|o| o.to_string()).unwrap_or_default());
+    rec.push(gamma_limit.map(fmt_num).unwrap_or_default());
     (status, feasible, rec)
 }
 
@@ -304,6 +319,20 @@ pub fn run_sweep(
             break;
         }
         let chunk: Vec<u64> = ids.by_ref().take(batch as usize).collect();
+        // gamma_limit once per distinct bound set of the batch
+        let mut keys: Vec<(Vec<u64>, u64)> = Vec::new();
+        for &id in &chunk {
+            let k = grid.limit_key(id);
+            if keys.last().is_none_or(|(last, _)| *last != k) && !keys.iter().any(|(x, _)| *x == k)
+            {
+                keys.push((k, id));
+            }
+        }
+        let limits: std::collections::HashMap<Vec<u64>, Option<f64>> = pool.install(|| {
+            keys.par_iter()
+                .map(|(k, id)| (k.clone(), gamma_limit(&prep, grid, *id)))
+                .collect()
+        });
         let rows: Vec<Option<(SolveStatus, bool, Vec<u8>)>> = pool.install(|| {
             chunk
                 .par_iter()
@@ -311,7 +340,8 @@ pub fn run_sweep(
                     if stop.load(Ordering::Relaxed) {
                         return None;
                     }
-                    let (s, f, rec) = evaluate(&prep, grid, &names, id);
+                    let limit = limits.get(&grid.limit_key(id)).copied().flatten();
+                    let (s, f, rec) = evaluate(&prep, grid, &names, id, limit);
                     progress.advance(1);
                     Some((s, f, csv_line(&rec)))
                 })
@@ -436,7 +466,7 @@ fn check_resume(
         let want = expected.next();
         let ok = cols.len() == ncols
             && cols[0].parse::<u64>().ok() == want
-            && statuses.contains(&cols[ncols - 6]);
+            && statuses.contains(&cols[ncols - 7]);
         if !ok {
             // a row that is not what this run writes at this place: keep
             // everything before it, recompute from here
@@ -444,10 +474,10 @@ fn check_resume(
         }
         let s = SolveStatus::ALL[statuses
             .iter()
-            .position(|x| *x == cols[ncols - 6])
+            .position(|x| *x == cols[ncols - 7])
             .expect("checked")];
         *counts.entry(s).or_default() += 1;
-        feasible += (cols[ncols - 4] == "true") as u64;
+        feasible += (cols[ncols - 5] == "true") as u64;
         kept += 1;
         valid_len += line.len() as u64;
     }

@@ -108,6 +108,16 @@ pub fn check_bounds(point: &DesignPoint) -> Result<(), (Pair, BoundIssue)> {
 /// Solves one design on a prepared plant (whose Markov data must reach the
 /// design's last constrained sample).
 pub fn solve_design(prep: &PreparedPlant, point: &DesignPoint) -> Result<DesignResult, CoreError> {
+    solve_design_to(prep, point, 1e-8)
+}
+
+/// [`solve_design`] with gamma certified to `certified` (relative), see
+/// [`LpProblem::solve_to`].
+pub fn solve_design_to(
+    prep: &PreparedPlant,
+    point: &DesignPoint,
+    certified: f64,
+) -> Result<DesignResult, CoreError> {
     let n_var = point.q_order + 2;
     let mut result = DesignResult {
         status: SolveStatus::InvalidSpec,
@@ -156,7 +166,7 @@ pub fn solve_design(prep: &PreparedPlant, point: &DesignPoint) -> Result<DesignR
         point.steady_state,
     )?;
     result.lp_rows = lp.n_rows();
-    let sol = lp.solve();
+    let sol = lp.solve_to(certified);
     result.status = sol.status;
     result.iterations = sol.iterations;
     result.gamma = sol.gamma;

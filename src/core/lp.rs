@@ -196,6 +196,13 @@ impl LpProblem {
     /// narrowest certificate is accepted if below 1e-6, else the status is
     /// `numerical`.
     pub fn solve(&self) -> LpSolution {
+        self.solve_to(CERTIFIED)
+    }
+
+    /// [`LpProblem::solve`], stopping at the first answer certified to
+    /// `certified` (relative): 1e-8 for designs; looser where a few digits
+    /// suffice and the LP is large (gamma_limit at m*).
+    pub fn solve_to(&self, certified: f64) -> LpSolution {
         let mut iterations = 0;
         let mut last = LpSolution::unsolved(SolveStatus::Numerical);
         let mut best: Option<(LpSolution, f64)> = None;
@@ -206,7 +213,7 @@ impl LpProblem {
                 SolveStatus::Infeasible | SolveStatus::Unbounded => {
                     return LpSolution { iterations, ..sol };
                 }
-                SolveStatus::Solved if width <= CERTIFIED => {
+                SolveStatus::Solved if width <= certified => {
                     return LpSolution { iterations, ..sol };
                 }
                 SolveStatus::Solved => {
@@ -444,18 +451,21 @@ impl LpProblem {
     /// Method: a starting basis of k linearly independent rows (k = number
     /// of variables that some row involves; the others are set to 0), the
     /// rows with the largest duals first (active at the optimum by
-    /// complementarity), then the smallest slacks; then the dual simplex
-    /// method on `min gamma s.t. A x <= b` from that basis: the vertex
-    /// `A_B x = b_B` with basis duals `A_B' z_B = -e_gamma >= 0`; while some
-    /// row is violated, the most violated enters and the ratio test on
-    /// `z_B - t A_B'^-1 a_j` picks the row that leaves (Bland's rule after
-    /// 10 k pivots, against cycling). The result is a vertex that is primal
-    /// feasible (to 1e-12 relative) with a non-negative dual certificate:
-    /// an optimum to rounding, however ill-conditioned the LP.
+    /// complementarity), then the smallest slacks; then the simplex method
+    /// on `min gamma s.t. A x <= b` from that basis: the vertex `A_B x = b_B`
+    /// with basis duals `A_B' z_B = -e_gamma`. While a row is violated and
+    /// z_B >= 0, a dual simplex step (the most violated row enters, the
+    /// ratio test on `z_B - t A_B'^-1 a_j` picks the row that leaves); while
+    /// x is feasible and some z_B < 0, a primal simplex step; when both fail,
+    /// the cost is shifted (c~ = -A_B'|z_B|) until x is feasible. Bland's
+    /// rule after 2 k pivots, against cycling; at most 4 k + 40 pivots (an
+    /// IPM start is near its vertex; a degenerate LP that needs more costs
+    /// seconds and is left to the certificate). The result is a vertex that
+    /// is primal feasible (to 1e-12 relative) with a non-negative dual
+    /// certificate: an optimum to rounding, however ill-conditioned the LP.
     ///
-    /// Returns (x, z) with z the basis duals, or None (starting basis not
-    /// dual feasible, rank too low, iteration limit): the interior-point
-    /// answer stands then.
+    /// Returns (x, z) with z the basis duals, or None (rank too low, a
+    /// singular basis, the pivot limit): the certificate decides then.
     pub fn polish(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
         use nalgebra::{DMatrix, DVector};
         let n = self.n_var;
@@ -519,13 +529,13 @@ impl LpProblem {
         }
         let mut cvec = DVector::zeros(k);
         cvec[g] = -1.0;
-        let max_iter = 50 * k + 100;
+        let max_iter = 4 * k + 40;
         let mut slack = vec![0.0; m];
         // phase A: a shifted cost for which the start is dual feasible,
         // until primal feasible; phase B: the true cost (None)
         let mut shifted: Option<DVector<f64>> = None;
         for iter in 0..max_iter {
-            let bland = iter >= 10 * k;
+            let bland = iter >= 2 * k;
             let ab = DMatrix::from_fn(k, k, |r, c| self.a[basis[r] * n + cols[c]]);
             let bb = DVector::from_iterator(k, basis.iter().map(|i| self.b[*i]));
             let ab_lu = ab.clone().lu();
