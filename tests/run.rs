@@ -127,6 +127,13 @@ fn check_monotone(csv_path: &Path) {
                 r.status == "solved" && g <= 1.0 + 1e-7,
                 "design {id}"
             );
+            // no Q of any order beats the limit
+            if let Some(l) = r.gamma_limit {
+                assert!(
+                    l <= g + 1e-6 * g.abs().max(1.0),
+                    "design {id}: gamma_limit {l} > gamma {g}"
+                );
+            }
         } else {
             assert!(!r.feasible);
         }
