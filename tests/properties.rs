@@ -42,12 +42,16 @@ fn plant(poles: &[(f64, f64)], zero: f64, gain: f64) -> Plant {
 }
 
 fn point(m: usize, mode: SteadyState) -> DesignPoint {
+    point_with(m, mode, 6.0, 0.05, 3.0)
+}
+
+fn point_with(m: usize, mode: SteadyState, settle: f64, err: f64, act: f64) -> DesignPoint {
     let rej = |d: f64| BoundSpec::Reject {
         desired: d,
         limit: 2.0,
         settling: Some(Settling {
-            settle_time: 6.0,
-            steady_error: 0.05,
+            settle_time: settle,
+            steady_error: err,
         }),
     };
     DesignPoint {
@@ -146,5 +150,43 @@ proptest! {
             prop_assert!((gn - g[m_star]).abs() <= 1e-6 * g[m_star].abs().max(1.0),
                 "gamma_limit: dlqr {} vs none {gn}", g[m_star]);
         }
+    }
+}
+
+/// The smallest feasible settle sample in 1..=N (None when none is), by
+/// brute force over every sample.
+fn frontier(p: &Plant, m: usize, err: f64, act: f64) -> Option<usize> {
+    let mode = SteadyState::Horizon;
+    let prep = PreparedPlant::new(p, StabilizerKind::Dlqr, N + 1).ok()?;
+    (1..=N).find(|k| {
+        solve_design(&prep, &point_with(m, mode, *k as f64, err, act))
+            .map(|r| r.feasible)
+            .unwrap_or(false)
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+    /// A looser actuator limit, a larger steady error or a higher Q order
+    /// never needs a longer settling time.
+    #[test]
+    fn frontier_is_monotone_in_the_other_axes(
+        poles in proptest::collection::vec(pole(), 1..3),
+        zero in -0.9f64..0.9,
+        gain in 0.2f64..3.0,
+    ) {
+        let p = plant(&poles, zero, gain);
+        let base = frontier(&p, 4, 0.1, 2.0);
+        let later = |a: Option<usize>, b: Option<usize>| match (a, b) {
+            (Some(x), Some(y)) => y <= x,
+            (Some(_), None) => false,
+            (None, _) => true,
+        };
+        let act = frontier(&p, 4, 0.1, 4.0);
+        let err = frontier(&p, 4, 0.3, 2.0);
+        let ord = frontier(&p, 10, 0.1, 2.0);
+        prop_assert!(later(base, act), "actuator 2 -> 4: {base:?} -> {act:?}");
+        prop_assert!(later(base, err), "steady error 0.1 -> 0.3: {base:?} -> {err:?}");
+        prop_assert!(later(base, ord), "q order 4 -> 10: {base:?} -> {ord:?}");
     }
 }
