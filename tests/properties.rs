@@ -66,8 +66,8 @@ fn point_with(m: usize, mode: SteadyState, settle: f64, err: f64, act: f64) -> D
                 },
                 BoundSpec::Action {
                     desired: 1.0,
-                    upper: Some(3.0),
-                    lower: Some(-3.0),
+                    upper: Some(act),
+                    lower: Some(-act),
                 },
             ),
             (
@@ -77,8 +77,8 @@ fn point_with(m: usize, mode: SteadyState, settle: f64, err: f64, act: f64) -> D
                 },
                 BoundSpec::Action {
                     desired: 0.0,
-                    upper: Some(3.0),
-                    lower: Some(-3.0),
+                    upper: Some(act),
+                    lower: Some(-act),
                 },
             ),
             (
