@@ -465,7 +465,7 @@ fn interrupt_and_resume(signal: &str) {
         .arg(&sw)
         .arg("--out")
         .arg(&out)
-        .args(["--quiet", "--threads", "2"])
+        .args(["--quiet", "--threads", "1"])
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1000));
