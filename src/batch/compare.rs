@@ -7,24 +7,8 @@ use std::path::Path;
 use super::RunError;
 
 /// Columns after the axes of each table kind.
-const DESIGN_TAIL: [&str; 7] = [
-    "status",
-    "gamma",
-    "feasible",
-    "tail_ok",
-    "binding",
-    "controller_order",
-    "gamma_limit",
-];
-const FRONTIER_TAIL: [&str; 7] = [
-    "gamma",
-    "gamma_tighter",
-    "gamma_looser",
-    "binding",
-    "lps",
-    "verdict",
-    "gamma_limit",
-];
+use super::frontier::FRONTIER_COLUMNS as FRONTIER_TAIL;
+use super::runner::DESIGN_COLUMNS as DESIGN_TAIL;
 /// Axes along which a larger value is looser (gamma and frontiers must not
 /// get worse along them).
 const LOOSENING: [&str; 4] = ["settle_time", "steady_error", "actuator_limit", "q_order"];

@@ -332,6 +332,18 @@ fn search(
     row
 }
 
+/// frontier.csv's columns after the axes, the frontier value and (for
+/// settle_time) settle_sample.
+pub const FRONTIER_COLUMNS: [&str; 7] = [
+    "gamma",
+    "gamma_tighter",
+    "gamma_looser",
+    "binding",
+    "lps",
+    "verdict",
+    "gamma_limit",
+];
+
 /// frontier.csv: the other axes, the frontier value (and its settle
 /// sample), gamma at the frontier and one step tighter and looser, the
 /// binding pairs, the LPs solved and the verdict.
@@ -346,15 +358,7 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
     if settle {
         h.push("settle_sample".into());
     }
-    for c in [
-        "gamma",
-        "gamma_tighter",
-        "gamma_looser",
-        "binding",
-        "lps",
-        "verdict",
-        "gamma_limit",
-    ] {
+    for c in FRONTIER_COLUMNS {
         h.push(c.into());
     }
     w.write_record(&h).expect("in memory");

@@ -96,19 +96,22 @@ pub struct RunSummary {
     pub interrupted: bool,
 }
 
+/// designs.csv's columns after design_id and the axes.
+pub const DESIGN_COLUMNS: [&str; 7] = [
+    "status",
+    "gamma",
+    "feasible",
+    "tail_ok",
+    "binding",
+    "controller_order",
+    "gamma_limit",
+];
+
 /// designs.csv's header.
 pub fn header(grid: &Grid) -> Vec<String> {
     let mut h = vec!["design_id".to_string()];
     h.extend(grid.axes.iter().map(|a| a.name.clone()));
-    for c in [
-        "status",
-        "gamma",
-        "feasible",
-        "tail_ok",
-        "binding",
-        "controller_order",
-        "gamma_limit",
-    ] {
+    for c in DESIGN_COLUMNS {
         h.push(c.into());
     }
     h
