@@ -732,3 +732,44 @@ fn bad_sweeps_are_one_line_errors_with_exit_code_2() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("24 designs"));
     assert!(!out.exists());
 }
+
+/// A frontier on a continuous axis: bisection to the stated tolerance,
+/// values printed like range values, and each ok row feasible at its
+/// value and infeasible one tolerance below.
+#[test]
+fn continuous_axis_frontier_is_resolved_to_its_tolerance() {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = small_sweep(dir.path());
+    let text = std::fs::read_to_string(&sw).unwrap();
+    let file = dir.path().join("act.toml");
+    std::fs::write(
+        &file,
+        text.replace("values = [1.5, 2]", "values = [1.0, 3.0]")
+            + "\n[frontier]\nminimize = \"actuator_limit\"\ntolerance = 0.01\n",
+    )
+    .unwrap();
+    let out = dir.path().join("o");
+    ok(&run(&["--quiet", "--frontier-only"], &file, &out));
+    let mut r = csv::Reader::from_path(out.join("frontier.csv")).unwrap();
+    let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let col = |n: &str| h.iter().position(|x| x == n).unwrap();
+    let mut oks = 0;
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        if &rec[col("verdict")] != "ok" {
+            continue;
+        }
+        oks += 1;
+        let text = &rec[col("actuator_limit")];
+        let v: f64 = text.parse().unwrap();
+        assert!((1.0..=3.0).contains(&v));
+        assert!(text.len() <= 4, "{text} is not printed like a range value");
+        let g: f64 = rec[col("gamma")].parse().unwrap();
+        let gt: f64 = rec[col("gamma_tighter")].parse().unwrap();
+        assert!(g <= 1.0 + 1e-7 && gt > 1.0 + 1e-7, "{g} / {gt}");
+        let lps: u32 = rec[col("lps")].parse().unwrap();
+        // ends, ~log2(200) bisections, one looser probe, gamma_limit
+        assert!(lps <= 14, "{lps} LPs");
+    }
+    assert!(oks > 0);
+}

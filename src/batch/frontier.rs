@@ -259,9 +259,19 @@ fn search(
         Resolution::Tolerance(tol) => {
             let steps = ((fs.hi - fs.lo) / tol).ceil().max(1.0) as i64;
             let (lo, hi) = (fs.lo, fs.hi);
+            // printed like a range: lo + i tol rounded to their decimals
+            let d = super::grid::decimals(lo)
+                .zip(super::grid::decimals(tol))
+                .map(|(a, b)| a.max(b));
             (
                 steps + 1,
-                Box::new(move |i| if i >= steps { hi } else { lo + i as f64 * tol }),
+                Box::new(move |i| {
+                    if i >= steps {
+                        hi
+                    } else {
+                        super::grid::round_to(lo + i as f64 * tol, d)
+                    }
+                }),
             )
         }
     };

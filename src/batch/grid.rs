@@ -673,7 +673,7 @@ fn resolve_field(spec: &DesignSpec, field: &str, scale: f64) -> Result<Target, S
 
 /// Decimal places of a number's shortest round-trip form (None for
 /// exponent notation).
-fn decimals(x: f64) -> Option<i32> {
+pub(crate) fn decimals(x: f64) -> Option<i32> {
     let s = format!("{x}");
     if s.contains('e') {
         return None;
@@ -683,7 +683,7 @@ fn decimals(x: f64) -> Option<i32> {
 
 /// Rounds `x` to `d` decimals when d is small enough for exact decimal
 /// arithmetic, so that 0.3 + 3 * 0.05 is 0.45, not 0.45000000000000007.
-fn round_to(x: f64, d: Option<i32>) -> f64 {
+pub(crate) fn round_to(x: f64, d: Option<i32>) -> f64 {
     match d {
         Some(d) if d <= 12 => {
             let s = 10f64.powi(d);
