@@ -8,13 +8,14 @@ use nalgebra::DMatrix;
 use serde_json::{Value, json};
 use thiserror::Error;
 
+use crate::core::baseline::{BaselineResult, evaluate, pid};
 use crate::core::design::{
     DesignPoint, DesignResult, PreparedPlant, Verification, constrained_bounds, solve_design,
     verify,
 };
 use crate::core::lp::SolveStatus;
 use crate::core::qparam::StabilizerKind;
-use crate::spec::{DesignSpec, SpecError, core_error};
+use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 
 /// Errors of `qsweep design`: bad input (exit code 2) or failing output.
 #[derive(Debug, Error)]
@@ -36,6 +37,8 @@ pub struct DesignOutcome {
     pub prep: PreparedPlant,
     pub result: DesignResult,
     pub verification: Option<Verification>,
+    /// The `[[baseline]]` controllers on the same bounds.
+    pub baselines: Vec<(String, BaselineResult)>,
 }
 
 impl DesignOutcome {
@@ -49,12 +52,31 @@ impl DesignOutcome {
             .map_err(|e| core_error(&spec, &e))?;
         let result = solve_design(&prep, &point).map_err(|e| core_error(&spec, &e))?;
         let verification = verify(&prep, &point, &result);
+        let mut baselines = Vec::new();
+        if !result.expanded.is_empty() {
+            for b in &spec.baselines {
+                let sys = match &b.kind {
+                    BaselineKind::Pid { kp, ki, kd } => pid(*kp, *ki, *kd, spec.plant.sample_time),
+                    BaselineKind::StateSpace(ss) => ss.clone(),
+                };
+                let r = evaluate(
+                    &prep.plant,
+                    &sys,
+                    &result.expanded,
+                    point.horizon,
+                    point.steady_state,
+                )
+                .map_err(|e| SpecError::new(&spec.file, "baseline", format!("{}: {e}", b.name)))?;
+                baselines.push((b.name.clone(), r));
+            }
+        }
         Ok(Self {
             spec,
             point,
             prep,
             result,
             verification,
+            baselines,
         })
     }
 
@@ -128,6 +150,13 @@ impl DesignOutcome {
             "notes": r.notes,
             "pairs": pairs,
             "verification": verification,
+            "baselines": self.baselines.iter().map(|(name, b)| json!({
+                "name": name,
+                "stable": b.stable,
+                "closed_loop_pole_max": b.pole_max,
+                "gamma_equivalent": b.gamma_equivalent,
+                "gamma_equivalent_markov": b.gamma_equivalent_markov,
+            })).collect::<Vec<_>>(),
         })
     }
 
@@ -287,6 +316,21 @@ impl DesignOutcome {
         }
         for n in &r.notes {
             s += &format!("  note: {n}\n");
+        }
+        for (name, b) in &self.baselines {
+            s += &format!(
+                "  baseline {name}: {}\n",
+                match (b.stable, b.gamma_equivalent) {
+                    (false, _) => format!("UNSTABLE closed loop (|z|max = {:.6})", b.pole_max),
+                    (true, Some(g)) => format!(
+                        "stable, gamma-equivalent {g:.6}{}",
+                        r.gamma
+                            .map(|o| format!(" (optimized: {o:.6})"))
+                            .unwrap_or_default()
+                    ),
+                    (true, None) => "stable, violates a hard bound".to_string(),
+                }
+            );
         }
         if let Some(v) = &self.verification {
             s += &format!(

@@ -94,6 +94,24 @@ pub struct DesignSpec {
     pub sweep: Option<Table>,
     /// The `[frontier]` table, read by `qsweep run`.
     pub frontier: Option<Table>,
+    /// `[[baseline]]`: classical controllers evaluated on the same bounds.
+    pub baselines: Vec<BaselineSpec>,
+}
+
+/// A classical controller to compare the LP design with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BaselineSpec {
+    pub name: String,
+    pub kind: BaselineKind,
+}
+
+/// How a baseline controller is given.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BaselineKind {
+    /// `kind = "pid"` (or `"pi"`): kp, ki, kd, integrator by forward Euler.
+    Pid { kp: f64, ki: f64, kd: f64 },
+    /// `kind = "ss"`: a discrete controller u = C(z) y given as a, b, c, d.
+    StateSpace(StateSpace),
 }
 
 impl DesignSpec {
@@ -186,6 +204,10 @@ impl DesignSpec {
         bounds.sort_by_key(|b| b.pair);
         let sweep = top.opt_table("sweep")?;
         let frontier = top.opt_table("frontier")?;
+        let baselines = match top.raw("baseline") {
+            None => Vec::new(),
+            Some(v) => read_baselines(file, v)?,
+        };
         top.finish()?;
         let spec = Self {
             file: file.to_string(),
@@ -199,6 +221,7 @@ impl DesignSpec {
             bounds,
             sweep,
             frontier,
+            baselines,
         };
         spec.check_fields()?;
         Ok(spec)
@@ -884,6 +907,62 @@ fn read_poles(r: &Reader, key: &str, v: &Value) -> Result<Vec<Complex<f64>>, Spe
             out.push(Complex::new(pair[0], pair[1]));
             out.push(Complex::new(pair[0], -pair[1]));
         }
+    }
+    Ok(out)
+}
+
+fn read_baselines(file: &str, v: &Value) -> Result<Vec<BaselineSpec>, SpecError> {
+    let arr = v
+        .as_array()
+        .ok_or_else(|| SpecError::new(file, "baseline", "expected [[baseline]] tables"))?;
+    let mut out = Vec::new();
+    for (i, e) in arr.iter().enumerate() {
+        let path = format!("baseline[{i}]");
+        let t = e
+            .as_table()
+            .ok_or_else(|| SpecError::new(file, path.clone(), expected("a table", e)))?;
+        let mut r = Reader::new(file, &path, t);
+        let name: String = r.req("name")?;
+        let kind: String = r.req("kind")?;
+        let kind = match kind.as_str() {
+            "pi" | "pid" => BaselineKind::Pid {
+                kp: r.req("kp")?,
+                ki: r.opt("ki")?.unwrap_or(0.0),
+                kd: r.opt("kd")?.unwrap_or(0.0),
+            },
+            "ss" => {
+                let a: Vec<Vec<f64>> = r.req("a")?;
+                let n = a.len();
+                if a.iter().any(|row| row.len() != n) {
+                    return Err(r.err("a", "expected a square matrix"));
+                }
+                let b: Vec<f64> = r.req("b")?;
+                let c: Vec<f64> = r.req("c")?;
+                let d: f64 = r.req("d")?;
+                if b.len() != n || c.len() != n {
+                    return Err(r.err(
+                        "b",
+                        format!("expected b and c of {n} entries (the order of a)"),
+                    ));
+                }
+                StateSpace::new(
+                    DMatrix::from_fn(n, n, |i, j| a[i][j]),
+                    DMatrix::from_column_slice(n, 1, &b),
+                    DMatrix::from_row_slice(1, n, &c),
+                    DMatrix::from_element(1, 1, d),
+                )
+                .map(BaselineKind::StateSpace)
+                .map_err(|e| r.err("a", e.to_string()))?
+            }
+            k => {
+                return Err(r.err(
+                    "kind",
+                    format!("expected \"pi\", \"pid\" or \"ss\", got \"{k}\""),
+                ));
+            }
+        };
+        r.finish()?;
+        out.push(BaselineSpec { name, kind });
     }
     Ok(out)
 }

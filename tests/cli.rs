@@ -224,6 +224,16 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
             TANK.replace("[bounds]", "[bound]"),
             "bound",
         ),
+        (
+            "unknown baseline kind",
+            format!("{TANK}[[baseline]]\nname = \"x\"\nkind = \"lqg\"\n"),
+            "baseline[0].kind",
+        ),
+        (
+            "baseline without kp",
+            format!("{TANK}[[baseline]]\nname = \"x\"\nkind = \"pi\"\nki = 1.0\n"),
+            "baseline[0].kp",
+        ),
     ];
     let dir = tempfile::tempdir().unwrap();
     for (what, text, key) in cases {
@@ -298,4 +308,31 @@ fn infeasible_lp_is_a_status_not_a_crash() {
     assert_eq!(s["status"], "infeasible");
     assert_eq!(s["feasible"], false);
     assert!(!out.join("controller.json").exists());
+}
+
+/// The tank's `[[baseline]]` (the thesis PI): reported stable, with its
+/// gamma-equivalent from the simulation and from the closed loop's Markov
+/// parameters in agreement, and worse than the optimized design's gamma.
+#[test]
+fn design_reports_the_pi_baseline_next_to_the_optimum() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tank");
+    let o = qsweep()
+        .arg("design")
+        .arg(sweep("double_tank"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("baseline PI"));
+    let s = read_json(&out.join("summary.json"));
+    let b = &s["baselines"][0];
+    assert_eq!(b["stable"], true);
+    let (g1, g2) = (
+        b["gamma_equivalent"].as_f64().unwrap(),
+        b["gamma_equivalent_markov"].as_f64().unwrap(),
+    );
+    assert!((g1 - g2).abs() <= 1e-9 * g1.abs().max(1.0), "{g1} vs {g2}");
+    assert!(g1 > s["gamma"].as_f64().unwrap());
 }

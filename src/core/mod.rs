@@ -4,6 +4,7 @@
 //!
 //! Nothing here knows of files, threads or progress bars.
 
+pub mod baseline;
 pub mod bounds;
 pub mod controller;
 pub mod design;
