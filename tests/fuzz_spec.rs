@@ -63,6 +63,9 @@ fn mutation() -> impl Strategy<Value = Mutation> {
 
 fn apply(text: &str, m: &Mutation) -> String {
     let lines: Vec<&str> = text.lines().collect();
+    if lines.is_empty() {
+        return text.to_string();
+    }
     match m {
         Mutation::DeleteLine(i) => {
             let i = i % lines.len();

@@ -64,6 +64,13 @@ impl Plant {
             TimeDomain::Continuous => zoh(&sys, sample_time)?,
             TimeDomain::Discrete => sys,
         };
+        let finite = |m: &nalgebra::DMatrix<f64>| m.iter().all(|v| v.is_finite());
+        if !(finite(&sys.a) && finite(&sys.b) && finite(&sys.c) && finite(&sys.d)) {
+            return Err(CoreError::Dimension(
+                "the discrete model has non-finite entries (it overflows at this sample time)"
+                    .into(),
+            ));
+        }
         Ok(Self {
             sys,
             output_names,

@@ -124,9 +124,19 @@ pub fn dlqr(
 /// (smallest singular value above 1e-9 · max(1, ||[A B]||)).
 pub fn check_stabilizable(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(), CoreError> {
     let n = a.nrows();
+    if !a.iter().chain(b.iter()).all(|v| v.is_finite()) {
+        return Err(CoreError::Numerical(
+            "the system matrices have non-finite entries".into(),
+        ));
+    }
     let p = b.ncols();
     let scale = a.norm().max(b.norm()).max(1.0);
     for lam in eigenvalues(a) {
+        if !lam.norm().is_finite() {
+            return Err(CoreError::Numerical(
+                "the eigenvalues of A could not be computed".into(),
+            ));
+        }
         if lam.norm() < 1.0 - 1e-10 {
             continue;
         }
