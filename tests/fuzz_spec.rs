@@ -1,6 +1,8 @@
 //! Randomly mutated sweep files never panic the reader, the validator or
 //! the grid expansion: each parses or is an input error naming the file.
 
+mod common;
+
 use proptest::prelude::*;
 use qsweep::batch::grid::Grid;
 use qsweep::core::design::PreparedPlant;
@@ -123,7 +125,7 @@ fn apply(text: &str, m: &Mutation) -> String {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(400))]
+    #![proptest_config(common::seeded(400))]
     #[test]
     fn mutated_sweep_files_parse_or_fail_cleanly(
         which in 0usize..2,

@@ -3,6 +3,8 @@
 //! for every stabilizer (DESIGN.md §2).
 
 use nalgebra::Complex;
+mod common;
+
 use proptest::prelude::*;
 use qsweep::core::bounds::{BoundSpec, Pair, Settling};
 use qsweep::core::design::{DesignPoint, PreparedPlant, solve_design};
@@ -113,7 +115,7 @@ fn pole() -> impl Strategy<Value = (f64, f64)> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(24))]
+    #![proptest_config(common::seeded(24))]
     #[test]
     fn gamma_monotone_in_q_order_and_invariant_at_the_limit(
         poles in proptest::collection::vec(pole(), 1..3),
@@ -166,7 +168,7 @@ fn frontier(p: &Plant, m: usize, err: f64, act: f64) -> Option<usize> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(16))]
+    #![proptest_config(common::seeded(16))]
     /// A looser actuator limit, a larger steady error or a higher Q order
     /// never needs a longer settling time.
     #[test]

@@ -234,7 +234,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(24))]
+        #![proptest_config(crate::testing::seeded(24))]
         /// For random FIR Q: T11 + T12 Q T21 (from the Markov data) equals
         /// the closed loop of the recovered controller, by time
         /// simulation, to 1e-8.

@@ -288,7 +288,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(64))]
+        #![proptest_config(crate::testing::seeded(64))]
         /// Random systems (generically stabilizable, often unstable): the
         /// DARE residual is below 1e-9 relative and A - B L is Schur.
         #[test]
