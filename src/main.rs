@@ -14,7 +14,7 @@ use qsweep::batch::compare::{TableKind, compare};
 use qsweep::batch::frontier::{FrontierSpec, run_frontier};
 use qsweep::batch::grid::{DEFAULT_MAX_DESIGNS, Grid};
 use qsweep::batch::merge::merge;
-use qsweep::batch::runner::{Progress, RunConfig, Shard, run_sweep};
+use qsweep::batch::runner::{Progress, RunConfig, Shard, prepare, run_sweep};
 use qsweep::batch::{RunError, atomic_write, content_hash};
 use qsweep::report::{DesignError, DesignOutcome};
 use qsweep::spec::{DesignSpec, SpecError, parse_set_value};
@@ -336,8 +336,9 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                 );
                 b
             };
+            let prep = prepare(&spec, &grid)?;
             if !frontier_only {
-                let summary = run_sweep(&spec, &bytes, &grid, &cfg, &Bar(bar), &STOP)?;
+                let summary = run_sweep(&spec, &bytes, &grid, &prep, &cfg, &Bar(bar), &STOP)?;
                 if !quiet {
                     let counts: Vec<String> = summary
                         .counts
@@ -383,6 +384,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                 let f = run_frontier(
                     &spec,
                     &grid,
+                    &prep,
                     &fs,
                     &cfg.out_dir,
                     threads,

@@ -9,7 +9,7 @@ use thiserror::Error;
 use toml::{Table, Value};
 
 use crate::core::CoreError;
-use crate::core::bounds::{BoundSpec, Pair, RawBound, Settling};
+use crate::core::bounds::{BoundField, BoundSpec, Pair, RawBound, Settling};
 use crate::core::design::DesignPoint;
 use crate::core::lp::SteadyState;
 use crate::core::lti::{StateSpace, TransferFunction};
@@ -424,41 +424,20 @@ impl DesignSpec {
     }
 }
 
-/// Sets one numeric field of a bound.
+/// Sets one numeric field of a bound, by its name as written.
 pub fn set_bound_field(b: &mut BoundSpec, field: &str, v: f64) -> Result<(), String> {
-    match (b, field) {
-        (BoundSpec::Action { desired, .. }, "desired") => *desired = v,
-        (BoundSpec::Action { upper, .. }, "upper") => *upper = Some(v),
-        (BoundSpec::Action { lower, .. }, "lower") => *lower = Some(v),
-        (BoundSpec::Reject { desired, .. }, "desired") => *desired = v,
-        (BoundSpec::Reject { limit, .. }, "limit") => *limit = v,
-        (
-            BoundSpec::Reject {
-                settling: Some(s), ..
-            },
-            "settle_time",
-        ) => s.settle_time = v,
-        (
-            BoundSpec::Reject {
-                settling: Some(s), ..
-            },
-            "steady_error",
-        ) => s.steady_error = v,
-        (BoundSpec::Action { .. }, f) => {
-            return Err(format!(
-                "an action bound has desired, upper, lower; not `{f}`"
-            ));
-        }
-        (BoundSpec::Reject { .. }, f) => {
-            return Err(format!(
-                "a rejection bound has desired, limit, settle_time, steady_error; not `{f}`"
-            ));
-        }
-        (BoundSpec::Samples(_), f) => {
-            return Err(format!("a per-sample bound list has no field `{f}` to set"));
-        }
+    if BoundField::parse(field).is_some_and(|f| b.set(f, v)) {
+        return Ok(());
     }
-    Ok(())
+    Err(match b {
+        BoundSpec::Action { .. } => {
+            format!("an action bound has desired, upper, lower; not `{field}`")
+        }
+        BoundSpec::Reject { .. } => format!(
+            "a rejection bound has desired, limit, settle_time, steady_error; not `{field}`"
+        ),
+        BoundSpec::Samples(_) => format!("a per-sample bound list has no field `{field}` to set"),
+    })
 }
 
 fn kind_key(b: &BoundSpec) -> &'static str {

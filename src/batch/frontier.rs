@@ -409,6 +409,7 @@ pub struct FrontierSummary {
 pub fn run_frontier(
     spec: &DesignSpec,
     grid: &Grid,
+    prep: &PreparedPlant,
     fs: &FrontierSpec,
     out_dir: &std::path::Path,
     threads: usize,
@@ -422,14 +423,12 @@ pub fn run_frontier(
             csv.display()
         )));
     }
-    let prep = PreparedPlant::new(&spec.plant, spec.stabilizer.clone(), grid.samples_needed())
-        .map_err(|e| super::RunError::Spec(crate::spec::core_error(spec, &e)))?;
     let threads = if threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
         threads
     };
-    let rows = compute(&prep, grid, fs, &spec.output_names(), threads);
+    let rows = compute(prep, grid, fs, &spec.output_names(), threads);
     std::fs::create_dir_all(out_dir).map_err(|source| super::RunError::Io {
         path: out_dir.display().to_string(),
         source,

@@ -3,7 +3,7 @@
 
 use toml::{Table, Value};
 
-use crate::core::bounds::BoundSpec;
+use crate::core::bounds::{BoundField, BoundSpec};
 use crate::core::design::DesignPoint;
 use crate::core::lp::SteadyState;
 use crate::spec::{
@@ -12,42 +12,6 @@ use crate::spec::{
 
 /// Grids larger than this are refused unless `--max-designs` says otherwise.
 pub const DEFAULT_MAX_DESIGNS: u64 = 10_000_000;
-
-/// A numeric field of a bound an axis can set.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum BoundField {
-    Desired,
-    Upper,
-    Lower,
-    Limit,
-    SettleTime,
-    SteadyError,
-}
-
-impl BoundField {
-    fn parse(s: &str) -> Option<Self> {
-        Some(match s {
-            "desired" => Self::Desired,
-            "upper" => Self::Upper,
-            "lower" => Self::Lower,
-            "limit" => Self::Limit,
-            "settle_time" => Self::SettleTime,
-            "steady_error" => Self::SteadyError,
-            _ => return None,
-        })
-    }
-
-    fn name(&self) -> &'static str {
-        match self {
-            Self::Desired => "desired",
-            Self::Upper => "upper",
-            Self::Lower => "lower",
-            Self::Limit => "limit",
-            Self::SettleTime => "settle_time",
-            Self::SteadyError => "steady_error",
-        }
-    }
-}
 
 /// What one axis value is written into.
 #[derive(Debug, Clone, PartialEq)]
@@ -319,52 +283,15 @@ fn apply(p: &mut DesignPoint, tail: &mut Option<usize>, a: &Axis, v: f64) {
                 index,
                 field,
                 scale,
-            } => set_field(&mut p.bounds[*index].1, *field, scale * v),
+            } => {
+                let set = p.bounds[*index].1.set(*field, scale * v);
+                debug_assert!(
+                    set,
+                    "targets are checked against the bound kind when parsed"
+                );
+            }
         }
     }
-}
-
-fn set_field(b: &mut BoundSpec, f: BoundField, v: f64) {
-    match (b, f) {
-        (BoundSpec::Action { desired, .. }, BoundField::Desired) => *desired = v,
-        (BoundSpec::Action { upper, .. }, BoundField::Upper) => *upper = Some(v),
-        (BoundSpec::Action { lower, .. }, BoundField::Lower) => *lower = Some(v),
-        (BoundSpec::Reject { desired, .. }, BoundField::Desired) => *desired = v,
-        (BoundSpec::Reject { limit, .. }, BoundField::Limit) => *limit = v,
-        (
-            BoundSpec::Reject {
-                settling: Some(s), ..
-            },
-            BoundField::SettleTime,
-        ) => s.settle_time = v,
-        (
-            BoundSpec::Reject {
-                settling: Some(s), ..
-            },
-            BoundField::SteadyError,
-        ) => s.steady_error = v,
-        _ => unreachable!("targets are checked against the bound kind when parsed"),
-    }
-}
-
-/// Whether `field` exists on bound `b`.
-fn has_field(b: &BoundSpec, f: BoundField) -> bool {
-    matches!(
-        (b, f),
-        (
-            BoundSpec::Action { .. },
-            BoundField::Desired | BoundField::Upper | BoundField::Lower
-        ) | (
-            BoundSpec::Reject { .. },
-            BoundField::Desired | BoundField::Limit
-        ) | (
-            BoundSpec::Reject {
-                settling: Some(_),
-                ..
-            },
-            BoundField::SettleTime | BoundField::SteadyError
-        )
-    )
 }
 
 fn parse_axis(spec: &DesignSpec, name: &str, v: &Value) -> Result<Axis, SpecError> {
@@ -661,7 +588,7 @@ fn resolve_field(spec: &DesignSpec, field: &str, scale: f64) -> Result<Target, S
         .iter()
         .position(|b| b.label == label)
         .ok_or_else(|| format!("no bound on the pair `{label}`"))?;
-    if !has_field(&spec.bounds[index].bound, bf) {
+    if !spec.bounds[index].bound.has(bf) {
         return Err(format!("the bound on {label} has no field `{}`", bf.name()));
     }
     Ok(Target::Bound {

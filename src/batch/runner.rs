@@ -202,20 +202,26 @@ pub fn output_paths(dir: &Path, shard: Option<Shard>) -> (PathBuf, PathBuf) {
     }
 }
 
+/// Shares one generalized plant, stabilizer and Markov data (to the
+/// grid's longest horizon) between the grid run and the frontier.
+pub fn prepare(spec: &DesignSpec, grid: &Grid) -> Result<PreparedPlant, RunError> {
+    PreparedPlant::new(&spec.plant, spec.stabilizer.clone(), grid.samples_needed())
+        .map_err(|e| RunError::Spec(core_error(spec, &e)))
+}
+
 /// Runs the sweep. `stop` is polled between batches (Ctrl-C, SIGTERM): the
 /// rows finished by then are on disk and `--resume` continues from them.
 pub fn run_sweep(
     spec: &DesignSpec,
     spec_bytes: &[u8],
     grid: &Grid,
+    prep: &PreparedPlant,
     cfg: &RunConfig,
     progress: &dyn Progress,
     stop: &AtomicBool,
 ) -> Result<RunSummary, RunError> {
     let started = Instant::now();
     let hash = content_hash(spec_bytes);
-    let prep = PreparedPlant::new(&spec.plant, spec.stabilizer.clone(), grid.samples_needed())
-        .map_err(|e| RunError::Spec(core_error(spec, &e)))?;
     let names = spec.output_names();
     let shard = cfg.shard.unwrap_or(Shard { index: 1, count: 1 });
     let total = shard.len(grid.count);
@@ -333,7 +339,7 @@ pub fn run_sweep(
         }
         let limits: std::collections::HashMap<Vec<u64>, Option<f64>> = pool.install(|| {
             keys.par_iter()
-                .map(|(k, id)| (k.clone(), gamma_limit(&prep, grid, *id)))
+                .map(|(k, id)| (k.clone(), gamma_limit(prep, grid, *id)))
                 .collect()
         });
         let rows: Vec<Option<(SolveStatus, bool, Vec<u8>)>> = pool.install(|| {
@@ -344,7 +350,7 @@ pub fn run_sweep(
                         return None;
                     }
                     let limit = limits.get(&grid.limit_key(id)).copied().flatten();
-                    let (s, f, rec) = evaluate(&prep, grid, &names, id, limit);
+                    let (s, f, rec) = evaluate(prep, grid, &names, id, limit);
                     progress.advance(1);
                     Some((s, f, csv_line(&rec)))
                 })

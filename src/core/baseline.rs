@@ -7,10 +7,12 @@ use nalgebra::DMatrix;
 
 use super::CoreError;
 use super::bounds::{PairBounds, SampleBound, Side};
-use super::controller::{Controller, closed_loop_dc, closed_loop_matrix, simulate_steps};
+use super::controller::{
+    Controller, closed_loop_dc, closed_loop_matrix, closed_loop_system, simulate_steps,
+};
 use super::lp::SteadyState;
 use super::lti::{StateSpace, cumulative, spectral_radius};
-use super::plant::{GeneralizedPlant, NW};
+use super::plant::GeneralizedPlant;
 
 /// A discrete PID controller `u = C(z) y` on the measured output, with the
 /// integrator by forward Euler and the derivative by a backward difference
@@ -94,20 +96,7 @@ pub fn evaluate(
         })
         .collect();
     // the closed loop's Markov parameters, from its own realization
-    let n = plant.order();
-    let nk = sys.order();
-    let mut bcl = DMatrix::zeros(n + nk, NW);
-    bcl.view_mut((0, 0), (n, NW))
-        .copy_from(&(&plant.bw + &plant.bu * &sys.d * &plant.dyw));
-    bcl.view_mut((n, 0), (nk, NW))
-        .copy_from(&(&sys.b * &plant.dyw));
-    let mut ccl = DMatrix::zeros(plant.nz(), n + nk);
-    ccl.view_mut((0, 0), (plant.nz(), n))
-        .copy_from(&(&plant.cz + &plant.dzu * &sys.d * &plant.cy));
-    ccl.view_mut((0, n), (plant.nz(), nk))
-        .copy_from(&(&plant.dzu * &sys.c));
-    let dcl = &plant.dzw + &plant.dzu * &sys.d * &plant.dyw;
-    let cl = StateSpace::new(acl, bcl, ccl, dcl)?;
+    let cl = closed_loop_system(plant, &c);
     let markov = cl.markov(samples);
     let markov_steps: Vec<Vec<f64>> = bounds
         .iter()
@@ -193,17 +182,9 @@ fn hard_ok(s: f64, r: &SampleBound) -> bool {
 mod tests {
     use super::*;
     use crate::core::bounds::{BoundSpec, Pair, Settling};
-    use crate::core::lti::TransferFunction;
-    use crate::core::plant::{Plant, TimeDomain};
 
     fn tank() -> GeneralizedPlant {
-        let tf = TransferFunction {
-            num: vec![0.030, 0.026],
-            den: vec![1.0, -1.65, 0.68],
-        };
-        GeneralizedPlant::rejection(
-            &Plant::from_transfer_function(&tf, TimeDomain::Discrete, 1.0, "y".into()).unwrap(),
-        )
+        crate::core::plant::thesis_tank()
     }
 
     fn tank_bounds(settle: f64) -> Vec<PairBounds> {

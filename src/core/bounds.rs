@@ -80,6 +80,91 @@ pub enum BoundSpec {
     Samples(Vec<RawBound>),
 }
 
+/// A numeric field of a bound an axis can set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoundField {
+    Desired,
+    Upper,
+    Lower,
+    Limit,
+    SettleTime,
+    SteadyError,
+}
+
+impl BoundField {
+    /// `desired`, `upper`, ... as written in sweep files.
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "desired" => Self::Desired,
+            "upper" => Self::Upper,
+            "lower" => Self::Lower,
+            "limit" => Self::Limit,
+            "settle_time" => Self::SettleTime,
+            "steady_error" => Self::SteadyError,
+            _ => return None,
+        })
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Desired => "desired",
+            Self::Upper => "upper",
+            Self::Lower => "lower",
+            Self::Limit => "limit",
+            Self::SettleTime => "settle_time",
+            Self::SteadyError => "steady_error",
+        }
+    }
+}
+
+impl BoundSpec {
+    /// Whether the bound has `field` (a rejection bound without a steady
+    /// band has no settle_time or steady_error; raw lists have none).
+    pub fn has(&self, field: BoundField) -> bool {
+        matches!(
+            (self, field),
+            (
+                Self::Action { .. },
+                BoundField::Desired | BoundField::Upper | BoundField::Lower
+            ) | (Self::Reject { .. }, BoundField::Desired | BoundField::Limit)
+                | (
+                    Self::Reject {
+                        settling: Some(_),
+                        ..
+                    },
+                    BoundField::SettleTime | BoundField::SteadyError
+                )
+        )
+    }
+
+    /// Sets `field` to `v`; false (and nothing changed) when the bound has
+    /// no such field.
+    pub fn set(&mut self, field: BoundField, v: f64) -> bool {
+        match (self, field) {
+            (Self::Action { desired, .. } | Self::Reject { desired, .. }, BoundField::Desired) => {
+                *desired = v
+            }
+            (Self::Action { upper, .. }, BoundField::Upper) => *upper = Some(v),
+            (Self::Action { lower, .. }, BoundField::Lower) => *lower = Some(v),
+            (Self::Reject { limit, .. }, BoundField::Limit) => *limit = v,
+            (
+                Self::Reject {
+                    settling: Some(s), ..
+                },
+                BoundField::SettleTime,
+            ) => s.settle_time = v,
+            (
+                Self::Reject {
+                    settling: Some(s), ..
+                },
+                BoundField::SteadyError,
+            ) => s.steady_error = v,
+            _ => return false,
+        }
+        true
+    }
+}
+
 /// Which side of the response a row bounds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Side {

@@ -196,14 +196,14 @@ pub fn closed_loop_poles(p: &GeneralizedPlant, c: &Controller) -> ClosedLoopPole
     }
 }
 
-/// DC gains of the closed loop w -> z, `C_cl (I - A_cl)^-1 B_cl + D_cl`,
-/// independent of the LP's `W(1) + R(1) Q(1)`. None when the loop has a
-/// pole at 1.
-pub fn closed_loop_dc(p: &GeneralizedPlant, c: &Controller) -> Option<DMatrix<f64>> {
+/// The closed loop w -> z of plant and controller as a state space,
+/// states [x; xc]: `A_cl` from [`closed_loop_matrix`],
+/// `B_cl = [Bw + Bu Dk Dyw; Bk Dyw]`, `C_cl = [Cz + Dzu Dk Cy, Dzu Ck]`,
+/// `D_cl = Dzw + Dzu Dk Dyw`.
+pub fn closed_loop_system(p: &GeneralizedPlant, c: &Controller) -> StateSpace {
     let n = p.order();
     let k = &c.sys;
     let nk = k.order();
-    let acl = closed_loop_matrix(p, c);
     let mut bcl = DMatrix::zeros(n + nk, NW);
     bcl.view_mut((0, 0), (n, NW))
         .copy_from(&(&p.bw + &p.bu * &k.d * &p.dyw));
@@ -214,8 +214,15 @@ pub fn closed_loop_dc(p: &GeneralizedPlant, c: &Controller) -> Option<DMatrix<f6
     ccl.view_mut((0, n), (p.nz(), nk))
         .copy_from(&(&p.dzu * &k.c));
     let dcl = &p.dzw + &p.dzu * &k.d * &p.dyw;
-    let sys = StateSpace::new(acl, bcl, ccl, dcl).ok()?;
-    sys.dc_gain().ok()
+    StateSpace::new(closed_loop_matrix(p, c), bcl, ccl, dcl)
+        .expect("closed-loop sizes fit by construction")
+}
+
+/// DC gains of the closed loop w -> z, `C_cl (I - A_cl)^-1 B_cl + D_cl`,
+/// independent of the LP's `W(1) + R(1) Q(1)`. None when the loop has a
+/// pole at 1.
+pub fn closed_loop_dc(p: &GeneralizedPlant, c: &Controller) -> Option<DMatrix<f64>> {
+    closed_loop_system(p, c).dc_gain().ok()
 }
 
 #[cfg(test)]

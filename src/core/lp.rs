@@ -238,48 +238,6 @@ impl LpProblem {
         }
     }
 
-    /// KKT conditions of `min gamma s.t. A x <= b` at (x, z), relative to
-    /// the data: `max(A x - b)+ <= 1e-8 max(1, |b|inf)`,
-    /// `|A'z + e_gamma|inf <= 1e-8 max(1, |A|inf |z|1)`, `z >= -1e-12`, and
-    /// `|gamma + b'z| <= 1e-8 max(1, |gamma|)`.
-    pub fn kkt_ok(&self, x: &[f64], z: &[f64]) -> bool {
-        let r = self.kkt_residuals(x, z);
-        r.primal <= 1e-8 && r.dual <= 1e-8 && r.gap <= 1e-8 && r.dual_sign <= 1e-12
-    }
-
-    /// Relative KKT residuals of `min gamma s.t. A x <= b` at (x, z); see
-    /// [`KktResiduals`].
-    pub fn kkt_residuals(&self, x: &[f64], z: &[f64]) -> KktResiduals {
-        let n = self.n_var;
-        let xnorm = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let mut dual = vec![0.0; n];
-        dual[n - 1] = 1.0;
-        let mut gap = x[n - 1];
-        let mut primal: f64 = 0.0;
-        let mut dual_sign: f64 = 0.0;
-        let mut zterm: f64 = 1.0;
-        for i in 0..self.n_rows() {
-            let row = self.row(i);
-            let rnorm = row.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let ax: f64 = row.iter().zip(x).map(|(a, v)| a * v).sum();
-            primal =
-                primal.max((ax - self.b[i]) / (1.0f64).max(self.b[i].abs()).max(rnorm * xnorm));
-            dual_sign = dual_sign.max(-z[i]);
-            for j in 0..n {
-                dual[j] += row[j] * z[i];
-                zterm = zterm.max((row[j] * z[i]).abs());
-            }
-            gap += self.b[i] * z[i];
-        }
-        let dres = dual.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        KktResiduals {
-            primal,
-            dual: dres / zterm,
-            gap: gap.abs() / x[n - 1].abs().max(1.0),
-            dual_sign,
-        }
-    }
-
     /// One clarabel attempt; a solved answer comes with the relative width
     /// of its certificate (0 for a polished vertex).
     fn solve_with(&self, attempt: Attempt) -> (LpSolution, f64) {
@@ -634,20 +592,6 @@ impl LpProblem {
         }
         None
     }
-}
-
-/// Relative KKT residuals of an LP point (x, z) (dual `A'z + c = 0`,
-/// `z >= 0`, gap `c'x + b'z`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct KktResiduals {
-    /// `max_i (a_i x - b_i) / max(1, |b_i|, |a_i|inf |x|inf)`, > 0 when violated.
-    pub primal: f64,
-    /// `|A'z + c|inf / max(1, max |a_ij z_i|)`.
-    pub dual: f64,
-    /// `|gamma + b'z| / max(1, |gamma|)`.
-    pub gap: f64,
-    /// `max(-z_i)`.
-    pub dual_sign: f64,
 }
 
 /// A certificate narrower than this (relative) makes an answer final.

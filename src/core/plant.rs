@@ -245,6 +245,18 @@ impl GeneralizedPlant {
     }
 }
 
+/// The thesis double tank (3-2) in the rejection configuration, for tests.
+#[cfg(test)]
+pub(crate) fn thesis_tank() -> GeneralizedPlant {
+    let tf = TransferFunction {
+        num: vec![0.030, 0.026],
+        den: vec![1.0, -1.65, 0.68],
+    };
+    GeneralizedPlant::rejection(
+        &Plant::from_transfer_function(&tf, TimeDomain::Discrete, 1.0, "y".into()).unwrap(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

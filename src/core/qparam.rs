@@ -234,13 +234,7 @@ mod tests {
     use crate::core::plant::{Plant, TimeDomain};
 
     fn tank() -> GeneralizedPlant {
-        let tf = TransferFunction {
-            num: vec![0.030, 0.026],
-            den: vec![1.0, -1.65, 0.68],
-        };
-        GeneralizedPlant::rejection(
-            &Plant::from_transfer_function(&tf, TimeDomain::Discrete, 1.0, "y".into()).unwrap(),
-        )
+        crate::core::plant::thesis_tank()
     }
 
     /// With L = K = 0 on a stable plant, (2-9) holds: u = Q P d + Q n, so
