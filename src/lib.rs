@@ -5,10 +5,12 @@
 //!
 //! Layers: [`core`] holds the numerics and knows nothing of files;
 //! [`spec`] reads sweep files; [`report`] writes the outputs of a design;
+//! [`plot`] draws them as SVG;
 //! [`batch`] expands grids and runs them in parallel.
 
 pub mod batch;
 pub mod core;
+pub mod plot;
 pub mod report;
 pub mod spec;
 

@@ -15,6 +15,7 @@ use crate::core::design::{
 };
 use crate::core::lp::SolveStatus;
 use crate::core::qparam::StabilizerKind;
+use crate::plot::responses::ResponsesFigure;
 use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 
 /// Errors of `qsweep design`: bad input (exit code 2) or failing output.
@@ -188,8 +189,14 @@ impl DesignOutcome {
     /// that sample, and the tightened bounds d + gamma (b - d).
     pub fn responses_csv(&self) -> Option<Vec<u8>> {
         let v = self.verification.as_ref()?;
-        let gamma = self.result.gamma?;
-        let cons = constrained_bounds(&self.result, &self.point, v.samples);
+        self.responses_table(&v.responses, self.result.gamma)
+    }
+
+    /// A responses table for `responses` (`[pair][k]`), with the bounds
+    /// tightened by `gamma` (empty tight columns without one).
+    fn responses_table(&self, responses: &[Vec<f64>], gamma: Option<f64>) -> Option<Vec<u8>> {
+        let samples = responses.first()?.len();
+        let cons = constrained_bounds(&self.result, &self.point, samples);
         let mut w = csv::Writer::from_writer(Vec::new());
         let mut header = vec!["sample".to_string(), "time".to_string()];
         for l in self.labels() {
@@ -207,12 +214,16 @@ impl DesignOutcome {
         w.write_record(&header).ok()?;
         let h = self.prep.plant.sample_time;
         let opt = |x: Option<f64>| x.map(fmt_num).unwrap_or_default();
-        for k in 0..v.samples {
+        for k in 0..samples {
             let mut rec = vec![k.to_string(), fmt_num(k as f64 * h)];
-            for (pi, resp) in v.responses.iter().enumerate() {
+            for (pi, resp) in responses.iter().enumerate() {
                 let cb = cons[pi][k];
                 let (lo, up, d) = (cb.lower, cb.upper, cb.desired);
-                let tight = |b: Option<f64>| b.zip(d).map(|(b, d)| d + gamma * (b - d));
+                let tight = |b: Option<f64>| {
+                    b.zip(d)
+                        .zip(gamma)
+                        .map(|((b, d), g)| d + g * (b - d))
+                };
                 rec.push(fmt_num(resp[k]));
                 rec.push(opt(lo));
                 rec.push(opt(up));
@@ -225,7 +236,68 @@ impl DesignOutcome {
         w.into_inner().ok()
     }
 
-    /// Writes the three files into `dir` (created if needed): each to a
+    /// Per baseline: its directory name under `baselines/`, responses.csv
+    /// (tightened with its gamma-equivalent) and responses.svg.
+    pub fn baseline_files(&self) -> Vec<(String, Vec<u8>, String)> {
+        let mut out = Vec::new();
+        for (name, b) in &self.baselines {
+            let Some(csv) = self.responses_table(&b.responses, b.gamma_equivalent) else {
+                continue;
+            };
+            let verdict = match (b.stable, b.gamma_equivalent) {
+                (false, _) => format!("UNSTABLE closed loop, |z|max = {:.4}", b.pole_max),
+                (true, Some(g)) => format!("gamma-equivalent = {g:.6}"),
+                (true, None) => "violates a hard bound".into(),
+            };
+            let title = format!(
+                "{}: baseline {name}: {verdict} (optimized gamma {})",
+                self.spec.name,
+                self.result.gamma.map(|g| format!("{g:.6}")).unwrap_or("-".into())
+            );
+            let svg = ResponsesFigure::from_csv(
+                &csv,
+                "responses.csv",
+                title,
+                self.point.horizon,
+                &[],
+                "gamma-equivalent",
+            )
+            .map(|f| f.render())
+            .unwrap_or_default();
+            let mut dir = slug(name);
+            if out.iter().any(|(d, _, _)| *d == dir) {
+                dir = format!("{dir}-{}", out.len() + 1);
+            }
+            out.push((dir, csv, svg));
+        }
+        out
+    }
+
+    /// responses.svg, drawn from the responses.csv just written (the same
+    /// path as `qsweep plot`).
+    pub fn responses_svg(&self, csv: &[u8]) -> Option<String> {
+        let names = self.names();
+        let binding: Vec<String> = self
+            .result
+            .binding()
+            .iter()
+            .map(|p| p.label(&names))
+            .collect();
+        let title = format!(
+            "{}: gamma = {} ({}, m = {}, N = {}, {})",
+            self.spec.name,
+            self.result.gamma.map(|g| format!("{g:.6}")).unwrap_or_default(),
+            if self.result.feasible { "bounds met" } else { "bounds NOT met" },
+            self.point.q_order,
+            self.point.horizon,
+            self.point.steady_state.name()
+        );
+        ResponsesFigure::from_csv(csv, "responses.csv", title, self.point.horizon, &binding, "gamma")
+            .ok()
+            .map(|f| f.render())
+    }
+
+    /// Writes the files into `dir` (created if needed): each to a
     /// temporary name first, then all renamed, so a failure leaves no
     /// partial file under the final names.
     pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>, DesignError> {
@@ -244,7 +316,9 @@ impl DesignOutcome {
             files.push(("controller.json", b));
         }
         if let Some(csv) = self.responses_csv() {
+            let svg = self.responses_svg(&csv);
             files.push(("responses.csv", csv));
+            files.extend(svg.map(|s| ("responses.svg", s.into_bytes())));
         }
         let mut tmps = Vec::new();
         for (name, bytes) in &files {
@@ -255,12 +329,26 @@ impl DesignOutcome {
             tmps.push((tmp, dir.join(name)));
         }
         // stale outputs of an earlier design with a Q must not survive
-        for stale in ["controller.json", "responses.csv"] {
+        for stale in ["controller.json", "responses.csv", "responses.svg"] {
             if !files.iter().any(|(n, _)| *n == stale) {
                 let p = dir.join(stale);
                 if p.exists() {
                     std::fs::remove_file(&p).map_err(io(&p))?;
                 }
+            }
+        }
+        // baselines/<name>/: replaced as a whole
+        let bdir = dir.join("baselines");
+        if bdir.exists() {
+            std::fs::remove_dir_all(&bdir).map_err(io(&bdir))?;
+        }
+        for (slug, csv, svg) in self.baseline_files() {
+            let d = bdir.join(slug);
+            std::fs::create_dir_all(&d).map_err(io(&d))?;
+            for (name, bytes) in [("responses.csv", csv), ("responses.svg", svg.into_bytes())] {
+                let tmp = d.join(format!(".{name}.tmp"));
+                std::fs::write(&tmp, &bytes).map_err(io(&tmp))?;
+                tmps.push((tmp, d.join(name)));
             }
         }
         let mut out = Vec::new();
@@ -364,6 +452,21 @@ impl DesignOutcome {
         }
         s
     }
+}
+
+/// A baseline's name as a directory name: lowercase letters, digits and
+/// single dashes ("PI kp = 2, ki = 0.2" -> "pi-kp-2-ki-0-2").
+pub fn slug(name: &str) -> String {
+    let mut s = String::new();
+    for c in name.chars() {
+        if c.is_ascii_alphanumeric() {
+            s.push(c.to_ascii_lowercase());
+        } else if !s.ends_with('-') && !s.is_empty() {
+            s.push('-');
+        }
+    }
+    let s = s.trim_end_matches('-').to_string();
+    if s.is_empty() { "baseline".into() } else { s }
 }
 
 fn finite(x: f64) -> Option<f64> {

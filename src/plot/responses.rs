@@ -1,0 +1,410 @@
+//! responses.svg: one panel per (output, input) pair, like the thesis's
+//! Figure 3-4 — the step response, the user's bounds, the tightened bounds
+//! d + gamma (b - d), the desired value, the horizon N marked, the tail
+//! beyond N drawn lighter, binding pairs highlighted.
+//!
+//! The figure is drawn from responses.csv (and the few numbers of
+//! summary.json), so `qsweep design` and `qsweep plot` share one path.
+
+use super::PlotError;
+use super::svg::{AxisLabels, Panel, Stroke, Svg, legend, nice_range};
+
+/// One pair's signals, sample by sample.
+#[derive(Debug, Clone)]
+pub struct PairSeries {
+    /// "input->output", e.g. "d->y2".
+    pub label: String,
+    pub response: Vec<f64>,
+    pub lower: Vec<Option<f64>>,
+    pub upper: Vec<Option<f64>>,
+    pub desired: Vec<Option<f64>>,
+    pub lower_tight: Vec<Option<f64>>,
+    pub upper_tight: Vec<Option<f64>>,
+    pub binding: bool,
+}
+
+impl PairSeries {
+    fn input(&self) -> &str {
+        self.label.split("->").next().unwrap_or("")
+    }
+    fn output(&self) -> &str {
+        self.label.split("->").nth(1).unwrap_or("")
+    }
+}
+
+/// A responses figure.
+#[derive(Debug, Clone)]
+pub struct ResponsesFigure {
+    pub title: String,
+    /// Sample times (seconds).
+    pub time: Vec<f64>,
+    /// The horizon N (samples 0..N are in the LP).
+    pub horizon: usize,
+    pub pairs: Vec<PairSeries>,
+    /// What the tightened bounds were scaled with ("gamma" for a design,
+    /// "gamma-equivalent" for a baseline).
+    pub gamma_name: String,
+}
+
+/// Suffixes of a pair's columns in responses.csv.
+const SUFFIXES: [&str; 5] = [
+    ".lower",
+    ".upper",
+    ".desired",
+    ".lower_tight",
+    ".upper_tight",
+];
+
+impl ResponsesFigure {
+    /// Reads responses.csv (`sample,time,<pair>,<pair>.lower,...`);
+    /// `binding` lists the binding pairs' labels. `source` names the file
+    /// in errors.
+    pub fn from_csv(
+        bytes: &[u8],
+        source: &str,
+        title: String,
+        horizon: usize,
+        binding: &[String],
+        gamma_name: &str,
+    ) -> Result<Self, PlotError> {
+        let err = |m: String| PlotError::Input {
+            file: source.to_string(),
+            message: m,
+        };
+        let mut rd = csv::Reader::from_reader(bytes);
+        let header: Vec<String> = rd
+            .headers()
+            .map_err(|e| err(e.to_string()))?
+            .iter()
+            .map(str::to_string)
+            .collect();
+        if header.len() < 2 || header[0] != "sample" || header[1] != "time" {
+            return Err(err("expected the columns sample,time,<pair>,...".into()));
+        }
+        let col = |name: &str| header.iter().position(|h| h == name);
+        let labels: Vec<String> = header[2..]
+            .iter()
+            .filter(|h| h.contains("->") && !h.contains('.'))
+            .cloned()
+            .collect();
+        if labels.is_empty() {
+            return Err(err("no response columns (<input>-><output>)".into()));
+        }
+        let mut idx = Vec::new();
+        for l in &labels {
+            let mut cols = vec![col(l).expect("label column")];
+            for s in SUFFIXES {
+                cols.push(
+                    col(&format!("{l}{s}"))
+                        .ok_or_else(|| err(format!("missing column {l}{s}")))?,
+                );
+            }
+            idx.push(cols);
+        }
+        let mut time = Vec::new();
+        let mut pairs: Vec<PairSeries> = labels
+            .iter()
+            .map(|l| PairSeries {
+                label: l.clone(),
+                response: Vec::new(),
+                lower: Vec::new(),
+                upper: Vec::new(),
+                desired: Vec::new(),
+                lower_tight: Vec::new(),
+                upper_tight: Vec::new(),
+                binding: binding.contains(l),
+            })
+            .collect();
+        for (row, rec) in rd.records().enumerate() {
+            let rec = rec.map_err(|e| err(e.to_string()))?;
+            let num = |c: usize| -> Result<Option<f64>, PlotError> {
+                let s = rec.get(c).unwrap_or("");
+                if s.is_empty() {
+                    return Ok(None);
+                }
+                s.parse::<f64>().map(Some).map_err(|_| {
+                    err(format!(
+                        "row {}, column {}: expected a number, got \"{s}\"",
+                        row + 2,
+                        header[c]
+                    ))
+                })
+            };
+            time.push(num(1)?.ok_or_else(|| err(format!("row {}: empty time", row + 2)))?);
+            for (p, cols) in pairs.iter_mut().zip(&idx) {
+                p.response.push(num(cols[0])?.unwrap_or(f64::NAN));
+                p.lower.push(num(cols[1])?);
+                p.upper.push(num(cols[2])?);
+                p.desired.push(num(cols[3])?);
+                p.lower_tight.push(num(cols[4])?);
+                p.upper_tight.push(num(cols[5])?);
+            }
+        }
+        if time.is_empty() {
+            return Err(err("no samples".into()));
+        }
+        Ok(Self {
+            title,
+            time,
+            horizon,
+            pairs,
+            gamma_name: gamma_name.to_string(),
+        })
+    }
+
+    /// Inputs (columns) and outputs (rows) in order of first appearance.
+    pub fn layout(&self) -> (Vec<String>, Vec<String>) {
+        let mut inputs: Vec<String> = Vec::new();
+        let mut outputs: Vec<String> = Vec::new();
+        for p in &self.pairs {
+            if !inputs.iter().any(|i| i == p.input()) {
+                inputs.push(p.input().to_string());
+            }
+            if !outputs.iter().any(|o| o == p.output()) {
+                outputs.push(p.output().to_string());
+            }
+        }
+        (inputs, outputs)
+    }
+
+    /// The SVG document.
+    pub fn render(&self) -> String {
+        let (inputs, outputs) = self.layout();
+        let (pw, ph) = (300.0, 165.0);
+        let (left, top, gx, gy, right) = (70.0, 62.0, 78.0, 72.0, 235.0);
+        let width = left + inputs.len() as f64 * (pw + gx) - gx + right;
+        let height = top + outputs.len() as f64 * (ph + gy) - gy + 50.0;
+        let mut svg = Svg::new(width, height);
+        svg.text(left, 24.0, &self.title, 14.0, "start", "figure-title", None);
+        let t_end = *self.time.last().expect("samples");
+        let t_n = self
+            .time
+            .get(self.horizon)
+            .copied()
+            .unwrap_or(f64::INFINITY);
+        svg.text(
+            left,
+            42.0,
+            &format!(
+                "samples 0..{} in the LP (N = {}, t = {}); lighter: the tail beyond N",
+                self.horizon,
+                self.horizon,
+                super::svg::tick_label(super::svg::round_sig(t_n.min(t_end), 9))
+            ),
+            11.0,
+            "start",
+            "figure-subtitle",
+            None,
+        );
+        let (x0, x1, xt) = nice_range(0.0, t_end, 6);
+        let x1 = if xt.len() > 1 && x1 > t_end { t_end } else { x1 };
+        let _ = x0;
+        for (ci, input) in inputs.iter().enumerate() {
+            for (ri, output) in outputs.iter().enumerate() {
+                let Some((pi, p)) = self
+                    .pairs
+                    .iter()
+                    .enumerate()
+                    .find(|(_, p)| p.input() == input && p.output() == output)
+                else {
+                    continue;
+                };
+                let px0 = left + ci as f64 * (pw + gx);
+                let py0 = top + ri as f64 * (ph + gy);
+                self.panel(&mut svg, pi, p, (px0, py0, pw, ph), (x1, &xt), t_n);
+            }
+        }
+        let lx = left + inputs.len() as f64 * (pw + gx) - gx + 24.0;
+        legend(
+            &mut svg,
+            lx,
+            top + 8.0,
+            &[
+                (Stroke::solid(RESPONSE, 1.8), "step response"),
+                (Stroke::solid(BOUND, 1.4), "bounds"),
+                (
+                    Stroke::dashed(TIGHT, 1.2, "6 3"),
+                    &format!("d + {} (b - d)", self.gamma_name),
+                ),
+                (Stroke::dashed(DESIRED, 1.0, "2 3"), "desired value"),
+                (Stroke::dashed(HORIZON, 1.0, "4 4"), "horizon N"),
+                (Stroke::solid(BINDING, 2.4), "binding pair (frame)"),
+            ],
+        );
+        svg.finish(&self.title)
+    }
+
+    fn panel(
+        &self,
+        svg: &mut Svg,
+        index: usize,
+        p: &PairSeries,
+        rect: (f64, f64, f64, f64),
+        xs: (f64, &[f64]),
+        t_n: f64,
+    ) {
+        let (x, y, w, h) = rect;
+        let (x1, xt) = xs;
+        // y range: the response, the user's bounds and the desired value;
+        // the tightened bounds too unless they are far outside (gamma >> 1)
+        let mut core = Vec::new();
+        let mut tight = Vec::new();
+        for k in 0..self.time.len() {
+            core.push(p.response[k]);
+            core.extend([p.lower[k], p.upper[k], p.desired[k]].into_iter().flatten());
+            tight.extend([p.lower_tight[k], p.upper_tight[k]].into_iter().flatten());
+        }
+        let finite = |v: &&f64| v.is_finite();
+        let core_lo = core.iter().filter(finite).copied().fold(f64::INFINITY, f64::min);
+        let core_hi = core.iter().filter(finite).copied().fold(f64::NEG_INFINITY, f64::max);
+        let span = (core_hi - core_lo).max(1e-9);
+        let near = tight
+            .iter()
+            .copied()
+            .filter(|s| s.is_finite() && *s >= core_lo - span && *s <= core_hi + span);
+        let (lo, hi) = near.fold((core_lo, core_hi), |(a, b), s| (a.min(s), b.max(s)));
+        let (y0, y1, yt) = nice_range(lo, hi, 5);
+        let panel = Panel::new(x, y, w, h, (0.0, x1), (y0, y1));
+        svg.open_group(
+            "panel",
+            &[
+                ("data-pair", p.label.clone()),
+                ("data-binding", p.binding.to_string()),
+            ],
+        );
+        let title = if p.binding {
+            format!("{} (binding)", p.label)
+        } else {
+            p.label.clone()
+        };
+        panel.draw_axes(
+            svg,
+            &AxisLabels {
+                title: &title,
+                x_label: "time [s]",
+                y_label: p.output(),
+                x_ticks: xt,
+                y_ticks: &yt,
+            },
+            if p.binding {
+                Stroke::solid(BINDING, 2.4)
+            } else {
+                Stroke::solid("#444", 1.0)
+            },
+        );
+        let clip = format!("clip{index}");
+        svg.raw(&format!(
+            "<clipPath id=\"{clip}\"><rect x=\"{x}\" y=\"{y}\" width=\"{w}\" height=\"{h}\"/></clipPath>\n"
+        ));
+        svg.open_group("plot-area", &[("clip-path", format!("url(#{clip})"))]);
+        let n = self.horizon.min(self.time.len() - 1);
+        for (vals, stroke, class) in [
+            (&p.desired, Stroke::dashed(DESIRED, 1.0, "2 3"), "desired"),
+            (&p.lower_tight, Stroke::dashed(TIGHT, 1.2, "6 3"), "lower-tight"),
+            (&p.upper_tight, Stroke::dashed(TIGHT, 1.2, "6 3"), "upper-tight"),
+            (&p.lower, Stroke::solid(BOUND, 1.4), "lower"),
+            (&p.upper, Stroke::solid(BOUND, 1.4), "upper"),
+        ] {
+            for (run, faded) in staircases(&self.time, vals, n) {
+                let pts: Vec<(f64, f64)> = run.iter().map(|(t, v)| panel.at(*t, *v)).collect();
+                let s = if faded { stroke.faded(0.4) } else { stroke };
+                svg.polyline(&pts, s, class, "");
+            }
+        }
+        if t_n.is_finite() && t_n <= x1 {
+            let (hx, _) = panel.at(t_n, 0.0);
+            svg.line(hx, y, hx, y + h, Stroke::dashed(HORIZON, 1.0, "4 4"), "horizon");
+        }
+        let pts = |r: std::ops::Range<usize>| -> Vec<(f64, f64)> {
+            r.filter(|k| p.response[*k].is_finite())
+                .map(|k| panel.at(self.time[k], p.response[k]))
+                .collect()
+        };
+        svg.polyline(
+            &pts(0..n + 1),
+            Stroke::solid(RESPONSE, 1.8),
+            "response",
+            "",
+        );
+        if n + 1 < self.time.len() {
+            svg.polyline(
+                &pts(n..self.time.len()),
+                Stroke::solid(RESPONSE, 1.8).faded(0.4),
+                "response-tail",
+                "",
+            );
+        }
+        svg.close_group();
+        if t_n.is_finite() && t_n <= x1 {
+            let (hx, _) = panel.at(t_n, 0.0);
+            svg.text(hx + 3.0, y + 11.0, "N", 10.0, "start", "horizon-label", None);
+        }
+        svg.close_group();
+    }
+}
+
+const RESPONSE: &str = "#1f5fa8";
+const BOUND: &str = "#c0392b";
+const TIGHT: &str = "#e67e22";
+const DESIRED: &str = "#7f8c8d";
+const HORIZON: &str = "#555555";
+const BINDING: &str = "#d35400";
+
+/// A bound sequence as staircases (the value at sample k holds on
+/// [t_k, t_{k+1}), the last one on a half-sample), broken where the bound
+/// is absent and at sample `n` (the horizon: later runs are drawn faded).
+fn staircases(time: &[f64], vals: &[Option<f64>], n: usize) -> Vec<(Vec<(f64, f64)>, bool)> {
+    let mut out: Vec<(Vec<(f64, f64)>, bool)> = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    let mut cur_faded = false;
+    let dt = if time.len() > 1 {
+        time[1] - time[0]
+    } else {
+        1.0
+    };
+    for k in 0..time.len() {
+        let faded = k > n;
+        if cur_faded != faded && !cur.is_empty() {
+            // join the runs at the boundary
+            let last = *cur.last().expect("nonempty");
+            out.push((std::mem::take(&mut cur), cur_faded));
+            cur.push(last);
+        }
+        cur_faded = faded;
+        match vals[k] {
+            Some(v) => {
+                let t0 = time[k];
+                let t1 = time.get(k + 1).copied().unwrap_or(t0 + 0.5 * dt);
+                cur.push((t0, v));
+                cur.push((t1, v));
+            }
+            None => {
+                if cur.len() > 1 {
+                    out.push((std::mem::take(&mut cur), cur_faded));
+                }
+                cur.clear();
+            }
+        }
+    }
+    if cur.len() > 1 {
+        out.push((cur, cur_faded));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::staircases;
+
+    #[test]
+    fn staircases_break_at_gaps_and_at_the_horizon() {
+        let t = [0.0, 1.0, 2.0, 3.0, 4.0];
+        let v = [Some(1.0), Some(1.0), None, Some(2.0), Some(2.0)];
+        let runs = staircases(&t, &v, 3);
+        assert_eq!(runs.len(), 3);
+        assert_eq!(runs[0].0, vec![(0.0, 1.0), (1.0, 1.0), (1.0, 1.0), (2.0, 1.0)]);
+        assert!(!runs[0].1 && !runs[1].1 && runs[2].1);
+        assert_eq!(runs[1].0, vec![(3.0, 2.0), (4.0, 2.0)]);
+        assert_eq!(runs[2].0, vec![(4.0, 2.0), (4.0, 2.0), (4.5, 2.0)]);
+    }
+}
