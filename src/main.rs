@@ -492,7 +492,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                 say(&outcome.human_summary());
                 let names: Vec<String> = written
                     .iter()
-                    .filter_map(|p| p.file_name().map(|f| f.to_string_lossy().into_owned()))
+                    .map(|p| p.strip_prefix(&dir).unwrap_or(p).display().to_string())
                     .collect();
                 sayln!("  wrote {} into {}", names.join(", "), dir.display());
             }

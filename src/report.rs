@@ -8,7 +8,7 @@ use nalgebra::DMatrix;
 use serde_json::{Value, json};
 use thiserror::Error;
 
-use crate::core::baseline::{BaselineResult, evaluate, pid};
+use crate::core::baseline::{BaselineResult, evaluate, pid, state_feedback, state_feedback_gains};
 use crate::core::design::{
     DesignPoint, DesignResult, PreparedPlant, Verification, constrained_bounds, solve_design,
     verify,
@@ -55,10 +55,20 @@ impl DesignOutcome {
         let verification = verify(&prep, &point, &result);
         let mut baselines = Vec::new();
         if !result.expanded.is_empty() {
-            for b in &spec.baselines {
+            for (i, b) in spec.baselines.iter().enumerate() {
+                let key = format!("baseline[{i}]");
                 let sys = match &b.kind {
                     BaselineKind::Pid { kp, ki, kd } => pid(*kp, *ki, *kd, spec.plant.sample_time),
                     BaselineKind::StateSpace(ss) => ss.clone(),
+                    BaselineKind::StateFeedback {
+                        state,
+                        observer,
+                        integral,
+                    } => state_feedback_gains(&prep.plant, state, observer, *integral)
+                        .map(|g| state_feedback(&prep.plant, &g))
+                        .map_err(|e| {
+                            SpecError::new(&spec.file, &key, format!("{}: {e}", b.name))
+                        })?,
                 };
                 let r = evaluate(
                     &prep.plant,
@@ -67,7 +77,7 @@ impl DesignOutcome {
                     point.horizon,
                     point.steady_state,
                 )
-                .map_err(|e| SpecError::new(&spec.file, "baseline", format!("{}: {e}", b.name)))?;
+                .map_err(|e| SpecError::new(&spec.file, &key, format!("{}: {e}", b.name)))?;
                 baselines.push((b.name.clone(), r));
             }
         }
@@ -219,11 +229,7 @@ impl DesignOutcome {
             for (pi, resp) in responses.iter().enumerate() {
                 let cb = cons[pi][k];
                 let (lo, up, d) = (cb.lower, cb.upper, cb.desired);
-                let tight = |b: Option<f64>| {
-                    b.zip(d)
-                        .zip(gamma)
-                        .map(|((b, d), g)| d + g * (b - d))
-                };
+                let tight = |b: Option<f64>| b.zip(d).zip(gamma).map(|((b, d), g)| d + g * (b - d));
                 rec.push(fmt_num(resp[k]));
                 rec.push(opt(lo));
                 rec.push(opt(up));
@@ -252,7 +258,10 @@ impl DesignOutcome {
             let title = format!(
                 "{}: baseline {name}: {verdict} (optimized gamma {})",
                 self.spec.name,
-                self.result.gamma.map(|g| format!("{g:.6}")).unwrap_or("-".into())
+                self.result
+                    .gamma
+                    .map(|g| format!("{g:.6}"))
+                    .unwrap_or("-".into())
             );
             let svg = ResponsesFigure::from_csv(
                 &csv,
@@ -286,15 +295,29 @@ impl DesignOutcome {
         let title = format!(
             "{}: gamma = {} ({}, m = {}, N = {}, {})",
             self.spec.name,
-            self.result.gamma.map(|g| format!("{g:.6}")).unwrap_or_default(),
-            if self.result.feasible { "bounds met" } else { "bounds NOT met" },
+            self.result
+                .gamma
+                .map(|g| format!("{g:.6}"))
+                .unwrap_or_default(),
+            if self.result.feasible {
+                "bounds met"
+            } else {
+                "bounds NOT met"
+            },
             self.point.q_order,
             self.point.horizon,
             self.point.steady_state.name()
         );
-        ResponsesFigure::from_csv(csv, "responses.csv", title, self.point.horizon, &binding, "gamma")
-            .ok()
-            .map(|f| f.render())
+        ResponsesFigure::from_csv(
+            csv,
+            "responses.csv",
+            title,
+            self.point.horizon,
+            &binding,
+            "gamma",
+        )
+        .ok()
+        .map(|f| f.render())
     }
 
     /// Writes the files into `dir` (created if needed): each to a

@@ -5,6 +5,8 @@ use std::collections::HashSet;
 use std::path::Path;
 
 use nalgebra::{Complex, DMatrix};
+
+use crate::core::baseline::{GainChoice, poles_to_z};
 use thiserror::Error;
 use toml::{Table, Value};
 
@@ -112,6 +114,16 @@ pub enum BaselineKind {
     Pid { kp: f64, ki: f64, kd: f64 },
     /// `kind = "ss"`: a discrete controller u = C(z) y given as a, b, c, d.
     StateSpace(StateSpace),
+    /// `kind = "state_feedback"`: observer-based state feedback (thesis
+    /// 3.2.2) with integral action unless `integral = false`; `poles` /
+    /// `poles_s` place [L Li] (n + 1 poles with the integrator),
+    /// `observer_poles` / `observer_poles_s` place K (n poles); dlqr for a
+    /// gain whose poles are not given.
+    StateFeedback {
+        state: GainChoice,
+        observer: GainChoice,
+        integral: bool,
+    },
 }
 
 impl DesignSpec {
@@ -206,7 +218,7 @@ impl DesignSpec {
         let frontier = top.opt_table("frontier")?;
         let baselines = match top.raw("baseline") {
             None => Vec::new(),
-            Some(v) => read_baselines(file, v)?,
+            Some(v) => read_baselines(file, v, plant.sample_time)?,
         };
         top.finish()?;
         let spec = Self {
@@ -533,6 +545,12 @@ impl FromValue for usize {
             Value::Integer(i) => format!("expected a non-negative integer, got {i}"),
             _ => expected("a non-negative integer", v),
         })
+    }
+}
+
+impl FromValue for bool {
+    fn from_value(v: &Value) -> Result<Self, String> {
+        v.as_bool().ok_or_else(|| expected("true or false", v))
     }
 }
 
@@ -890,7 +908,23 @@ fn read_poles(r: &Reader, key: &str, v: &Value) -> Result<Vec<Complex<f64>>, Spe
     Ok(out)
 }
 
-fn read_baselines(file: &str, v: &Value) -> Result<Vec<BaselineSpec>, SpecError> {
+/// A gain of a state-feedback baseline: `<key>` (z-plane poles) or
+/// `<key>_s` (continuous-time poles, mapped by z = e^{s h}); dlqr when
+/// neither is given.
+fn read_gain_choice(r: &mut Reader, key: &str, h: f64) -> Result<GainChoice, SpecError> {
+    let key_s = format!("{key}_s");
+    match (r.raw(key), r.raw(&key_s)) {
+        (Some(_), Some(_)) => Err(r.err(
+            &key_s,
+            format!("give either {key} (z-plane) or {key_s} (s-plane), not both"),
+        )),
+        (Some(v), None) => Ok(GainChoice::Poles(read_poles(r, key, v)?)),
+        (None, Some(v)) => Ok(GainChoice::Poles(poles_to_z(&read_poles(r, &key_s, v)?, h))),
+        (None, None) => Ok(GainChoice::Dlqr),
+    }
+}
+
+fn read_baselines(file: &str, v: &Value, h: f64) -> Result<Vec<BaselineSpec>, SpecError> {
     let arr = v
         .as_array()
         .ok_or_else(|| SpecError::new(file, "baseline", "expected [[baseline]] tables"))?;
@@ -908,6 +942,11 @@ fn read_baselines(file: &str, v: &Value) -> Result<Vec<BaselineSpec>, SpecError>
                 kp: r.req("kp")?,
                 ki: r.opt("ki")?.unwrap_or(0.0),
                 kd: r.opt("kd")?.unwrap_or(0.0),
+            },
+            "state_feedback" => BaselineKind::StateFeedback {
+                state: read_gain_choice(&mut r, "poles", h)?,
+                observer: read_gain_choice(&mut r, "observer_poles", h)?,
+                integral: r.opt("integral")?.unwrap_or(true),
             },
             "ss" => {
                 let a: Vec<Vec<f64>> = r.req("a")?;
@@ -936,7 +975,7 @@ fn read_baselines(file: &str, v: &Value) -> Result<Vec<BaselineSpec>, SpecError>
             k => {
                 return Err(r.err(
                     "kind",
-                    format!("expected \"pi\", \"pid\" or \"ss\", got \"{k}\""),
+                    format!("expected \"pi\", \"pid\", \"state_feedback\" or \"ss\", got \"{k}\""),
                 ));
             }
         };
@@ -1126,6 +1165,46 @@ steady_state = "horizon"
             e.to_string()
                 .starts_with("t.toml: TOML syntax error at line 1")
         );
+    }
+
+    #[test]
+    fn reads_state_feedback_baselines() {
+        let text = format!(
+            "{TANK}\n[[baseline]]\nname = \"sf\"\nkind = \"state_feedback\"\npoles_s = [[-0.5, 0.2], -0.4]\nobserver_poles = [0.3, 0.2]\n"
+        );
+        let s = DesignSpec::from_str(&text, "t.toml").unwrap();
+        match &s.baselines[0].kind {
+            BaselineKind::StateFeedback {
+                state: GainChoice::Poles(p),
+                observer: GainChoice::Poles(o),
+                integral: true,
+            } => {
+                // z = e^{s h}, h = 1
+                assert!((p[0] - Complex::new(-0.5, 0.2).exp()).norm() < 1e-15);
+                assert_eq!(p.len(), 3);
+                assert_eq!(o, &vec![Complex::new(0.3, 0.0), Complex::new(0.2, 0.0)]);
+            }
+            k => panic!("{k:?}"),
+        }
+        let dlqr = format!(
+            "{TANK}\n[[baseline]]\nname = \"sf\"\nkind = \"state_feedback\"\nintegral = false\n"
+        );
+        let s = DesignSpec::from_str(&dlqr, "t.toml").unwrap();
+        assert!(matches!(
+            s.baselines[0].kind,
+            BaselineKind::StateFeedback {
+                state: GainChoice::Dlqr,
+                observer: GainChoice::Dlqr,
+                integral: false
+            }
+        ));
+        let both = format!("{text}poles = [0.5]\n");
+        let e = err_of(&both.replace("observer_poles = [0.3, 0.2]\n", ""));
+        assert_eq!(e.key, "baseline[0].poles_s");
+        let e = err_of(&dlqr.replace("integral = false", "integral = 1"));
+        assert_eq!(e.key, "baseline[0].integral");
+        let e = err_of(&dlqr.replace("state_feedback", "lqg"));
+        assert!(e.message.contains("state_feedback"), "{}", e.message);
     }
 
     #[test]

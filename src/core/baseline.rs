@@ -3,7 +3,7 @@
 //! gamma for which the controller's responses meet d + gamma (b - d) on
 //! every row the LP would hold.
 
-use nalgebra::DMatrix;
+use nalgebra::{Complex, DMatrix};
 
 use super::CoreError;
 use super::bounds::{PairBounds, SampleBound, Side};
@@ -13,6 +13,116 @@ use super::controller::{
 use super::lp::SteadyState;
 use super::lti::{StateSpace, cumulative, spectral_radius};
 use super::plant::GeneralizedPlant;
+use super::riccati::{ackermann, dlqr};
+
+/// How a gain of [`state_feedback`] is chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GainChoice {
+    /// Pole placement (Ackermann) at these z-plane poles, complex ones in
+    /// conjugate pairs.
+    Poles(Vec<Complex<f64>>),
+    /// dlqr with identity state weight and unit input weight.
+    Dlqr,
+}
+
+/// The gains of an observer-based state feedback (thesis 3.2.2).
+#[derive(Debug, Clone)]
+pub struct StateFeedbackGains {
+    /// State feedback L (1 x n).
+    pub l: DMatrix<f64>,
+    /// Integral gain Li (None without integral action).
+    pub li: Option<f64>,
+    /// Observer gain K (n x 1).
+    pub k: DMatrix<f64>,
+}
+
+/// Gains of an observer-based state feedback with integral action, thesis
+/// section 3.2.2, in discrete time at the plant's sample time h.
+///
+/// Plant `x+ = A x + B v, y = C x` (A n x n, B = -Bu the plant's own input
+/// matrix, C = Cy). The thesis's integrator `dx_i/dt = -y` (3-11) becomes
+/// `x_i+ = x_i - h y` (forward Euler), and `v = -L x̂ - Li x_i` (3-12). L
+/// and Li are chosen together on the augmented pair
+/// `A_a = [A 0; -h C 1]`, `B_a = [B; 0]` (n + 1 poles of `A_a - B_a [L Li]`)
+/// — the thesis picks L by `place` and sets Li by hand; placing the
+/// augmented loop fixes both at once. K places `A - K C` (n poles) by
+/// duality. Without integral action L alone places `A - B L` (n poles).
+pub fn state_feedback_gains(
+    g: &GeneralizedPlant,
+    state: &GainChoice,
+    observer: &GainChoice,
+    integral: bool,
+) -> Result<StateFeedbackGains, CoreError> {
+    let n = g.order();
+    let b = -&g.bu;
+    let (aa, ba) = if integral {
+        let mut aa = DMatrix::zeros(n + 1, n + 1);
+        aa.view_mut((0, 0), (n, n)).copy_from(&g.a);
+        let hc = &g.cy * (-g.sample_time);
+        aa.view_mut((n, 0), (1, n)).copy_from(&hc);
+        aa[(n, n)] = 1.0;
+        let mut ba = DMatrix::zeros(n + 1, 1);
+        ba.view_mut((0, 0), (n, 1)).copy_from(&b);
+        (aa, ba)
+    } else {
+        (g.a.clone(), b.clone())
+    };
+    let na = aa.nrows();
+    let la = match state {
+        GainChoice::Poles(p) => ackermann(&aa, &ba, p)?,
+        GainChoice::Dlqr => dlqr(
+            &aa,
+            &ba,
+            &DMatrix::identity(na, na),
+            &DMatrix::identity(1, 1),
+        )?,
+    };
+    let kt = match observer {
+        GainChoice::Poles(p) => ackermann(&g.a.transpose(), &g.cy.transpose(), p)?,
+        GainChoice::Dlqr => dlqr(
+            &g.a.transpose(),
+            &g.cy.transpose(),
+            &DMatrix::identity(n, n),
+            &DMatrix::identity(1, 1),
+        )?,
+    };
+    Ok(StateFeedbackGains {
+        l: la.columns(0, n).into_owned(),
+        li: integral.then(|| la[(0, n)]),
+        k: kt.transpose(),
+    })
+}
+
+/// The controller of [`state_feedback_gains`] in this tool's convention
+/// (input y_meas + n, output u, plant input d - u, so u = -v), thesis
+/// (3-13)/(3-14) in discrete time: states [x̂; x_i],
+///
+/// `x̂+ = (A - B L - K C) x̂ - B Li x_i + K y`, `x_i+ = x_i - h y`,
+/// `u = L x̂ + Li x_i`  (D = 0: the observer is a predictor).
+pub fn state_feedback(g: &GeneralizedPlant, gains: &StateFeedbackGains) -> StateSpace {
+    let n = g.order();
+    let b = -&g.bu;
+    let ni = usize::from(gains.li.is_some());
+    let mut a = DMatrix::zeros(n + ni, n + ni);
+    let ao = &g.a - &b * &gains.l - &gains.k * &g.cy;
+    a.view_mut((0, 0), (n, n)).copy_from(&ao);
+    let mut bc = DMatrix::zeros(n + ni, 1);
+    bc.view_mut((0, 0), (n, 1)).copy_from(&gains.k);
+    let mut c = DMatrix::zeros(1, n + ni);
+    c.view_mut((0, 0), (1, n)).copy_from(&gains.l);
+    if let Some(li) = gains.li {
+        a.view_mut((0, n), (n, 1)).copy_from(&(&b * (-li)));
+        a[(n, n)] = 1.0;
+        bc[(n, 0)] = -g.sample_time;
+        c[(0, n)] = li;
+    }
+    StateSpace::new(a, bc, c, DMatrix::zeros(1, 1)).expect("consistent sizes")
+}
+
+/// Continuous-time poles mapped to the z-plane at sample time h: z = e^{s h}.
+pub fn poles_to_z(poles_s: &[Complex<f64>], h: f64) -> Vec<Complex<f64>> {
+    poles_s.iter().map(|s| (s * h).exp()).collect()
+}
 
 /// A discrete PID controller `u = C(z) y` on the measured output, with the
 /// integrator by forward Euler and the derivative by a backward difference
@@ -272,5 +382,125 @@ mod tests {
         let r = evaluate(&g, &bad, &tank_bounds(25.0), 49, SteadyState::Horizon).unwrap();
         assert!(!r.stable && r.pole_max >= 1.0);
         assert_eq!(r.gamma_equivalent, None);
+    }
+
+    fn mass_spring() -> GeneralizedPlant {
+        use crate::core::plant::{MassSpringParameters, Plant};
+        let p = Plant::mass_spring(&MassSpringParameters::thesis(), 0.05).unwrap();
+        GeneralizedPlant::rejection(&p)
+    }
+
+    fn s_poles(p: &[(f64, f64)]) -> Vec<Complex<f64>> {
+        p.iter()
+            .flat_map(|&(re, im)| {
+                if im == 0.0 {
+                    vec![Complex::new(re, 0.0)]
+                } else {
+                    vec![Complex::new(re, im), Complex::new(re, -im)]
+                }
+            })
+            .collect()
+    }
+
+    /// Sorted by (re, im) for a set comparison.
+    fn sorted(mut v: Vec<Complex<f64>>) -> Vec<Complex<f64>> {
+        v.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
+        v
+    }
+
+    /// Separation principle: the closed loop of plant and observer-based
+    /// state feedback with integral action has exactly the placed poles of
+    /// [L Li] (n + 1) and of the observer (n) — computed from the full
+    /// closed-loop matrix, independently of the gains' construction.
+    #[test]
+    fn state_feedback_closed_loop_poles_are_the_placed_ones() {
+        let g = mass_spring();
+        let h = g.sample_time;
+        let state = poles_to_z(&s_poles(&[(-4.9, 5.0), (-14.0, 14.3), (-14.0, 0.0)]), h);
+        let obs = poles_to_z(&s_poles(&[(-7.35, 7.5), (-21.0, 21.45)]), h);
+        let gains = state_feedback_gains(
+            &g,
+            &GainChoice::Poles(state.clone()),
+            &GainChoice::Poles(obs.clone()),
+            true,
+        )
+        .unwrap();
+        let sys = state_feedback(&g, &gains);
+        assert_eq!(sys.order(), 5);
+        let c = Controller {
+            sys,
+            sample_time: h,
+            q: Vec::new(),
+        };
+        let got = sorted(crate::core::lti::eigenvalues(&closed_loop_matrix(&g, &c)));
+        let want = sorted(state.into_iter().chain(obs).collect());
+        assert_eq!(got.len(), want.len());
+        for (a, b) in got.iter().zip(&want) {
+            assert!((a - b).norm() < 1e-6, "{a} vs {b}");
+        }
+    }
+
+    /// Integral action: a load step d is rejected fully (d->u -> 1, every
+    /// d->y -> 0); without the integrator the mass-spring keeps an offset.
+    #[test]
+    fn integral_action_removes_the_steady_error_to_a_load_step() {
+        let g = mass_spring();
+        let h = g.sample_time;
+        let dc = |integral: bool| {
+            let state = if integral {
+                s_poles(&[(-4.9, 5.0), (-14.0, 14.3), (-14.0, 0.0)])
+            } else {
+                s_poles(&[(-4.9, 5.0), (-14.0, 14.3)])
+            };
+            let gains = state_feedback_gains(
+                &g,
+                &GainChoice::Poles(poles_to_z(&state, h)),
+                &GainChoice::Dlqr,
+                integral,
+            )
+            .unwrap();
+            let c = Controller {
+                sys: state_feedback(&g, &gains),
+                sample_time: h,
+                q: Vec::new(),
+            };
+            assert!(spectral_radius(&closed_loop_matrix(&g, &c)) < 1.0);
+            closed_loop_dc(&g, &c).unwrap()
+        };
+        let with = dc(true);
+        assert!((with[(0, 0)] - 1.0).abs() < 1e-9, "d->u {}", with[(0, 0)]);
+        assert!(with[(1, 0)].abs() < 1e-9 && with[(2, 0)].abs() < 1e-9);
+        let without = dc(false);
+        assert!(without[(2, 0)].abs() > 1e-3, "d->y1 {}", without[(2, 0)]);
+    }
+
+    /// dlqr for both gains gives a stable loop on the tank too.
+    #[test]
+    fn dlqr_state_feedback_stabilizes_the_tank() {
+        let g = tank();
+        let gains = state_feedback_gains(&g, &GainChoice::Dlqr, &GainChoice::Dlqr, true).unwrap();
+        let r = evaluate(
+            &g,
+            &state_feedback(&g, &gains),
+            &tank_bounds(25.0),
+            49,
+            SteadyState::Horizon,
+        )
+        .unwrap();
+        assert!(r.stable && r.gamma_equivalent.is_some());
+        let (a, b) = (
+            r.gamma_equivalent.unwrap(),
+            r.gamma_equivalent_markov.unwrap(),
+        );
+        assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0), "{a} vs {b}");
+    }
+
+    #[test]
+    fn a_wrong_pole_count_is_an_error() {
+        let g = mass_spring();
+        let four = GainChoice::Poles(vec![Complex::new(0.5, 0.0); 4]);
+        // with the integrator, [L Li] needs 5 poles
+        assert!(state_feedback_gains(&g, &four, &GainChoice::Dlqr, true).is_err());
+        assert!(state_feedback_gains(&g, &four, &GainChoice::Dlqr, false).is_ok());
     }
 }

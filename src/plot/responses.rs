@@ -95,8 +95,7 @@ impl ResponsesFigure {
             let mut cols = vec![col(l).expect("label column")];
             for s in SUFFIXES {
                 cols.push(
-                    col(&format!("{l}{s}"))
-                        .ok_or_else(|| err(format!("missing column {l}{s}")))?,
+                    col(&format!("{l}{s}")).ok_or_else(|| err(format!("missing column {l}{s}")))?,
                 );
             }
             idx.push(cols);
@@ -197,7 +196,11 @@ impl ResponsesFigure {
             None,
         );
         let (x0, x1, xt) = nice_range(0.0, t_end, 6);
-        let x1 = if xt.len() > 1 && x1 > t_end { t_end } else { x1 };
+        let x1 = if xt.len() > 1 && x1 > t_end {
+            t_end
+        } else {
+            x1
+        };
         let _ = x0;
         for (ci, input) in inputs.iter().enumerate() {
             for (ri, output) in outputs.iter().enumerate() {
@@ -255,8 +258,16 @@ impl ResponsesFigure {
             tight.extend([p.lower_tight[k], p.upper_tight[k]].into_iter().flatten());
         }
         let finite = |v: &&f64| v.is_finite();
-        let core_lo = core.iter().filter(finite).copied().fold(f64::INFINITY, f64::min);
-        let core_hi = core.iter().filter(finite).copied().fold(f64::NEG_INFINITY, f64::max);
+        let core_lo = core
+            .iter()
+            .filter(finite)
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let core_hi = core
+            .iter()
+            .filter(finite)
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
         let span = (core_hi - core_lo).max(1e-9);
         let near = tight
             .iter()
@@ -300,8 +311,16 @@ impl ResponsesFigure {
         let n = self.horizon.min(self.time.len() - 1);
         for (vals, stroke, class) in [
             (&p.desired, Stroke::dashed(DESIRED, 1.0, "2 3"), "desired"),
-            (&p.lower_tight, Stroke::dashed(TIGHT, 1.2, "6 3"), "lower-tight"),
-            (&p.upper_tight, Stroke::dashed(TIGHT, 1.2, "6 3"), "upper-tight"),
+            (
+                &p.lower_tight,
+                Stroke::dashed(TIGHT, 1.2, "6 3"),
+                "lower-tight",
+            ),
+            (
+                &p.upper_tight,
+                Stroke::dashed(TIGHT, 1.2, "6 3"),
+                "upper-tight",
+            ),
             (&p.lower, Stroke::solid(BOUND, 1.4), "lower"),
             (&p.upper, Stroke::solid(BOUND, 1.4), "upper"),
         ] {
@@ -313,19 +332,21 @@ impl ResponsesFigure {
         }
         if t_n.is_finite() && t_n <= x1 {
             let (hx, _) = panel.at(t_n, 0.0);
-            svg.line(hx, y, hx, y + h, Stroke::dashed(HORIZON, 1.0, "4 4"), "horizon");
+            svg.line(
+                hx,
+                y,
+                hx,
+                y + h,
+                Stroke::dashed(HORIZON, 1.0, "4 4"),
+                "horizon",
+            );
         }
         let pts = |r: std::ops::Range<usize>| -> Vec<(f64, f64)> {
             r.filter(|k| p.response[*k].is_finite())
                 .map(|k| panel.at(self.time[k], p.response[k]))
                 .collect()
         };
-        svg.polyline(
-            &pts(0..n + 1),
-            Stroke::solid(RESPONSE, 1.8),
-            "response",
-            "",
-        );
+        svg.polyline(&pts(0..n + 1), Stroke::solid(RESPONSE, 1.8), "response", "");
         if n + 1 < self.time.len() {
             svg.polyline(
                 &pts(n..self.time.len()),
@@ -337,7 +358,15 @@ impl ResponsesFigure {
         svg.close_group();
         if t_n.is_finite() && t_n <= x1 {
             let (hx, _) = panel.at(t_n, 0.0);
-            svg.text(hx + 3.0, y + 11.0, "N", 10.0, "start", "horizon-label", None);
+            svg.text(
+                hx + 3.0,
+                y + 11.0,
+                "N",
+                10.0,
+                "start",
+                "horizon-label",
+                None,
+            );
         }
         svg.close_group();
     }
@@ -402,7 +431,10 @@ mod tests {
         let v = [Some(1.0), Some(1.0), None, Some(2.0), Some(2.0)];
         let runs = staircases(&t, &v, 3);
         assert_eq!(runs.len(), 3);
-        assert_eq!(runs[0].0, vec![(0.0, 1.0), (1.0, 1.0), (1.0, 1.0), (2.0, 1.0)]);
+        assert_eq!(
+            runs[0].0,
+            vec![(0.0, 1.0), (1.0, 1.0), (1.0, 1.0), (2.0, 1.0)]
+        );
         assert!(!runs[0].1 && !runs[1].1 && runs[2].1);
         assert_eq!(runs[1].0, vec![(3.0, 2.0), (4.0, 2.0)]);
         assert_eq!(runs[2].0, vec![(4.0, 2.0), (4.0, 2.0), (4.5, 2.0)]);

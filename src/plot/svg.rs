@@ -419,7 +419,15 @@ impl Panel {
             None,
         );
         let (lx, ly) = (self.x - 42.0, self.y + self.h / 2.0);
-        svg.text(lx, ly, labels.y_label, 11.0, "middle", "ylabel", Some(-90.0));
+        svg.text(
+            lx,
+            ly,
+            labels.y_label,
+            11.0,
+            "middle",
+            "ylabel",
+            Some(-90.0),
+        );
     }
 }
 
@@ -430,7 +438,15 @@ pub fn legend(svg: &mut Svg, x: f64, y: f64, entries: &[(Stroke, &str)]) {
     for (i, (s, label)) in entries.iter().enumerate() {
         let yy = y + 14.0 * i as f64;
         svg.line(x, yy, x + 22.0, yy, *s, "legend-line");
-        svg.text(x + 28.0, yy + 3.5, label, 10.0, "start", "legend-text", None);
+        svg.text(
+            x + 28.0,
+            yy + 3.5,
+            label,
+            10.0,
+            "start",
+            "legend-text",
+            None,
+        );
     }
     svg.close_group();
 }
