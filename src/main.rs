@@ -16,6 +16,7 @@ use qsweep::batch::grid::{DEFAULT_MAX_DESIGNS, Grid};
 use qsweep::batch::merge::merge;
 use qsweep::batch::runner::{Progress, RunConfig, Shard, prepare, run_sweep};
 use qsweep::batch::{RunError, atomic_write, content_hash};
+use qsweep::plot::{PlotError, PlotOptions, plot_dir};
 use qsweep::report::{DesignError, DesignOutcome};
 use qsweep::spec::{DesignSpec, SpecError, parse_set_value};
 
@@ -98,9 +99,36 @@ enum Command {
         #[arg(long, default_value_t = 1e-9)]
         atol: f64,
     },
+    /// Redraw frontier.svg and gamma.svg of a results directory from its
+    /// CSV tables, without solving.
+    Plot {
+        /// A results directory (with designs.csv and/or frontier.csv).
+        dir: PathBuf,
+        /// Where to write the SVGs (default: the results directory).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// frontier.svg: the horizontal axis (default actuator_limit).
+        #[arg(long, value_name = "AXIS")]
+        x: Option<String>,
+        /// frontier.svg: one line per value of this axis, or "none"
+        /// (default q_order).
+        #[arg(long, value_name = "AXIS")]
+        series: Option<String>,
+        /// gamma.svg: the horizontal axis (default: the frontier's axis).
+        #[arg(long, value_name = "AXIS")]
+        heat_x: Option<String>,
+        /// gamma.svg: the vertical axis (default actuator_limit).
+        #[arg(long, value_name = "AXIS")]
+        heat_y: Option<String>,
+        /// gamma.svg: hold another axis at a grid value (default: its
+        /// largest value). Repeatable.
+        #[arg(long = "at", value_name = "AXIS=VALUE")]
+        at: Vec<String>,
+    },
     /// Solve and verify the base design of a sweep file in full detail.
     ///
-    /// Writes summary.json, responses.csv and controller.json into the
+    /// Writes summary.json, responses.csv/svg and controller.json (and
+    /// baselines/<name>/responses.csv/svg per [[baseline]]) into the
     /// output directory (default results/<name>/design).
     Design {
         /// The sweep file (TOML).
@@ -162,6 +190,19 @@ impl From<DesignError> for Failure {
         let code = match e {
             DesignError::Spec(_) => 2,
             DesignError::Io { .. } => 1,
+        };
+        Self {
+            code,
+            error: e.into(),
+        }
+    }
+}
+
+impl From<PlotError> for Failure {
+    fn from(e: PlotError) -> Self {
+        let code = match e {
+            PlotError::Io { .. } => 1,
+            _ => 2,
         };
         Self {
             code,
@@ -402,23 +443,75 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                     "lps": f.lps,
                     "grid_lps": f.grid_lps,
                     "lp_ratio": f.lps as f64 / f.grid_lps.max(1) as f64,
+                    "limit_lps": f.limit_lps,
                     "wall_time_s": f.wall_seconds,
                 });
                 add_to_run_json(&cfg.out_dir.join("run.json"), &spec, &bytes, info)?;
                 if !quiet {
                     sayln!(
-                        "  frontier of {} over {} combinations: {}; {} LPs ({:.0} % of the {} of the full grid) in {:.2} s",
+                        "  frontier of {} over {} combinations: {}; {} LPs ({:.0} % of the {} of the full grid) and {} for the limit frontier (m = m*) in {:.2} s",
                         fs.name(&grid),
                         f.rows,
                         counts.join(", "),
                         f.lps,
                         100.0 * f.lps as f64 / f.grid_lps.max(1) as f64,
                         f.grid_lps,
+                        f.limit_lps,
                         f.wall_seconds
                     );
                     sayln!("  wrote {}", f.csv.display());
                 }
             }
+            if shard.is_none() {
+                // pictures of what was just written; a failure here is a bug
+                // in the plots, not in the results: warn, keep exit 0
+                match plot_dir(&cfg.out_dir, &cfg.out_dir, &PlotOptions::default()) {
+                    Ok(files) if !quiet => {
+                        let names: Vec<String> =
+                            files.iter().map(|f| f.display().to_string()).collect();
+                        sayln!("  wrote {}", names.join(", "));
+                    }
+                    Ok(_) => {}
+                    Err(e) => eprintln!("qsweep: warning: plots not drawn: {e}"),
+                }
+            }
+            Ok(0)
+        }
+        Command::Plot {
+            dir,
+            out,
+            x,
+            series,
+            heat_x,
+            heat_y,
+            at,
+        } => {
+            let mut opts = PlotOptions::default();
+            opts.frontier.x = x;
+            opts.frontier.series = series;
+            opts.heat.x = heat_x;
+            opts.heat.y = heat_y;
+            for a in &at {
+                let parsed = a.split_once('=').and_then(|(k, v)| {
+                    v.trim()
+                        .parse::<f64>()
+                        .ok()
+                        .map(|v| (k.trim().to_string(), v))
+                });
+                match parsed {
+                    Some(p) => opts.heat.at.push(p),
+                    None => {
+                        return Err(Failure {
+                            code: 2,
+                            error: anyhow::anyhow!("--at: expected AXIS=NUMBER, got \"{a}\""),
+                        });
+                    }
+                }
+            }
+            let out = out.unwrap_or_else(|| dir.clone());
+            let files = plot_dir(&dir, &out, &opts)?;
+            let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+            sayln!("wrote {}", names.join(", "));
             Ok(0)
         }
         Command::Plan { sweep, max_designs } => {

@@ -227,6 +227,7 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
     let fronts: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
     assert_eq!(fronts.len(), per_combo);
     let mut ok = 0;
+    let mut limits_checked = 0;
     for (c, f) in fronts.iter().enumerate() {
         // designs of this combination: ids c, c + per_combo, ... (settle_time outermost)
         let first_feasible = (0..listed.len())
@@ -257,8 +258,39 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
                 ok += 1;
             }
         }
+        // the limit frontier (m*), found by its own bisection: no Q order
+        // beats it, and it agrees with the grid's gamma_limit column
+        let limit: Option<f64> = f[col("limit_value")].parse().ok();
+        if let (Some(l), Ok(v)) = (limit, f[col("settle_time")].parse::<f64>()) {
+            assert!(
+                l <= v + 1e-9,
+                "combination {c}: limit {l} above the frontier {v}"
+            );
+        }
+        let combo: Vec<_> = (0..listed.len())
+            .map(|i| &grid[i * per_combo + c])
+            .collect();
+        let near_one = combo
+            .iter()
+            .any(|d| d.gamma_limit.is_none_or(|g| (g - 1.0).abs() < 1e-5));
+        if !near_one {
+            let first_limit = combo
+                .iter()
+                .find(|d| d.gamma_limit.is_some_and(|g| g <= 1.0))
+                .map(|d| d.values[0]);
+            let want = limit.and_then(|l| listed.iter().copied().find(|t| sample(*t) >= sample(l)));
+            assert_eq!(
+                first_limit, want,
+                "combination {c}: limit frontier vs the grid"
+            );
+            limits_checked += 1;
+        }
     }
     assert!(ok > 0, "no combination has a frontier in range");
+    assert!(
+        limits_checked > 0,
+        "no limit frontier compared with the grid"
+    );
 }
 
 /// The regression check can fail: the mass-spring with a 20 % heavier load

@@ -193,15 +193,17 @@ pub fn compare(baseline: &Path, new: &Path, rtol: f64, atol: f64) -> Result<Comp
                         b[col("verdict")]
                     ));
                 }
-                match (num(&a[v]), num(&b[v])) {
-                    (Some(x), Some(y)) if !close(x, y, rtol, atol) => out
-                        .findings
-                        .push(format!("{at}: frontier {} moved {x} -> {y}", cur.header[v])),
-                    (Some(_), None) | (None, Some(_)) => out.findings.push(format!(
-                        "{at}: frontier {} '{}' -> '{}'",
-                        cur.header[v], a[v], b[v]
-                    )),
-                    _ => {}
+                for (c, what) in [(v, "frontier"), (col("limit_value"), "limit frontier")] {
+                    match (num(&a[c]), num(&b[c])) {
+                        (Some(x), Some(y)) if !close(x, y, rtol, atol) => out
+                            .findings
+                            .push(format!("{at}: {what} {} moved {x} -> {y}", cur.header[v])),
+                        (Some(_), None) | (None, Some(_)) => out.findings.push(format!(
+                            "{at}: {what} {} '{}' -> '{}'",
+                            cur.header[v], a[c], b[c]
+                        )),
+                        _ => {}
+                    }
                 }
             }
         }

@@ -161,17 +161,24 @@ pub struct FrontierRow {
     /// gamma at m* with the bounds at the frontier value (at the loosest
     /// value when infeasible in range): what no controller can beat.
     pub gamma_limit: Option<f64>,
+    /// The limit frontier: the smallest value for which gamma at m* <= 1,
+    /// the same for every Q order (None: not even at the loosest value, or
+    /// the pushed axis is q_order itself).
+    pub limit_value: Option<f64>,
+    /// Candidate index of `value`.
+    frontier_index: Option<i64>,
 }
 
 /// The frontier of every combination of the other axes, in the grid's
-/// row-major order (the pushed axis left out), computed in parallel.
+/// row-major order (the pushed axis left out), computed in parallel, with
+/// the limit frontier; returns the rows and the limit search's LPs.
 pub fn compute(
     prep: &PreparedPlant,
     grid: &Grid,
     fs: &FrontierSpec,
     names: &[String],
     threads: usize,
-) -> Vec<FrontierRow> {
+) -> (Vec<FrontierRow>, u64) {
     let others: Vec<usize> = (0..grid.axes.len()).filter(|k| *k != fs.axis).collect();
     let sizes: Vec<usize> = others.iter().map(|k| grid.axes[*k].values.len()).collect();
     let combos: usize = sizes.iter().product();
@@ -179,7 +186,7 @@ pub fn compute(
         .num_threads(threads)
         .build()
         .expect("thread pool");
-    pool.install(|| {
+    let mut rows = pool.install(|| {
         (0..combos)
             .into_par_iter()
             .map(|c| {
@@ -196,54 +203,78 @@ pub fn compute(
                     .collect();
                 search(prep, grid, fs, names, &others, other_values)
             })
-            .collect()
-    })
+            .collect::<Vec<_>>()
+    });
+    let limit_lps = limit_frontier(prep, grid, fs, &others, &mut rows, &pool);
+    (rows, limit_lps)
 }
 
-fn search(
+/// Fills `limit_value` of every row: one [`limit_search`] per combination
+/// of the other axes except the Q order's (gamma at m* does not depend on
+/// it), bounded above by the smallest frontier of any Q order in the
+/// combination. Returns the LPs solved. Nothing when the pushed axis sets
+/// the Q order.
+fn limit_frontier(
     prep: &PreparedPlant,
     grid: &Grid,
     fs: &FrontierSpec,
-    names: &[String],
     others: &[usize],
-    other_values: Vec<f64>,
-) -> FrontierRow {
-    let mut lps = 0u64;
-    let point_of = |v: f64| {
-        let mut values = vec![0.0; grid.axes.len()];
-        for (k, x) in others.iter().zip(&other_values) {
-            values[*k] = *x;
+    rows: &mut [FrontierRow],
+    pool: &rayon::ThreadPool,
+) -> u64 {
+    let is_q = |k: usize| {
+        grid.axes[k]
+            .targets
+            .iter()
+            .all(|t| matches!(t, Target::QOrder))
+    };
+    if is_q(fs.axis) {
+        return 0;
+    }
+    let key_of = |r: &FrontierRow| -> Vec<u64> {
+        others
+            .iter()
+            .zip(&r.others)
+            .filter(|(k, _)| !is_q(**k))
+            .map(|(_, v)| v.to_bits())
+            .collect()
+    };
+    // groups in first-appearance order: (key, a row's other values, upper index)
+    let mut groups: Vec<(Vec<u64>, Vec<f64>, Option<i64>)> = Vec::new();
+    for r in rows.iter() {
+        let key = key_of(r);
+        // an index is a known-feasible upper end only if the m* LP agrees
+        let upper = r
+            .frontier_index
+            .filter(|_| r.gamma_limit.is_some_and(|g| g <= 1.0));
+        match groups.iter_mut().find(|g| g.0 == key) {
+            Some(g) => {
+                g.2 = match (g.2, upper) {
+                    (Some(a), Some(b)) => Some(a.min(b)),
+                    (a, b) => a.or(b),
+                }
+            }
+            None => groups.push((key, r.others.clone(), upper)),
         }
-        values[fs.axis] = v;
-        grid.point_at(&values)
-    };
-    let limit_of = |v: f64| -> Option<f64> {
-        let r = solve_design_to(prep, &Grid::limit_point(point_of(v)), LIMIT_CERTIFIED).ok()?;
-        (r.status == SolveStatus::Solved).then_some(r.gamma?)
-    };
-    let mut probe = |v: f64| -> Probe {
-        let point = point_of(v);
-        lps += 1;
-        match solve_design(prep, &point) {
-            Ok(r) => Probe {
-                feasible: r.feasible,
-                gamma: r.gamma.filter(|_| r.status == SolveStatus::Solved),
-                binding: r
-                    .binding()
-                    .iter()
-                    .map(|p| p.label(names))
-                    .collect::<Vec<_>>()
-                    .join(";"),
-            },
-            Err(_) => Probe {
-                feasible: false,
-                gamma: None,
-                binding: String::new(),
-            },
-        }
-    };
-    // the candidate values, as an index range with a value per index
-    let (n_idx, value_of): (i64, Box<dyn Fn(i64) -> f64>) = match fs.resolution {
+    }
+    let found: Vec<(Option<f64>, u64)> = pool.install(|| {
+        groups
+            .par_iter()
+            .map(|(_, values, upper)| limit_search(prep, grid, fs, others, values, *upper))
+            .collect()
+    });
+    for r in rows.iter_mut() {
+        let key = key_of(r);
+        let g = groups.iter().position(|g| g.0 == key).expect("grouped");
+        r.limit_value = found[g].0;
+    }
+    found.iter().map(|f| f.1).sum()
+}
+
+/// The candidate values of the pushed axis: a count and the value of each
+/// index (monotone: a larger index is looser).
+fn candidates(fs: &FrontierSpec) -> (i64, Box<dyn Fn(i64) -> f64 + Send + Sync>) {
+    match fs.resolution {
         Resolution::SettleSamples { sample_time } => {
             let k0 = settle_sample(fs.lo, sample_time) as i64;
             let k1 = settle_sample(fs.hi, sample_time) as i64;
@@ -274,7 +305,113 @@ fn search(
                 }),
             )
         }
+    }
+}
+
+/// The design point of the pushed axis at `v`, the other axes at their values.
+fn point_with(
+    grid: &Grid,
+    fs: &FrontierSpec,
+    others: &[usize],
+    other_values: &[f64],
+    v: f64,
+) -> crate::core::design::DesignPoint {
+    let mut values = vec![0.0; grid.axes.len()];
+    for (k, x) in others.iter().zip(other_values) {
+        values[*k] = *x;
+    }
+    values[fs.axis] = v;
+    grid.point_at(&values)
+}
+
+/// gamma at m* (the limit of performance) at a point, certified to
+/// [`LIMIT_CERTIFIED`]; None when its LP gives no certified optimum.
+fn limit_gamma(prep: &PreparedPlant, point: crate::core::design::DesignPoint) -> Option<f64> {
+    let r = solve_design_to(prep, &Grid::limit_point(point), LIMIT_CERTIFIED).ok()?;
+    (r.status == SolveStatus::Solved).then_some(r.gamma?)
+}
+
+/// The limit frontier of one combination of the other axes: the smallest
+/// candidate value with gamma at m* <= 1, by bisection below `upper` (an
+/// index already known feasible at m*, e.g. the smallest frontier index of
+/// any Q order; None: search the whole range). A failed limit LP counts as
+/// infeasible. Returns (value, LPs solved).
+fn limit_search(
+    prep: &PreparedPlant,
+    grid: &Grid,
+    fs: &FrontierSpec,
+    others: &[usize],
+    other_values: &[f64],
+    upper: Option<i64>,
+) -> (Option<f64>, u64) {
+    let (n_idx, value_of) = candidates(fs);
+    let mut lps = 0u64;
+    let mut feasible = |i: i64| {
+        lps += 1;
+        limit_gamma(
+            prep,
+            point_with(grid, fs, others, other_values, value_of(i)),
+        )
+        .is_some_and(|g| g <= 1.0)
     };
+    let hi = match upper {
+        Some(u) => u,
+        None => {
+            if !feasible(n_idx - 1) {
+                return (None, lps);
+            }
+            n_idx - 1
+        }
+    };
+    if hi == 0 || feasible(0) {
+        return (Some(value_of(0)), lps);
+    }
+    // invariant: lo infeasible, hi feasible
+    let (mut lo, mut hi) = (0i64, hi);
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if feasible(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    (Some(value_of(hi)), lps)
+}
+
+fn search(
+    prep: &PreparedPlant,
+    grid: &Grid,
+    fs: &FrontierSpec,
+    names: &[String],
+    others: &[usize],
+    other_values: Vec<f64>,
+) -> FrontierRow {
+    let mut lps = 0u64;
+    let point_of = |v: f64| point_with(grid, fs, others, &other_values, v);
+    let limit_of = |v: f64| limit_gamma(prep, point_of(v));
+    let mut probe = |v: f64| -> Probe {
+        let point = point_of(v);
+        lps += 1;
+        match solve_design(prep, &point) {
+            Ok(r) => Probe {
+                feasible: r.feasible,
+                gamma: r.gamma.filter(|_| r.status == SolveStatus::Solved),
+                binding: r
+                    .binding()
+                    .iter()
+                    .map(|p| p.label(names))
+                    .collect::<Vec<_>>()
+                    .join(";"),
+            },
+            Err(_) => Probe {
+                feasible: false,
+                gamma: None,
+                binding: String::new(),
+            },
+        }
+    };
+    let (n_idx, value_of) = candidates(fs);
     let last = n_idx - 1;
     let top = probe(value_of(last));
     let mut row = FrontierRow {
@@ -288,6 +425,8 @@ fn search(
         lps: 0,
         verdict: Verdict::InfeasibleInRange,
         gamma_limit: None,
+        limit_value: None,
+        frontier_index: None,
     };
     if !top.feasible {
         row.gamma_limit = limit_of(value_of(last));
@@ -325,6 +464,7 @@ fn search(
     };
     let value = value_of(frontier);
     row.value = Some(value);
+    row.frontier_index = Some(frontier);
     if let Resolution::SettleSamples { sample_time } = fs.resolution {
         row.settle_sample = Some(settle_sample(value, sample_time));
     }
@@ -344,7 +484,7 @@ fn search(
 
 /// frontier.csv's columns after the axes, the frontier value and (for
 /// settle_time) settle_sample.
-pub const FRONTIER_COLUMNS: [&str; 7] = [
+pub const FRONTIER_COLUMNS: [&str; 8] = [
     "gamma",
     "gamma_tighter",
     "gamma_looser",
@@ -352,6 +492,7 @@ pub const FRONTIER_COLUMNS: [&str; 7] = [
     "lps",
     "verdict",
     "gamma_limit",
+    "limit_value",
 ];
 
 /// frontier.csv: the other axes, the frontier value (and its settle
@@ -386,6 +527,7 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
         rec.push(r.lps.to_string());
         rec.push(r.verdict.as_str().into());
         rec.push(opt(r.gamma_limit));
+        rec.push(opt(r.limit_value));
         w.write_record(&rec).expect("in memory");
     }
     w.into_inner().expect("in memory")
@@ -400,6 +542,9 @@ pub struct FrontierSummary {
     /// LPs of the full grid the frontier replaces (combinations × values
     /// of the pushed axis).
     pub grid_lps: u64,
+    /// LPs at m* solved for the limit frontier (`limit_value`), beside
+    /// the gamma_limit of each row (counted in `lps`).
+    pub limit_lps: u64,
     pub counts: Vec<(Verdict, usize)>,
     pub wall_seconds: f64,
 }
@@ -428,7 +573,7 @@ pub fn run_frontier(
     } else {
         threads
     };
-    let rows = compute(prep, grid, fs, &spec.output_names(), threads);
+    let (rows, limit_lps) = compute(prep, grid, fs, &spec.output_names(), threads);
     std::fs::create_dir_all(out_dir).map_err(|source| super::RunError::Io {
         path: out_dir.display().to_string(),
         source,
@@ -449,6 +594,7 @@ pub fn run_frontier(
         rows: rows.len(),
         lps,
         grid_lps: combos * grid.axes[fs.axis].values.len() as u64,
+        limit_lps,
         counts,
         wall_seconds: started.elapsed().as_secs_f64(),
     })

@@ -3,14 +3,80 @@
 //! from the CSV tables the tool writes, so `qsweep plot` can redraw them
 //! for other axis choices without solving.
 
+pub mod frontier;
+pub mod heatmap;
 pub mod responses;
 pub mod svg;
+pub mod table;
+
+use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
-/// Errors of plotting: a table that is not what the plot needs.
+pub use frontier::FrontierOptions;
+pub use heatmap::HeatOptions;
+
+/// Errors of plotting: a table that is not what the plot needs (an input
+/// error), an axis choice that does not exist, or failing I/O.
 #[derive(Debug, Error)]
 pub enum PlotError {
     #[error("{file}: {message}")]
     Input { file: String, message: String },
+    #[error("{option}: {message}")]
+    Option { option: String, message: String },
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Axis choices for the figures of a results directory.
+#[derive(Debug, Clone, Default)]
+pub struct PlotOptions {
+    pub frontier: FrontierOptions,
+    pub heat: HeatOptions,
+}
+
+/// Draws frontier.svg (from frontier.csv) and gamma.svg (from designs.csv) of a
+/// results directory into `out` (default: the directory itself). Each file
+/// is written to a temporary name and renamed. Returns the files written;
+/// an error when the directory has neither table.
+pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBuf>, PlotError> {
+    let designs = dir.join("designs.csv");
+    let frontier = dir.join("frontier.csv");
+    let (has_d, has_f) = (designs.is_file(), frontier.is_file());
+    if !has_d && !has_f {
+        return Err(PlotError::Input {
+            file: dir.display().to_string(),
+            message: "no designs.csv or frontier.csv to plot (run `qsweep run` first)".into(),
+        });
+    }
+    let mut pictures = Vec::new();
+    let mut minimized = None;
+    if has_f {
+        let ft = table::Table::read(&frontier)?;
+        let fig = frontier::FrontierFigure::new(&ft, &opts.frontier)?;
+        minimized = Some(fig.value_axis.clone());
+        pictures.push(("frontier.svg", fig.render()));
+    }
+    if has_d {
+        let svg = heatmap::gamma_svg(&designs, minimized.as_deref(), &opts.heat)?;
+        pictures.push(("gamma.svg", svg));
+    }
+    let io = |p: &Path| {
+        let path = p.display().to_string();
+        move |source| PlotError::Io { path, source }
+    };
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let mut written = Vec::new();
+    for (name, svg) in pictures {
+        let dest = out.join(name);
+        let tmp = out.join(format!(".{name}.tmp"));
+        std::fs::write(&tmp, svg.as_bytes()).map_err(io(&tmp))?;
+        std::fs::rename(&tmp, &dest).map_err(io(&dest))?;
+        written.push(dest);
+    }
+    Ok(written)
 }

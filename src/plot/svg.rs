@@ -275,6 +275,31 @@ impl Svg {
         );
     }
 
+    /// A y-axis tick label, right-aligned at x and vertically centred on
+    /// y (the pixel of its value).
+    pub fn ytick_label(&mut self, x: f64, y: f64, content: &str, size: f64) {
+        let _ = writeln!(
+            self.body,
+            "<text class=\"ytick\" x=\"{}\" y=\"{}\" font-size=\"{}\" text-anchor=\"end\" dominant-baseline=\"central\">{}</text>",
+            px(x),
+            px(y),
+            px(size),
+            escape(content)
+        );
+    }
+
+    /// Centered text in a given colour.
+    pub fn text_fill(&mut self, at: (f64, f64), content: &str, size: f64, class: &str, fill: &str) {
+        let _ = writeln!(
+            self.body,
+            "<text class=\"{class}\" x=\"{}\" y=\"{}\" font-size=\"{}\" text-anchor=\"middle\" fill=\"{fill}\">{}</text>",
+            px(at.0),
+            px(at.1),
+            px(size),
+            escape(content)
+        );
+    }
+
     /// The finished document.
     pub fn finish(self, title: &str) -> String {
         format!(
@@ -378,15 +403,7 @@ impl Panel {
                 Stroke::solid("#444", 1.0),
                 "tick",
             );
-            svg.text(
-                self.x - 6.0,
-                py + 3.5,
-                &tick_label(t),
-                10.0,
-                "end",
-                "ytick",
-                None,
-            );
+            svg.ytick_label(self.x - 6.0, py, &tick_label(t), 10.0);
         }
         svg.rect(
             self.x,

@@ -1,0 +1,366 @@
+//! gamma.svg: gamma of a full grid over two chosen axes, the other axes
+//! held at one value each (default: their largest, the loosest for the
+//! standard axes), from designs.csv streamed row by row.
+//!
+//! Colour: log10(gamma) clipped to [-1, 1] on a diverging scale, blue for
+//! gamma < 1 (bounds met with room), white at 1, red above; each cell
+//! prints its gamma and carries it as `data-gamma`.
+
+use std::path::Path;
+
+use super::PlotError;
+use super::svg::{Svg, escape, tick_label};
+use super::table::{designs_axes, distinct};
+
+/// `--heat-x`, `--heat-y` and `--at AXIS=VALUE` of `qsweep plot`.
+#[derive(Debug, Clone, Default)]
+pub struct HeatOptions {
+    pub x: Option<String>,
+    pub y: Option<String>,
+    pub at: Vec<(String, f64)>,
+}
+
+/// A diverging colour for gamma: blue below 1, white at 1, red above, on
+/// log10(gamma) clipped to [-1, 1].
+pub fn gamma_color(gamma: f64) -> String {
+    let t = gamma.log10().clamp(-1.0, 1.0);
+    let (end, t) = if t < 0.0 {
+        ((33.0, 102.0, 172.0), -t)
+    } else {
+        ((178.0, 24.0, 43.0), t)
+    };
+    let mix = |a: f64| (255.0 + (a - 255.0) * t).round() as u8;
+    format!("#{:02x}{:02x}{:02x}", mix(end.0), mix(end.1), mix(end.2))
+}
+
+/// One cell of the map.
+struct Cell {
+    xi: usize,
+    yi: usize,
+    gamma: Option<f64>,
+    status: String,
+    design_id: String,
+}
+
+/// Draws gamma.svg from designs.csv; `default_x` is the frontier's axis
+/// when there is one.
+pub fn gamma_svg(
+    path: &Path,
+    default_x: Option<&str>,
+    opts: &HeatOptions,
+) -> Result<String, PlotError> {
+    let file = path.display().to_string();
+    let err = |m: String| PlotError::Input {
+        file: file.clone(),
+        message: m,
+    };
+    let open = || csv::Reader::from_path(path).map_err(|e| err(e.to_string()));
+    let mut rd = open()?;
+    let header: Vec<String> = rd
+        .headers()
+        .map_err(|e| err(e.to_string()))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    let axes = designs_axes(&header, &file)?;
+    let (status, gamma) = (
+        header.iter().position(|h| h == "status").expect("checked"),
+        header
+            .iter()
+            .position(|h| h == "gamma")
+            .ok_or_else(|| err("expected a column `gamma`".into()))?,
+    );
+    let pick = |opt: &str, name: &str| -> Result<usize, PlotError> {
+        axes.iter()
+            .position(|a| a == name)
+            .ok_or_else(|| PlotError::Option {
+                option: opt.into(),
+                message: format!(
+                    "expected one of {} (the grid's axes), got \"{name}\"",
+                    axes.join(", ")
+                ),
+            })
+    };
+    if axes.len() < 2 {
+        return Err(err("a heat map needs a grid of at least two axes".into()));
+    }
+    let x = match &opts.x {
+        Some(n) => pick("--heat-x", n)?,
+        None => default_x
+            .and_then(|d| axes.iter().position(|a| a == d))
+            .unwrap_or(0),
+    };
+    let y = match &opts.y {
+        Some(n) => pick("--heat-y", n)?,
+        None => axes
+            .iter()
+            .position(|a| a == "actuator_limit")
+            .filter(|k| *k != x)
+            .unwrap_or(if x == 0 { 1 } else { 0 }),
+    };
+    if x == y {
+        return Err(PlotError::Option {
+            option: "--heat-y".into(),
+            message: format!("\"{}\" is already the x axis", axes[x]),
+        });
+    }
+    for (name, _) in &opts.at {
+        let k = pick("--at", name)?;
+        if k == x || k == y {
+            return Err(PlotError::Option {
+                option: "--at".into(),
+                message: format!("\"{name}\" is a plotted axis"),
+            });
+        }
+    }
+    // first pass: the axes' values
+    let mut values: Vec<Vec<f64>> = vec![Vec::new(); axes.len()];
+    for rec in rd.records() {
+        let rec = rec.map_err(|e| err(e.to_string()))?;
+        for (k, vals) in values.iter_mut().enumerate() {
+            if let Some(v) = rec.get(k + 1).and_then(|s| s.parse::<f64>().ok())
+                && !vals.contains(&v)
+            {
+                vals.push(v);
+            }
+        }
+    }
+    for v in values.iter_mut() {
+        *v = distinct(v.iter().copied());
+        v.sort_by(f64::total_cmp);
+    }
+    let mut fixed: Vec<(usize, f64)> = Vec::new();
+    for k in (0..axes.len()).filter(|k| *k != x && *k != y) {
+        let v = match opts.at.iter().find(|(n, _)| *n == axes[k]) {
+            Some((_, want)) => *values[k]
+                .iter()
+                .find(|v| (**v - want).abs() <= 1e-9 * want.abs().max(1.0))
+                .ok_or_else(|| PlotError::Option {
+                    option: "--at".into(),
+                    message: format!(
+                        "{} = {want} is not on the grid (values: {})",
+                        axes[k],
+                        values[k]
+                            .iter()
+                            .map(|v| tick_label(*v))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                })?,
+            None => *values[k]
+                .last()
+                .ok_or_else(|| err(format!("no values of {}", axes[k])))?,
+        };
+        fixed.push((k, v));
+    }
+    // second pass: the slice
+    let mut cells = Vec::new();
+    for rec in open()?.records() {
+        let rec = rec.map_err(|e| err(e.to_string()))?;
+        let num = |k: usize| rec.get(k + 1).and_then(|s| s.parse::<f64>().ok());
+        if !fixed.iter().all(|(k, v)| num(*k) == Some(*v)) {
+            continue;
+        }
+        let (Some(xv), Some(yv)) = (num(x), num(y)) else {
+            continue;
+        };
+        cells.push(Cell {
+            xi: values[x].iter().position(|v| *v == xv).expect("seen"),
+            yi: values[y].iter().position(|v| *v == yv).expect("seen"),
+            gamma: rec.get(gamma).and_then(|s| s.parse().ok()),
+            status: rec.get(status).unwrap_or("").to_string(),
+            design_id: rec.get(0).unwrap_or("").to_string(),
+        });
+    }
+    let (nx, ny) = (values[x].len(), values[y].len());
+    let cw = (640.0 / nx as f64).clamp(14.0, 60.0);
+    let ch = (420.0 / ny as f64).clamp(14.0, 40.0);
+    let (left, top) = (90.0, 70.0);
+    let (w, h) = (cw * nx as f64, ch * ny as f64);
+    let mut svg = Svg::new(left + w + 150.0, top + h + 70.0);
+    let fixed_text: Vec<String> = fixed
+        .iter()
+        .map(|(k, v)| format!("{} = {}", axes[*k], tick_label(*v)))
+        .collect();
+    let title = format!("gamma over {} and {}", axes[x], axes[y]);
+    svg.text(left, 24.0, &title, 14.0, "start", "figure-title", None);
+    svg.text(
+        left,
+        42.0,
+        &if fixed_text.is_empty() {
+            "blue: bounds met (gamma <= 1, inside the black line), red: not met".to_string()
+        } else {
+            format!(
+                "at {}; blue: bounds met (gamma <= 1, inside the black line), red: not met",
+                fixed_text.join(", ")
+            )
+        },
+        11.0,
+        "start",
+        "figure-subtitle",
+        None,
+    );
+    svg.open_group(
+        "heatmap",
+        &[
+            ("data-x-axis", axes[x].clone()),
+            ("data-y-axis", axes[y].clone()),
+            ("data-fixed", fixed_text.join(", ")),
+        ],
+    );
+    for c in &cells {
+        // y upwards: the largest value on top
+        let (cx, cy) = (left + c.xi as f64 * cw, top + (ny - 1 - c.yi) as f64 * ch);
+        let (fill, class) = match (c.status.as_str(), c.gamma) {
+            ("solved", Some(g)) if g.is_finite() && g > 0.0 => (gamma_color(g), "cell"),
+            _ => ("#bdbdbd".to_string(), "cell-unsolved"),
+        };
+        svg.rect(
+            cx,
+            cy,
+            cw,
+            ch,
+            &fill,
+            &format!(
+                "class=\"{class}\" data-design=\"{}\" data-x=\"{}\" data-y=\"{}\" data-gamma=\"{}\" data-status=\"{}\" stroke=\"white\" stroke-width=\"0.5\"",
+                escape(&c.design_id),
+                values[x][c.xi],
+                values[y][c.yi],
+                c.gamma.map(|g| g.to_string()).unwrap_or_default(),
+                escape(&c.status)
+            ),
+        );
+        if cw >= 30.0 && ch >= 14.0 {
+            let label = match c.gamma {
+                Some(g) if c.status == "solved" => format!("{}", super::svg::round_sig(g, 3)),
+                _ => c.status.chars().take(6).collect(),
+            };
+            let dark = c.gamma.is_some_and(|g| g.log10().abs() > 0.6);
+            svg.text_fill(
+                (cx + cw / 2.0, cy + ch / 2.0 + 3.5),
+                &label,
+                9.0,
+                "cell-label",
+                if dark { "white" } else { "black" },
+            );
+        }
+    }
+    svg.close_group();
+    // the feasibility boundary: edges between a cell with gamma <= 1 and a
+    // neighbour with gamma > 1 (or unsolved)
+    let feasible = |xi: usize, yi: usize| -> Option<bool> {
+        cells
+            .iter()
+            .find(|c| c.xi == xi && c.yi == yi)
+            .map(|c| c.status == "solved" && c.gamma.is_some_and(|g| g <= 1.0))
+    };
+    svg.open_group("boundary", &[]);
+    let edge = super::svg::Stroke::solid("#111", 2.0);
+    for c in &cells {
+        if feasible(c.xi, c.yi) != Some(true) {
+            continue;
+        }
+        let (cx, cy) = (left + c.xi as f64 * cw, top + (ny - 1 - c.yi) as f64 * ch);
+        if c.xi > 0 && feasible(c.xi - 1, c.yi) == Some(false) {
+            svg.line(cx, cy, cx, cy + ch, edge, "boundary-edge");
+        }
+        if feasible(c.xi + 1, c.yi) == Some(false) {
+            svg.line(cx + cw, cy, cx + cw, cy + ch, edge, "boundary-edge");
+        }
+        if c.yi > 0 && feasible(c.xi, c.yi - 1) == Some(false) {
+            svg.line(cx, cy + ch, cx + cw, cy + ch, edge, "boundary-edge");
+        }
+        if feasible(c.xi, c.yi + 1) == Some(false) {
+            svg.line(cx, cy, cx + cw, cy, edge, "boundary-edge");
+        }
+    }
+    svg.close_group();
+    for (i, v) in values[x].iter().enumerate() {
+        svg.text(
+            left + (i as f64 + 0.5) * cw,
+            top + h + 14.0,
+            &tick_label(*v),
+            9.0,
+            "middle",
+            "xtick",
+            None,
+        );
+    }
+    for (i, v) in values[y].iter().enumerate() {
+        svg.ytick_label(
+            left - 6.0,
+            top + (ny - 1 - i) as f64 * ch + ch / 2.0,
+            &tick_label(*v),
+            9.0,
+        );
+    }
+    svg.text(
+        left + w / 2.0,
+        top + h + 34.0,
+        &axes[x],
+        11.0,
+        "middle",
+        "xlabel",
+        None,
+    );
+    svg.text(
+        left - 55.0,
+        top + h / 2.0,
+        &axes[y],
+        11.0,
+        "middle",
+        "ylabel",
+        Some(-90.0),
+    );
+    // colour bar
+    let (bx, by, bh) = (left + w + 30.0, top, h.max(120.0));
+    svg.open_group("colorbar", &[]);
+    let steps = 40;
+    for i in 0..steps {
+        let t = 1.0 - 2.0 * (i as f64 + 0.5) / steps as f64;
+        svg.rect(
+            bx,
+            by + i as f64 * bh / steps as f64,
+            16.0,
+            bh / steps as f64 + 0.3,
+            &gamma_color(10f64.powf(t)),
+            "",
+        );
+    }
+    for (g, label) in [
+        (10.0f64, ">= 10"),
+        (3.0, "3"),
+        (1.0, "1"),
+        (0.3, "0.3"),
+        (0.1, "<= 0.1"),
+    ] {
+        let t: f64 = g.log10();
+        let yy = by + (1.0 - t) / 2.0 * bh;
+        svg.text(
+            bx + 22.0,
+            yy + 3.5,
+            label,
+            9.0,
+            "start",
+            "colorbar-tick",
+            None,
+        );
+    }
+    svg.text(bx, by - 8.0, "gamma", 10.0, "start", "colorbar-title", None);
+    svg.close_group();
+    Ok(svg.finish(&title))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::gamma_color;
+
+    #[test]
+    fn colours_diverge_at_one() {
+        assert_eq!(gamma_color(1.0), "#ffffff");
+        assert_eq!(gamma_color(0.1), "#2166ac");
+        assert_eq!(gamma_color(0.01), "#2166ac");
+        assert_eq!(gamma_color(10.0), "#b2182b");
+        assert_ne!(gamma_color(0.5), gamma_color(2.0));
+    }
+}

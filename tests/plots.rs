@@ -1,0 +1,334 @@
+//! The SVG pictures through the binary: well-formed XML, the expected
+//! panels, series and labels, and plotted coordinates that map back (via
+//! the figure's own tick labels) to the values in the CSV tables, so a
+//! plot that draws nothing, or draws the wrong numbers, fails.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use roxmltree::{Document, Node};
+
+fn qsweep() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_qsweep"))
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn class_is(n: &Node, c: &str) -> bool {
+    n.attribute("class") == Some(c)
+}
+
+fn descendants_of_class<'a, 'i>(n: Node<'a, 'i>, c: &str) -> Vec<Node<'a, 'i>> {
+    n.descendants().filter(|d| class_is(d, c)).collect()
+}
+
+fn f(n: &Node, attr: &str) -> f64 {
+    n.attribute(attr).unwrap().parse().unwrap()
+}
+
+/// The linear data <- pixel map of one axis, fitted to the tick labels
+/// (`xtick`/`ytick` texts at the pixel of their value): (slope, offset)
+/// with value = slope * pixel + offset.
+fn tick_map(panel: Node, class: &str, coord: &str) -> (f64, f64) {
+    let ticks: Vec<(f64, f64)> = descendants_of_class(panel, class)
+        .iter()
+        .map(|t| (f(t, coord), t.text().unwrap().parse::<f64>().unwrap()))
+        .collect();
+    assert!(ticks.len() >= 2, "{class}: fewer than two ticks");
+    let (p0, v0) = ticks[0];
+    let (p1, v1) = ticks[ticks.len() - 1];
+    let slope = (v1 - v0) / (p1 - p0);
+    // every tick on the same line
+    for (p, v) in &ticks {
+        assert!(
+            ((slope * p + v0 - slope * p0) - v).abs() <= 0.011 * slope.abs(),
+            "{class} {v}"
+        );
+    }
+    (slope, v0 - slope * p0)
+}
+
+fn points(n: &Node) -> Vec<(f64, f64)> {
+    n.attribute("points")
+        .unwrap()
+        .split_whitespace()
+        .map(|p| {
+            let (x, y) = p.split_once(',').unwrap();
+            (x.parse().unwrap(), y.parse().unwrap())
+        })
+        .collect()
+}
+
+fn csv_table(p: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(p).unwrap();
+    let h = r.headers().unwrap().iter().map(String::from).collect();
+    let rows = r
+        .records()
+        .map(|x| x.unwrap().iter().map(String::from).collect())
+        .collect();
+    (h, rows)
+}
+
+#[test]
+fn responses_svg_draws_every_pair_at_its_csv_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("design");
+    let st = qsweep()
+        .args(["design", "--quiet"])
+        .arg(root().join("sweeps/double_tank.toml"))
+        .arg("--out")
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    let binding: Vec<String> = summary["binding"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b.as_str().unwrap().to_string())
+        .collect();
+    let text = read(&out.join("responses.svg"));
+    let doc = Document::parse(&text).expect("well-formed XML");
+    let panels = descendants_of_class(doc.root(), "panel");
+    assert_eq!(panels.len(), 4, "one panel per pair of the tank");
+    let (h, rows) = csv_table(&out.join("responses.csv"));
+    let n = summary["horizon"].as_u64().unwrap() as usize;
+    for p in &panels {
+        let pair = p.attribute("data-pair").unwrap();
+        assert_eq!(
+            p.attribute("data-binding") == Some("true"),
+            binding.iter().any(|b| b == pair),
+            "{pair}: binding highlight"
+        );
+        let labels: Vec<&str> = descendants_of_class(*p, "xlabel")
+            .iter()
+            .map(|t| t.text().unwrap())
+            .collect();
+        assert_eq!(labels, vec!["time [s]"]);
+        let (sx, ox) = tick_map(*p, "xtick", "x");
+        let (sy, oy) = tick_map(*p, "ytick", "y");
+        let col = h.iter().position(|c| c == pair).unwrap();
+        let resp = descendants_of_class(*p, "response");
+        assert_eq!(resp.len(), 1);
+        let pts = points(&resp[0]);
+        assert_eq!(pts.len(), n + 1, "{pair}: samples 0..N in the solid line");
+        let tail = points(&descendants_of_class(*p, "response-tail")[0]);
+        assert_eq!(tail.len(), rows.len() - n, "{pair}: the tail from N on");
+        // 0.01 px of rounding in the file
+        let (tol_x, tol_y) = (0.011 * sx.abs(), 0.011 * sy.abs());
+        for (k, (px, py)) in pts.iter().chain(&tail[1..]).enumerate() {
+            let t: f64 = rows[k][1].parse().unwrap();
+            let v: f64 = rows[k][col].parse().unwrap();
+            assert!((sx * px + ox - t).abs() <= tol_x, "{pair} sample {k}: time");
+            assert!(
+                (sy * py + oy - v).abs() <= tol_y,
+                "{pair} sample {k}: {} vs {v}",
+                sy * py + oy
+            );
+        }
+        assert_eq!(descendants_of_class(*p, "horizon").len(), 1);
+        let sides =
+            descendants_of_class(*p, "upper").len() + descendants_of_class(*p, "lower").len();
+        assert!(sides > 0, "{pair}: its bounds drawn");
+    }
+    // the baseline's figure
+    let b = out.join("baselines/pi-kp-2-ki-0-2/responses.svg");
+    let text = read(&b);
+    let doc = Document::parse(&text).expect("well-formed XML");
+    assert_eq!(descendants_of_class(doc.root(), "panel").len(), 4);
+    let title = descendants_of_class(doc.root(), "figure-title")[0]
+        .text()
+        .unwrap()
+        .to_string();
+    assert!(title.contains("gamma-equivalent"), "{title}");
+    assert!(out.join("baselines/pi-kp-2-ki-0-2/responses.csv").is_file());
+}
+
+/// Plots of a shipped results directory (designs.csv and frontier.csv as
+/// `qsweep run` wrote them), redrawn into a temporary directory.
+fn plot_shipped(name: &str, extra: &[&str]) -> (tempfile::TempDir, std::process::Output) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = qsweep()
+        .arg("plot")
+        .arg(root().join("results").join(name))
+        .arg("--out")
+        .arg(dir.path())
+        .args(extra)
+        .output()
+        .unwrap();
+    (dir, out)
+}
+
+#[test]
+fn frontier_svg_has_a_panel_per_combination_and_its_points_are_the_frontier() {
+    let (dir, out) = plot_shipped("mass_spring", &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = read(&dir.path().join("frontier.svg"));
+    let doc = Document::parse(&text).expect("well-formed XML");
+    let (h, rows) = csv_table(&root().join("results/mass_spring/frontier.csv"));
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let panels = descendants_of_class(doc.root(), "panel");
+    // x = actuator_limit, series = q_order, one panel per steady_error
+    let mut errs: Vec<&str> = rows
+        .iter()
+        .map(|r| r[col("steady_error")].as_str())
+        .collect();
+    errs.dedup();
+    assert_eq!(panels.len(), errs.len());
+    let mut points_seen = 0;
+    let mut crosses = 0;
+    for p in &panels {
+        let fixed = p.attribute("data-fixed").unwrap();
+        let e = fixed.strip_prefix("steady_error = ").unwrap();
+        let series = descendants_of_class(*p, "series");
+        assert_eq!(series.len(), 7, "one line per q_order");
+        assert_eq!(
+            descendants_of_class(*p, "xlabel")[0].text(),
+            Some("actuator_limit")
+        );
+        assert_eq!(
+            descendants_of_class(*p, "ylabel")[0].text(),
+            Some("settle_time")
+        );
+        let (sx, ox) = tick_map(*p, "xtick", "x");
+        let (sy, oy) = tick_map(*p, "ytick", "y");
+        for s in &series {
+            let q = s
+                .attribute("data-series")
+                .unwrap()
+                .strip_prefix("q_order=")
+                .unwrap();
+            for c in descendants_of_class(*s, "point") {
+                let (x, v) = (sx * f(&c, "cx") + ox, sy * f(&c, "cy") + oy);
+                let row = rows
+                    .iter()
+                    .find(|r| {
+                        r[col("steady_error")].parse::<f64>().unwrap() == e.parse::<f64>().unwrap()
+                            && r[col("q_order")] == q
+                            && (r[col("actuator_limit")].parse::<f64>().unwrap() - x).abs()
+                                < 0.011 * sx.abs()
+                    })
+                    .unwrap_or_else(|| panic!("no frontier row at {fixed}, q_order {q}, x {x}"));
+                let want: f64 = row[col("settle_time")].parse().unwrap();
+                assert!(
+                    (v - want).abs() < 0.011 * sy.abs(),
+                    "{fixed} q {q}: {v} vs {want}"
+                );
+                points_seen += 1;
+            }
+            crosses += descendants_of_class(*s, "infeasible").len();
+        }
+        assert!(
+            !descendants_of_class(*p, "limit").is_empty(),
+            "{fixed}: the limit line"
+        );
+    }
+    let feasible = rows
+        .iter()
+        .filter(|r| !r[col("settle_time")].is_empty())
+        .count();
+    assert_eq!(points_seen, feasible);
+    let infeasible = rows
+        .iter()
+        .filter(|r| r[col("verdict")] == "infeasible_in_range")
+        .count();
+    assert_eq!(crosses, infeasible);
+}
+
+#[test]
+fn gamma_svg_cells_carry_the_grid_gamma_under_their_labels() {
+    let (dir, out) = plot_shipped(
+        "double_tank",
+        &["--at", "q_order=15", "--at", "steady_error=0.01"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = read(&dir.path().join("gamma.svg"));
+    let doc = Document::parse(&text).expect("well-formed XML");
+    let (h, rows) = csv_table(&root().join("results/double_tank/designs.csv"));
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let cells = descendants_of_class(doc.root(), "cell");
+    // settle_time 10..48 step 2 (20) x 5 pump limits
+    assert_eq!(cells.len(), 20 * 5);
+    let xticks: Vec<(f64, String)> = descendants_of_class(doc.root(), "xtick")
+        .iter()
+        .map(|t| (f(t, "x"), t.text().unwrap().to_string()))
+        .collect();
+    for c in &cells {
+        let id: usize = c.attribute("data-design").unwrap().parse().unwrap();
+        let row = &rows[id];
+        assert_eq!(row[col("q_order")], "15");
+        assert_eq!(row[col("steady_error")], "0.01");
+        let g: f64 = row[col("gamma")].parse().unwrap();
+        assert_eq!(f(c, "data-gamma"), g, "design {id}");
+        assert_eq!(
+            c.attribute("fill").unwrap(),
+            qsweep::plot::heatmap::gamma_color(g)
+        );
+        // the cell sits under the tick label of its settle_time
+        let centre = f(c, "x") + f(c, "width") / 2.0;
+        let (_, label) = xticks
+            .iter()
+            .min_by(|a, b| (a.0 - centre).abs().total_cmp(&(b.0 - centre).abs()))
+            .unwrap();
+        assert_eq!(
+            label.parse::<f64>().unwrap(),
+            row[col("settle_time")].parse::<f64>().unwrap()
+        );
+    }
+    assert!(!descendants_of_class(doc.root(), "boundary-edge").is_empty());
+}
+
+#[test]
+fn plot_options_are_checked() {
+    let (_d, out) = plot_shipped("mass_spring", &["--x", "gain"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--x") && err.contains("actuator_limit"),
+        "{err}"
+    );
+    // 7 x 7 panels is more than a figure holds
+    let (_d, out) = plot_shipped("mass_spring", &["--x", "steady_error", "--series", "none"]);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (_d, out) = plot_shipped("mass_spring", &["--at", "q_order=7"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not on the grid"));
+    // other axis choices draw
+    let (d, out) = plot_shipped(
+        "mass_spring",
+        &["--x", "q_order", "--series", "actuator_limit"],
+    );
+    assert!(out.status.success());
+    let text = read(&d.path().join("frontier.svg"));
+    let doc = Document::parse(&text).unwrap();
+    assert_eq!(descendants_of_class(doc.root(), "panel").len(), 4);
+    // nothing to plot
+    let empty = tempfile::tempdir().unwrap();
+    let out = qsweep().arg("plot").arg(empty.path()).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        std::fs::read_dir(empty.path()).unwrap().next().is_none(),
+        "no partial output"
+    );
+}
