@@ -465,7 +465,12 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             if shard.is_none() {
                 // pictures of what was just written; a failure here is a bug
                 // in the plots, not in the results: warn, keep exit 0
-                match plot_dir(&cfg.out_dir, &cfg.out_dir, &PlotOptions::default()) {
+                let opts = PlotOptions {
+                    skip_frontier: spec.frontier.is_none(),
+                    skip_heatmap: frontier_only,
+                    ..PlotOptions::default()
+                };
+                match plot_dir(&cfg.out_dir, &cfg.out_dir, &opts) {
                     Ok(files) if !quiet => {
                         let names: Vec<String> =
                             files.iter().map(|f| f.display().to_string()).collect();

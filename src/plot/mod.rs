@@ -37,6 +37,11 @@ pub enum PlotError {
 pub struct PlotOptions {
     pub frontier: FrontierOptions,
     pub heat: HeatOptions,
+    /// Leave frontier.svg out (e.g. `qsweep run` of a sweep without a
+    /// frontier, where a frontier.csv in the directory is an older run's).
+    pub skip_frontier: bool,
+    /// Leave gamma.svg out (e.g. `qsweep run --frontier-only`).
+    pub skip_heatmap: bool,
 }
 
 /// Draws frontier.svg (from frontier.csv) and gamma.svg (from designs.csv) of a
@@ -46,7 +51,8 @@ pub struct PlotOptions {
 pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBuf>, PlotError> {
     let designs = dir.join("designs.csv");
     let frontier = dir.join("frontier.csv");
-    let (has_d, has_f) = (designs.is_file(), frontier.is_file());
+    let has_d = designs.is_file() && !opts.skip_heatmap;
+    let has_f = frontier.is_file() && !opts.skip_frontier;
     if !has_d && !has_f {
         return Err(PlotError::Input {
             file: dir.display().to_string(),
