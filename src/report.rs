@@ -161,8 +161,9 @@ impl DesignOutcome {
             "notes": r.notes,
             "pairs": pairs,
             "verification": verification,
-            "baselines": self.baselines.iter().map(|(name, b)| json!({
+            "baselines": self.baselines.iter().zip(self.baseline_dirs()).map(|((name, b), dir)| json!({
                 "name": name,
+                "responses": format!("baselines/{dir}/responses.csv"),
                 "stable": b.stable,
                 "closed_loop_pole_max": b.pole_max,
                 "gamma_equivalent": b.gamma_equivalent,
@@ -242,11 +243,26 @@ impl DesignOutcome {
         w.into_inner().ok()
     }
 
+    /// The baselines' directory names under `baselines/`: their names as
+    /// slugs, made unique by their position.
+    pub fn baseline_dirs(&self) -> Vec<String> {
+        let mut dirs: Vec<String> = Vec::new();
+        for (i, (name, _)) in self.baselines.iter().enumerate() {
+            let mut d = slug(name);
+            if dirs.contains(&d) {
+                d = format!("{d}-{}", i + 1);
+            }
+            dirs.push(d);
+        }
+        dirs
+    }
+
     /// Per baseline: its directory name under `baselines/`, responses.csv
     /// (tightened with its gamma-equivalent) and responses.svg.
     pub fn baseline_files(&self) -> Vec<(String, Vec<u8>, String)> {
         let mut out = Vec::new();
-        for (name, b) in &self.baselines {
+        let dirs = self.baseline_dirs();
+        for (i, (name, b)) in self.baselines.iter().enumerate() {
             let Some(csv) = self.responses_table(&b.responses, b.gamma_equivalent) else {
                 continue;
             };
@@ -273,11 +289,7 @@ impl DesignOutcome {
             )
             .map(|f| f.render())
             .unwrap_or_default();
-            let mut dir = slug(name);
-            if out.iter().any(|(d, _, _)| *d == dir) {
-                dir = format!("{dir}-{}", out.len() + 1);
-            }
-            out.push((dir, csv, svg));
+            out.push((dirs[i].clone(), csv, svg));
         }
         out
     }

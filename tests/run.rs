@@ -168,6 +168,16 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
         ok(&run(&["--threads", "2", "--quiet"], &sweep(name), &two));
         check_monotone(&two.join("designs.csv"));
         check_frontier_against_grid(&two, if name == "mass_spring" { 0.05 } else { 1.0 });
+        // run drew both pictures (their content is tested in tests/plots.rs)
+        for (svg, class, count) in [("frontier.svg", "panel", 4), ("gamma.svg", "heatmap", 1)] {
+            let text = String::from_utf8(read(&two.join(svg))).unwrap();
+            let doc = roxmltree::Document::parse(&text).expect("well-formed SVG");
+            let n = doc
+                .descendants()
+                .filter(|d| d.attribute("class") == Some(class))
+                .count();
+            assert_eq!(n, count, "{name} {svg}");
+        }
         // the golden baselines of the frontier shapes (and of the grids)
         for table in ["frontier.csv", "designs.csv"] {
             let o = qsweep()
