@@ -13,6 +13,7 @@ pub mod lti;
 pub mod plant;
 pub mod qparam;
 pub mod riccati;
+pub mod simplex;
 
 use thiserror::Error;
 
