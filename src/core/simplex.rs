@@ -24,8 +24,6 @@ pub enum SimplexStop {
     Singular,
     /// The pivot limit.
     PivotLimit,
-    /// An optimum whose certificate is wider than asked (rounding).
-    Uncertified,
 }
 
 /// An optimal vertex.
@@ -118,22 +116,10 @@ impl LpProblem {
     pub fn simplex(
         &self,
         cols: &[usize],
-        basis: Vec<usize>,
-        max_pivots: usize,
-    ) -> Result<Vertex, SimplexStop> {
-        self.simplex_rhs(cols, basis, max_pivots, &self.b, 0.0)
-    }
-
-    /// [`LpProblem::simplex`] with the right-hand side `b` in place of the
-    /// LP's own (a perturbed one, against degeneracy).
-    pub fn simplex_rhs(
-        &self,
-        cols: &[usize],
         mut basis: Vec<usize>,
         max_pivots: usize,
-        b: &[f64],
-        cost_perturbation: f64,
     ) -> Result<Vertex, SimplexStop> {
+        let b = &self.b;
         let n = self.n_var;
         let m = self.n_rows();
         let k = cols.len();
@@ -165,15 +151,6 @@ impl LpProblem {
         }
         let mut cvec = DVector::zeros(k);
         cvec[g] = -1.0;
-        if cost_perturbation > 0.0 {
-            // a deterministic pseudo-random tilt of the cost, against the
-            // dual degeneracy of vertices with few positive duals
-            for (c, v) in cvec.iter_mut().enumerate() {
-                let u = ((c as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03) >> 11) as f64
-                    / (1u64 << 53) as f64;
-                *v -= cost_perturbation * (u - 0.5);
-            }
-        }
         let mut slack = vec![0.0; m];
         // phase A: a shifted cost for which the start is dual feasible,
         // until primal feasible; phase B: the true cost (None)
