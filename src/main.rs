@@ -16,6 +16,7 @@ use qsweep::batch::grid::{DEFAULT_MAX_DESIGNS, Grid};
 use qsweep::batch::merge::merge;
 use qsweep::batch::runner::{Progress, RunConfig, Shard, prepare, run_sweep};
 use qsweep::batch::{RunError, atomic_write, content_hash};
+use qsweep::core::design::Solver;
 use qsweep::plot::{PlotError, PlotOptions, plot_dir};
 use qsweep::report::{DesignError, DesignOutcome};
 use qsweep::spec::{DesignSpec, SpecError, parse_set_value};
@@ -64,6 +65,11 @@ enum Command {
         /// Compute only the frontier of the [frontier] table, not the grid.
         #[arg(long)]
         frontier_only: bool,
+        /// The designs' LP solver: "fast" (dense interior point, certified;
+        /// clarabel when it gives no certified optimum) or "clarabel" (the
+        /// reference). gamma_limit always uses clarabel.
+        #[arg(long, default_value = "fast", value_parser = ["fast", "clarabel"])]
+        solver: String,
         /// No progress bar and no summary.
         #[arg(long, short)]
         quiet: bool,
@@ -141,6 +147,9 @@ enum Command {
         /// Output directory.
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
+        /// The LP solver: "fast" or "clarabel" (see `run --help`).
+        #[arg(long, default_value = "fast", value_parser = ["fast", "clarabel"])]
+        solver: String,
         /// Print nothing on success.
         #[arg(long, short)]
         quiet: bool,
@@ -312,8 +321,10 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             max_designs,
             dry_run,
             frontier_only,
+            solver,
             quiet,
         } => {
+            let solver = Solver::parse(&solver).expect("clap checked the value");
             let bytes = std::fs::read(&sweep).map_err(|e| {
                 SpecError::new(
                     &sweep.display().to_string(),
@@ -356,6 +367,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                 force,
                 resume,
                 shard,
+                solver,
             };
             ctrlc::set_handler(|| {
                 if STOP.swap(true, Ordering::SeqCst) {
@@ -427,8 +439,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                     &grid,
                     &prep,
                     &fs,
-                    &cfg.out_dir,
-                    threads,
+                    &cfg,
                     force || resume || !frontier_only,
                 )?;
                 let counts: Vec<String> = f
@@ -573,8 +584,10 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             sweep,
             set,
             out,
+            solver,
             quiet,
         } => {
+            let solver = Solver::parse(&solver).expect("clap checked the value");
             let mut spec = DesignSpec::from_file(&sweep)?;
             for kv in &set {
                 let (k, v) = kv.split_once('=').ok_or_else(|| {
@@ -584,7 +597,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             }
             let dir =
                 out.unwrap_or_else(|| PathBuf::from("results").join(&spec.name).join("design"));
-            let outcome = DesignOutcome::compute(spec)?;
+            let outcome = DesignOutcome::compute(spec, solver)?;
             let written = outcome.write(&dir)?;
             if !quiet {
                 say(&outcome.human_summary());

@@ -10,8 +10,8 @@ use thiserror::Error;
 
 use crate::core::baseline::{BaselineResult, evaluate, pid, state_feedback, state_feedback_gains};
 use crate::core::design::{
-    DesignPoint, DesignResult, PreparedPlant, Verification, constrained_bounds, solve_design,
-    verify,
+    DesignPoint, DesignResult, PreparedPlant, SolvedBy, Solver, Verification, constrained_bounds,
+    solve_design_with, verify,
 };
 use crate::core::lp::SolveStatus;
 use crate::core::qparam::StabilizerKind;
@@ -45,13 +45,14 @@ pub struct DesignOutcome {
 impl DesignOutcome {
     /// Validates the base design (a desired value outside its bounds is an
     /// input error here), prepares the plant, solves and verifies.
-    pub fn compute(spec: DesignSpec) -> Result<Self, SpecError> {
+    pub fn compute(spec: DesignSpec, solver: Solver) -> Result<Self, SpecError> {
         spec.validate(false)?;
         let point = spec.point();
         let samples = PreparedPlant::samples_needed(point.horizon, point.steady_state);
         let prep = PreparedPlant::new(&spec.plant, spec.stabilizer.clone(), samples)
             .map_err(|e| core_error(&spec, &e))?;
-        let result = solve_design(&prep, &point).map_err(|e| core_error(&spec, &e))?;
+        let result =
+            solve_design_with(&prep, &point, 1e-8, solver).map_err(|e| core_error(&spec, &e))?;
         let verification = verify(&prep, &point, &result);
         let mut baselines = Vec::new();
         if !result.expanded.is_empty() {
@@ -152,7 +153,11 @@ impl DesignOutcome {
             "last_constrained_sample": self.point.steady_state.last_sample(self.point.horizon),
             "stabilizer": self.spec.stabilizer.name(),
             "lp": {
-                "solver": "clarabel",
+                "solver": match r.solved_by {
+                    SolvedBy::Clarabel => "clarabel",
+                    SolvedBy::Fast => "fast",
+                    SolvedBy::Fallback => "fast, fell back to clarabel",
+                },
                 "rows": r.lp_rows,
                 "variables": r.lp_variables,
                 "iterations": r.iterations,

@@ -168,6 +168,7 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
         ok(&run(&["--threads", "2", "--quiet"], &sweep(name), &two));
         check_monotone(&two.join("designs.csv"));
         check_frontier_against_grid(&two, if name == "mass_spring" { 0.05 } else { 1.0 });
+        check_fast_against_clarabel(&two, &dir.path().join(format!("{name}-clarabel")), name);
         // run drew both pictures (their content is tested in tests/plots.rs)
         for (svg, class, count) in [("frontier.svg", "panel", 4), ("gamma.svg", "heatmap", 1)] {
             let text = String::from_utf8(read(&two.join(svg))).unwrap();
@@ -212,6 +213,42 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
         assert_eq!(meta["complete"], true);
         assert_eq!(meta["finished"], meta["designs"]);
     }
+}
+
+/// The fast solver (the default) against clarabel, the reference, on every
+/// cell of a shipped grid: identical status and feasibility, gamma within
+/// 1e-7 relative; and the same frontier.
+fn check_fast_against_clarabel(fast: &Path, reference: &Path, name: &str) {
+    ok(&run(
+        &["--threads", "2", "--quiet", "--solver", "clarabel"],
+        &sweep(name),
+        reference,
+    ));
+    let (_, a) = rows(&fast.join("designs.csv"));
+    let (_, b) = rows(&reference.join("designs.csv"));
+    assert_eq!(a.len(), b.len());
+    let mut compared = 0;
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert_eq!(x.status, y.status, "{name} design {i}: status");
+        assert_eq!(x.feasible, y.feasible, "{name} design {i}: feasible");
+        if let (Some(g), Some(h)) = (x.gamma, y.gamma) {
+            assert!(
+                (g - h).abs() <= 1e-7 * h.abs().max(1.0),
+                "{name} design {i}: fast {g} vs clarabel {h}"
+            );
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, a.len(), "{name}: every design solved");
+    let o = qsweep()
+        .arg("compare")
+        .arg(reference.join("frontier.csv"))
+        .arg(fast.join("frontier.csv"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    let meta: serde_json::Value = serde_json::from_slice(&read(&fast.join("run.json"))).unwrap();
+    assert_eq!(meta["solver"], "fast");
 }
 
 /// The bisection frontier agrees with the frontier read off the full grid

@@ -7,7 +7,7 @@ use toml::Value;
 
 use super::grid::{Grid, Target};
 use crate::core::bounds::settle_sample;
-use crate::core::design::{PreparedPlant, solve_design, solve_design_to};
+use crate::core::design::{PreparedPlant, Solver, solve_design_to, solve_design_with};
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, SpecError};
@@ -178,6 +178,7 @@ pub fn compute(
     fs: &FrontierSpec,
     names: &[String],
     threads: usize,
+    solver: Solver,
 ) -> (Vec<FrontierRow>, u64) {
     let others: Vec<usize> = (0..grid.axes.len()).filter(|k| *k != fs.axis).collect();
     let sizes: Vec<usize> = others.iter().map(|k| grid.axes[*k].values.len()).collect();
@@ -201,7 +202,7 @@ pub fn compute(
                     .zip(&idx)
                     .map(|(a, i)| grid.axes[*a].values[*i])
                     .collect();
-                search(prep, grid, fs, names, &others, other_values)
+                search(prep, grid, fs, names, &others, other_values, solver)
             })
             .collect::<Vec<_>>()
     });
@@ -386,6 +387,7 @@ fn search(
     names: &[String],
     others: &[usize],
     other_values: Vec<f64>,
+    solver: Solver,
 ) -> FrontierRow {
     let mut lps = 0u64;
     let point_of = |v: f64| point_with(grid, fs, others, &other_values, v);
@@ -393,7 +395,7 @@ fn search(
     let mut probe = |v: f64| -> Probe {
         let point = point_of(v);
         lps += 1;
-        match solve_design(prep, &point) {
+        match solve_design_with(prep, &point, 1e-8, solver) {
             Ok(r) => Probe {
                 feasible: r.feasible,
                 gamma: r.gamma.filter(|_| r.status == SolveStatus::Solved),
@@ -556,11 +558,11 @@ pub fn run_frontier(
     grid: &Grid,
     prep: &PreparedPlant,
     fs: &FrontierSpec,
-    out_dir: &std::path::Path,
-    threads: usize,
+    cfg: &super::runner::RunConfig,
     force: bool,
 ) -> Result<FrontierSummary, super::RunError> {
     let started = std::time::Instant::now();
+    let (out_dir, solver) = (cfg.out_dir.as_path(), cfg.solver);
     let csv = out_dir.join("frontier.csv");
     if csv.exists() && !force {
         return Err(super::RunError::Exists(format!(
@@ -568,12 +570,12 @@ pub fn run_frontier(
             csv.display()
         )));
     }
-    let threads = if threads == 0 {
+    let threads = if cfg.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
-        threads
+        cfg.threads
     };
-    let (rows, limit_lps) = compute(prep, grid, fs, &spec.output_names(), threads);
+    let (rows, limit_lps) = compute(prep, grid, fs, &spec.output_names(), threads, solver);
     std::fs::create_dir_all(out_dir).map_err(|source| super::RunError::Io {
         path: out_dir.display().to_string(),
         source,

@@ -4,7 +4,7 @@
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -12,7 +12,9 @@ use serde_json::{Value, json};
 
 use super::grid::Grid;
 use super::{RunError, atomic_write, content_hash};
-use crate::core::design::{PreparedPlant, solve_design, solve_design_to, verify};
+use crate::core::design::{
+    PreparedPlant, SolvedBy, Solver, solve_design_to, solve_design_with, verify,
+};
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, core_error};
@@ -65,6 +67,8 @@ pub struct RunConfig {
     pub force: bool,
     pub resume: bool,
     pub shard: Option<Shard>,
+    /// The LP solver of the designs (gamma_limit's m* LPs use clarabel).
+    pub solver: Solver,
 }
 
 /// Progress reporting, implemented by the binary (indicatif) or not at all.
@@ -129,6 +133,40 @@ pub fn gamma_limit(prep: &PreparedPlant, grid: &Grid, id: u64) -> Option<f64> {
     (r.status == SolveStatus::Solved).then_some(r.gamma?)
 }
 
+/// Thread-seconds spent per stage of a run (summed over the workers), for
+/// run.json's `stage_seconds`.
+#[derive(Debug, Default)]
+pub struct StageTimes {
+    /// Bound rows, LP assembly and solve (incl. certificate and polish).
+    pub design_lp: AtomicU64,
+    /// Controller recovery, simulation to 3N, poles, tail check.
+    pub verification: AtomicU64,
+    /// The m* LPs of the gamma_limit column.
+    pub gamma_limit: AtomicU64,
+    /// Row formatting.
+    pub format: AtomicU64,
+    /// Designs where the fast solver gave no certified optimum and
+    /// clarabel answered.
+    pub fallbacks: AtomicU64,
+}
+
+impl StageTimes {
+    fn add(counter: &AtomicU64, since: Instant) {
+        counter.fetch_add(since.elapsed().as_nanos() as u64, Ordering::Relaxed);
+    }
+
+    /// Seconds per stage as JSON.
+    pub fn to_json(&self) -> Value {
+        let s = |c: &AtomicU64| c.load(Ordering::Relaxed) as f64 * 1e-9;
+        json!({
+            "design_lp": s(&self.design_lp),
+            "verification": s(&self.verification),
+            "gamma_limit": s(&self.gamma_limit),
+            "format": s(&self.format),
+        })
+    }
+}
+
 /// One row: solved, verified and formatted. Never fails: any trouble is
 /// the row's status.
 pub fn evaluate(
@@ -137,17 +175,29 @@ pub fn evaluate(
     names: &[String],
     id: u64,
     gamma_limit: Option<f64>,
+    times: &StageTimes,
+    solver: Solver,
 ) -> (SolveStatus, bool, Vec<String>) {
+    let t0 = Instant::now();
     let point = grid.point(id);
+    let solved = solve_design_with(prep, &point, 1e-8, solver);
+    if let Ok(r) = &solved
+        && r.solved_by == SolvedBy::Fallback
+    {
+        times.fallbacks.fetch_add(1, Ordering::Relaxed);
+    }
+    StageTimes::add(&times.design_lp, t0);
     let mut rec = vec![id.to_string()];
     rec.extend(grid.values(id).iter().map(|v| fmt_num(*v)));
-    let (status, gamma, feasible, tail_ok, binding, order) = match solve_design(prep, &point) {
+    let (status, gamma, feasible, tail_ok, binding, order) = match solved {
         Ok(r) => {
+            let t1 = Instant::now();
             let v = if r.status == SolveStatus::Solved {
                 verify(prep, &point, &r)
             } else {
                 None
             };
+            StageTimes::add(&times.verification, t1);
             let binding: Vec<String> = r.binding().iter().map(|p| p.label(names)).collect();
             (
                 r.status,
@@ -270,6 +320,7 @@ pub fn run_sweep(
     } else {
         cfg.threads
     };
+    let times = StageTimes::default();
     let meta = |complete: bool,
                 finished: u64,
                 counts: &std::collections::BTreeMap<SolveStatus, u64>,
@@ -299,6 +350,9 @@ pub fn run_sweep(
             "wall_time_s": wall,
             "designs_per_second": if wall > 0.0 { solved_now as f64 / wall } else { 0.0 },
             "threads": threads,
+            "solver": cfg.solver.name(),
+            "fast_fallbacks": times.fallbacks.load(Ordering::Relaxed),
+            "stage_seconds": times.to_json(),
         })
     };
     atomic_write(
@@ -339,7 +393,12 @@ pub fn run_sweep(
         }
         let limits: std::collections::HashMap<Vec<u64>, Option<f64>> = pool.install(|| {
             keys.par_iter()
-                .map(|(k, id)| (k.clone(), gamma_limit(prep, grid, *id)))
+                .map(|(k, id)| {
+                    let t = Instant::now();
+                    let g = gamma_limit(prep, grid, *id);
+                    StageTimes::add(&times.gamma_limit, t);
+                    (k.clone(), g)
+                })
                 .collect()
         });
         let rows: Vec<Option<(SolveStatus, bool, Vec<u8>)>> = pool.install(|| {
@@ -350,9 +409,12 @@ pub fn run_sweep(
                         return None;
                     }
                     let limit = limits.get(&grid.limit_key(id)).copied().flatten();
-                    let (s, f, rec) = evaluate(prep, grid, &names, id, limit);
+                    let (s, f, rec) = evaluate(prep, grid, &names, id, limit, &times, cfg.solver);
                     progress.advance(1);
-                    Some((s, f, csv_line(&rec)))
+                    let t = Instant::now();
+                    let line = csv_line(&rec);
+                    StageTimes::add(&times.format, t);
+                    Some((s, f, line))
                 })
                 .collect()
         });

@@ -85,6 +85,8 @@ pub struct DesignResult {
     pub notes: Vec<String>,
     /// Set when the status is `invalid_spec`.
     pub invalid: Option<(Pair, BoundIssue)>,
+    /// Which solver path answered.
+    pub solved_by: SolvedBy,
 }
 
 impl DesignResult {
@@ -111,12 +113,62 @@ pub fn solve_design(prep: &PreparedPlant, point: &DesignPoint) -> Result<DesignR
     solve_design_to(prep, point, 1e-8)
 }
 
+/// Which LP solver a design uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Solver {
+    /// clarabel (interior point, sparse), certified and polished: the
+    /// reference.
+    #[default]
+    Clarabel,
+    /// The dense interior-point method on the normal equations
+    /// ([`LpProblem::solve_fast`]), certified and polished the same way;
+    /// clarabel on anything but a clean certified optimum.
+    Fast,
+}
+
+impl Solver {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Clarabel => "clarabel",
+            Self::Fast => "fast",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "clarabel" => Some(Self::Clarabel),
+            "fast" => Some(Self::Fast),
+            _ => None,
+        }
+    }
+}
+
+/// Who answered a design's LP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SolvedBy {
+    #[default]
+    Clarabel,
+    Fast,
+    /// The fast path gave no certified optimum and clarabel answered.
+    Fallback,
+}
+
 /// [`solve_design`] with gamma certified to `certified` (relative), see
 /// [`LpProblem::solve_to`].
 pub fn solve_design_to(
     prep: &PreparedPlant,
     point: &DesignPoint,
     certified: f64,
+) -> Result<DesignResult, CoreError> {
+    solve_design_with(prep, point, certified, Solver::Clarabel)
+}
+
+/// [`solve_design_to`] with a choice of solver.
+pub fn solve_design_with(
+    prep: &PreparedPlant,
+    point: &DesignPoint,
+    certified: f64,
+    solver: Solver,
 ) -> Result<DesignResult, CoreError> {
     let n_var = point.q_order + 2;
     let mut result = DesignResult {
@@ -131,6 +183,7 @@ pub fn solve_design_to(
         expanded: Vec::new(),
         notes: Vec::new(),
         invalid: None,
+        solved_by: SolvedBy::Clarabel,
     };
     if let Err(e) = check_bounds(point) {
         if !e.1.invalid_spec {
@@ -166,7 +219,19 @@ pub fn solve_design_to(
         point.steady_state,
     )?;
     result.lp_rows = lp.n_rows();
-    let sol = lp.solve_to(certified);
+    let sol = match solver {
+        Solver::Clarabel => lp.solve_to(certified),
+        Solver::Fast => match lp.solve_fast(certified) {
+            Some(sol) => {
+                result.solved_by = SolvedBy::Fast;
+                sol
+            }
+            None => {
+                result.solved_by = SolvedBy::Fallback;
+                lp.solve_to(certified)
+            }
+        },
+    };
     result.status = sol.status;
     result.iterations = sol.iterations;
     result.gamma = sol.gamma;

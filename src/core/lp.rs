@@ -238,6 +238,43 @@ impl LpProblem {
         }
     }
 
+    /// The fast solver path: the dense interior-point method
+    /// ([`LpProblem::interior_point`]), then the same certificate as a
+    /// clarabel answer, or the simplex polish into an exact vertex (itself
+    /// certified). None for anything else — not converged, infeasible,
+    /// unbounded, a certificate too wide: the caller asks clarabel.
+    pub fn solve_fast(&self, certified: f64) -> Option<LpSolution> {
+        let n = self.n_var;
+        let width = |xf: &[f64], lower: f64| certificate_width(xf[n - 1], lower);
+        let mut iterations = 0;
+        // an early stop first (the polish finishes from the active rows),
+        // then one run to full accuracy if the polish did not succeed
+        for mu_stop in [1e-8, 1e-14] {
+            let Some(p) = self.interior_point(1e-9, mu_stop, 80) else {
+                continue;
+            };
+            iterations += p.iterations;
+            let found = match self.certify(&p.x, &p.z) {
+                Some((xf, lower)) if width(&xf, lower) <= certified => Some((xf, p.z)),
+                _ => self.polish(&p.x, &p.z).and_then(|(xv, zv)| {
+                    self.certify(&xv, &zv)
+                        .filter(|(xf, lower)| width(xf, *lower) <= certified)
+                        .map(|(xf, _)| (xf, zv))
+                }),
+            };
+            if let Some((x, z)) = found {
+                return Some(LpSolution {
+                    status: SolveStatus::Solved,
+                    gamma: Some(x[n - 1]),
+                    q: x[..n - 1].to_vec(),
+                    duals: z,
+                    iterations,
+                });
+            }
+        }
+        None
+    }
+
     /// One clarabel attempt; a solved answer comes with the relative width
     /// of its certificate (0 for a polished vertex).
     fn solve_with(&self, attempt: Attempt) -> (LpSolution, f64) {
@@ -323,7 +360,7 @@ impl LpProblem {
         // (x, z): certified near the dual bound, else an exact vertex, else
         // the feasible point with the width of its certificate
         let cert = self.certify(&sol.x, &unscaled_z);
-        let width = |xf: &[f64], lower: f64| (xf[n - 1] - lower).max(0.0) / lower.abs().max(1.0);
+        let width = |xf: &[f64], lower: f64| certificate_width(xf[n - 1], lower);
         let (x, duals, w) = match cert {
             Some((xf, lower)) if width(&xf, lower) <= CERTIFIED => {
                 let w = width(&xf, lower);
@@ -359,6 +396,9 @@ impl LpProblem {
     /// 1e-12 relative, so that raising gamma cannot make x feasible.
     pub fn certify(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, f64)> {
         let n = self.n_var;
+        if !x.iter().chain(z).all(|v| v.is_finite()) {
+            return None;
+        }
         let xnorm = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let mut raise: f64 = 0.0;
         for i in 0..self.n_rows() {
@@ -432,6 +472,19 @@ impl LpProblem {
             .ok()
             .map(|v| (v.x, v.z))
     }
+}
+
+/// The relative width of a certificate: a feasible point's gamma against a
+/// dual bound. Infinite (never accepted) when either is not finite or the
+/// bound exceeds the feasible value by more than rounding (1e-9 relative):
+/// weak duality then says the pair is not a certificate at all (an
+/// infeasible LP's diverging dual, or garbage), not a narrow one.
+fn certificate_width(feasible: f64, lower: f64) -> f64 {
+    let scale = lower.abs().max(feasible.abs()).max(1.0);
+    if !(feasible.is_finite() && lower.is_finite()) || lower - feasible > 1e-9 * scale {
+        return f64::INFINITY;
+    }
+    (feasible - lower).max(0.0) / lower.abs().max(1.0)
 }
 
 /// A certificate narrower than this (relative) makes an answer final.
@@ -676,6 +729,8 @@ mod tests {
         let lp =
             LpProblem::assemble(&md, &[low.clone(), high], 3, 4, SteadyState::Horizon).unwrap();
         assert_eq!(lp.solve().status, SolveStatus::Infeasible);
+        // the fast path gives no answer: the design falls back to clarabel
+        assert!(lp.solve_fast(1e-8).is_none());
         let upper_only = BoundSpec::Samples(vec![RawBound {
             t: 2,
             bound: 1.0,
@@ -691,6 +746,7 @@ mod tests {
         );
         let lp = LpProblem::assemble(&md, &[upper_only], 3, 4, SteadyState::Horizon).unwrap();
         assert_eq!(lp.solve().status, SolveStatus::Unbounded);
+        assert!(lp.solve_fast(1e-8).is_none());
     }
 
     /// Optimality of clarabel's answer checked by the KKT conditions of
@@ -773,33 +829,43 @@ mod tests {
                 PreparedPlant::new(&plant, StabilizerKind::Dlqr, mode.last_sample(19) + 1).unwrap();
             let pbs: Vec<PairBounds> = specs.iter().map(|(p, s)| s.expand(*p, 19, 0.05)).collect();
             let lp = LpProblem::assemble(&prep.markov, &pbs, 8, 19, mode).unwrap();
-            let sol = lp.solve();
-            assert_eq!(sol.status, SolveStatus::Solved);
-            let mut x = sol.q.clone();
-            x.push(sol.gamma.unwrap());
-            let n = lp.n_var;
-            let bnorm = lp.b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-            let mut dual = vec![0.0; n];
-            dual[n - 1] = 1.0; // c
-            let mut gap = x[n - 1];
-            for i in 0..lp.n_rows() {
-                let row = lp.row(i);
-                let ax: f64 = row.iter().zip(&x).map(|(a, v)| a * v).sum();
-                assert!(
-                    ax - lp.b[i] <= 1e-8 * bnorm,
-                    "{mode:?} row {i} violated by {}",
-                    ax - lp.b[i]
-                );
-                let z = sol.duals[i];
-                assert!(z >= -1e-12);
-                for j in 0..n {
-                    dual[j] += row[j] * z;
+            let reference = lp.solve();
+            // the fast path (dense interior point + certificate/polish) must
+            // satisfy the same conditions and agree with clarabel
+            let fast = lp.solve_fast(1e-8).expect("a certified fast optimum");
+            let (g0, g1) = (reference.gamma.unwrap(), fast.gamma.unwrap());
+            assert!(
+                (g0 - g1).abs() <= 1e-8 * g0.abs().max(1.0),
+                "{mode:?}: {g0} vs {g1}"
+            );
+            for sol in [reference, fast] {
+                assert_eq!(sol.status, SolveStatus::Solved);
+                let mut x = sol.q.clone();
+                x.push(sol.gamma.unwrap());
+                let n = lp.n_var;
+                let bnorm = lp.b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+                let mut dual = vec![0.0; n];
+                dual[n - 1] = 1.0; // c
+                let mut gap = x[n - 1];
+                for i in 0..lp.n_rows() {
+                    let row = lp.row(i);
+                    let ax: f64 = row.iter().zip(&x).map(|(a, v)| a * v).sum();
+                    assert!(
+                        ax - lp.b[i] <= 1e-8 * bnorm,
+                        "{mode:?} row {i} violated by {}",
+                        ax - lp.b[i]
+                    );
+                    let z = sol.duals[i];
+                    assert!(z >= -1e-12);
+                    for j in 0..n {
+                        dual[j] += row[j] * z;
+                    }
+                    gap += lp.b[i] * z;
                 }
-                gap += lp.b[i] * z;
+                let dres = dual.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                assert!(dres < 1e-8, "{mode:?}: dual residual {dres}");
+                assert!(gap.abs() < 1e-8, "{mode:?}: duality gap {gap}");
             }
-            let dres = dual.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            assert!(dres < 1e-8, "{mode:?}: dual residual {dres}");
-            assert!(gap.abs() < 1e-8, "{mode:?}: duality gap {gap}");
         }
     }
 }

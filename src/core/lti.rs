@@ -100,12 +100,24 @@ impl StateSpace {
     }
 }
 
-/// Eigenvalues of a real square matrix (Schur decomposition).
+/// Eigenvalues of a real square matrix (real Schur decomposition, at most
+/// 10 000 QR sweeps). NaN for every eigenvalue when the matrix has a
+/// non-finite entry or the iteration does not converge (nalgebra's
+/// unbounded `Schur::new` can spin forever on such input), so that a
+/// spectral radius or a stability test on it is NaN / false, never a hang.
 pub fn eigenvalues(a: &DMatrix<f64>) -> Vec<Complex<f64>> {
-    if a.nrows() == 0 {
+    let n = a.nrows();
+    if n == 0 {
         return Vec::new();
     }
-    a.clone().complex_eigenvalues().iter().copied().collect()
+    let nan = || vec![Complex::new(f64::NAN, f64::NAN); n];
+    if a.iter().any(|v| !v.is_finite()) {
+        return nan();
+    }
+    match nalgebra::linalg::Schur::try_new(a.clone(), f64::EPSILON, 10_000) {
+        Some(s) => s.complex_eigenvalues().iter().copied().collect(),
+        None => nan(),
+    }
 }
 
 /// Spectral radius `max |lambda_i(A)|`; 0 for an empty matrix.

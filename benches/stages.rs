@@ -1,0 +1,158 @@
+//! Per-stage and per-design cost on the shipped sweeps (criterion).
+//!
+//! `cargo bench --bench stages` (add `-- STAGE` to run one group). The
+//! whole-sweep figures are the documented `qsweep run` commands of the
+//! README's "Measured" table, not a criterion bench (one iteration is tens
+//! of seconds).
+
+use std::hint::black_box;
+use std::path::Path;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::DMatrix;
+use qsweep::batch::grid::Grid;
+use qsweep::batch::runner::{StageTimes, evaluate, gamma_limit, prepare};
+use qsweep::core::design::{PreparedPlant, Solver, solve_design, verify};
+use qsweep::core::lp::LpProblem;
+use qsweep::core::plant::{GeneralizedPlant, MassSpringParameters, Plant};
+use qsweep::core::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
+use qsweep::core::riccati::dlqr;
+use qsweep::spec::DesignSpec;
+
+fn sweep(name: &str) -> (DesignSpec, Grid, PreparedPlant) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("sweeps")
+        .join(format!("{name}.toml"));
+    let spec = DesignSpec::from_file(&path).expect("shipped sweep");
+    let grid = Grid::new(&spec, 10_000_000).expect("grid");
+    let prep = prepare(&spec, &grid).expect("prepared");
+    (spec, grid, prep)
+}
+
+/// Design ids spread over the grid (every `count / n`-th).
+fn spread(grid: &Grid, n: u64) -> Vec<u64> {
+    let step = (grid.count / n).max(1);
+    (0..grid.count)
+        .step_by(step as usize)
+        .take(n as usize)
+        .collect()
+}
+
+fn shared_stages(c: &mut Criterion) {
+    let p = MassSpringParameters::thesis();
+    c.bench_function("zoh/mass_spring", |b| {
+        b.iter(|| Plant::mass_spring(black_box(&p), 0.05).unwrap())
+    });
+    let plant = Plant::mass_spring(&p, 0.05).unwrap();
+    let g = GeneralizedPlant::rejection(&plant);
+    c.bench_function("dare/mass_spring_dlqr", |b| {
+        b.iter(|| {
+            dlqr(
+                black_box(&g.a),
+                &g.bu,
+                &DMatrix::identity(4, 4),
+                &DMatrix::identity(1, 1),
+            )
+            .unwrap()
+        })
+    });
+    let stab = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
+    let qp = QParameterization::new(&g, &stab);
+    c.bench_function("markov/mass_spring_60", |b| {
+        b.iter(|| MarkovData::new(black_box(&qp), 60).unwrap())
+    });
+}
+
+fn per_design_stages(c: &mut Criterion) {
+    for name in ["mass_spring", "double_tank"] {
+        let (spec, grid, prep) = sweep(name);
+        let ids = spread(&grid, 32);
+        let points: Vec<_> = ids.iter().map(|id| grid.point(*id)).collect();
+        let h = prep.plant.sample_time;
+        let expand = |p: &qsweep::core::design::DesignPoint| -> Vec<_> {
+            p.bounds
+                .iter()
+                .map(|(pair, s)| s.expand(*pair, p.horizon, h))
+                .collect()
+        };
+        c.bench_function(&format!("bound_rows/{name}"), |b| {
+            b.iter(|| {
+                for p in &points {
+                    black_box(expand(p));
+                }
+            })
+        });
+        let expanded: Vec<_> = points.iter().map(expand).collect();
+        c.bench_function(&format!("lp_assembly/{name}"), |b| {
+            b.iter(|| {
+                for (p, e) in points.iter().zip(&expanded) {
+                    black_box(
+                        LpProblem::assemble(&prep.markov, e, p.q_order, p.horizon, p.steady_state)
+                            .unwrap(),
+                    );
+                }
+            })
+        });
+        let lps: Vec<LpProblem> = points
+            .iter()
+            .zip(&expanded)
+            .map(|(p, e)| {
+                LpProblem::assemble(&prep.markov, e, p.q_order, p.horizon, p.steady_state).unwrap()
+            })
+            .collect();
+        let mut g = c.benchmark_group(format!("lp_solve/{name}"));
+        g.sample_size(10);
+        g.bench_function("clarabel_certified_32_designs", |b| {
+            b.iter(|| {
+                for lp in &lps {
+                    black_box(lp.solve());
+                }
+            })
+        });
+        g.bench_function("fast_certified_32_designs", |b| {
+            b.iter(|| {
+                for lp in &lps {
+                    black_box(lp.solve_fast(1e-8).or_else(|| Some(lp.solve())));
+                }
+            })
+        });
+        g.finish();
+        let results: Vec<_> = points
+            .iter()
+            .map(|p| solve_design(&prep, p).unwrap())
+            .collect();
+        let mut g = c.benchmark_group(format!("verification/{name}"));
+        g.sample_size(20);
+        g.bench_function("32_designs", |b| {
+            b.iter(|| {
+                for (p, r) in points.iter().zip(&results) {
+                    black_box(verify(&prep, p, r));
+                }
+            })
+        });
+        g.finish();
+        let names = spec.output_names();
+        let times = StageTimes::default();
+        let mut g = c.benchmark_group(format!("design_end_to_end/{name}"));
+        g.sample_size(10);
+        for solver in [Solver::Fast, Solver::Clarabel] {
+            g.bench_function(
+                format!("32_designs_without_gamma_limit/{}", solver.name()),
+                |b| {
+                    b.iter(|| {
+                        for id in &ids {
+                            black_box(evaluate(&prep, &grid, &names, *id, None, &times, solver));
+                        }
+                    })
+                },
+            );
+        }
+        g.bench_function("gamma_limit_one_bound_set", |b| {
+            b.iter(|| black_box(gamma_limit(&prep, &grid, ids[ids.len() / 2])))
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, shared_stages, per_design_stages);
+criterion_main!(benches);

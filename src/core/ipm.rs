@@ -1,0 +1,203 @@
+//! A dense primal-dual interior-point method for the design LPs
+//! `min gamma s.t. A x <= b` (x = [q; gamma], k = m + 2 columns, hundreds
+//! to a few thousand dense rows): Mehrotra's predictor-corrector on the
+//! k x k normal equations, the fast solver path.
+//!
+//! With slacks s = b - A x >= 0 and duals z >= 0 (stationarity
+//! `A'z + c = 0`, c = e_gamma), each Newton step solves
+//! `(A' W A) dx = -r_d - A' S^-1 (Z r_p - r_c)`, W = Z S^-1, then
+//! `ds = -r_p - A dx`, `dz = S^-1 (Z r_p - r_c + Z A dx)`; the predictor
+//! has `r_c = S Z e`, the corrector `r_c = S Z e + dS dZ e - sigma mu e`
+//! with `sigma = (mu_aff / mu)^3`. Rows are scaled to unit infinity norm
+//! first (the step coefficients of a row can be 1e4 times its gamma
+//! coefficient); the duals are scaled back. Forming A'WA costs m k^2 / 2
+//! per iteration, the Cholesky factorization k^3 / 6.
+//!
+//! The answer is only a starting point: [`LpProblem::solve_fast`]
+//! certifies it, or polishes it into an exact vertex, exactly like a
+//! clarabel answer, and leaves every other case to clarabel.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::lp::LpProblem;
+
+/// The outcome of [`LpProblem::interior_point`].
+#[derive(Debug, Clone)]
+pub struct IpmPoint {
+    pub x: Vec<f64>,
+    /// Row duals, in the LP's own (unscaled) rows.
+    pub z: Vec<f64>,
+    pub iterations: u32,
+    /// Relative gap and residuals below the tolerance.
+    pub converged: bool,
+}
+
+impl LpProblem {
+    /// Mehrotra's predictor-corrector (see the module), at most
+    /// `max_iter` iterations, stopping when the relative duality gap and
+    /// the scaled primal and dual residuals are below `tol`, or earlier,
+    /// when the primal residual is below `tol` and the mean complementarity
+    /// below `mu_stop |gamma|` (the active set is then clear enough for the
+    /// polish).
+    pub fn interior_point(&self, tol: f64, mu_stop: f64, max_iter: u32) -> Option<IpmPoint> {
+        let k = self.n_var;
+        let m = self.n_rows();
+        if m == 0 || k == 0 {
+            return None;
+        }
+        let scale: Vec<f64> = (0..m)
+            .map(|i| {
+                let r = self.row(i).iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                if r > 0.0 { 1.0 / r } else { 1.0 }
+            })
+            .collect();
+        let a: Vec<f64> = (0..m)
+            .flat_map(|i| {
+                let si = scale[i];
+                self.row(i).iter().map(move |v| v * si)
+            })
+            .collect();
+        let b: Vec<f64> = self.b.iter().zip(&scale).map(|(b, s)| b * s).collect();
+        let row = |i: usize| &a[i * k..(i + 1) * k];
+        let dot = |i: usize, v: &[f64]| -> f64 { row(i).iter().zip(v).map(|(p, q)| p * q).sum() };
+        let g = k - 1;
+        // start: q = 0, gamma just feasible where it can be; s, z positive
+        let mut x = vec![0.0; k];
+        let g0 = (0..m)
+            .filter(|&i| a[i * k + g] < 0.0)
+            .map(|i| b[i] / a[i * k + g])
+            .fold(f64::NEG_INFINITY, f64::max);
+        x[g] = if g0.is_finite() { g0 + 1.0 } else { 1.0 };
+        let mut s: Vec<f64> = (0..m).map(|i| (b[i] - dot(i, &x)).max(1.0)).collect();
+        let mut z = vec![1.0; m];
+        let bnorm = b.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+        let mut converged = false;
+        let mut iterations = 0;
+        let mut rp = vec![0.0; m];
+        let mut rd = vec![0.0; k];
+        let mut ax = vec![0.0; m];
+        for it in 0..max_iter {
+            iterations = it + 1;
+            for i in 0..m {
+                ax[i] = dot(i, &x);
+                rp[i] = ax[i] + s[i] - b[i];
+            }
+            rd.iter_mut().for_each(|v| *v = 0.0);
+            rd[g] = 1.0;
+            for (i, zi) in z.iter().enumerate() {
+                for (r, v) in rd.iter_mut().zip(row(i)) {
+                    *r += v * zi;
+                }
+            }
+            let mu = s.iter().zip(&z).map(|(s, z)| s * z).sum::<f64>() / m as f64;
+            let pobj = x[g];
+            let dobj = -b.iter().zip(&z).map(|(b, z)| b * z).sum::<f64>();
+            let rp_n = rp.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let rd_n = rd.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let gap = (pobj - dobj).abs() / pobj.abs().max(dobj.abs()).max(1.0);
+            // converged; or the complementarity is spent while the dual
+            // residual stalls (the normal equations' conditioning, W from
+            // 1e-30 to 1e30): the active set is found, the polish finishes
+            if (gap < tol && rp_n < tol * bnorm && rd_n < tol)
+                || (rp_n < tol * bnorm && mu < mu_stop * pobj.abs().max(1.0))
+            {
+                converged = true;
+                break;
+            }
+            if !(mu.is_finite() && pobj.is_finite()) {
+                return None;
+            }
+            // normal matrix A' W A (upper triangle, row by row, then mirrored)
+            let mut upper = vec![0.0; k * k];
+            for i in 0..m {
+                let w = z[i] / s[i];
+                let r = row(i);
+                for p in 0..k {
+                    let wp = w * r[p];
+                    if wp == 0.0 {
+                        continue;
+                    }
+                    let dst = &mut upper[p * k + p..(p + 1) * k];
+                    for (d, rq) in dst.iter_mut().zip(&r[p..]) {
+                        *d += wp * rq;
+                    }
+                }
+            }
+            let mut nm = DMatrix::<f64>::from_fn(k, k, |p, q| {
+                if p <= q {
+                    upper[p * k + q]
+                } else {
+                    upper[q * k + p]
+                }
+            });
+            let tr = (0..k).map(|p| nm[(p, p)]).sum::<f64>().max(1e-300);
+            for p in 0..k {
+                nm[(p, p)] += 1e-15 * tr / k as f64;
+            }
+            let chol = nm.cholesky()?;
+            // solve for one right-hand side r_c
+            let newton = |rc: &[f64]| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+                // rhs = -r_d - A' S^-1 (Z r_p - r_c)
+                let mut rhs = DVector::from_iterator(k, rd.iter().map(|v| -v));
+                for i in 0..m {
+                    let t = (z[i] * rp[i] - rc[i]) / s[i];
+                    for (r, v) in rhs.iter_mut().zip(row(i)) {
+                        *r -= v * t;
+                    }
+                }
+                let dx = chol.solve(&rhs);
+                let dxs = dx.as_slice();
+                let mut ds = vec![0.0; m];
+                let mut dz = vec![0.0; m];
+                for i in 0..m {
+                    let adx = dot(i, dxs);
+                    ds[i] = -rp[i] - adx;
+                    dz[i] = (z[i] * rp[i] - rc[i] + z[i] * adx) / s[i];
+                }
+                (dxs.to_vec(), ds, dz)
+            };
+            let step = |v: &[f64], dv: &[f64]| -> f64 {
+                v.iter()
+                    .zip(dv)
+                    .filter(|(_, d)| **d < 0.0)
+                    .map(|(v, d)| -v / d)
+                    .fold(1.0f64, f64::min)
+            };
+            let rc_aff: Vec<f64> = s.iter().zip(&z).map(|(s, z)| s * z).collect();
+            let (_, ds_a, dz_a) = newton(&rc_aff);
+            let (ap, ad) = (step(&s, &ds_a), step(&z, &dz_a));
+            let mu_aff = s
+                .iter()
+                .zip(&ds_a)
+                .zip(z.iter().zip(&dz_a))
+                .map(|((s, ds), (z, dz))| (s + ap * ds) * (z + ad * dz))
+                .sum::<f64>()
+                / m as f64;
+            let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
+            let rc: Vec<f64> = (0..m)
+                .map(|i| s[i] * z[i] + ds_a[i] * dz_a[i] - sigma * mu)
+                .collect();
+            let (dx, ds, dz) = newton(&rc);
+            let (ap, ad) = (
+                (0.99 * step(&s, &ds)).min(1.0),
+                (0.99 * step(&z, &dz)).min(1.0),
+            );
+            for (x, d) in x.iter_mut().zip(&dx) {
+                *x += ap * d;
+            }
+            for i in 0..m {
+                s[i] = (s[i] + ap * ds[i]).max(1e-300);
+                z[i] = (z[i] + ad * dz[i]).max(1e-300);
+            }
+        }
+        if !x.iter().chain(&s).chain(&z).all(|v| v.is_finite()) {
+            return None;
+        }
+        Some(IpmPoint {
+            x,
+            z: z.iter().zip(&scale).map(|(z, s)| z * s).collect(),
+            iterations,
+            converged,
+        })
+    }
+}
