@@ -29,12 +29,14 @@ fn sweep(name: &str) -> (DesignSpec, Grid, PreparedPlant) {
     (spec, grid, prep)
 }
 
-/// Design ids spread over the grid (every `count / n`-th).
+/// `n` design ids spread over the grid: every `count / n`-th, shifted by
+/// `i mod (values of the last axis)` so that every value of the innermost
+/// axis (the Q order in both shipped sweeps) is sampled evenly.
 fn spread(grid: &Grid, n: u64) -> Vec<u64> {
     let step = (grid.count / n).max(1);
-    (0..grid.count)
-        .step_by(step as usize)
-        .take(n as usize)
+    let last = grid.axes.last().map_or(1, |a| a.values.len() as u64);
+    (0..n)
+        .map(|i| (i * step - (i * step) % last + i % last).min(grid.count - 1))
         .collect()
 }
 
