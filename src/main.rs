@@ -479,10 +479,11 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                 let opts = PlotOptions {
                     skip_frontier: spec.frontier.is_none(),
                     skip_heatmap: frontier_only,
+                    lenient: true,
                     ..PlotOptions::default()
                 };
                 match plot_dir(&cfg.out_dir, &cfg.out_dir, &opts) {
-                    Ok(files) if !quiet => {
+                    Ok(files) if !quiet && !files.is_empty() => {
                         let names: Vec<String> =
                             files.iter().map(|f| f.display().to_string()).collect();
                         sayln!("  wrote {}", names.join(", "));

@@ -332,3 +332,46 @@ fn plot_options_are_checked() {
         "no partial output"
     );
 }
+
+/// A sweep of one axis has no frontier picture and no heat map: `run`
+/// draws nothing and still succeeds; `qsweep plot` says why (exit 2).
+#[test]
+fn a_one_axis_sweep_runs_without_pictures() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("one.toml");
+    std::fs::write(
+        &file,
+        r#"name = "one"
+[plant]
+time = "discrete"
+sample_time = 1.0
+num = [0.030, 0.026]
+den = [1.0, -1.65, 0.68]
+[design]
+horizon = 30
+q_order = 10
+[bounds]
+"d->u" = { action = { desired = 1.0, upper = 2.0 } }
+"d->y" = { reject = { desired = 0.0, limit = 1.0, settle_time = 25.0, steady_error = 0.01 } }
+[sweep]
+settle_time = [10, 15, 20, 25]
+[frontier]
+minimize = "settle_time"
+"#,
+    )
+    .unwrap();
+    let out = dir.path().join("o");
+    let o = qsweep()
+        .args(["run", "--quiet"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("frontier.csv").is_file() && out.join("designs.csv").is_file());
+    assert!(!out.join("frontier.svg").exists() && !out.join("gamma.svg").exists());
+    let o = qsweep().arg("plot").arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no other axis"));
+}

@@ -42,6 +42,10 @@ pub struct PlotOptions {
     pub skip_frontier: bool,
     /// Leave gamma.svg out (e.g. `qsweep run --frontier-only`).
     pub skip_heatmap: bool,
+    /// Skip a figure the tables cannot give (a frontier with no other
+    /// axis, a grid of one axis, too many panels) instead of failing:
+    /// `qsweep run` draws what applies; `qsweep plot` reports it.
+    pub lenient: bool,
 }
 
 /// Draws frontier.svg (from frontier.csv) and gamma.svg (from designs.csv) of a
@@ -61,14 +65,31 @@ pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBu
     }
     let mut pictures = Vec::new();
     let mut minimized = None;
+    let keep = |r: Result<String, PlotError>| -> Result<Option<String>, PlotError> {
+        match r {
+            Ok(svg) => Ok(Some(svg)),
+            Err(e @ PlotError::Io { .. }) => Err(e),
+            Err(e) if !opts.lenient => Err(e),
+            Err(_) => Ok(None),
+        }
+    };
     if has_f {
         let ft = table::Table::read(&frontier)?;
-        let fig = frontier::FrontierFigure::new(&ft, &opts.frontier)?;
-        minimized = Some(fig.value_axis.clone());
-        pictures.push(("frontier.svg", fig.render()));
+        let fig = frontier::FrontierFigure::new(&ft, &opts.frontier);
+        if let Ok(f) = &fig {
+            minimized = Some(f.value_axis.clone());
+        }
+        if let Some(svg) = keep(fig.map(|f| f.render()))? {
+            pictures.push(("frontier.svg", svg));
+        }
     }
-    if has_d {
-        let svg = heatmap::gamma_svg(&designs, minimized.as_deref(), &opts.heat)?;
+    if has_d
+        && let Some(svg) = keep(heatmap::gamma_svg(
+            &designs,
+            minimized.as_deref(),
+            &opts.heat,
+        ))?
+    {
         pictures.push(("gamma.svg", svg));
     }
     let io = |p: &Path| {
