@@ -187,25 +187,123 @@ pub fn compute(
         .num_threads(threads)
         .build()
         .expect("thread pool");
-    let mut rows = pool.install(|| {
-        (0..combos)
-            .into_par_iter()
-            .map(|c| {
-                let mut rest = c;
-                let mut idx = vec![0usize; others.len()];
-                for k in (0..others.len()).rev() {
-                    idx[k] = rest % sizes[k];
-                    rest /= sizes[k];
-                }
-                let other_values: Vec<f64> = others
-                    .iter()
-                    .zip(&idx)
-                    .map(|(a, i)| grid.axes[*a].values[*i])
-                    .collect();
-                search(prep, grid, fs, names, &others, other_values, solver)
-            })
-            .collect::<Vec<_>>()
+    let values_of = |c: usize| -> (Vec<usize>, Vec<f64>) {
+        let mut rest = c;
+        let mut idx = vec![0usize; others.len()];
+        for k in (0..others.len()).rev() {
+            idx[k] = rest % sizes[k];
+            rest /= sizes[k];
+        }
+        let v = others
+            .iter()
+            .zip(&idx)
+            .map(|(a, i)| grid.axes[*a].values[*i])
+            .collect();
+        (idx, v)
+    };
+    // Brackets along the Q-order axis (when it is one of the other axes):
+    // the combinations of a line (all else fixed) are searched in waves —
+    // the smallest and largest Q order, then midpoints — each bounded by
+    // its already searched neighbours' frontiers.
+    let q_axis = others.iter().position(|&k| {
+        k != fs.axis
+            && grid.axes[k]
+                .targets
+                .iter()
+                .all(|t| matches!(t, Target::QOrder))
     });
+    let (q_len, q_order): (usize, Vec<usize>) = match q_axis {
+        Some(k) => {
+            let vals = &grid.axes[others[k]].values;
+            let mut ord: Vec<usize> = (0..vals.len()).collect();
+            ord.sort_by(|a, b| vals[*a].total_cmp(&vals[*b]));
+            (vals.len(), ord)
+        }
+        None => (1, vec![0]),
+    };
+    // sorted position of a combination along the Q axis, and the
+    // combination at another position of its line
+    let stride: usize = match q_axis {
+        Some(k) => sizes[k + 1..].iter().product(),
+        None => 1,
+    };
+    let position = |c: usize| -> usize {
+        match q_axis {
+            Some(k) => {
+                let (idx, _) = values_of(c);
+                q_order.iter().position(|&i| i == idx[k]).expect("index")
+            }
+            None => 0,
+        }
+    };
+    let at_position = |c: usize, p: usize| -> usize {
+        match q_axis {
+            Some(k) => {
+                let (idx, _) = values_of(c);
+                c - idx[k] * stride + q_order[p] * stride
+            }
+            None => c,
+        }
+    };
+    let mut waves: Vec<Vec<usize>> = vec![if q_len > 1 {
+        vec![0, q_len - 1]
+    } else {
+        vec![0]
+    }];
+    let mut intervals = vec![(0usize, q_len.saturating_sub(1))];
+    loop {
+        let mut wave = Vec::new();
+        let mut next = Vec::new();
+        for (a, b) in intervals {
+            if b > a + 1 {
+                let m = (a + b) / 2;
+                wave.push(m);
+                next.push((a, m));
+                next.push((m, b));
+            }
+        }
+        if wave.is_empty() {
+            break;
+        }
+        waves.push(wave);
+        intervals = next;
+    }
+    let ctx = SearchContext {
+        prep,
+        grid,
+        fs,
+        names,
+        others: &others,
+        solver,
+    };
+    let mut done: Vec<Option<FrontierRow>> = vec![None; combos];
+    for wave in waves {
+        let todo: Vec<usize> = (0..combos)
+            .filter(|&c| wave.contains(&position(c)))
+            .collect();
+        let found: Vec<(usize, FrontierRow)> = pool.install(|| {
+            todo.par_iter()
+                .map(|&c| {
+                    let p = position(c);
+                    let mut hints = Hints::default();
+                    // nearest searched neighbours: smaller Q (tighter) below,
+                    // larger Q (looser) above
+                    if let Some(t) = (0..p).rev().find_map(|q| done[at_position(c, q)].as_ref()) {
+                        hints.feasible_at = t.frontier_index;
+                    }
+                    if let Some(l) = (p + 1..q_len).find_map(|q| done[at_position(c, q)].as_ref()) {
+                        hints.infeasible_at = l.frontier_index.and_then(|f| f.checked_sub(1));
+                    }
+                    let (_, v) = values_of(c);
+                    (c, search(&ctx, v, hints))
+                })
+                .collect()
+        });
+        for (c, r) in found {
+            done[c] = Some(r);
+        }
+    }
+    let mut rows: Vec<FrontierRow> = done.into_iter().map(|r| r.expect("searched")).collect();
     let limit_lps = limit_frontier(prep, grid, fs, &others, &mut rows, &pool);
     (rows, limit_lps)
 }
@@ -380,90 +478,128 @@ fn limit_search(
     (Some(value_of(hi)), lps)
 }
 
-fn search(
-    prep: &PreparedPlant,
-    grid: &Grid,
-    fs: &FrontierSpec,
-    names: &[String],
-    others: &[usize],
-    other_values: Vec<f64>,
+/// What the neighbours of a combination along the Q-order axis already
+/// say about it (gamma is non-increasing in the Q order, so a frontier
+/// index is non-increasing too).
+#[derive(Debug, Clone, Copy, Default)]
+struct Hints {
+    /// Feasible here: the frontier index of a combination with a smaller Q
+    /// order.
+    feasible_at: Option<i64>,
+    /// Infeasible here: one below the frontier index of a combination with
+    /// a larger Q order.
+    infeasible_at: Option<i64>,
+}
+
+/// What every search of one frontier shares.
+struct SearchContext<'a> {
+    prep: &'a PreparedPlant,
+    grid: &'a Grid,
+    fs: &'a FrontierSpec,
+    names: &'a [String],
+    /// The other axes (grid indices).
+    others: &'a [usize],
     solver: Solver,
-) -> FrontierRow {
-    let mut lps = 0u64;
+}
+
+fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> FrontierRow {
+    let SearchContext {
+        prep,
+        grid,
+        fs,
+        names,
+        others,
+        solver,
+    } = *ctx;
     let point_of = |v: f64| point_with(grid, fs, others, &other_values, v);
     let limit_of = |v: f64| limit_gamma(prep, point_of(v));
-    let mut probe = |v: f64| -> Probe {
-        let point = point_of(v);
-        lps += 1;
-        match solve_design_with(prep, &point, 1e-8, solver) {
-            Ok(r) => Probe {
-                feasible: r.feasible,
-                gamma: r.gamma.filter(|_| r.status == SolveStatus::Solved),
-                binding: r
-                    .binding()
-                    .iter()
-                    .map(|p| p.label(names))
-                    .collect::<Vec<_>>()
-                    .join(";"),
-            },
-            Err(_) => Probe {
-                feasible: false,
-                gamma: None,
-                binding: String::new(),
-            },
-        }
-    };
     let (n_idx, value_of) = candidates(fs);
     let last = n_idx - 1;
-    let top = probe(value_of(last));
+    // every probe solved once (a probe is deterministic)
+    let mut cache: std::collections::HashMap<i64, Probe> = std::collections::HashMap::new();
+    let mut probe = |i: i64| -> Probe {
+        cache
+            .entry(i)
+            .or_insert_with(|| {
+                let point = point_of(value_of(i));
+                match solve_design_with(prep, &point, 1e-8, solver) {
+                    Ok(r) => Probe {
+                        feasible: r.feasible,
+                        gamma: r.gamma.filter(|_| r.status == SolveStatus::Solved),
+                        binding: r
+                            .binding()
+                            .iter()
+                            .map(|p| p.label(names))
+                            .collect::<Vec<_>>()
+                            .join(";"),
+                    },
+                    Err(_) => Probe {
+                        feasible: false,
+                        gamma: None,
+                        binding: String::new(),
+                    },
+                }
+            })
+            .clone()
+    };
     let mut row = FrontierRow {
         others: other_values.clone(),
         value: None,
         settle_sample: None,
-        gamma: top.gamma,
+        gamma: None,
         gamma_tighter: None,
         gamma_looser: None,
-        binding: top.binding.clone(),
+        binding: String::new(),
         lps: 0,
         verdict: Verdict::InfeasibleInRange,
         gamma_limit: None,
         limit_value: None,
         frontier_index: None,
     };
-    if !top.feasible {
-        row.gamma_limit = limit_of(value_of(last));
-        row.lps = lps + 1;
-        return row;
-    }
-    let bottom = if last > 0 {
-        probe(value_of(0))
-    } else {
-        top.clone()
+    // hints that contradict each other (rounding at gamma ~ 1) are dropped
+    let hints = match (hints.feasible_at, hints.infeasible_at) {
+        (Some(f), Some(i)) if i >= f => Hints::default(),
+        _ => hints,
     };
-    let (frontier, at, tighter) = if bottom.feasible {
-        (0, bottom, None)
-    } else {
-        // invariant: lo infeasible, hi feasible
-        let (mut lo, mut hi) = (0i64, last);
-        let (mut at, mut below) = (top, bottom);
-        while hi - lo > 1 {
-            let mid = lo + (hi - lo) / 2;
-            let p = probe(value_of(mid));
-            if p.feasible {
-                hi = mid;
-                at = p;
-            } else {
-                lo = mid;
-                below = p;
+    let mut hi = match hints.feasible_at.filter(|f| (0..=last).contains(f)) {
+        Some(f) => f,
+        None => {
+            let top = probe(last);
+            if !top.feasible {
+                row.gamma = top.gamma;
+                row.binding = top.binding;
+                row.gamma_limit = limit_of(value_of(last));
+                row.lps = cache.len() as u64 + 1;
+                return row;
             }
+            last
         }
-        (hi, at, Some(below))
     };
-    let looser = if frontier < last {
-        probe(value_of(frontier + 1)).gamma
-    } else {
-        None
+    let lo = match hints.infeasible_at.filter(|i| (0..hi).contains(i)) {
+        Some(i) => Some(i),
+        None if hi == 0 || probe(0).feasible => None,
+        None => Some(0),
     };
+    let frontier = match lo {
+        None => 0,
+        Some(mut lo) => {
+            // invariant: lo infeasible, hi feasible
+            while hi - lo > 1 {
+                let mid = lo + (hi - lo) / 2;
+                if probe(mid).feasible {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            hi
+        }
+    };
+    let at = probe(frontier);
+    let tighter = (frontier > 0).then(|| probe(frontier - 1));
+    let looser = (frontier < last)
+        .then(|| probe(frontier + 1).gamma)
+        .flatten();
     let value = value_of(frontier);
     row.value = Some(value);
     row.frontier_index = Some(frontier);
@@ -480,7 +616,7 @@ fn search(
         Verdict::Ok
     };
     row.gamma_limit = limit_of(value);
-    row.lps = lps + 1;
+    row.lps = cache.len() as u64 + 1;
     row
 }
 
