@@ -425,7 +425,7 @@ fn point_with(
 
 /// gamma at m* (the limit of performance) at a point, certified to
 /// [`LIMIT_CERTIFIED`]; None when its LP gives no certified optimum.
-fn limit_gamma(prep: &PreparedPlant, point: crate::core::design::DesignPoint) -> Option<f64> {
+pub fn limit_gamma(prep: &PreparedPlant, point: crate::core::design::DesignPoint) -> Option<f64> {
     let r = solve_design_to(prep, &Grid::limit_point(point), LIMIT_CERTIFIED).ok()?;
     (r.status == SolveStatus::Solved).then_some(r.gamma?)
 }

@@ -12,9 +12,7 @@ use serde_json::{Value, json};
 
 use super::grid::Grid;
 use super::{RunError, atomic_write, content_hash};
-use crate::core::design::{
-    PreparedPlant, SolvedBy, Solver, solve_design_to, solve_design_with, verify,
-};
+use crate::core::design::{PreparedPlant, SolvedBy, Solver, solve_design_with, verify};
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, core_error};
@@ -124,13 +122,7 @@ pub fn header(grid: &Grid) -> Vec<String> {
 /// gamma at m* for the design's bounds ([`Grid::limit_point`]): the best
 /// any stable Q of any order can do; None unless solved.
 pub fn gamma_limit(prep: &PreparedPlant, grid: &Grid, id: u64) -> Option<f64> {
-    let r = solve_design_to(
-        prep,
-        &Grid::limit_point(grid.point(id)),
-        super::frontier::LIMIT_CERTIFIED,
-    )
-    .ok()?;
-    (r.status == SolveStatus::Solved).then_some(r.gamma?)
+    super::frontier::limit_gamma(prep, grid.point(id))
 }
 
 /// Thread-seconds spent per stage of a run (summed over the workers), for

@@ -56,12 +56,7 @@ pub fn gamma_svg(
     };
     let open = || csv::Reader::from_path(path).map_err(|e| err(e.to_string()));
     let mut rd = open()?;
-    let header: Vec<String> = rd
-        .headers()
-        .map_err(|e| err(e.to_string()))?
-        .iter()
-        .map(str::to_string)
-        .collect();
+    let header = super::table::header_of(&mut rd, &file)?;
     let axes = designs_axes(&header, &file)?;
     let (status, gamma) = (
         header.iter().position(|h| h == "status").expect("checked"),

@@ -72,12 +72,7 @@ impl ResponsesFigure {
             message: m,
         };
         let mut rd = csv::Reader::from_reader(bytes);
-        let header: Vec<String> = rd
-            .headers()
-            .map_err(|e| err(e.to_string()))?
-            .iter()
-            .map(str::to_string)
-            .collect();
+        let header = super::table::header_of(&mut rd, source)?;
         if header.len() < 2 || header[0] != "sample" || header[1] != "time" {
             return Err(err("expected the columns sample,time,<pair>,...".into()));
         }

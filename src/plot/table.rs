@@ -29,12 +29,7 @@ impl Table {
             message: m,
         };
         let mut rd = csv::Reader::from_reader(bytes);
-        let header: Vec<String> = rd
-            .headers()
-            .map_err(|e| err(e.to_string()))?
-            .iter()
-            .map(str::to_string)
-            .collect();
+        let header = header_of(&mut rd, file)?;
         let mut rows = Vec::new();
         for r in rd.records() {
             let r = r.map_err(|e| err(e.to_string()))?;
@@ -63,6 +58,22 @@ impl Table {
     pub fn num(&self, r: usize, c: usize) -> Option<f64> {
         self.rows[r].get(c).and_then(|s| s.parse().ok())
     }
+}
+
+/// A CSV reader's header row, or an error naming the file.
+pub fn header_of<R: std::io::Read>(
+    rd: &mut csv::Reader<R>,
+    file: &str,
+) -> Result<Vec<String>, PlotError> {
+    Ok(rd
+        .headers()
+        .map_err(|e| PlotError::Input {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?
+        .iter()
+        .map(str::to_string)
+        .collect())
 }
 
 /// Axis columns of designs.csv: between `design_id` and `status`.
