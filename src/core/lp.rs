@@ -239,13 +239,12 @@ impl LpProblem {
     }
 
     /// The fast solver path: the dense interior-point method
-    /// ([`LpProblem::interior_point`]), then the same certificate as a
-    /// clarabel answer, or the simplex polish into an exact vertex (itself
-    /// certified). None for anything else — not converged, infeasible,
-    /// unbounded, a certificate too wide: the caller asks clarabel.
+    /// ([`LpProblem::interior_point`]), then [`LpProblem::finish`] exactly
+    /// like a clarabel answer, accepted when within `certified`. None for
+    /// anything else — not converged, infeasible, unbounded, a certificate
+    /// too wide: the caller asks clarabel.
     pub fn solve_fast(&self, certified: f64) -> Option<LpSolution> {
         let n = self.n_var;
-        let width = |xf: &[f64], lower: f64| certificate_width(xf[n - 1], lower);
         let mut iterations = 0;
         // an early stop first (the polish finishes from the active rows),
         // then one run to full accuracy if the polish did not succeed
@@ -254,14 +253,10 @@ impl LpProblem {
                 continue;
             };
             iterations += p.iterations;
-            let found = match self.certify(&p.x, &p.z) {
-                Some((xf, lower)) if width(&xf, lower) <= certified => Some((xf, p.z)),
-                _ => self.polish(&p.x, &p.z).and_then(|(xv, zv)| {
-                    self.certify(&xv, &zv)
-                        .filter(|(xf, lower)| width(xf, *lower) <= certified)
-                        .map(|(xf, _)| (xf, zv))
-                }),
-            };
+            let found = self
+                .finish(&p.x, &p.z, certified)
+                .filter(|(_, _, w)| *w <= certified)
+                .map(|(x, z, _)| (x, z));
             if let Some((x, z)) = found {
                 return Some(LpSolution {
                     status: SolveStatus::Solved,
@@ -273,6 +268,31 @@ impl LpProblem {
             }
         }
         None
+    }
+
+    /// An interior-point answer (x, z), from clarabel or the fast path,
+    /// made trustworthy: the certificate's feasible point when its width is
+    /// within `certified`; else the simplex polish's exact vertex (width 0);
+    /// else the certificate's point with its wider width. None when x cannot
+    /// be made feasible and the polish fails.
+    pub fn finish(
+        &self,
+        x: &[f64],
+        z: &[f64],
+        certified: f64,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+        let n = self.n_var;
+        let cert = self.certify(x, z).map(|(xf, lower)| {
+            let w = certificate_width(xf[n - 1], lower);
+            (xf, w)
+        });
+        match cert {
+            Some((xf, w)) if w <= certified => Some((xf, z.to_vec(), w)),
+            cert => match self.polish(x, z) {
+                Some((xv, zv)) => Some((xv, zv, 0.0)),
+                None => cert.map(|(xf, w)| (xf, z.to_vec(), w)),
+            },
+        }
     }
 
     /// One clarabel attempt; a solved answer comes with the relative width
@@ -359,24 +379,9 @@ impl LpProblem {
         }
         // (x, z): certified near the dual bound, else an exact vertex, else
         // the feasible point with the width of its certificate
-        let cert = self.certify(&sol.x, &unscaled_z);
-        let width = |xf: &[f64], lower: f64| certificate_width(xf[n - 1], lower);
-        let (x, duals, w) = match cert {
-            Some((xf, lower)) if width(&xf, lower) <= CERTIFIED => {
-                let w = width(&xf, lower);
-                (xf, unscaled_z, w)
-            }
-            cert => match self.polish(&sol.x, &unscaled_z) {
-                Some((x, z)) => (x, z, 0.0),
-                None => match cert {
-                    Some((xf, lower)) => {
-                        let w = width(&xf, lower);
-                        (xf, unscaled_z, w)
-                    }
-                    None => (sol.x.clone(), unscaled_z, f64::INFINITY),
-                },
-            },
-        };
+        let (x, duals, w) = self
+            .finish(&sol.x, &unscaled_z, CERTIFIED)
+            .unwrap_or_else(|| (sol.x.clone(), unscaled_z, f64::INFINITY));
         let solved = LpSolution {
             status,
             gamma: Some(x[n - 1]),
