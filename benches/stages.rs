@@ -149,9 +149,12 @@ fn per_design_stages(c: &mut Criterion) {
                 },
             );
         }
-        g.bench_function("gamma_limit_one_bound_set", |b| {
-            b.iter(|| black_box(gamma_limit(&prep, &grid, ids[ids.len() / 2])))
-        });
+        for solver in [Solver::Fast, Solver::Clarabel] {
+            g.bench_function(
+                format!("gamma_limit_one_bound_set/{}", solver.name()),
+                |b| b.iter(|| black_box(gamma_limit(&prep, &grid, ids[ids.len() / 2], solver))),
+            );
+        }
         g.finish();
     }
 }

@@ -217,7 +217,8 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
 
 /// The fast solver (the default) against clarabel, the reference, on every
 /// cell of a shipped grid: identical status and feasibility, gamma within
-/// 1e-7 relative; and the same frontier.
+/// 1e-7 relative, gamma_limit (each solver's own m* LPs) within 2e-6 and
+/// never above gamma; and the same frontier.
 fn check_fast_against_clarabel(fast: &Path, reference: &Path, name: &str) {
     ok(&run(
         &["--threads", "2", "--quiet", "--solver", "clarabel"],
@@ -238,6 +239,23 @@ fn check_fast_against_clarabel(fast: &Path, reference: &Path, name: &str) {
             );
             compared += 1;
         }
+        // gamma_limit (m*) from the run's own solver: both certified to
+        // LIMIT_CERTIFIED = 1e-6, and solved in every cell
+        let (g, h) = (x.gamma_limit, y.gamma_limit);
+        let (g, h) = (
+            g.unwrap_or_else(|| panic!("{name} design {i}: fast gamma_limit missing")),
+            h.unwrap_or_else(|| panic!("{name} design {i}: clarabel gamma_limit missing")),
+        );
+        assert!(
+            (g - h).abs() <= 2e-6 * h.abs().max(1.0),
+            "{name} design {i}: gamma_limit fast {g} vs clarabel {h}"
+        );
+        // and at m* no Q order does better than the limit
+        assert!(
+            g <= x.gamma.unwrap() * (1.0 + 2e-6),
+            "{name} design {i}: gamma_limit {g} above gamma {:?}",
+            x.gamma
+        );
     }
     assert_eq!(compared, a.len(), "{name}: every design solved");
     let o = qsweep()

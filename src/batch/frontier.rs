@@ -7,7 +7,7 @@ use toml::Value;
 
 use super::grid::{Grid, Target};
 use crate::core::bounds::settle_sample;
-use crate::core::design::{PreparedPlant, Solver, solve_design_to, solve_design_with};
+use crate::core::design::{PreparedPlant, Solver, solve_design_with};
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, SpecError};
@@ -304,7 +304,7 @@ pub fn compute(
         }
     }
     let mut rows: Vec<FrontierRow> = done.into_iter().map(|r| r.expect("searched")).collect();
-    let limit_lps = limit_frontier(prep, grid, fs, &others, &mut rows, &pool);
+    let limit_lps = limit_frontier(prep, grid, fs, &others, &mut rows, &pool, solver);
     (rows, limit_lps)
 }
 
@@ -320,6 +320,7 @@ fn limit_frontier(
     others: &[usize],
     rows: &mut [FrontierRow],
     pool: &rayon::ThreadPool,
+    solver: Solver,
 ) -> u64 {
     let is_q = |k: usize| {
         grid.axes[k]
@@ -359,7 +360,7 @@ fn limit_frontier(
     let found: Vec<(Option<f64>, u64)> = pool.install(|| {
         groups
             .par_iter()
-            .map(|(_, values, upper)| limit_search(prep, grid, fs, others, values, *upper))
+            .map(|(_, values, upper)| limit_search(prep, grid, fs, others, values, *upper, solver))
             .collect()
     });
     for r in rows.iter_mut() {
@@ -425,8 +426,12 @@ fn point_with(
 
 /// gamma at m* (the limit of performance) at a point, certified to
 /// [`LIMIT_CERTIFIED`]; None when its LP gives no certified optimum.
-pub fn limit_gamma(prep: &PreparedPlant, point: crate::core::design::DesignPoint) -> Option<f64> {
-    let r = solve_design_to(prep, &Grid::limit_point(point), LIMIT_CERTIFIED).ok()?;
+pub fn limit_gamma(
+    prep: &PreparedPlant,
+    point: crate::core::design::DesignPoint,
+    solver: Solver,
+) -> Option<f64> {
+    let r = solve_design_with(prep, &Grid::limit_point(point), LIMIT_CERTIFIED, solver).ok()?;
     (r.status == SolveStatus::Solved).then_some(r.gamma?)
 }
 
@@ -442,6 +447,7 @@ fn limit_search(
     others: &[usize],
     other_values: &[f64],
     upper: Option<i64>,
+    solver: Solver,
 ) -> (Option<f64>, u64) {
     let (n_idx, value_of) = candidates(fs);
     let mut lps = 0u64;
@@ -450,6 +456,7 @@ fn limit_search(
         limit_gamma(
             prep,
             point_with(grid, fs, others, other_values, value_of(i)),
+            solver,
         )
         .is_some_and(|g| g <= 1.0)
     };
@@ -512,7 +519,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         solver,
     } = *ctx;
     let point_of = |v: f64| point_with(grid, fs, others, &other_values, v);
-    let limit_of = |v: f64| limit_gamma(prep, point_of(v));
+    let limit_of = |v: f64| limit_gamma(prep, point_of(v), solver);
     let (n_idx, value_of) = candidates(fs);
     let last = n_idx - 1;
     // every probe solved once (a probe is deterministic)

@@ -65,7 +65,7 @@ pub struct RunConfig {
     pub force: bool,
     pub resume: bool,
     pub shard: Option<Shard>,
-    /// The LP solver of the designs (gamma_limit's m* LPs use clarabel).
+    /// The LP solver of the designs and of gamma_limit's m* LPs.
     pub solver: Solver,
 }
 
@@ -121,8 +121,8 @@ pub fn header(grid: &Grid) -> Vec<String> {
 
 /// gamma at m* for the design's bounds ([`Grid::limit_point`]): the best
 /// any stable Q of any order can do; None unless solved.
-pub fn gamma_limit(prep: &PreparedPlant, grid: &Grid, id: u64) -> Option<f64> {
-    super::frontier::limit_gamma(prep, grid.point(id))
+pub fn gamma_limit(prep: &PreparedPlant, grid: &Grid, id: u64, solver: Solver) -> Option<f64> {
+    super::frontier::limit_gamma(prep, grid.point(id), solver)
 }
 
 /// Thread-seconds spent per stage of a run (summed over the workers), for
@@ -387,7 +387,7 @@ pub fn run_sweep(
             keys.par_iter()
                 .map(|(k, id)| {
                     let t = Instant::now();
-                    let g = gamma_limit(prep, grid, *id);
+                    let g = gamma_limit(prep, grid, *id, cfg.solver);
                     StageTimes::add(&times.gamma_limit, t);
                     (k.clone(), g)
                 })

@@ -11,7 +11,9 @@
 //! with `sigma = (mu_aff / mu)^3`. Rows are scaled to unit infinity norm
 //! first (the step coefficients of a row can be 1e4 times its gamma
 //! coefficient); the duals are scaled back. Forming A'WA costs m k^2 / 2
-//! per iteration, the Cholesky factorization k^3 / 6.
+//! per iteration at most (less: a sample-k row's q entries end at
+//! min(k, m), so at m = m* the rows are a lower-triangular band and the
+//! cost is about half), the Cholesky factorization k^3 / 6.
 //!
 //! The answer is only a starting point: [`LpProblem::solve_fast`]
 //! certifies it, or polishes it into an exact vertex, exactly like a
@@ -58,9 +60,22 @@ impl LpProblem {
             })
             .collect();
         let b: Vec<f64> = self.b.iter().zip(&scale).map(|(b, s)| b * s).collect();
-        let row = |i: usize| &a[i * k..(i + 1) * k];
-        let dot = |i: usize, v: &[f64]| -> f64 { row(i).iter().zip(v).map(|(p, q)| p * q).sum() };
         let g = k - 1;
+        // the rows are lower triangular in q (a sample-k row involves
+        // q_0..q_min(k,m)) plus the gamma column: each row's q entries end
+        // at ext[i], which halves the work at gamma_limit's m*
+        let ext: Vec<usize> = (0..m)
+            .map(|i| {
+                let r = &a[i * k..i * k + g];
+                r.iter().rposition(|v| *v != 0.0).map_or(0, |j| j + 1)
+            })
+            .collect();
+        let row = |i: usize| &a[i * k..(i + 1) * k];
+        let dot = |i: usize, v: &[f64]| -> f64 {
+            let r = row(i);
+            let e = ext[i];
+            r[..e].iter().zip(&v[..e]).map(|(p, q)| p * q).sum::<f64>() + r[g] * v[g]
+        };
         // start: q = 0, gamma just feasible where it can be; s, z positive
         let mut x = vec![0.0; k];
         let g0 = (0..m)
@@ -85,9 +100,11 @@ impl LpProblem {
             rd.iter_mut().for_each(|v| *v = 0.0);
             rd[g] = 1.0;
             for (i, zi) in z.iter().enumerate() {
-                for (r, v) in rd.iter_mut().zip(row(i)) {
-                    *r += v * zi;
+                let r = row(i);
+                for (d, v) in rd[..ext[i]].iter_mut().zip(r) {
+                    *d += v * zi;
                 }
+                rd[g] += r[g] * zi;
             }
             let mu = s.iter().zip(&z).map(|(s, z)| s * z).sum::<f64>() / m as f64;
             let pobj = x[g];
@@ -112,16 +129,19 @@ impl LpProblem {
             for i in 0..m {
                 let w = z[i] / s[i];
                 let r = row(i);
-                for p in 0..k {
+                let e = ext[i];
+                for p in 0..e {
                     let wp = w * r[p];
                     if wp == 0.0 {
                         continue;
                     }
-                    let dst = &mut upper[p * k + p..(p + 1) * k];
-                    for (d, rq) in dst.iter_mut().zip(&r[p..]) {
+                    let dst = &mut upper[p * k + p..p * k + e];
+                    for (d, rq) in dst.iter_mut().zip(&r[p..e]) {
                         *d += wp * rq;
                     }
+                    upper[p * k + g] += wp * r[g];
                 }
+                upper[g * k + g] += w * r[g] * r[g];
             }
             let mut nm = DMatrix::<f64>::from_fn(k, k, |p, q| {
                 if p <= q {
@@ -141,9 +161,11 @@ impl LpProblem {
                 let mut rhs = DVector::from_iterator(k, rd.iter().map(|v| -v));
                 for i in 0..m {
                     let t = (z[i] * rp[i] - rc[i]) / s[i];
-                    for (r, v) in rhs.iter_mut().zip(row(i)) {
-                        *r -= v * t;
+                    let r = row(i);
+                    for (d, v) in rhs.as_mut_slice()[..ext[i]].iter_mut().zip(r) {
+                        *d -= v * t;
                     }
+                    rhs[g] -= r[g] * t;
                 }
                 let dx = chol.solve(&rhs);
                 let dxs = dx.as_slice();

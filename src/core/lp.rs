@@ -8,6 +8,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
 };
+use nalgebra::{DMatrix, DVector};
 
 use super::CoreError;
 use super::bounds::{PairBounds, SampleBound, Side};
@@ -207,7 +208,7 @@ impl LpProblem {
         let mut last = LpSolution::unsolved(SolveStatus::Numerical);
         let mut best: Option<(LpSolution, f64)> = None;
         for attempt in ATTEMPTS {
-            let (sol, width) = self.solve_with(attempt);
+            let (sol, width) = self.solve_with(attempt, certified);
             iterations += sol.iterations;
             match sol.status {
                 SolveStatus::Infeasible | SolveStatus::Unbounded => {
@@ -243,18 +244,24 @@ impl LpProblem {
     /// like a clarabel answer, accepted when within `certified`. None for
     /// anything else — not converged, infeasible, unbounded, a certificate
     /// too wide: the caller asks clarabel.
+    ///
+    /// Two rounds: an early stop (mean complementarity 1e-8 relative, the
+    /// active set clear enough for the polish), then one run to full
+    /// accuracy. In the first round the simplex polish runs only for at
+    /// most [`POLISH_EARLY_COLUMNS`] columns: on gamma_limit's m* LPs (60
+    /// to 150 columns, dual degenerate) it costs 45–90 ms and mostly ends
+    /// at its pivot limit, where the full-accuracy point's corrected
+    /// certificate is 1e-11 wide after a few more iterations.
     pub fn solve_fast(&self, certified: f64) -> Option<LpSolution> {
         let n = self.n_var;
         let mut iterations = 0;
-        // an early stop first (the polish finishes from the active rows),
-        // then one run to full accuracy if the polish did not succeed
-        for mu_stop in [1e-8, 1e-14] {
+        for (mu_stop, polish) in [(1e-8, n <= POLISH_EARLY_COLUMNS), (1e-14, true)] {
             let Some(p) = self.interior_point(1e-9, mu_stop, 80) else {
                 continue;
             };
             iterations += p.iterations;
             let found = self
-                .finish(&p.x, &p.z, certified)
+                .finish_with(&p.x, &p.z, certified, polish)
                 .filter(|(_, _, w)| *w <= certified)
                 .map(|(x, z, _)| (x, z));
             if let Some((x, z)) = found {
@@ -272,32 +279,139 @@ impl LpProblem {
 
     /// An interior-point answer (x, z), from clarabel or the fast path,
     /// made trustworthy: the certificate's feasible point when its width is
-    /// within `certified`; else the simplex polish's exact vertex (width 0);
-    /// else the certificate's point with its wider width. None when x cannot
-    /// be made feasible and the polish fails.
+    /// within `certified`, with the duals as given or else corrected onto
+    /// the active rows ([`LpProblem::correct_duals`]); else the simplex
+    /// polish's exact vertex (width 0); else the narrower of the two
+    /// certificates. None when x cannot be made feasible and the polish
+    /// fails.
     pub fn finish(
         &self,
         x: &[f64],
         z: &[f64],
         certified: f64,
     ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+        self.finish_with(x, z, certified, true)
+    }
+
+    /// [`LpProblem::finish`], with or without the polish.
+    fn finish_with(
+        &self,
+        x: &[f64],
+        z: &[f64],
+        certified: f64,
+        polish: bool,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
         let n = self.n_var;
-        let cert = self.certify(x, z).map(|(xf, lower)| {
-            let w = certificate_width(xf[n - 1], lower);
-            (xf, w)
-        });
-        match cert {
-            Some((xf, w)) if w <= certified => Some((xf, z.to_vec(), w)),
-            cert => match self.polish(x, z) {
-                Some((xv, zv)) => Some((xv, zv, 0.0)),
-                None => cert.map(|(xf, w)| (xf, z.to_vec(), w)),
-            },
+        let width_of = |z: &[f64]| {
+            self.certify(x, z)
+                .map(|(xf, lower)| (certificate_width(xf[n - 1], lower), xf))
+        };
+        let as_given = width_of(z).map(|(w, xf)| (xf, z.to_vec(), w));
+        if let Some(c) = as_given.as_ref().filter(|c| c.2 <= certified) {
+            return Some(c.clone());
         }
+        // (when x is infeasible beyond what gamma absorbs, no z certifies it)
+        let corrected = as_given
+            .as_ref()
+            .and_then(|_| self.correct_duals(z))
+            .and_then(|zc| width_of(&zc).map(|(w, xf)| (xf, zc, w)));
+        if let Some(c) = corrected.as_ref().filter(|c| c.2 <= certified) {
+            return Some(c.clone());
+        }
+        if let Some((xv, zv)) = polish.then(|| self.polish(x, z)).flatten() {
+            return Some((xv, zv, 0.0));
+        }
+        match (as_given, corrected) {
+            (Some(g), Some(c)) if c.2 < g.2 => Some(c),
+            (g, c) => g.or(c),
+        }
+    }
+
+    /// Duals made stationary: with r = e_gamma + A'z+ the dual residual of
+    /// z+ = max(z, 0), the smallest correction in the z-weighted norm
+    /// (min sum d_i^2 / z_i s.t. A'd = -r, d_i = 0 where z_i = 0):
+    /// `d = Z A y`, `(A' Z A) y = -r` (Cholesky, twice for refinement),
+    /// each z_i scaled by (1 + a_i'y), clipped at 0. An interior-point
+    /// answer near the optimum keeps its residual in z, not in the
+    /// objective: at gamma_limit's m* (60 to 150 columns) the term
+    /// |r|inf |x|1 of the certificate is 1e-5 relative where the gap is
+    /// 1e-10, and the correction removes it without moving a dual far
+    /// (a dual basis of k rows would: those LPs are dual degenerate and
+    /// their bases ill-conditioned). O(m k^2); None when A'ZA is singular.
+    pub fn correct_duals(&self, z: &[f64]) -> Option<Vec<f64>> {
+        let n = self.n_var;
+        let mut zc: Vec<f64> = z.iter().map(|v| v.max(0.0)).collect();
+        // each row's nonzeros end at ext[i] (the q entries of a sample-k
+        // row stop at min(k, m)), then the gamma column
+        let g = n - 1;
+        let ext: Vec<usize> = (0..self.n_rows())
+            .map(|i| {
+                self.row(i)[..g]
+                    .iter()
+                    .rposition(|v| *v != 0.0)
+                    .map_or(0, |j| j + 1)
+            })
+            .collect();
+        for _ in 0..2 {
+            let mut r = vec![0.0; n];
+            r[g] = 1.0;
+            // A'ZA, upper triangle, row-major
+            let mut upper = vec![0.0; n * n];
+            for (i, zi) in zc.iter().enumerate() {
+                if *zi == 0.0 {
+                    continue;
+                }
+                let row = self.row(i);
+                let e = ext[i];
+                for p in 0..e {
+                    let wp = zi * row[p];
+                    r[p] += wp;
+                    for (d, a) in upper[p * n + p..p * n + e].iter_mut().zip(&row[p..e]) {
+                        *d += wp * a;
+                    }
+                    upper[p * n + g] += wp * row[g];
+                }
+                r[g] += zi * row[g];
+                upper[g * n + g] += zi * row[g] * row[g];
+            }
+            let tr = (0..n).map(|p| upper[p * n + p]).sum::<f64>().max(1e-300);
+            let mut nm = DMatrix::<f64>::from_fn(n, n, |p, q| {
+                if p <= q {
+                    upper[p * n + q]
+                } else {
+                    upper[q * n + p]
+                }
+            });
+            for p in 0..n {
+                // an unused column's diagonal is 0: d stays 0 there
+                nm[(p, p)] += 1e-15 * tr / n as f64;
+            }
+            let y = nm
+                .cholesky()?
+                .solve(&DVector::from_iterator(n, r.iter().map(|v| -v)));
+            if !y.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            for (i, zi) in zc.iter_mut().enumerate() {
+                if *zi != 0.0 {
+                    let row = self.row(i);
+                    let e = ext[i];
+                    let ay: f64 = row[..e]
+                        .iter()
+                        .zip(&y.as_slice()[..e])
+                        .map(|(a, v)| a * v)
+                        .sum::<f64>()
+                        + row[g] * y[g];
+                    *zi = (*zi * (1.0 + ay)).max(0.0);
+                }
+            }
+        }
+        Some(zc)
     }
 
     /// One clarabel attempt; a solved answer comes with the relative width
     /// of its certificate (0 for a polished vertex).
-    fn solve_with(&self, attempt: Attempt) -> (LpSolution, f64) {
+    fn solve_with(&self, attempt: Attempt, certified: f64) -> (LpSolution, f64) {
         let tol = attempt.tol;
         let n = self.n_var;
         let m = self.n_rows();
@@ -380,7 +494,7 @@ impl LpProblem {
         // (x, z): certified near the dual bound, else an exact vertex, else
         // the feasible point with the width of its certificate
         let (x, duals, w) = self
-            .finish(&sol.x, &unscaled_z, CERTIFIED)
+            .finish(&sol.x, &unscaled_z, certified)
             .unwrap_or_else(|| (sol.x.clone(), unscaled_z, f64::INFINITY));
         let solved = LpSolution {
             status,
@@ -494,6 +608,11 @@ fn certificate_width(feasible: f64, lower: f64) -> f64 {
 
 /// A certificate narrower than this (relative) makes an answer final.
 const CERTIFIED: f64 = 1e-8;
+
+/// The most columns for which [`LpProblem::solve_fast`] polishes its
+/// early-stopped point (the design LPs of the shipped sweeps have 6 to 51;
+/// gamma_limit's m* LPs 60 and 150).
+pub const POLISH_EARLY_COLUMNS: usize = 32;
 
 /// One way of calling clarabel.
 #[derive(Debug, Clone, Copy)]
@@ -754,12 +873,8 @@ mod tests {
         assert!(lp.solve_fast(1e-8).is_none());
     }
 
-    /// Optimality of clarabel's answer checked by the KKT conditions of
-    /// `min c'x s.t. Ax <= b` (dual: `A'z + c = 0, z >= 0`, zero gap
-    /// `c'x + b'z`), independently of the solver's own status, on the
-    /// thesis mass-spring LP in every steady-state mode.
-    #[test]
-    fn clarabel_optimum_satisfies_kkt_on_the_mass_spring_lp() {
+    /// The thesis mass-spring LP (3.2.3 bounds, N = 19) at Q order m.
+    fn mass_spring_lp(mode: SteadyState, q_order: usize) -> LpProblem {
         use crate::core::bounds::Settling;
         use crate::core::design::PreparedPlant;
         use crate::core::plant::{MassSpringParameters, Plant};
@@ -825,15 +940,24 @@ mod tests {
                 rej(0.0),
             ),
         ];
+        let prep =
+            PreparedPlant::new(&plant, StabilizerKind::Dlqr, mode.last_sample(19) + 1).unwrap();
+        let pbs: Vec<PairBounds> = specs.iter().map(|(p, s)| s.expand(*p, 19, 0.05)).collect();
+        LpProblem::assemble(&prep.markov, &pbs, q_order, 19, mode).unwrap()
+    }
+
+    /// Optimality of clarabel's answer checked by the KKT conditions of
+    /// `min c'x s.t. Ax <= b` (dual: `A'z + c = 0, z >= 0`, zero gap
+    /// `c'x + b'z`), independently of the solver's own status, on the
+    /// thesis mass-spring LP in every steady-state mode.
+    #[test]
+    fn clarabel_optimum_satisfies_kkt_on_the_mass_spring_lp() {
         for mode in [
             SteadyState::Horizon,
             SteadyState::Final,
             SteadyState::Held { tail_samples: 57 },
         ] {
-            let prep =
-                PreparedPlant::new(&plant, StabilizerKind::Dlqr, mode.last_sample(19) + 1).unwrap();
-            let pbs: Vec<PairBounds> = specs.iter().map(|(p, s)| s.expand(*p, 19, 0.05)).collect();
-            let lp = LpProblem::assemble(&prep.markov, &pbs, 8, 19, mode).unwrap();
+            let lp = mass_spring_lp(mode, 8);
             let reference = lp.solve();
             // the fast path (dense interior point + certificate/polish) must
             // satisfy the same conditions and agree with clarabel
@@ -872,5 +996,46 @@ mod tests {
                 assert!(gap.abs() < 1e-8, "{mode:?}: duality gap {gap}");
             }
         }
+    }
+
+    /// The dual correction at gamma_limit's m* (58 taps, 708 rows): the
+    /// interior point's own duals leave a residual |A'z + c| that the
+    /// certificate charges against |x|1; the corrected duals are stationary
+    /// to rounding, non-negative, and certify the same x to the duality gap.
+    #[test]
+    fn corrected_duals_certify_the_limit_lp() {
+        let mode = SteadyState::Held { tail_samples: 57 };
+        let lp = mass_spring_lp(mode, mode.limit_order(19));
+        let n = lp.n_var;
+        let p = lp
+            .interior_point(1e-10, 1e-16, 80)
+            .expect("an interior point");
+        let residual = |z: &[f64]| {
+            let mut r = vec![0.0; n];
+            r[n - 1] = 1.0;
+            for (i, zi) in z.iter().enumerate() {
+                for (rj, a) in r.iter_mut().zip(lp.row(i)) {
+                    *rj += a * zi.max(0.0);
+                }
+            }
+            r.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+        };
+        let zc = lp.correct_duals(&p.z).expect("corrected duals");
+        assert!(zc.iter().all(|v| *v >= 0.0));
+        let (before, after) = (residual(&p.z), residual(&zc));
+        assert!(after < 1e-12 && after < before, "{before} -> {after}");
+        let width = |z: &[f64]| {
+            let (xf, lower) = lp.certify(&p.x, z).expect("x feasible up to gamma");
+            certificate_width(xf[n - 1], lower)
+        };
+        assert!(width(&zc) < 1e-9, "{} -> {}", width(&p.z), width(&zc));
+        // the fast path and clarabel at gamma_limit's accuracy agree
+        let fast = lp.solve_fast(1e-6).expect("a certified fast optimum");
+        let reference = lp.solve_to(1e-6);
+        let (g0, g1) = (reference.gamma.unwrap(), fast.gamma.unwrap());
+        assert!((g0 - g1).abs() <= 2e-6 * g0.abs(), "{g0} vs {g1}");
+        // and at m* no Q of order 8 does better
+        let g8 = mass_spring_lp(mode, 8).solve().gamma.unwrap();
+        assert!(g1 <= g8 * (1.0 + 1e-8), "{g1} vs m = 8: {g8}");
     }
 }
