@@ -32,6 +32,18 @@ pub struct IpmPoint {
     pub iterations: u32,
     /// Relative gap and residuals below the tolerance.
     pub converged: bool,
+    /// Where the method stopped (x, and slacks and duals of the scaled
+    /// rows), to continue from with a smaller `mu_stop`.
+    pub state: IpmState,
+}
+
+/// The iterate of [`LpProblem::interior_point`]: x, and the slacks s and
+/// duals z of the rows scaled to unit infinity norm.
+#[derive(Debug, Clone)]
+pub struct IpmState {
+    pub x: Vec<f64>,
+    pub s: Vec<f64>,
+    pub z: Vec<f64>,
 }
 
 impl LpProblem {
@@ -42,6 +54,19 @@ impl LpProblem {
     /// below `mu_stop |gamma|` (the active set is then clear enough for the
     /// polish).
     pub fn interior_point(&self, tol: f64, mu_stop: f64, max_iter: u32) -> Option<IpmPoint> {
+        self.interior_point_from(tol, mu_stop, max_iter, None)
+    }
+
+    /// [`LpProblem::interior_point`], continued from an earlier stop's
+    /// `state` (an early stop carried on to a smaller `mu_stop` costs the
+    /// few iterations between the two, not a restart).
+    pub fn interior_point_from(
+        &self,
+        tol: f64,
+        mu_stop: f64,
+        max_iter: u32,
+        start: Option<&IpmState>,
+    ) -> Option<IpmPoint> {
         let k = self.n_var;
         let m = self.n_rows();
         if m == 0 || k == 0 {
@@ -77,14 +102,21 @@ impl LpProblem {
             r[..e].iter().zip(&v[..e]).map(|(p, q)| p * q).sum::<f64>() + r[g] * v[g]
         };
         // start: q = 0, gamma just feasible where it can be; s, z positive
-        let mut x = vec![0.0; k];
-        let g0 = (0..m)
-            .filter(|&i| a[i * k + g] < 0.0)
-            .map(|i| b[i] / a[i * k + g])
-            .fold(f64::NEG_INFINITY, f64::max);
-        x[g] = if g0.is_finite() { g0 + 1.0 } else { 1.0 };
-        let mut s: Vec<f64> = (0..m).map(|i| (b[i] - dot(i, &x)).max(1.0)).collect();
-        let mut z = vec![1.0; m];
+        let (mut x, mut s, mut z) = match start {
+            Some(st) if st.x.len() == k && st.s.len() == m && st.z.len() == m => {
+                (st.x.clone(), st.s.clone(), st.z.clone())
+            }
+            _ => {
+                let mut x = vec![0.0; k];
+                let g0 = (0..m)
+                    .filter(|&i| a[i * k + g] < 0.0)
+                    .map(|i| b[i] / a[i * k + g])
+                    .fold(f64::NEG_INFINITY, f64::max);
+                x[g] = if g0.is_finite() { g0 + 1.0 } else { 1.0 };
+                let s: Vec<f64> = (0..m).map(|i| (b[i] - dot(i, &x)).max(1.0)).collect();
+                (x, s, vec![1.0; m])
+            }
+        };
         let bnorm = b.iter().fold(1.0f64, |a, v| a.max(v.abs()));
         let mut converged = false;
         let mut iterations = 0;
@@ -216,10 +248,11 @@ impl LpProblem {
             return None;
         }
         Some(IpmPoint {
-            x,
+            x: x.clone(),
             z: z.iter().zip(&scale).map(|(z, s)| z * s).collect(),
             iterations,
             converged,
+            state: IpmState { x, s, z },
         })
     }
 }

@@ -246,20 +246,25 @@ impl LpProblem {
     /// too wide: the caller asks clarabel.
     ///
     /// Two rounds: an early stop (mean complementarity 1e-8 relative, the
-    /// active set clear enough for the polish), then one run to full
-    /// accuracy. In the first round the simplex polish runs only for at
-    /// most [`POLISH_EARLY_COLUMNS`] columns: on gamma_limit's m* LPs (60
-    /// to 150 columns, dual degenerate) it costs 45–90 ms and mostly ends
-    /// at its pivot limit, where the full-accuracy point's corrected
-    /// certificate is 1e-11 wide after a few more iterations.
+    /// active set clear enough for the polish), then the same run carried
+    /// on to full accuracy (from a fresh start if the first round failed).
+    /// In the first round the simplex polish runs only for at most
+    /// [`POLISH_EARLY_COLUMNS`] columns: its pivots cost O(k^3 + m k) each,
+    /// and on gamma_limit's m* LPs (60 to 150 columns, dual degenerate) it
+    /// costs 45–90 ms and mostly ends at its pivot limit, where the
+    /// full-accuracy point's corrected certificate is 1e-11 wide after a
+    /// few more iterations.
     pub fn solve_fast(&self, certified: f64) -> Option<LpSolution> {
         let n = self.n_var;
         let mut iterations = 0;
+        let mut state = None;
         for (mu_stop, polish) in [(1e-8, n <= POLISH_EARLY_COLUMNS), (1e-14, true)] {
-            let Some(p) = self.interior_point(1e-9, mu_stop, 80) else {
+            let Some(p) = self.interior_point_from(1e-9, mu_stop, 80, state.as_ref()) else {
+                state = None;
                 continue;
             };
             iterations += p.iterations;
+            state = Some(p.state.clone());
             let found = self
                 .finish_with(&p.x, &p.z, certified, polish)
                 .filter(|(_, _, w)| *w <= certified)
@@ -610,9 +615,12 @@ fn certificate_width(feasible: f64, lower: f64) -> f64 {
 const CERTIFIED: f64 = 1e-8;
 
 /// The most columns for which [`LpProblem::solve_fast`] polishes its
-/// early-stopped point (the design LPs of the shipped sweeps have 6 to 51;
-/// gamma_limit's m* LPs 60 and 150).
-pub const POLISH_EARLY_COLUMNS: usize = 32;
+/// early-stopped point; above, carrying the interior point on to full
+/// accuracy is cheaper than the pivots. Measured on the shipped grids
+/// (design LPs of 6 to 51 columns, one thread, design_lp thread-seconds):
+/// 32 columns 5.3 s (mass-spring) and 13.4 s (tank), 16: 4.2 s and 8.0 s,
+/// 12: 4.3 and 8.1, 8: 4.5 and 7.9.
+pub const POLISH_EARLY_COLUMNS: usize = 16;
 
 /// One way of calling clarabel.
 #[derive(Debug, Clone, Copy)]
