@@ -167,6 +167,10 @@ pub struct FrontierRow {
     pub limit_value: Option<f64>,
     /// Candidate index of `value`.
     frontier_index: Option<i64>,
+    /// Where gamma_limit is wanted: the frontier value, or the loosest
+    /// value when infeasible in range (filled in after every search, each
+    /// distinct bound set once).
+    limit_at: Option<f64>,
 }
 
 /// The frontier of every combination of the other axes, in the grid's
@@ -308,11 +312,14 @@ pub fn compute(
     (rows, limit_lps)
 }
 
-/// Fills `limit_value` of every row: one [`limit_search`] per combination
-/// of the other axes except the Q order's (gamma at m* does not depend on
-/// it), bounded above by the smallest frontier of any Q order in the
-/// combination. Returns the LPs solved. Nothing when the pushed axis sets
-/// the Q order.
+/// The m* LPs of a frontier, after every row's search: each row's
+/// `gamma_limit` (at its `limit_at`), each distinct bound set solved once
+/// — gamma at m* does not depend on the Q order, so the rows of every Q
+/// order of a combination share it; then `limit_value`: one
+/// [`limit_search`] per combination of the other axes except the Q
+/// order's, bounded above by the smallest frontier of any Q order in the
+/// combination, reading the m* LPs already solved. Returns the m* LPs
+/// solved. No limit frontier when the pushed axis sets the Q order.
 fn limit_frontier(
     prep: &PreparedPlant,
     grid: &Grid,
@@ -328,9 +335,7 @@ fn limit_frontier(
             .iter()
             .all(|t| matches!(t, Target::QOrder))
     };
-    if is_q(fs.axis) {
-        return 0;
-    }
+    let pushed_q = is_q(fs.axis);
     let key_of = |r: &FrontierRow| -> Vec<u64> {
         others
             .iter()
@@ -339,6 +344,40 @@ fn limit_frontier(
             .map(|(_, v)| v.to_bits())
             .collect()
     };
+    // an m* LP is named by the other axes but the Q order and the value
+    // of the pushed axis (none when that axis is the Q order)
+    let value_key = |v: f64| if pushed_q { 0 } else { v.to_bits() };
+    let mut wanted: Vec<(LimitKey, usize)> = Vec::new();
+    let mut seen = std::collections::HashSet::new();
+    for (i, r) in rows.iter().enumerate() {
+        if let Some(v) = r.limit_at {
+            let key = (key_of(r), value_key(v));
+            if seen.insert(key.clone()) {
+                wanted.push((key, i));
+            }
+        }
+    }
+    let solved: Vec<Option<f64>> = pool.install(|| {
+        wanted
+            .par_iter()
+            .map(|(_, i)| {
+                let r = &rows[*i];
+                let v = r.limit_at.expect("wanted");
+                limit_gamma(prep, point_with(grid, fs, others, &r.others, v), solver)
+            })
+            .collect()
+    });
+    let row_lps = wanted.len() as u64;
+    let known: std::collections::HashMap<LimitKey, Option<f64>> =
+        wanted.into_iter().map(|(k, _)| k).zip(solved).collect();
+    for r in rows.iter_mut() {
+        if let Some(v) = r.limit_at {
+            r.gamma_limit = known[&(key_of(r), value_key(v))];
+        }
+    }
+    if pushed_q {
+        return row_lps;
+    }
     // groups in first-appearance order: (key, a row's other values, upper index)
     let mut groups: Vec<(Vec<u64>, Vec<f64>, Option<i64>)> = Vec::new();
     for r in rows.iter() {
@@ -360,7 +399,10 @@ fn limit_frontier(
     let found: Vec<(Option<f64>, u64)> = pool.install(|| {
         groups
             .par_iter()
-            .map(|(_, values, upper)| limit_search(prep, grid, fs, others, values, *upper, solver))
+            .map(|(key, values, upper)| {
+                let known_at = |v: f64| known.get(&(key.clone(), v.to_bits())).copied();
+                limit_search(prep, grid, fs, others, values, *upper, solver, &known_at)
+            })
             .collect()
     });
     for r in rows.iter_mut() {
@@ -368,8 +410,12 @@ fn limit_frontier(
         let g = groups.iter().position(|g| g.0 == key).expect("grouped");
         r.limit_value = found[g].0;
     }
-    found.iter().map(|f| f.1).sum()
+    row_lps + found.iter().map(|f| f.1).sum::<u64>()
 }
+
+/// Names one m* LP of a frontier: the bits of the other axes' values but
+/// the Q order's, and of the pushed axis' value.
+type LimitKey = (Vec<u64>, u64);
 
 /// The candidate values of the pushed axis: a count and the value of each
 /// index (monotone: a larger index is looser).
@@ -438,8 +484,10 @@ pub fn limit_gamma(
 /// The limit frontier of one combination of the other axes: the smallest
 /// candidate value with gamma at m* <= 1, by bisection below `upper` (an
 /// index already known feasible at m*, e.g. the smallest frontier index of
-/// any Q order; None: search the whole range). A failed limit LP counts as
-/// infeasible. Returns (value, LPs solved).
+/// any Q order; None: search the whole range). `known` gives the m* LPs
+/// already solved (by value). A failed limit LP counts as infeasible.
+/// Returns (value, LPs solved here).
+#[allow(clippy::too_many_arguments)]
 fn limit_search(
     prep: &PreparedPlant,
     grid: &Grid,
@@ -448,17 +496,18 @@ fn limit_search(
     other_values: &[f64],
     upper: Option<i64>,
     solver: Solver,
+    known: &dyn Fn(f64) -> Option<Option<f64>>,
 ) -> (Option<f64>, u64) {
     let (n_idx, value_of) = candidates(fs);
     let mut lps = 0u64;
     let mut feasible = |i: i64| {
-        lps += 1;
-        limit_gamma(
-            prep,
-            point_with(grid, fs, others, other_values, value_of(i)),
-            solver,
-        )
-        .is_some_and(|g| g <= 1.0)
+        let v = value_of(i);
+        known(v)
+            .unwrap_or_else(|| {
+                lps += 1;
+                limit_gamma(prep, point_with(grid, fs, others, other_values, v), solver)
+            })
+            .is_some_and(|g| g <= 1.0)
     };
     let hi = match upper {
         Some(u) => u,
@@ -519,7 +568,6 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         solver,
     } = *ctx;
     let point_of = |v: f64| point_with(grid, fs, others, &other_values, v);
-    let limit_of = |v: f64| limit_gamma(prep, point_of(v), solver);
     let (n_idx, value_of) = candidates(fs);
     let last = n_idx - 1;
     // every probe solved once (a probe is deterministic)
@@ -562,6 +610,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         gamma_limit: None,
         limit_value: None,
         frontier_index: None,
+        limit_at: None,
     };
     // hints that contradict each other (rounding at gamma ~ 1) are dropped
     let hints = match (hints.feasible_at, hints.infeasible_at) {
@@ -575,8 +624,8 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
             if !top.feasible {
                 row.gamma = top.gamma;
                 row.binding = top.binding;
-                row.gamma_limit = limit_of(value_of(last));
-                row.lps = cache.len() as u64 + 1;
+                row.limit_at = Some(value_of(last));
+                row.lps = cache.len() as u64;
                 return row;
             }
             last
@@ -622,8 +671,8 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     } else {
         Verdict::Ok
     };
-    row.gamma_limit = limit_of(value);
-    row.lps = cache.len() as u64 + 1;
+    row.limit_at = Some(value);
+    row.lps = cache.len() as u64;
     row
 }
 
@@ -687,8 +736,8 @@ pub struct FrontierSummary {
     /// LPs of the full grid the frontier replaces (combinations × values
     /// of the pushed axis).
     pub grid_lps: u64,
-    /// LPs at m* solved for the limit frontier (`limit_value`), beside
-    /// the gamma_limit of each row (counted in `lps`).
+    /// LPs at m* solved: every row's gamma_limit (each distinct bound set
+    /// once) and the limit frontier's search (`limit_value`).
     pub limit_lps: u64,
     pub counts: Vec<(Verdict, usize)>,
     pub wall_seconds: f64,
