@@ -89,12 +89,7 @@ impl LpProblem {
         // the rows are lower triangular in q (a sample-k row involves
         // q_0..q_min(k,m)) plus the gamma column: each row's q entries end
         // at ext[i], which halves the work at gamma_limit's m*
-        let ext: Vec<usize> = (0..m)
-            .map(|i| {
-                let r = &a[i * k..i * k + g];
-                r.iter().rposition(|v| *v != 0.0).map_or(0, |j| j + 1)
-            })
-            .collect();
+        let ext = band_ends(&a, k);
         let row = |i: usize| &a[i * k..(i + 1) * k];
         let dot = |i: usize, v: &[f64]| -> f64 {
             let r = row(i);
@@ -156,36 +151,7 @@ impl LpProblem {
             if !(mu.is_finite() && pobj.is_finite()) {
                 return None;
             }
-            // normal matrix A' W A (upper triangle, row by row, then mirrored)
-            let mut upper = vec![0.0; k * k];
-            for i in 0..m {
-                let w = z[i] / s[i];
-                let r = row(i);
-                let e = ext[i];
-                for p in 0..e {
-                    let wp = w * r[p];
-                    if wp == 0.0 {
-                        continue;
-                    }
-                    let dst = &mut upper[p * k + p..p * k + e];
-                    for (d, rq) in dst.iter_mut().zip(&r[p..e]) {
-                        *d += wp * rq;
-                    }
-                    upper[p * k + g] += wp * r[g];
-                }
-                upper[g * k + g] += w * r[g] * r[g];
-            }
-            let mut nm = DMatrix::<f64>::from_fn(k, k, |p, q| {
-                if p <= q {
-                    upper[p * k + q]
-                } else {
-                    upper[q * k + p]
-                }
-            });
-            let tr = (0..k).map(|p| nm[(p, p)]).sum::<f64>().max(1e-300);
-            for p in 0..k {
-                nm[(p, p)] += 1e-15 * tr / k as f64;
-            }
+            let nm = weighted_gram(&a, k, &ext, |i| z[i] / s[i]);
             let chol = nm.cholesky()?;
             // solve for one right-hand side r_c
             let newton = |rc: &[f64]| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
@@ -255,4 +221,64 @@ impl LpProblem {
             state: IpmState { x, s, z },
         })
     }
+}
+
+/// Where each row's q entries end (one past the last nonzero among the
+/// first k - 1 columns) of a row-major m x k matrix whose last column is
+/// gamma's: a sample-k row involves q_0..q_min(k,m) only, so at m = m* the
+/// rows form a lower-triangular band.
+pub(crate) fn band_ends(a: &[f64], k: usize) -> Vec<usize> {
+    a.chunks_exact(k)
+        .map(|r| {
+            r[..k - 1]
+                .iter()
+                .rposition(|v| *v != 0.0)
+                .map_or(0, |j| j + 1)
+        })
+        .collect()
+}
+
+/// `A' W A` for a row-major m x k matrix A (last column gamma's, row i's q
+/// entries ending at `ext[i]`, see [`band_ends`]) and row weights w(i):
+/// the upper triangle accumulated row by row over each band (m k^2 / 2
+/// multiply-adds at most), mirrored, plus 1e-15 of the mean diagonal on the
+/// diagonal so that Cholesky succeeds on a column no weighted row involves.
+pub(crate) fn weighted_gram(
+    a: &[f64],
+    k: usize,
+    ext: &[usize],
+    w: impl Fn(usize) -> f64,
+) -> DMatrix<f64> {
+    let g = k - 1;
+    let mut upper = vec![0.0; k * k];
+    for (i, r) in a.chunks_exact(k).enumerate() {
+        let wi = w(i);
+        if wi == 0.0 {
+            continue;
+        }
+        let e = ext[i];
+        for p in 0..e {
+            let wp = wi * r[p];
+            if wp == 0.0 {
+                continue;
+            }
+            for (d, rq) in upper[p * k + p..p * k + e].iter_mut().zip(&r[p..e]) {
+                *d += wp * rq;
+            }
+            upper[p * k + g] += wp * r[g];
+        }
+        upper[g * k + g] += wi * r[g] * r[g];
+    }
+    let mut nm = DMatrix::<f64>::from_fn(k, k, |p, q| {
+        if p <= q {
+            upper[p * k + q]
+        } else {
+            upper[q * k + p]
+        }
+    });
+    let tr = (0..k).map(|p| nm[(p, p)]).sum::<f64>().max(1e-300);
+    for p in 0..k {
+        nm[(p, p)] += 1e-15 * tr / k as f64;
+    }
+    nm
 }

@@ -8,10 +8,11 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
 };
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 use super::CoreError;
 use super::bounds::{PairBounds, SampleBound, Side};
+use super::ipm::{band_ends, weighted_gram};
 use super::qparam::MarkovData;
 
 /// What the LP enforces beyond the horizon N (DESIGN.md §2), with the
@@ -284,8 +285,8 @@ impl LpProblem {
 
     /// An interior-point answer (x, z), from clarabel or the fast path,
     /// made trustworthy: the certificate's feasible point when its width is
-    /// within `certified`, with the duals as given or else corrected onto
-    /// the active rows ([`LpProblem::correct_duals`]); else the simplex
+    /// within `certified`, with the duals as given or else corrected to
+    /// stationarity ([`LpProblem::correct_duals`]); else the simplex
     /// polish's exact vertex (width 0); else the narrower of the two
     /// certificates. None when x cannot be made feasible and the polish
     /// fails.
@@ -342,55 +343,34 @@ impl LpProblem {
     /// |r|inf |x|1 of the certificate is 1e-5 relative where the gap is
     /// 1e-10, and the correction removes it without moving a dual far
     /// (a dual basis of k rows would: those LPs are dual degenerate and
-    /// their bases ill-conditioned). O(m k^2); None when A'ZA is singular.
+    /// their bases ill-conditioned). O(m k^2) ([`weighted_gram`]); None when
+    /// A'ZA is singular.
     pub fn correct_duals(&self, z: &[f64]) -> Option<Vec<f64>> {
         let n = self.n_var;
         let mut zc: Vec<f64> = z.iter().map(|v| v.max(0.0)).collect();
-        // each row's nonzeros end at ext[i] (the q entries of a sample-k
-        // row stop at min(k, m)), then the gamma column
         let g = n - 1;
-        let ext: Vec<usize> = (0..self.n_rows())
-            .map(|i| {
-                self.row(i)[..g]
-                    .iter()
-                    .rposition(|v| *v != 0.0)
-                    .map_or(0, |j| j + 1)
-            })
-            .collect();
+        let ext = band_ends(&self.a, n);
+        let dot = |i: usize, v: &[f64]| -> f64 {
+            let (row, e) = (self.row(i), ext[i]);
+            row[..e]
+                .iter()
+                .zip(&v[..e])
+                .map(|(a, v)| a * v)
+                .sum::<f64>()
+                + row[g] * v[g]
+        };
         for _ in 0..2 {
+            // r = c + A'z
             let mut r = vec![0.0; n];
             r[g] = 1.0;
-            // A'ZA, upper triangle, row-major
-            let mut upper = vec![0.0; n * n];
-            for (i, zi) in zc.iter().enumerate() {
-                if *zi == 0.0 {
-                    continue;
-                }
+            for (i, zi) in zc.iter().enumerate().filter(|(_, zi)| **zi != 0.0) {
                 let row = self.row(i);
-                let e = ext[i];
-                for p in 0..e {
-                    let wp = zi * row[p];
-                    r[p] += wp;
-                    for (d, a) in upper[p * n + p..p * n + e].iter_mut().zip(&row[p..e]) {
-                        *d += wp * a;
-                    }
-                    upper[p * n + g] += wp * row[g];
+                for (rj, a) in r[..ext[i]].iter_mut().zip(row) {
+                    *rj += a * zi;
                 }
-                r[g] += zi * row[g];
-                upper[g * n + g] += zi * row[g] * row[g];
+                r[g] += row[g] * zi;
             }
-            let tr = (0..n).map(|p| upper[p * n + p]).sum::<f64>().max(1e-300);
-            let mut nm = DMatrix::<f64>::from_fn(n, n, |p, q| {
-                if p <= q {
-                    upper[p * n + q]
-                } else {
-                    upper[q * n + p]
-                }
-            });
-            for p in 0..n {
-                // an unused column's diagonal is 0: d stays 0 there
-                nm[(p, p)] += 1e-15 * tr / n as f64;
-            }
+            let nm = weighted_gram(&self.a, n, &ext, |i| zc[i]);
             let y = nm
                 .cholesky()?
                 .solve(&DVector::from_iterator(n, r.iter().map(|v| -v)));
@@ -399,15 +379,7 @@ impl LpProblem {
             }
             for (i, zi) in zc.iter_mut().enumerate() {
                 if *zi != 0.0 {
-                    let row = self.row(i);
-                    let e = ext[i];
-                    let ay: f64 = row[..e]
-                        .iter()
-                        .zip(&y.as_slice()[..e])
-                        .map(|(a, v)| a * v)
-                        .sum::<f64>()
-                        + row[g] * y[g];
-                    *zi = (*zi * (1.0 + ay)).max(0.0);
+                    *zi = (*zi * (1.0 + dot(i, y.as_slice()))).max(0.0);
                 }
             }
         }
