@@ -156,6 +156,8 @@ pub struct FrontierRow {
     pub gamma_tighter: Option<f64>,
     pub gamma_looser: Option<f64>,
     pub binding: String,
+    /// Design LPs solved for this row (its gamma_limit is one of the
+    /// frontier's shared m* LPs, counted in `FrontierSummary::limit_lps`).
     pub lps: u64,
     pub verdict: Verdict,
     /// gamma at m* with the bounds at the frontier value (at the loosest
