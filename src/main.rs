@@ -460,7 +460,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                 add_to_run_json(&cfg.out_dir.join("run.json"), &spec, &bytes, info)?;
                 if !quiet {
                     sayln!(
-                        "  frontier of {} over {} combinations: {}; {} LPs ({:.0} % of the {} of the full grid) and {} for the limit frontier (m = m*) in {:.2} s",
+                        "  frontier of {} over {} combinations: {}; {} design LPs ({:.0} % of the {} of the full grid) and {} at m = m* (gamma_limit, limit frontier) in {:.2} s",
                         fs.name(&grid),
                         f.rows,
                         counts.join(", "),
