@@ -221,7 +221,7 @@ pub fn solve_design_with(
     result.lp_rows = lp.n_rows();
     let sol = match solver {
         Solver::Clarabel => lp.solve_to(certified),
-        Solver::Fast => match lp.solve_fast(certified) {
+        Solver::Fast => match lp.solve_fast_screened(certified) {
             Some(sol) => {
                 result.solved_by = SolvedBy::Fast;
                 sol

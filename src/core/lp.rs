@@ -87,6 +87,8 @@ pub struct LpProblem {
     pub a: Vec<f64>,
     pub b: Vec<f64>,
     pub meta: Vec<RowMeta>,
+    /// N: rows of samples beyond it are the `held` tail.
+    pub horizon: usize,
 }
 
 impl LpProblem {
@@ -116,6 +118,7 @@ impl LpProblem {
             a: Vec::new(),
             b: Vec::new(),
             meta: Vec::new(),
+            horizon,
         };
         for (pi, pb) in bounds.iter().enumerate() {
             let pm = md.pair(pb.pair.output, pb.pair.input);
@@ -281,6 +284,96 @@ impl LpProblem {
             }
         }
         None
+    }
+
+    /// [`LpProblem::solve_fast`] with the `held` tail screened: the tail
+    /// rows (samples N+1 ..= tail_samples, two thirds of the mass-spring's
+    /// 708) are rarely active, so the first round keeps every
+    /// [`TAIL_STRIDE`]-th tail sample and the last; the full LP then
+    /// certifies the reduced LP's answer (its duals, zero on the rows left
+    /// out, are dual feasible for the full LP, and its point is raised to
+    /// feasibility as in [`LpProblem::certify`]); when the certificate is
+    /// wider than `certified`, the violated rows join and the reduced LP is
+    /// solved again (at most 4 rounds). Exact: the reduced LP is a
+    /// relaxation, so an optimum of it that satisfies every row is an
+    /// optimum of the full LP. None as for `solve_fast` (the caller asks
+    /// clarabel, on the full LP).
+    pub fn solve_fast_screened(&self, certified: f64) -> Option<LpSolution> {
+        let n = self.n_var;
+        let m = self.n_rows();
+        let h = self.horizon;
+        let tail_of = |r: &RowMeta| match r.kind {
+            RowKind::Sample(k) if k > h => Some(k),
+            _ => None,
+        };
+        // at m* (more taps than the horizon has samples) the tail rows are
+        // what the extra taps shape: every one of them counts
+        let Some(last) = self
+            .meta
+            .iter()
+            .filter_map(tail_of)
+            .max()
+            .filter(|_| n - 2 <= h)
+        else {
+            return self.solve_fast(certified);
+        };
+        let mut keep: Vec<bool> = self
+            .meta
+            .iter()
+            .map(|r| tail_of(r).is_none_or(|k| (k - h).is_multiple_of(TAIL_STRIDE) || k == last))
+            .collect();
+        let mut iterations = 0;
+        for _ in 0..4 {
+            let rows: Vec<usize> = (0..m).filter(|&i| keep[i]).collect();
+            let sub = self.subset(&rows);
+            let sol = sub.solve_fast(certified)?;
+            iterations += sol.iterations;
+            let mut x = sol.q.clone();
+            x.push(sol.gamma?);
+            let mut z = vec![0.0; m];
+            for (j, &i) in rows.iter().enumerate() {
+                z[i] = sol.duals[j];
+            }
+            if let Some((xf, lower)) = self.certify(&x, &z)
+                && certificate_width(xf[n - 1], lower) <= certified
+            {
+                return Some(LpSolution {
+                    status: SolveStatus::Solved,
+                    gamma: Some(xf[n - 1]),
+                    q: xf[..n - 1].to_vec(),
+                    duals: z,
+                    iterations,
+                });
+            }
+            let mut added = false;
+            for i in 0..m {
+                if !keep[i] {
+                    let ax: f64 = self.row(i).iter().zip(&x).map(|(a, v)| a * v).sum();
+                    if ax > self.b[i] {
+                        keep[i] = true;
+                        added = true;
+                    }
+                }
+            }
+            if !added {
+                return None;
+            }
+        }
+        None
+    }
+
+    /// The LP of the given rows only (in that order).
+    pub fn subset(&self, rows: &[usize]) -> LpProblem {
+        LpProblem {
+            n_var: self.n_var,
+            a: rows
+                .iter()
+                .flat_map(|&i| self.row(i).iter().copied())
+                .collect(),
+            b: rows.iter().map(|&i| self.b[i]).collect(),
+            meta: rows.iter().map(|&i| self.meta[i]).collect(),
+            horizon: self.horizon,
+        }
     }
 
     /// An interior-point answer (x, z), from clarabel or the fast path,
@@ -585,6 +678,14 @@ fn certificate_width(feasible: f64, lower: f64) -> f64 {
 
 /// A certificate narrower than this (relative) makes an answer final.
 const CERTIFIED: f64 = 1e-8;
+
+/// The first round of [`LpProblem::solve_fast_screened`] keeps every
+/// TAIL_STRIDE-th sample of the `held` tail (and its last). Measured on
+/// the shipped grids (design_lp thread-seconds, one thread; unscreened
+/// 4.1 s mass-spring, 7.8 s tank): stride 2: 4.6 and 5.1 s, 4: 4.1 and
+/// 3.7, 8: 3.4 and 3.0, 16: 3.3 and 2.7, only the last sample: 3.5 and
+/// 2.5.
+pub const TAIL_STRIDE: usize = 16;
 
 /// The most columns for which [`LpProblem::solve_fast`] polishes its
 /// early-stopped point; above, carrying the interior point on to full
@@ -1017,5 +1118,33 @@ mod tests {
         // and at m* no Q of order 8 does better
         let g8 = mass_spring_lp(mode, 8).solve().gamma.unwrap();
         assert!(g1 <= g8 * (1.0 + 1e-8), "{g1} vs m = 8: {g8}");
+    }
+
+    /// The screened tail ([`LpProblem::solve_fast_screened`]) gives the
+    /// full LP's optimum: gamma equal to clarabel's on the full LP, and a
+    /// point that satisfies every row, the tail rows left out included.
+    #[test]
+    fn screened_tail_gives_the_full_lps_optimum() {
+        let mode = SteadyState::Held { tail_samples: 57 };
+        for m in [4, 8, 12, 19] {
+            let lp = mass_spring_lp(mode, m);
+            let reference = lp.solve().gamma.expect("clarabel solves it");
+            let screened = lp.solve_fast_screened(1e-8).expect("certified");
+            let g = screened.gamma.unwrap();
+            assert!(
+                (g - reference).abs() <= 2e-8 * reference.abs().max(1.0),
+                "m = {m}: {g} vs {reference}"
+            );
+            let mut x = screened.q.clone();
+            x.push(g);
+            for i in 0..lp.n_rows() {
+                let ax: f64 = lp.row(i).iter().zip(&x).map(|(a, v)| a * v).sum();
+                assert!(
+                    ax - lp.b[i] <= 1e-9 * lp.b[i].abs().max(1.0),
+                    "m = {m}: row {i}"
+                );
+            }
+            assert!(screened.duals.iter().all(|z| *z >= 0.0));
+        }
     }
 }
