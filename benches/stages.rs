@@ -114,6 +114,13 @@ fn per_design_stages(c: &mut Criterion) {
         g.bench_function("fast_certified_32_designs", |b| {
             b.iter(|| {
                 for lp in &lps {
+                    black_box(lp.solve_fast_screened(1e-8).or_else(|| Some(lp.solve())));
+                }
+            })
+        });
+        g.bench_function("fast_unscreened_certified_32_designs", |b| {
+            b.iter(|| {
+                for lp in &lps {
                     black_box(lp.solve_fast(1e-8).or_else(|| Some(lp.solve())));
                 }
             })
