@@ -50,6 +50,21 @@ fn medium_sweep(dir: &Path) -> PathBuf {
     p
 }
 
+/// The mass-spring grid with two Q orders (784 designs, a few seconds on
+/// one thread): long enough to be interrupted after its first batch.
+fn signal_sweep(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(sweep("mass_spring"))
+        .unwrap()
+        .replace(
+            "q_order        = [4, 6, 8, 10, 12, 15, 19]",
+            "q_order = [8, 19]",
+        );
+    assert!(text.contains("q_order = [8, 19]"));
+    let p = dir.join("signal.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
 fn run(args: &[&str], sweep: &Path, out: &Path) -> Output {
     qsweep()
         .arg("run")
@@ -540,14 +555,13 @@ fn resume_refuses_a_changed_sweep() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("sweep file changed"));
 }
 
-/// The uninterrupted medium sweep, run once for the tests that compare
-/// against it.
-fn full_medium_run() -> &'static [u8] {
+/// The uninterrupted signal sweep.
+fn full_signal_run() -> &'static [u8] {
     static FULL: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
     FULL.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let full = dir.path().join("full");
-        ok(&run(&["--quiet"], &medium_sweep(dir.path()), &full));
+        ok(&run(&["--quiet"], &signal_sweep(dir.path()), &full));
         read(&full.join("designs.csv"))
     })
 }
@@ -555,7 +569,7 @@ fn full_medium_run() -> &'static [u8] {
 #[cfg(unix)]
 fn interrupt_and_resume(signal: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let sw = medium_sweep(dir.path());
+    let sw = signal_sweep(dir.path());
     let out = dir.path().join("cut");
     let mut child = qsweep()
         .arg("run")
@@ -565,7 +579,17 @@ fn interrupt_and_resume(signal: &str) {
         .args(["--quiet", "--threads", "1"])
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1000));
+    // the signal arrives once the first batch is on disk (not after a
+    // fixed time: a faster solver once finished the run before it)
+    let csv = out.join("designs.csv");
+    let started = std::time::Instant::now();
+    while std::fs::read(&csv).map_or(0, |b| b.iter().filter(|c| **c == b'\n').count()) < 2 {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(60),
+            "no batch written in 60 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
     Command::new("kill")
         .args([signal, &child.id().to_string()])
         .status()
@@ -578,7 +602,7 @@ fn interrupt_and_resume(signal: &str) {
     }
     ok(&run(&["--quiet", "--resume"], &sw, &out));
     assert!(
-        read(&out.join("designs.csv")) == full_medium_run(),
+        read(&out.join("designs.csv")) == full_signal_run(),
         "resumed run after {signal} differs"
     );
 }
