@@ -250,8 +250,11 @@ impl LpProblem {
     /// too wide: the caller asks clarabel.
     ///
     /// Two rounds: an early stop (mean complementarity 1e-8 relative, the
-    /// active set clear enough for the polish), then the same run carried
-    /// on to full accuracy (from a fresh start if the first round failed).
+    /// active set clear enough for the polish; without the early polish,
+    /// 0.1 `certified` / m, where the certificate's gap term fits: for
+    /// gamma_limit's 1e-6 this halved the m* LPs' cost on the mass-spring),
+    /// then the same run carried on to full accuracy (from a fresh start if
+    /// the first round failed).
     /// In the first round the simplex polish runs only for at most
     /// [`POLISH_EARLY_COLUMNS`] columns: its pivots cost O(k^3 + m k) each,
     /// and on gamma_limit's m* LPs (60 to 150 columns, dual degenerate) it
@@ -262,7 +265,15 @@ impl LpProblem {
         let n = self.n_var;
         let mut iterations = 0;
         let mut state = None;
-        for (mu_stop, polish) in [(1e-8, n <= POLISH_EARLY_COLUMNS), (1e-14, true)] {
+        // without the early polish, the first stop is where the gap term of
+        // the certificate (about m mu relative) fits within `certified`
+        let early = n <= POLISH_EARLY_COLUMNS;
+        let first = if early {
+            1e-8
+        } else {
+            (0.1 * certified / self.n_rows().max(1) as f64).clamp(1e-14, 1e-8)
+        };
+        for (mu_stop, polish) in [(first, early), (1e-14, true)] {
             let Some(p) = self.interior_point_from(1e-9, mu_stop, 80, state.as_ref()) else {
                 state = None;
                 continue;
