@@ -78,23 +78,22 @@ impl LpProblem {
                 if r > 0.0 { 1.0 / r } else { 1.0 }
             })
             .collect();
-        let a: Vec<f64> = (0..m)
-            .flat_map(|i| {
-                let si = scale[i];
-                self.row(i).iter().map(move |v| v * si)
-            })
-            .collect();
+        // the scaled rows S A are never formed (at m* they would double the
+        // working set past the L2 cache): (S A) v = S (A v), (S A)' u =
+        // A' (S u), (S A)' W (S A) = A' (S W S) A
+        let a = &self.a;
         let b: Vec<f64> = self.b.iter().zip(&scale).map(|(b, s)| b * s).collect();
         let g = k - 1;
         // the rows are lower triangular in q (a sample-k row involves
         // q_0..q_min(k,m)) plus the gamma column: each row's q entries end
         // at ext[i], which halves the work at gamma_limit's m*
-        let ext = band_ends(&a, k);
+        let ext = band_ends(a, k);
         let row = |i: usize| &a[i * k..(i + 1) * k];
+        // row i of S A times v
         let dot = |i: usize, v: &[f64]| -> f64 {
             let r = row(i);
             let e = ext[i];
-            r[..e].iter().zip(&v[..e]).map(|(p, q)| p * q).sum::<f64>() + r[g] * v[g]
+            scale[i] * (r[..e].iter().zip(&v[..e]).map(|(p, q)| p * q).sum::<f64>() + r[g] * v[g])
         };
         // start: q = 0, gamma just feasible where it can be; s, z positive
         let (mut x, mut s, mut z) = match start {
@@ -105,7 +104,7 @@ impl LpProblem {
                 let mut x = vec![0.0; k];
                 let g0 = (0..m)
                     .filter(|&i| a[i * k + g] < 0.0)
-                    .map(|i| b[i] / a[i * k + g])
+                    .map(|i| self.b[i] / a[i * k + g])
                     .fold(f64::NEG_INFINITY, f64::max);
                 x[g] = if g0.is_finite() { g0 + 1.0 } else { 1.0 };
                 let s: Vec<f64> = (0..m).map(|i| (b[i] - dot(i, &x)).max(1.0)).collect();
@@ -128,10 +127,11 @@ impl LpProblem {
             rd[g] = 1.0;
             for (i, zi) in z.iter().enumerate() {
                 let r = row(i);
+                let zs = zi * scale[i];
                 for (d, v) in rd[..ext[i]].iter_mut().zip(r) {
-                    *d += v * zi;
+                    *d += v * zs;
                 }
-                rd[g] += r[g] * zi;
+                rd[g] += r[g] * zs;
             }
             let mu = s.iter().zip(&z).map(|(s, z)| s * z).sum::<f64>() / m as f64;
             let pobj = x[g];
@@ -151,14 +151,14 @@ impl LpProblem {
             if !(mu.is_finite() && pobj.is_finite()) {
                 return None;
             }
-            let nm = weighted_gram(&a, k, &ext, |i| z[i] / s[i]);
+            let nm = weighted_gram(a, k, &ext, |i| z[i] / s[i] * scale[i] * scale[i]);
             let chol = nm.cholesky()?;
             // solve for one right-hand side r_c
             let newton = |rc: &[f64]| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
                 // rhs = -r_d - A' S^-1 (Z r_p - r_c)
                 let mut rhs = DVector::from_iterator(k, rd.iter().map(|v| -v));
                 for i in 0..m {
-                    let t = (z[i] * rp[i] - rc[i]) / s[i];
+                    let t = (z[i] * rp[i] - rc[i]) / s[i] * scale[i];
                     let r = row(i);
                     for (d, v) in rhs.as_mut_slice()[..ext[i]].iter_mut().zip(r) {
                         *d -= v * t;
