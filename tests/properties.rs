@@ -7,7 +7,7 @@ mod common;
 
 use proptest::prelude::*;
 use qsweep::core::bounds::{BoundSpec, Pair, Settling};
-use qsweep::core::design::{DesignPoint, PreparedPlant, solve_design};
+use qsweep::core::design::{DesignPoint, PreparedPlant, Solver, solve_design, solve_design_with};
 use qsweep::core::lp::{SolveStatus, SteadyState};
 use qsweep::core::lti::TransferFunction;
 use qsweep::core::plant::{Plant, TimeDomain};
@@ -116,6 +116,37 @@ fn pole() -> impl Strategy<Value = (f64, f64)> {
 
 proptest! {
     #![proptest_config(common::seeded(24))]
+    /// The fast path (dense interior point, dual correction, polish, the
+    /// screened `held` tail, clarabel on anything else) against clarabel on
+    /// random stable and unstable plants, every steady-state mode and Q
+    /// orders up to m* + 1: the same status, gamma within 1e-7.
+    #[test]
+    fn fast_path_agrees_with_clarabel(
+        poles in proptest::collection::vec(pole(), 1..3),
+        zero in -0.9f64..0.9,
+        gain in 0.2f64..3.0,
+        mode_pick in 0usize..3,
+    ) {
+        let p = plant(&poles, zero, gain);
+        let mode = match mode_pick {
+            0 => SteadyState::Horizon,
+            1 => SteadyState::Final,
+            _ => SteadyState::Held { tail_samples: 3 * N },
+        };
+        for m in [1, 4, N / 2, N, mode.limit_order(N) + 1] {
+            let prep = PreparedPlant::new(&p, StabilizerKind::Dlqr, mode.last_sample(N) + 1);
+            prop_assume!(prep.is_ok());
+            let prep = prep.unwrap();
+            let reference = solve_design(&prep, &point(m, mode)).unwrap();
+            let fast = solve_design_with(&prep, &point(m, mode), 1e-8, Solver::Fast).unwrap();
+            prop_assert_eq!(fast.status, reference.status, "m = {}, {:?}", m, mode);
+            if let (Some(a), Some(b)) = (fast.gamma, reference.gamma) {
+                prop_assert!((a - b).abs() <= 1e-7 * b.abs().max(1.0),
+                    "m = {}, {:?}: fast {} vs clarabel {}", m, mode, a, b);
+            }
+        }
+    }
+
     #[test]
     fn gamma_monotone_in_q_order_and_invariant_at_the_limit(
         poles in proptest::collection::vec(pole(), 1..3),
