@@ -107,6 +107,17 @@ fn gamma(p: &Plant, kind: &StabilizerKind, m: usize, mode: SteadyState) -> Optio
     (r.status == SolveStatus::Solved).then_some(r.gamma?)
 }
 
+/// The steady-state modes by index: horizon, final, held (tail 3N).
+fn mode_of(pick: usize) -> SteadyState {
+    match pick {
+        0 => SteadyState::Horizon,
+        1 => SteadyState::Final,
+        _ => SteadyState::Held {
+            tail_samples: 3 * N,
+        },
+    }
+}
+
 fn pole() -> impl Strategy<Value = (f64, f64)> {
     prop_oneof![
         (-1.3f64..1.3).prop_map(|r| (r, 0.0)),
@@ -128,11 +139,7 @@ proptest! {
         mode_pick in 0usize..3,
     ) {
         let p = plant(&poles, zero, gain);
-        let mode = match mode_pick {
-            0 => SteadyState::Horizon,
-            1 => SteadyState::Final,
-            _ => SteadyState::Held { tail_samples: 3 * N },
-        };
+        let mode = mode_of(mode_pick);
         for m in [1, 4, N / 2, N, mode.limit_order(N) + 1] {
             let prep = PreparedPlant::new(&p, StabilizerKind::Dlqr, mode.last_sample(N) + 1);
             prop_assume!(prep.is_ok());
@@ -155,7 +162,7 @@ proptest! {
         mode_pick in 0usize..2,
     ) {
         let p = plant(&poles, zero, gain);
-        let mode = if mode_pick == 0 { SteadyState::Horizon } else { SteadyState::Final };
+        let mode = mode_of(mode_pick);
         let m_star = mode.limit_order(N);
         let g: Vec<Option<f64>> = (0..=m_star + 2).map(|m| gamma(&p, &StabilizerKind::Dlqr, m, mode)).collect();
         prop_assume!(g.iter().all(|x| x.is_some()));

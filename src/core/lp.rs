@@ -285,13 +285,7 @@ impl LpProblem {
                 .filter(|(_, _, w)| *w <= certified)
                 .map(|(x, z, _)| (x, z));
             if let Some((x, z)) = found {
-                return Some(LpSolution {
-                    status: SolveStatus::Solved,
-                    gamma: Some(x[n - 1]),
-                    q: x[..n - 1].to_vec(),
-                    duals: z,
-                    iterations,
-                });
+                return Some(LpSolution::solved(x, z, iterations));
             }
         }
         None
@@ -348,13 +342,7 @@ impl LpProblem {
             if let Some((xf, lower)) = self.certify(&x, &z)
                 && certificate_width(xf[n - 1], lower) <= certified
             {
-                return Some(LpSolution {
-                    status: SolveStatus::Solved,
-                    gamma: Some(xf[n - 1]),
-                    q: xf[..n - 1].to_vec(),
-                    duals: z,
-                    iterations,
-                });
+                return Some(LpSolution::solved(xf, z, iterations));
             }
             let mut added = false;
             for i in 0..m {
@@ -577,14 +565,7 @@ impl LpProblem {
         let (x, duals, w) = self
             .finish(&sol.x, &unscaled_z, certified)
             .unwrap_or_else(|| (sol.x.clone(), unscaled_z, f64::INFINITY));
-        let solved = LpSolution {
-            status,
-            gamma: Some(x[n - 1]),
-            q: x[..n - 1].to_vec(),
-            duals,
-            iterations: sol.iterations,
-        };
-        (solved, w)
+        (LpSolution::solved(x, duals, sol.iterations), w)
     }
 
     /// Bounds the optimum from an interior-point answer (x, z): returns a
@@ -817,6 +798,18 @@ pub struct LpSolution {
 }
 
 impl LpSolution {
+    /// A solved answer from the full variable vector x = [q; gamma].
+    pub fn solved(mut x: Vec<f64>, duals: Vec<f64>, iterations: u32) -> Self {
+        let gamma = x.pop();
+        Self {
+            status: SolveStatus::Solved,
+            gamma,
+            q: x,
+            duals,
+            iterations,
+        }
+    }
+
     pub fn unsolved(status: SolveStatus) -> Self {
         Self {
             status,
