@@ -12,7 +12,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::{StageTimes, evaluate, gamma_limit, prepare};
-use qsweep::core::design::{PreparedPlant, Solver, solve_design, verify};
+use qsweep::core::design::{PreparedPlant, Solver, WarmStart, solve_design, verify};
 use qsweep::core::lp::LpProblem;
 use qsweep::core::plant::{GeneralizedPlant, MassSpringParameters, Plant};
 use qsweep::core::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
@@ -150,7 +150,15 @@ fn per_design_stages(c: &mut Criterion) {
                 |b| {
                     b.iter(|| {
                         for id in &ids {
-                            black_box(evaluate(&prep, &grid, &names, *id, None, &times, solver));
+                            black_box(evaluate(
+                                &prep,
+                                &grid,
+                                &names,
+                                *id,
+                                &times,
+                                solver,
+                                WarmStart::Off,
+                            ));
                         }
                     })
                 },

@@ -157,6 +157,7 @@ impl DesignOutcome {
                     SolvedBy::Clarabel => "clarabel",
                     SolvedBy::Fast => "fast",
                     SolvedBy::Fallback => "fast, fell back to clarabel",
+                    SolvedBy::Warm => "fast, simplex from a neighbour's basis",
                 },
                 "rows": r.lp_rows,
                 "variables": r.lp_variables,

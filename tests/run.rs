@@ -760,7 +760,11 @@ fn slurm_environment_selects_the_shard() {
         .skip(1)
         .map(|l| l.split(',').next().unwrap().parse().unwrap())
         .collect();
-    assert_eq!(ids, vec![1, 4, 7, 10, 13, 16, 19, 22]);
+    // shards are whole warm-start trees (tree % count == index - 1): on
+    // this grid (every bound axis within one block of 8 values) a tree is
+    // one Q order, the innermost axis, and shard 2 of 3 holds tree 1, the
+    // designs of the second Q order: the odd ids
+    assert_eq!(ids, (0..24).filter(|i| i % 2 == 1).collect::<Vec<u64>>());
 }
 
 /// Bad sweep input: exit code 2, one line naming the file and the key,

@@ -13,6 +13,12 @@ use crate::spec::{
 /// Grids larger than this are refused unless `--max-designs` says otherwise.
 pub const DEFAULT_MAX_DESIGNS: u64 = 10_000_000;
 
+/// Consecutive values of a bound axis in one warm-start tree
+/// ([`Grid::warm_parent`]): a tree has at most WARM_BLOCK^(bound axes)
+/// designs, and a design is at most (WARM_BLOCK - 1) x (bound axes) warm
+/// starts from its root.
+pub const WARM_BLOCK: usize = 8;
+
 /// What one axis value is written into.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Target {
@@ -213,6 +219,49 @@ impl Grid {
             .filter(|(_, a)| !a.targets.iter().all(|t| matches!(t, Target::QOrder)))
             .map(|(v, _)| v.to_bits())
             .collect()
+    }
+
+    /// Whether axis `k` only moves bounds: its designs share the LP's shape
+    /// (rows and columns), so that one's optimal basis can start the
+    /// simplex method on the other ([`Grid::warm_parent`]).
+    pub fn is_warm_axis(&self, k: usize) -> bool {
+        self.axes[k]
+            .targets
+            .iter()
+            .all(|t| matches!(t, Target::Bound { .. }))
+    }
+
+    /// The design whose optimal basis starts the fast solver on `id`: the
+    /// grid's warm-start forest. Along the bound axes (those that keep the
+    /// LP's shape), blocks of [`WARM_BLOCK`] consecutive values: the
+    /// parent is `id` one step back along the innermost bound axis whose
+    /// index is not the first of its block. None at a tree's root (every
+    /// bound axis at the start of a block: solved cold). The parent is a
+    /// function of `id` alone, and has a smaller id, so a design's answer
+    /// does not depend on which thread, shard or resumed run solves it.
+    pub fn warm_parent(&self, id: u64) -> Option<u64> {
+        let idx = self.indices(id);
+        (0..self.axes.len())
+            .rev()
+            .find(|&k| self.is_warm_axis(k) && !idx[k].is_multiple_of(WARM_BLOCK))
+            .map(|k| id - self.strides[k])
+    }
+
+    /// The warm-start tree of `id` ([`Grid::warm_parent`]): its root's
+    /// position among the roots, in row-major order. Shards are whole
+    /// trees.
+    pub fn warm_tree(&self, id: u64) -> u64 {
+        let idx = self.indices(id);
+        let mut tree = 0u64;
+        for (k, a) in self.axes.iter().enumerate() {
+            let (digit, radix) = if self.is_warm_axis(k) {
+                (idx[k] / WARM_BLOCK, a.values.len().div_ceil(WARM_BLOCK))
+            } else {
+                (idx[k], a.values.len())
+            };
+            tree = tree * radix as u64 + digit as u64;
+        }
+        tree
     }
 
     /// `point` at the Q order m* of its steady-state mode, where the LP is

@@ -12,13 +12,14 @@ use serde_json::{Value, json};
 
 use super::grid::Grid;
 use super::{RunError, atomic_write, content_hash};
-use crate::core::design::{PreparedPlant, SolvedBy, Solver, solve_design_with, verify};
+use crate::core::design::{PreparedPlant, SolvedBy, Solver, WarmStart, solve_design_from, verify};
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, core_error};
 
-/// A deterministic 1/count of the designs: those with
-/// `design_id % count == index - 1`.
+/// A deterministic 1/count of the designs: the warm-start trees
+/// ([`Grid::warm_tree`]) with `tree % count == index - 1`, so that no
+/// design's answer depends on a design of another shard.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Shard {
     /// 1-based.
@@ -36,18 +37,14 @@ impl Shard {
             .then_some(Self { index, count })
     }
 
-    fn ids(&self, total: u64) -> impl Iterator<Item = u64> + use<> {
+    /// The shard's design ids, in increasing order.
+    pub fn ids<'g>(&self, grid: &'g Grid) -> impl Iterator<Item = u64> + use<'g> {
         let (k, n) = (self.index - 1, self.count);
-        (k..total).step_by(n as usize)
+        (0..grid.count).filter(move |&id| n == 1 || grid.warm_tree(id) % n == k)
     }
 
-    fn len(&self, total: u64) -> u64 {
-        let k = self.index - 1;
-        if total <= k {
-            0
-        } else {
-            (total - k).div_ceil(self.count)
-        }
+    fn len(&self, grid: &Grid) -> u64 {
+        self.ids(grid).count() as u64
     }
 
     /// The part file's stem: `part-K-of-N`.
@@ -140,6 +137,9 @@ pub struct StageTimes {
     /// Designs where the fast solver gave no certified optimum and
     /// clarabel answered.
     pub fallbacks: AtomicU64,
+    /// Designs the simplex method solved from their warm-start parent's
+    /// basis.
+    pub warm: AtomicU64,
 }
 
 impl StageTimes {
@@ -159,30 +159,49 @@ impl StageTimes {
     }
 }
 
-/// One row: solved, verified and formatted. Never fails: any trouble is
-/// the row's status.
+/// One design's row, without its gamma_limit column (see [`Evaluated`]).
+pub struct Evaluated {
+    pub status: SolveStatus,
+    pub feasible: bool,
+    /// design_id, the axis values and the columns of [`DESIGN_COLUMNS`]
+    /// but the last.
+    pub record: Vec<String>,
+    /// The LP's optimal basis, for the design's warm-start children.
+    pub basis: Option<Vec<usize>>,
+}
+
+/// One row: solved from `warm` ([`basis_of`]), verified and formatted.
+/// Never fails: any trouble is the row's status.
 pub fn evaluate(
     prep: &PreparedPlant,
     grid: &Grid,
     names: &[String],
     id: u64,
-    gamma_limit: Option<f64>,
     times: &StageTimes,
     solver: Solver,
-) -> (SolveStatus, bool, Vec<String>) {
+    warm: WarmStart<'_>,
+) -> Evaluated {
     let t0 = Instant::now();
     let point = grid.point(id);
-    let solved = solve_design_with(prep, &point, 1e-8, solver);
-    if let Ok(r) = &solved
-        && r.solved_by == SolvedBy::Fallback
-    {
-        times.fallbacks.fetch_add(1, Ordering::Relaxed);
+    let solved = solve_design_from(prep, &point, 1e-8, solver, warm);
+    if let Ok(r) = &solved {
+        match r.solved_by {
+            SolvedBy::Fallback => {
+                times.fallbacks.fetch_add(1, Ordering::Relaxed);
+            }
+            SolvedBy::Warm => {
+                times.warm.fetch_add(1, Ordering::Relaxed);
+            }
+            _ => {}
+        }
     }
     StageTimes::add(&times.design_lp, t0);
     let mut rec = vec![id.to_string()];
     rec.extend(grid.values(id).iter().map(|v| fmt_num(*v)));
+    let mut basis = None;
     let (status, gamma, feasible, tail_ok, binding, order) = match solved {
-        Ok(r) => {
+        Ok(mut r) => {
+            basis = r.basis.take();
             let t1 = Instant::now();
             let v = if r.status == SolveStatus::Solved {
                 verify(prep, &point, &r)
@@ -223,8 +242,78 @@ pub fn evaluate(
     rec.push(tail_ok.map(|b| b.to_string()).unwrap_or_default());
     rec.push(binding);
     rec.push(order.map(|o| o.to_string()).unwrap_or_default());
-    rec.push(gamma_limit.map(fmt_num).unwrap_or_default());
-    (status, feasible, rec)
+    Evaluated {
+        status,
+        feasible,
+        record: rec,
+        basis,
+    }
+}
+
+/// How design `id` starts ([`Grid::warm_parent`]), given its parent's
+/// optimal basis: from it, or cold (a root, or a parent without one);
+/// always cold (`Off`) on clarabel.
+pub fn warm_start(solver: Solver, parent_basis: Option<&[usize]>) -> WarmStart<'_> {
+    match (solver, parent_basis) {
+        (Solver::Clarabel, _) => WarmStart::Off,
+        (Solver::Fast, Some(b)) => WarmStart::From(b),
+        (Solver::Fast, None) => WarmStart::Root,
+    }
+}
+
+/// The optimal basis that design `id`'s own solve ends with, found by
+/// solving its warm-start ancestors from the nearest whose basis `known`
+/// holds (`Some(basis or None)`), or from its tree's root: exactly the
+/// answers [`evaluate`] gets, so a design solved after a resume, in
+/// another batch or another shard is solved from the same basis.
+pub fn basis_of(
+    prep: &PreparedPlant,
+    grid: &Grid,
+    id: u64,
+    solver: Solver,
+    known: &dyn Fn(u64) -> Option<Option<Vec<usize>>>,
+) -> Option<Vec<usize>> {
+    if solver == Solver::Clarabel {
+        return None;
+    }
+    if let Some(b) = known(id) {
+        return b;
+    }
+    let mut path = vec![id];
+    let mut basis: Option<Vec<usize>> = None;
+    while let Some(p) = grid.warm_parent(*path.last().expect("non-empty")) {
+        match known(p) {
+            Some(b) => {
+                basis = b;
+                break;
+            }
+            None => path.push(p),
+        }
+    }
+    for &d in path.iter().rev() {
+        let warm = warm_start(solver, basis.as_deref());
+        basis = solve_design_from(prep, &grid.point(d), 1e-8, solver, warm)
+            .ok()
+            .and_then(|r| r.basis);
+    }
+    basis
+}
+
+/// One unit of a batch's parallel pass.
+enum Job<'a> {
+    /// gamma_limit of a bound set (its key, one design of it).
+    Limit(&'a Vec<u64>, u64),
+    /// The batch's designs of one warm-start tree, in id order.
+    Tree(&'a [u64]),
+}
+
+enum JobDone {
+    Limit(Vec<u64>, Option<f64>),
+    /// Rows (None: not done, stopped) and the designs' bases.
+    Rows(
+        Vec<(u64, Option<Evaluated>)>,
+        std::collections::HashMap<u64, Option<Vec<usize>>>,
+    ),
 }
 
 fn csv_line(fields: &[String]) -> Vec<u8> {
@@ -266,7 +355,7 @@ pub fn run_sweep(
     let hash = content_hash(spec_bytes);
     let names = spec.output_names();
     let shard = cfg.shard.unwrap_or(Shard { index: 1, count: 1 });
-    let total = shard.len(grid.count);
+    let total = shard.len(grid);
     let (csv_path, json_path) = output_paths(&cfg.out_dir, cfg.shard);
     let head = csv_line(&header(grid));
     let io = |p: &Path| {
@@ -286,7 +375,7 @@ pub fn run_sweep(
     }
     std::fs::create_dir_all(&cfg.out_dir).map_err(io(&cfg.out_dir))?;
     let resumed = if exists && cfg.resume {
-        check_resume(&csv_path, &json_path, &hash, &head, shard, grid.count)?
+        check_resume(&csv_path, &json_path, &hash, &head, shard, grid)?
     } else {
         None
     };
@@ -344,6 +433,7 @@ pub fn run_sweep(
             "threads": threads,
             "solver": cfg.solver.name(),
             "fast_fallbacks": times.fallbacks.load(Ordering::Relaxed),
+            "warm_started": times.warm.load(Ordering::Relaxed),
             "stage_seconds": times.to_json(),
         })
     };
@@ -365,51 +455,115 @@ pub fn run_sweep(
         .map_err(io(&csv_path))?;
     progress.start(total, done);
     let batch = (128 * threads).max(64) as u64;
-    let mut ids = shard.ids(grid.count).skip(done as usize).peekable();
+    let mut ids = shard.ids(grid).skip(done as usize).peekable();
     let mut interrupted = false;
     let mut last_sync = Instant::now();
+    // optimal bases of the last two batches' designs (fast solver)
+    let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> =
+        std::collections::HashMap::new();
+    let mut previous_floor = 0u64;
     while ids.peek().is_some() {
         if stop.load(Ordering::SeqCst) {
             interrupted = true;
             break;
         }
         let chunk: Vec<u64> = ids.by_ref().take(batch as usize).collect();
-        // gamma_limit once per distinct bound set of the batch
+        // gamma_limit once per distinct bound set of the batch, and the
+        // designs tree by tree (each tree's in id order, parents first),
+        // all as one parallel pass: no barrier between the two kinds
         let mut keys: Vec<(Vec<u64>, u64)> = Vec::new();
+        let mut trees: Vec<(u64, Vec<u64>)> = Vec::new();
+        let mut tree_slot = std::collections::HashMap::new();
         for &id in &chunk {
             let k = grid.limit_key(id);
             if keys.last().is_none_or(|(last, _)| *last != k) && !keys.iter().any(|(x, _)| *x == k)
             {
                 keys.push((k, id));
             }
+            let t = grid.warm_tree(id);
+            let slot = *tree_slot.entry(t).or_insert_with(|| {
+                trees.push((t, Vec::new()));
+                trees.len() - 1
+            });
+            trees[slot].1.push(id);
         }
-        let limits: std::collections::HashMap<Vec<u64>, Option<f64>> = pool.install(|| {
-            keys.par_iter()
-                .map(|(k, id)| {
-                    let t = Instant::now();
-                    let g = gamma_limit(prep, grid, *id, cfg.solver);
-                    StageTimes::add(&times.gamma_limit, t);
-                    (k.clone(), g)
-                })
-                .collect()
-        });
-        let rows: Vec<Option<(SolveStatus, bool, Vec<u8>)>> = pool.install(|| {
-            chunk
-                .par_iter()
-                .map(|&id| {
-                    if stop.load(Ordering::Relaxed) {
-                        return None;
+        let jobs: Vec<Job> = keys
+            .iter()
+            .map(|(k, id)| Job::Limit(k, *id))
+            .chain(trees.iter().map(|(_, ids)| Job::Tree(ids)))
+            .collect();
+        let known_before = &bases;
+        let done_jobs: Vec<JobDone> = pool.install(|| {
+            jobs.par_iter()
+                .with_max_len(1)
+                .map(|job| match job {
+                    Job::Limit(k, id) => {
+                        let t = Instant::now();
+                        let g = gamma_limit(prep, grid, *id, cfg.solver);
+                        StageTimes::add(&times.gamma_limit, t);
+                        JobDone::Limit((*k).clone(), g)
                     }
-                    let limit = limits.get(&grid.limit_key(id)).copied().flatten();
-                    let (s, f, rec) = evaluate(prep, grid, &names, id, limit, &times, cfg.solver);
-                    progress.advance(1);
-                    let t = Instant::now();
-                    let line = csv_line(&rec);
-                    StageTimes::add(&times.format, t);
-                    Some((s, f, line))
+                    Job::Tree(ids) => {
+                        let mut local: std::collections::HashMap<u64, Option<Vec<usize>>> =
+                            std::collections::HashMap::new();
+                        let mut rows = Vec::with_capacity(ids.len());
+                        for &id in ids.iter() {
+                            if stop.load(Ordering::Relaxed) {
+                                rows.push((id, None));
+                                continue;
+                            }
+                            let known =
+                                |d: u64| local.get(&d).or_else(|| known_before.get(&d)).cloned();
+                            let parent = grid
+                                .warm_parent(id)
+                                .and_then(|p| basis_of(prep, grid, p, cfg.solver, &known));
+                            let warm = warm_start(cfg.solver, parent.as_deref());
+                            let mut e = evaluate(prep, grid, &names, id, &times, cfg.solver, warm);
+                            if cfg.solver == Solver::Fast {
+                                local.insert(id, e.basis.take());
+                            }
+                            progress.advance(1);
+                            rows.push((id, Some(e)));
+                        }
+                        JobDone::Rows(rows, local)
+                    }
                 })
                 .collect()
         });
+        let mut limits = std::collections::HashMap::new();
+        let mut evaluated = Vec::with_capacity(chunk.len());
+        let mut new_bases = std::collections::HashMap::new();
+        for d in done_jobs {
+            match d {
+                JobDone::Limit(k, g) => {
+                    limits.insert(k, g);
+                }
+                JobDone::Rows(rows, local) => {
+                    evaluated.extend(rows);
+                    new_bases.extend(local);
+                }
+            }
+        }
+        evaluated.sort_unstable_by_key(|(id, _)| *id);
+        // keep the bases of this batch and the one before (a parent is at
+        // most one stride of an axis back)
+        let floor = previous_floor;
+        bases.retain(|id, _| *id >= floor);
+        bases.extend(new_bases);
+        previous_floor = chunk[0];
+        let rows: Vec<Option<(SolveStatus, bool, Vec<u8>)>> = evaluated
+            .into_iter()
+            .map(|(id, e)| {
+                e.map(|mut e| {
+                    let limit = limits.get(&grid.limit_key(id)).copied().flatten();
+                    e.record.push(limit.map(fmt_num).unwrap_or_default());
+                    let t = Instant::now();
+                    let line = csv_line(&e.record);
+                    StageTimes::add(&times.format, t);
+                    (e.status, e.feasible, line)
+                })
+            })
+            .collect();
         let mut buf = Vec::new();
         for r in rows {
             let Some((s, f, line)) = r else {
@@ -470,7 +624,7 @@ fn check_resume(
     hash: &str,
     head: &[u8],
     shard: Shard,
-    grid_count: u64,
+    grid: &Grid,
 ) -> Result<Option<(u64, Counts, u64)>, RunError> {
     let bad = |m: String| RunError::Resume(m);
     let existing = std::fs::read(csv_path).unwrap_or_default();
@@ -510,7 +664,7 @@ fn check_resume(
         )));
     }
     let mut valid_len = line.len() as u64;
-    let mut expected = shard.ids(grid_count);
+    let mut expected = shard.ids(grid);
     let mut kept = 0u64;
     let mut counts = Counts::new();
     let mut feasible = 0u64;

@@ -87,6 +87,9 @@ pub struct DesignResult {
     pub invalid: Option<(Pair, BoundIssue)>,
     /// Which solver path answered.
     pub solved_by: SolvedBy,
+    /// An optimal basis of the LP (row indices), when asked for
+    /// ([`WarmStart`]) and found: it starts the design's neighbours.
+    pub basis: Option<Vec<usize>>,
 }
 
 impl DesignResult {
@@ -151,6 +154,22 @@ pub enum SolvedBy {
     Fast,
     /// The fast path gave no certified optimum and clarabel answered.
     Fallback,
+    /// The simplex method from a neighbouring design's optimal basis.
+    Warm,
+}
+
+/// How the fast solver starts on a design (clarabel ignores it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WarmStart<'a> {
+    /// Cold, and no basis wanted.
+    #[default]
+    Off,
+    /// Cold, and the optimal basis wanted for the design's neighbours.
+    Root,
+    /// From this optimal basis of a neighbouring design of the same LP
+    /// shape ([`LpProblem::solve_from_basis`]); cold (as `Root`) when that
+    /// fails.
+    From(&'a [usize]),
 }
 
 /// [`solve_design`] with gamma certified to `certified` (relative), see
@@ -170,6 +189,18 @@ pub fn solve_design_with(
     certified: f64,
     solver: Solver,
 ) -> Result<DesignResult, CoreError> {
+    solve_design_from(prep, point, certified, solver, WarmStart::Off)
+}
+
+/// [`solve_design_with`] with a warm start for the fast solver. The
+/// answer is a function of (design, solver, warm start) alone.
+pub fn solve_design_from(
+    prep: &PreparedPlant,
+    point: &DesignPoint,
+    certified: f64,
+    solver: Solver,
+    warm: WarmStart<'_>,
+) -> Result<DesignResult, CoreError> {
     let n_var = point.q_order + 2;
     let mut result = DesignResult {
         status: SolveStatus::InvalidSpec,
@@ -184,6 +215,7 @@ pub fn solve_design_with(
         notes: Vec::new(),
         invalid: None,
         solved_by: SolvedBy::Clarabel,
+        basis: None,
     };
     if let Err(e) = check_bounds(point) {
         if !e.1.invalid_spec {
@@ -221,16 +253,34 @@ pub fn solve_design_with(
     result.lp_rows = lp.n_rows();
     let sol = match solver {
         Solver::Clarabel => lp.solve_to(certified),
-        Solver::Fast => match lp.solve_fast_screened(certified) {
-            Some(sol) => {
-                result.solved_by = SolvedBy::Fast;
+        Solver::Fast => {
+            let from = match warm {
+                WarmStart::From(basis) => lp.solve_from_basis(basis, certified),
+                _ => None,
+            };
+            if let Some((sol, basis)) = from {
+                result.solved_by = SolvedBy::Warm;
+                result.basis = Some(basis);
+                sol
+            } else {
+                let sol = match lp.solve_fast_screened(certified) {
+                    Some(sol) => {
+                        result.solved_by = SolvedBy::Fast;
+                        sol
+                    }
+                    None => {
+                        result.solved_by = SolvedBy::Fallback;
+                        lp.solve_to(certified)
+                    }
+                };
+                if warm != WarmStart::Off && sol.status == SolveStatus::Solved {
+                    let mut x = sol.q.clone();
+                    x.extend(sol.gamma);
+                    result.basis = lp.optimal_basis(&x, &sol.duals);
+                }
                 sol
             }
-            None => {
-                result.solved_by = SolvedBy::Fallback;
-                lp.solve_to(certified)
-            }
-        },
+        }
     };
     result.status = sol.status;
     result.iterations = sol.iterations;

@@ -625,6 +625,42 @@ impl LpProblem {
         Some((xf, lower))
     }
 
+    /// Solves the LP by the simplex method from `basis`, the optimal basis
+    /// of a neighbouring LP of the same shape (a design one bound step
+    /// away: only b and the gamma column differ): often optimal as it is,
+    /// else a few pivots away ([`LpProblem::simplex`], at most 4 k + 40
+    /// pivots). The vertex is certified like any answer
+    /// ([`LpProblem::certify`]: gamma raised by any rounding-level
+    /// violation; its duals are exact). Returns the answer and its optimal
+    /// basis, or None (pivot limit, singular basis, a certificate wider
+    /// than `certified`): the caller solves cold.
+    pub fn solve_from_basis(
+        &self,
+        basis: &[usize],
+        certified: f64,
+    ) -> Option<(LpSolution, Vec<usize>)> {
+        let cols = self.used_columns();
+        if basis.len() != cols.len() {
+            return None;
+        }
+        let v = self
+            .simplex(&cols, basis.to_vec(), 4 * cols.len() + 40)
+            .ok()?;
+        let (xf, lower) = self.certify(&v.x, &v.z)?;
+        (certificate_width(xf[self.n_var - 1], lower) <= certified)
+            .then(|| (LpSolution::solved(xf, v.z, v.pivots), v.basis))
+    }
+
+    /// An optimal basis for an optimum (x, z), to start the simplex method
+    /// on neighbouring LPs ([`LpProblem::solve_from_basis`]): the polish's
+    /// vertex. None when the polish fails.
+    pub fn optimal_basis(&self, x: &[f64], z: &[f64]) -> Option<Vec<usize>> {
+        let cols = self.used_columns();
+        let k = cols.len();
+        let basis = self.start_basis(&cols, x, z)?;
+        self.simplex(&cols, basis, 4 * k + 40).ok().map(|v| v.basis)
+    }
+
     /// Polishes an interior-point optimum into an exact optimal vertex.
     ///
     /// Method: a starting basis of k linearly independent rows (k = number

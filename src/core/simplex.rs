@@ -9,6 +9,9 @@
 //! (dual feasible): then (x, z) is an exact certificate of optimality up to
 //! rounding, however ill-conditioned the LP.
 
+// dense linear algebra over rows and columns reads best with indices
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{DMatrix, DVector};
 
 use super::lp::LpProblem;
@@ -111,8 +114,15 @@ impl LpProblem {
     /// the row that leaves); while x is feasible and some z_B < 0, a primal
     /// simplex step; when both fail, the cost is shifted (c~ = -A_B'|z_B|)
     /// until x is feasible. Bland's rule after 2 k pivots, against cycling;
-    /// at most `max_pivots`. The basis matrix is factorized afresh at every
-    /// pivot (k is small): O(k^3 + m k) per pivot.
+    /// at most `max_pivots`.
+    ///
+    /// The inverse of the basis matrix is kept and updated at each pivot
+    /// (a row replaced: a rank-one change, O(k^2)), refactorized every
+    /// [`REFACTOR_PIVOTS`] pivots, so that a pivot costs O(m k + k^2) (the
+    /// slack pass dominates). An optimum found with an updated inverse is
+    /// confirmed from a fresh factorization of the basis rows in
+    /// increasing order, from which x and z are computed: the answer
+    /// depends on the final basis only, not on the path to it.
     pub fn simplex(
         &self,
         cols: &[usize],
@@ -127,7 +137,7 @@ impl LpProblem {
             .iter()
             .position(|&j| j == n - 1)
             .ok_or(SimplexStop::Unbounded)?;
-        if basis.len() != k {
+        if basis.len() != k || basis.iter().any(|&i| i >= m) {
             return Err(SimplexStop::Singular);
         }
         // the rows restricted to the columns in use, row-major m x k
@@ -142,30 +152,65 @@ impl LpProblem {
             &restricted
         };
         let row = |i: usize| -> &[f64] { &ar[i * k..(i + 1) * k] };
-        let rnorm: Vec<f64> = (0..m)
-            .map(|i| row(i).iter().map(|v| v * v).sum::<f64>().sqrt())
-            .collect();
+        let dot = |u: &[f64], v: &[f64]| -> f64 { u.iter().zip(v).map(|(a, b)| a * b).sum() };
+        let rnorm: Vec<f64> = (0..m).map(|i| dot(row(i), row(i)).sqrt()).collect();
         let mut in_basis = vec![false; m];
         for &i in &basis {
+            if in_basis[i] {
+                return Err(SimplexStop::Singular);
+            }
             in_basis[i] = true;
         }
-        let mut cvec = DVector::zeros(k);
+        // binv = A_B^-1, column-major k x k: column c is binv[c*k..(c+1)*k]
+        let invert = |basis: &[usize]| -> Result<Vec<f64>, SimplexStop> {
+            let ab = DMatrix::from_fn(k, k, |r, c| ar[basis[r] * k + c]);
+            let inv = ab.try_inverse().ok_or(SimplexStop::Singular)?;
+            if inv.iter().all(|v| v.is_finite()) {
+                Ok(inv.as_slice().to_vec())
+            } else {
+                Err(SimplexStop::Singular)
+            }
+        };
+        let mut binv = invert(&basis)?;
+        let mut fresh = true;
+        let mut since_refactor = 0usize;
+        let mut cvec = vec![0.0; k];
         cvec[g] = -1.0;
         let mut slack = vec![0.0; m];
+        let mut xv = vec![0.0; k];
+        let mut zb = vec![0.0; k];
+        let mut w = vec![0.0; k];
         // phase A: a shifted cost for which the start is dual feasible,
         // until primal feasible; phase B: the true cost (None)
-        let mut shifted: Option<DVector<f64>> = None;
+        let mut shifted: Option<Vec<f64>> = None;
         let mut pivots = 0u32;
-        for iter in 0..max_pivots {
-            let bland = iter >= 2 * k;
-            let ab = DMatrix::from_fn(k, k, |r, c| ar[basis[r] * k + c]);
-            let bb = DVector::from_iterator(k, basis.iter().map(|i| b[*i]));
-            let ab_lu = ab.clone().lu();
-            let xv = ab_lu.solve(&bb).ok_or(SimplexStop::Singular)?;
-            let abt = ab.transpose().lu();
-            let zb = abt
-                .solve(shifted.as_ref().unwrap_or(&cvec))
-                .ok_or(SimplexStop::Singular)?;
+        // pivots, plus the passes that only shift the cost or refactorize
+        for _ in 0..2 * max_pivots + 8 {
+            let bland = pivots as usize >= 2 * k;
+            // x = A_B^-1 b_B, z_B = A_B^-T c: from the updated inverse, or
+            // by LU solves (backward stable) on a freshly factorized basis
+            let cost = shifted.as_deref().unwrap_or(&cvec);
+            if fresh {
+                let ab = DMatrix::from_fn(k, k, |r, c| ar[basis[r] * k + c]);
+                let bb = DVector::from_iterator(k, basis.iter().map(|i| b[*i]));
+                let xs = ab.clone().lu().solve(&bb).ok_or(SimplexStop::Singular)?;
+                let zs = ab
+                    .transpose()
+                    .lu()
+                    .solve(&DVector::from_column_slice(cost))
+                    .ok_or(SimplexStop::Singular)?;
+                xv.copy_from_slice(xs.as_slice());
+                zb.copy_from_slice(zs.as_slice());
+            } else {
+                xv.iter_mut().for_each(|v| *v = 0.0);
+                for (c, &i) in basis.iter().enumerate() {
+                    let col = &binv[c * k..(c + 1) * k];
+                    xv.iter_mut().zip(col).for_each(|(x, a)| *x += a * b[i]);
+                }
+                for c in 0..k {
+                    zb[c] = dot(&binv[c * k..(c + 1) * k], cost);
+                }
+            }
             let zb_max = zb.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             let xnorm = xv.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             // most violated row (Bland: the first violated one, late on)
@@ -174,8 +219,12 @@ impl LpProblem {
                 if rnorm[i] == 0.0 {
                     continue;
                 }
-                let ax: f64 = row(i).iter().zip(xv.iter()).map(|(a, v)| a * v).sum();
-                slack[i] = b[i] - ax;
+                if in_basis[i] {
+                    // active by construction (its residual is rounding)
+                    slack[i] = 0.0;
+                    continue;
+                }
+                slack[i] = b[i] - dot(row(i), &xv);
                 let viol = -slack[i] / b[i].abs().max(1.0).max(rnorm[i] * xnorm);
                 if viol > 1e-12 && enter.is_none_or(|(_, w)| viol > w && !bland) {
                     enter = Some((i, viol));
@@ -183,7 +232,6 @@ impl LpProblem {
             }
             // most negative basis dual (Bland: the first)
             let mut negative: Option<(usize, f64)> = None;
-            #[allow(clippy::needless_range_loop)]
             for r in 0..k {
                 if zb[r] < -1e-9 * zb_max && negative.is_none_or(|(_, v)| zb[r] < v && !bland) {
                     negative = Some((r, zb[r]));
@@ -197,12 +245,16 @@ impl LpProblem {
                 negative = None; // dual feasible for c~ by construction
             } else if enter.is_some() && negative.is_some() {
                 // c~ = -A_B' |z_B|: the basis is dual feasible for c~
-                let zabs = zb.map(|v| v.abs().max(1e-12 * zb_max));
-                shifted = Some(-(ab.transpose() * zabs));
+                let mut s = vec![0.0; k];
+                for (r, &i) in basis.iter().enumerate() {
+                    let zabs = zb[r].abs().max(1e-12 * zb_max);
+                    s.iter_mut().zip(row(i)).for_each(|(sj, a)| *sj -= a * zabs);
+                }
+                shifted = Some(s);
                 continue;
             }
-            match (enter, negative) {
-                (None, None) => {
+            let (leaving, entering) = match (enter, negative) {
+                (None, None) if fresh => {
                     let mut x = vec![0.0; n];
                     for (c, &col) in cols.iter().enumerate() {
                         x[col] = xv[c];
@@ -218,12 +270,21 @@ impl LpProblem {
                         pivots,
                     });
                 }
+                (None, None) => {
+                    // confirm from a fresh factorization of the sorted basis
+                    basis.sort_unstable();
+                    binv = invert(&basis)?;
+                    fresh = true;
+                    since_refactor = 0;
+                    continue;
+                }
                 (Some((j, _)), None) => {
                     // dual simplex: row j enters; the ratio test on
                     // z_B - t w, A_B' w = a_j, picks the row that leaves
-                    let w = abt
-                        .solve(&DVector::from_column_slice(row(j)))
-                        .ok_or(SimplexStop::Singular)?;
+                    let aj = row(j);
+                    for c in 0..k {
+                        w[c] = dot(&binv[c * k..(c + 1) * k], aj);
+                    }
                     let wmax_abs = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
                     let mut leave: Option<(usize, f64)> = None;
                     for r in 0..k {
@@ -237,23 +298,20 @@ impl LpProblem {
                         }
                     }
                     let (r, _) = leave.ok_or(SimplexStop::Infeasible)?;
-                    in_basis[basis[r]] = false;
-                    in_basis[j] = true;
-                    basis[r] = j;
+                    (r, j)
                 }
                 (None, Some((r, _))) => {
-                    // primal simplex: row r leaves along A_B d = -e_r;
-                    // the ratio test on the slacks picks the row that enters
-                    let mut er = DVector::zeros(k);
-                    er[r] = -1.0;
-                    let d = ab_lu.solve(&er).ok_or(SimplexStop::Singular)?;
+                    // primal simplex: row r leaves along A_B d = -e_r
+                    // (d = -column r of A_B^-1); the ratio test on the
+                    // slacks picks the row that enters
+                    let d: Vec<f64> = binv[r * k..(r + 1) * k].iter().map(|v| -v).collect();
                     let dnorm = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
                     let mut enter: Option<(usize, f64)> = None;
                     for i in 0..m {
                         if rnorm[i] == 0.0 || in_basis[i] {
                             continue;
                         }
-                        let ad: f64 = row(i).iter().zip(d.iter()).map(|(a, v)| a * v).sum();
+                        let ad = dot(row(i), &d);
                         if ad > 1e-12 * rnorm[i] * dnorm {
                             let t = slack[i].max(0.0) / ad;
                             if enter.is_none_or(|(ei, et)| t < et || (t == et && i < ei)) {
@@ -262,14 +320,52 @@ impl LpProblem {
                         }
                     }
                     let (i, _) = enter.ok_or(SimplexStop::Unbounded)?;
-                    in_basis[basis[r]] = false;
-                    in_basis[i] = true;
-                    basis[r] = i;
+                    let ai = row(i);
+                    for c in 0..k {
+                        w[c] = dot(&binv[c * k..(c + 1) * k], ai);
+                    }
+                    (r, i)
                 }
                 (Some(_), Some(_)) => unreachable!("shifted above"),
+            };
+            if pivots as usize >= max_pivots {
+                return Err(SimplexStop::PivotLimit);
             }
+            // row `leaving` of A_B becomes a_entering, w = A_B^-T a_entering:
+            // column r of the inverse / w_r, the others minus w_c / w_r of it
+            let r = leaving;
+            let wr = w[r];
+            if !(wr.is_finite() && wr != 0.0) {
+                return Err(SimplexStop::Singular);
+            }
+            let pivot_col: Vec<f64> = binv[r * k..(r + 1) * k].iter().map(|v| v / wr).collect();
+            for c in 0..k {
+                if c == r {
+                    binv[c * k..(c + 1) * k].copy_from_slice(&pivot_col);
+                } else if w[c] != 0.0 {
+                    let f = w[c];
+                    binv[c * k..(c + 1) * k]
+                        .iter_mut()
+                        .zip(&pivot_col)
+                        .for_each(|(v, p)| *v -= f * p);
+                }
+            }
+            in_basis[basis[r]] = false;
+            in_basis[entering] = true;
+            basis[r] = entering;
             pivots += 1;
+            fresh = false;
+            since_refactor += 1;
+            if since_refactor >= REFACTOR_PIVOTS {
+                binv = invert(&basis)?;
+                fresh = true;
+                since_refactor = 0;
+            }
         }
         Err(SimplexStop::PivotLimit)
     }
 }
+
+/// Pivots between fresh factorizations of the basis in
+/// [`LpProblem::simplex`].
+pub const REFACTOR_PIVOTS: usize = 32;
