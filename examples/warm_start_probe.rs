@@ -26,8 +26,21 @@ fn main() {
     let prep = prepare(&spec, &grid).expect("prepared");
     let limit: u64 = args.get(2).map_or(grid.count, |s| s.parse().unwrap());
     let h = prep.plant.sample_time;
+    // MSTAR=1: the m* LPs (gamma_limit) instead of the design LPs
+    let limit_lps = std::env::var_os("MSTAR").is_some();
+    let mu: f64 = std::env::var("MU")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1e-8);
+    let pl: usize = std::env::var("PL")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(40);
     let lp_of = |id: u64| -> LpProblem {
-        let p = grid.point(id);
+        let mut p = grid.point(id);
+        if limit_lps {
+            p = Grid::limit_point(p);
+        }
         let e: Vec<_> = p
             .bounds
             .iter()
@@ -41,16 +54,19 @@ fn main() {
     let mut errs = std::collections::BTreeMap::new();
     let mut bases = std::collections::HashMap::new();
     for id in 0..limit.min(grid.count) {
+        if limit_lps && grid.indices(id).last() != Some(&0) {
+            continue;
+        }
         let lp = lp_of(id);
         let cols = lp.used_columns();
-        let Some(ip) = lp.interior_point(1e-9, 1e-8, 80) else {
+        let Some(ip) = lp.interior_point(1e-9, mu, 80) else {
             continue;
         };
         let t = Instant::now();
         let v = lp
             .start_basis(&cols, &ip.x, &ip.z)
             .ok_or(qsweep::core::simplex::SimplexStop::Singular)
-            .and_then(|b| lp.simplex(&cols, b, 4 * cols.len() + 40));
+            .and_then(|b| lp.simplex(&cols, b, 4 * cols.len() + pl));
         polish_t.push(t.elapsed().as_secs_f64() * 1e6);
         match v {
             Ok(v) => {
@@ -87,6 +103,9 @@ fn main() {
     let mut warm_fail = 0;
     let mut werrs = std::collections::BTreeMap::new();
     for id in 0..limit.min(grid.count) {
+        if limit_lps && grid.indices(id).last() != Some(&0) {
+            continue;
+        }
         let Some(parent) = grid.warm_parent(id) else {
             continue;
         };
@@ -96,7 +115,18 @@ fn main() {
         let lp = lp_of(id);
         let cols = lp.used_columns();
         let t = Instant::now();
-        let v = lp.simplex(&cols, b.clone(), 200);
+        if std::env::var("QS_ID")
+            .ok()
+            .and_then(|s| s.parse::<u64>().ok())
+            == Some(id)
+        {
+            unsafe { std::env::set_var("QS_TRACE", "1") };
+        }
+        let v = lp.simplex(&cols, b.clone(), 4 * cols.len() + pl);
+        unsafe { std::env::remove_var("QS_TRACE") };
+        if v.is_err() && std::env::var_os("QS_LIST").is_some() {
+            println!("failed {id} (k = {}, m = {})", cols.len(), lp.n_rows());
+        }
         warm_t.push(t.elapsed().as_secs_f64() * 1e6);
         match v {
             Ok(v) => warm_p.push(v.pivots as f64),

@@ -65,9 +65,10 @@ enum Command {
         /// Compute only the frontier of the [frontier] table, not the grid.
         #[arg(long)]
         frontier_only: bool,
-        /// The designs' LP solver: "fast" (dense interior point, certified;
-        /// clarabel when it gives no certified optimum) or "clarabel" (the
-        /// reference). gamma_limit always uses clarabel.
+        /// The LP solver of the designs and of gamma_limit: "fast" (the
+        /// simplex method from a neighbouring design's optimal basis, else
+        /// a dense interior point; certified; clarabel when it gives no
+        /// certified optimum) or "clarabel" (the reference).
         #[arg(long, default_value = "fast", value_parser = ["fast", "clarabel"])]
         solver: String,
         /// No progress bar and no summary.

@@ -4,7 +4,7 @@
 use toml::{Table, Value};
 
 use crate::core::bounds::{BoundField, BoundSpec};
-use crate::core::design::DesignPoint;
+use crate::core::design::{DesignPoint, PreparedPlant};
 use crate::core::lp::SteadyState;
 use crate::spec::{
     DesignSpec, MAX_SAMPLES, SpecError, SteadyStateMode, quote_key as quote, type_name,
@@ -316,7 +316,7 @@ impl Grid {
                     },
                     t,
                 );
-                need = need.max(p.steady_state.last_sample(h) + 1);
+                need = need.max(PreparedPlant::samples_needed(h, p.steady_state));
             }
         }
         need

@@ -12,7 +12,9 @@ use serde_json::{Value, json};
 
 use super::grid::Grid;
 use super::{RunError, atomic_write, content_hash};
-use crate::core::design::{PreparedPlant, SolvedBy, Solver, WarmStart, solve_design_from, verify};
+use crate::core::design::{
+    PreparedPlant, SolvedBy, Solver, WarmStart, solve_design_from, verify, verify_tail,
+};
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, core_error};
@@ -140,6 +142,58 @@ pub struct StageTimes {
     /// Designs the simplex method solved from their warm-start parent's
     /// basis.
     pub warm: AtomicU64,
+    /// Thread time per design from grid point to CSV row (warm-start basis
+    /// look-up, bound rows, LP, solve, verification, formatting; not
+    /// gamma_limit, which is per bound set).
+    pub per_design: Histogram,
+}
+
+/// A histogram of durations in bins of 1/32 octave (2.2 %) from 1 ns to
+/// 2^40 ns: constant memory however many designs, for run.json's median.
+#[derive(Debug)]
+pub struct Histogram {
+    bins: Vec<AtomicU64>,
+}
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Self {
+            bins: (0..Self::BINS).map(|_| AtomicU64::new(0)).collect(),
+        }
+    }
+}
+
+impl Histogram {
+    const PER_OCTAVE: f64 = 32.0;
+    const BINS: usize = 40 * 32;
+
+    pub fn record(&self, d: std::time::Duration) {
+        let ns = d.as_nanos().max(1) as f64;
+        let bin = ((ns.log2() * Self::PER_OCTAVE) as usize).min(Self::BINS - 1);
+        self.bins[bin].fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// The median in seconds (the geometric centre of its bin), None when
+    /// empty.
+    pub fn median(&self) -> Option<f64> {
+        let counts: Vec<u64> = self
+            .bins
+            .iter()
+            .map(|b| b.load(Ordering::Relaxed))
+            .collect();
+        let total: u64 = counts.iter().sum();
+        if total == 0 {
+            return None;
+        }
+        let mut seen = 0;
+        for (i, c) in counts.iter().enumerate() {
+            seen += c;
+            if 2 * seen >= total {
+                return Some(((i as f64 + 0.5) / Self::PER_OCTAVE).exp2() * 1e-9);
+            }
+        }
+        None
+    }
 }
 
 impl StageTimes {
@@ -203,8 +257,10 @@ pub fn evaluate(
         Ok(mut r) => {
             basis = r.basis.take();
             let t1 = Instant::now();
+            // from the Markov data; a simulation when they stop before 3N
             let v = if r.status == SolveStatus::Solved {
-                verify(prep, &point, &r)
+                verify_tail(prep, &point, &r)
+                    .or_else(|| verify(prep, &point, &r).map(|v| (v.tail_ok, v.controller.order())))
             } else {
                 None
             };
@@ -214,9 +270,9 @@ pub fn evaluate(
                 r.status,
                 r.gamma,
                 r.feasible,
-                v.as_ref().map(|v| v.tail_ok),
+                v.map(|v| v.0),
                 binding.join(";"),
-                v.as_ref().map(|v| v.controller.order()),
+                v.map(|v| v.1),
             )
         }
         Err(crate::core::CoreError::Spec(_)) => (
@@ -311,7 +367,7 @@ enum JobDone {
     Limit(Vec<u64>, Option<f64>),
     /// Rows (None: not done, stopped) and the designs' bases.
     Rows(
-        Vec<(u64, Option<Evaluated>)>,
+        Vec<(u64, Option<(Evaluated, std::time::Duration)>)>,
         std::collections::HashMap<u64, Option<Vec<usize>>>,
     ),
 }
@@ -434,6 +490,7 @@ pub fn run_sweep(
             "solver": cfg.solver.name(),
             "fast_fallbacks": times.fallbacks.load(Ordering::Relaxed),
             "warm_started": times.warm.load(Ordering::Relaxed),
+            "design_median_us": times.per_design.median().map(|s| s * 1e6),
             "stage_seconds": times.to_json(),
         })
     };
@@ -512,6 +569,7 @@ pub fn run_sweep(
                                 rows.push((id, None));
                                 continue;
                             }
+                            let t = Instant::now();
                             let known =
                                 |d: u64| local.get(&d).or_else(|| known_before.get(&d)).cloned();
                             let parent = grid
@@ -523,7 +581,7 @@ pub fn run_sweep(
                                 local.insert(id, e.basis.take());
                             }
                             progress.advance(1);
-                            rows.push((id, Some(e)));
+                            rows.push((id, Some((e, t.elapsed()))));
                         }
                         JobDone::Rows(rows, local)
                     }
@@ -554,12 +612,13 @@ pub fn run_sweep(
         let rows: Vec<Option<(SolveStatus, bool, Vec<u8>)>> = evaluated
             .into_iter()
             .map(|(id, e)| {
-                e.map(|mut e| {
+                e.map(|(mut e, spent)| {
+                    let t = Instant::now();
                     let limit = limits.get(&grid.limit_key(id)).copied().flatten();
                     e.record.push(limit.map(fmt_num).unwrap_or_default());
-                    let t = Instant::now();
                     let line = csv_line(&e.record);
                     StageTimes::add(&times.format, t);
+                    times.per_design.record(spent + t.elapsed());
                     (e.status, e.feasible, line)
                 })
             })

@@ -39,9 +39,10 @@ impl PreparedPlant {
         })
     }
 
-    /// Markov samples a design needs: 0..=last constrained sample.
+    /// Markov samples a design needs: 0..=max(last constrained sample,
+    /// 3N) (the LP, and the tail check of [`verify_tail`]).
     pub fn samples_needed(horizon: usize, mode: SteadyState) -> usize {
-        mode.last_sample(horizon) + 1
+        mode.last_sample(horizon).max(3 * horizon.max(1)) + 1
     }
 }
 
@@ -348,6 +349,60 @@ pub struct Verification {
     /// Every constrained pair stays in the bounds in force at N over
     /// N+1 ..= 3N and at its final value.
     pub tail_ok: bool,
+}
+
+/// What a sweep row reports of [`verify`], from the closed-loop Markov
+/// data instead of a simulation: `(tail_ok, controller_order)`.
+///
+/// The responses beyond the horizon are `step_w(k) + sum_l step_r(k-l) q_l`
+/// (2-11: T11 + T12 Q T21, whose Markov data the LP was built from) on
+/// N+1 ..= 3N, the final values `W(1) + R(1) Q(1)`; `tail_ok` and the
+/// tolerance (1e-6 relative) are exactly [`verify`]'s, the controller
+/// order is the recovered controller's (plant order + m, 2-14). The two
+/// agree on every cell of the shipped grids (tests/run.rs); the
+/// simulation itself (and the poles) stay with `qsweep design`.
+/// O(pairs N m) per design. None when the design is unsolved, or when the
+/// Markov data stops before 3N (the caller simulates).
+pub fn verify_tail(
+    prep: &PreparedPlant,
+    point: &DesignPoint,
+    result: &DesignResult,
+) -> Option<(bool, usize)> {
+    let q = &result.q;
+    let n = point.horizon;
+    if q.is_empty() || prep.markov.len <= 3 * n.max(1) {
+        return None;
+    }
+    let q_sum: f64 = q.iter().sum();
+    let within = |pb: &PairBounds, s: f64| -> bool {
+        pb.at_horizon.iter().all(|b| {
+            let over = match b.side {
+                Side::Upper => s - b.bound,
+                Side::Lower => b.bound - s,
+            };
+            over <= 1e-6 * b.bound.abs().max(1.0)
+        })
+    };
+    let mut ok = true;
+    for pb in &result.expanded {
+        let pm = prep.markov.pair(pb.pair.output, pb.pair.input);
+        let final_value = pm.w_dc + pm.r_dc * q_sum;
+        ok &= final_value.is_finite() && within(pb, final_value);
+        for k in n + 1..=3 * n.max(1) {
+            if !ok {
+                break;
+            }
+            let s: f64 = (0..=k.min(q.len() - 1))
+                .map(|l| pm.step_r[k - l] * q[l])
+                .sum::<f64>()
+                + pm.step_w[k];
+            ok &= within(pb, s);
+        }
+        if !ok {
+            break;
+        }
+    }
+    Some((ok, prep.plant.order() + q.len() - 1))
 }
 
 /// Recovers the controller of a solved design and simulates the closed loop.
