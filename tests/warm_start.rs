@@ -75,10 +75,11 @@ fn the_warm_start_forest_steps_back_along_bound_axes_only() {
 fn shards_partition_the_grid_into_whole_trees() {
     let spec = reordered();
     let grid = Grid::new(&spec, 10_000_000).unwrap();
-    // 3 settle x 1 steady x 2 q x 3 actuator blocks (19 values)
+    // one block of the 3 settle times and of the 4 steady errors, 2 Q
+    // orders, 3 blocks of the 19 actuator limits
     let trees: HashSet<u64> = (0..grid.count).map(|id| grid.warm_tree(id)).collect();
-    assert_eq!(trees.len(), 18);
-    for count in [1u64, 2, 5, 18, 40] {
+    assert_eq!(trees.len(), 6);
+    for count in [1u64, 2, 5, 6, 40] {
         let mut seen = vec![0u32; grid.count as usize];
         let mut owner = std::collections::HashMap::new();
         for index in 1..=count {
