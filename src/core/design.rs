@@ -159,6 +159,14 @@ pub enum SolvedBy {
     Warm,
 }
 
+/// The most LP columns (Q order + 2) for which the fast solver starts from
+/// a neighbour's basis; above, its pivots (O(m k) each, more of them on the
+/// larger, more degenerate LPs) cost more than the interior point. Measured
+/// on the shipped grids (design_lp thread-seconds, one thread; 2.4 s on
+/// the tank without warm starts): no limit 3.5 s (tank), 24: 1.7 s, 16:
+/// 1.9 s; the mass-spring's LPs have at most 21 columns.
+pub const WARM_COLUMNS: usize = 24;
+
 /// How the fast solver starts on a design (clarabel ignores it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WarmStart<'a> {
@@ -255,6 +263,11 @@ pub fn solve_design_from(
     let sol = match solver {
         Solver::Clarabel => lp.solve_to(certified),
         Solver::Fast => {
+            let warm = if n_var > WARM_COLUMNS {
+                WarmStart::Off
+            } else {
+                warm
+            };
             let from = match warm {
                 WarmStart::From(basis) => lp.solve_from_basis(basis, certified),
                 _ => None,

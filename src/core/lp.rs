@@ -628,12 +628,14 @@ impl LpProblem {
     /// Solves the LP by the simplex method from `basis`, the optimal basis
     /// of a neighbouring LP of the same shape (a design one bound step
     /// away: only b and the gamma column differ): often optimal as it is,
-    /// else a few pivots away ([`LpProblem::simplex`], at most 4 k + 40
-    /// pivots). The vertex is certified like any answer
-    /// ([`LpProblem::certify`]: gamma raised by any rounding-level
-    /// violation; its duals are exact). Returns the answer and its optimal
-    /// basis, or None (pivot limit, singular basis, a certificate wider
-    /// than `certified`): the caller solves cold.
+    /// else a few pivots away ([`LpProblem::simplex`]). The vertex is
+    /// certified like any answer ([`LpProblem::certify`]: gamma raised by
+    /// any rounding-level violation; its duals are exact). Returns the
+    /// answer and its optimal basis, or None (pivot limit, singular basis,
+    /// a certificate wider than `certified`): the caller solves cold. At
+    /// most 2 k + 20 pivots: a budget of 4 k + 40 cost the tank grid's
+    /// design LPs 7 % and 29 % more in two comparisons, the mass-spring's
+    /// the same (stalled degenerate pivots, then the cold solve anyway).
     pub fn solve_from_basis(
         &self,
         basis: &[usize],
@@ -644,7 +646,7 @@ impl LpProblem {
             return None;
         }
         let v = self
-            .simplex(&cols, basis.to_vec(), 4 * cols.len() + 40)
+            .simplex(&cols, basis.to_vec(), 2 * cols.len() + 20)
             .ok()?;
         let (xf, lower) = self.certify(&v.x, &v.z)?;
         (certificate_width(xf[self.n_var - 1], lower) <= certified)
