@@ -207,73 +207,42 @@ pub fn compute(
             .collect();
         (idx, v)
     };
-    // Brackets along the Q-order axis (when it is one of the other axes):
-    // the combinations of a line (all else fixed) are searched in waves —
-    // the smallest and largest Q order, then midpoints — each bounded by
-    // its already searched neighbours' frontiers.
-    let q_axis = others.iter().position(|&k| {
-        k != fs.axis
-            && grid.axes[k]
-                .targets
-                .iter()
-                .all(|t| matches!(t, Target::QOrder))
-    });
-    let (q_len, q_order): (usize, Vec<usize>) = match q_axis {
-        Some(k) => {
-            let vals = &grid.axes[others[k]].values;
+    // Brackets from the neighbours along every loosening axis among the
+    // other axes (FRONTIER_AXES: larger values looser, so a frontier index
+    // is non-increasing along each): an axis' sorted positions get levels
+    // (its two ends 0, then midpoints, recursively), and the combinations
+    // are searched in waves of equal level sum, each bounded by the
+    // nearest already searched neighbours on each such axis — a tighter
+    // one's frontier is feasible here, a looser one's minus one is not.
+    let loosening: Vec<usize> = (0..others.len())
+        .filter(|&k| FRONTIER_AXES.contains(&grid.axes[others[k]].name.as_str()))
+        .collect();
+    // per other axis: the sorted position of each value index, and back
+    let sorted: Vec<(Vec<usize>, Vec<usize>)> = others
+        .iter()
+        .map(|&a| {
+            let vals = &grid.axes[a].values;
             let mut ord: Vec<usize> = (0..vals.len()).collect();
-            ord.sort_by(|a, b| vals[*a].total_cmp(&vals[*b]));
-            (vals.len(), ord)
-        }
-        None => (1, vec![0]),
-    };
-    // sorted position of a combination along the Q axis, and the
-    // combination at another position of its line
-    let stride: usize = match q_axis {
-        Some(k) => sizes[k + 1..].iter().product(),
-        None => 1,
-    };
-    let position = |c: usize| -> usize {
-        match q_axis {
-            Some(k) => {
-                let (idx, _) = values_of(c);
-                q_order.iter().position(|&i| i == idx[k]).expect("index")
+            ord.sort_by(|x, y| vals[*x].total_cmp(&vals[*y]));
+            let mut pos = vec![0; vals.len()];
+            for (p, &i) in ord.iter().enumerate() {
+                pos[i] = p;
             }
-            None => 0,
-        }
+            (pos, ord)
+        })
+        .collect();
+    let strides: Vec<usize> = (0..others.len())
+        .map(|k| sizes[k + 1..].iter().product())
+        .collect();
+    let wave_of = |c: usize| -> usize {
+        let (idx, _) = values_of(c);
+        loosening
+            .iter()
+            .map(|&k| bisection_level(sorted[k].0[idx[k]], sizes[k]))
+            .sum()
     };
-    let at_position = |c: usize, p: usize| -> usize {
-        match q_axis {
-            Some(k) => {
-                let (idx, _) = values_of(c);
-                c - idx[k] * stride + q_order[p] * stride
-            }
-            None => c,
-        }
-    };
-    let mut waves: Vec<Vec<usize>> = vec![if q_len > 1 {
-        vec![0, q_len - 1]
-    } else {
-        vec![0]
-    }];
-    let mut intervals = vec![(0usize, q_len.saturating_sub(1))];
-    loop {
-        let mut wave = Vec::new();
-        let mut next = Vec::new();
-        for (a, b) in intervals {
-            if b > a + 1 {
-                let m = (a + b) / 2;
-                wave.push(m);
-                next.push((a, m));
-                next.push((m, b));
-            }
-        }
-        if wave.is_empty() {
-            break;
-        }
-        waves.push(wave);
-        intervals = next;
-    }
+    let waves: Vec<usize> = (0..combos).map(wave_of).collect();
+    let last_wave = waves.iter().copied().max().unwrap_or(0);
     let ctx = SearchContext {
         prep,
         grid,
@@ -283,24 +252,29 @@ pub fn compute(
         solver,
     };
     let mut done: Vec<Option<FrontierRow>> = vec![None; combos];
-    for wave in waves {
-        let todo: Vec<usize> = (0..combos)
-            .filter(|&c| wave.contains(&position(c)))
-            .collect();
+    for wave in 0..=last_wave {
+        let todo: Vec<usize> = (0..combos).filter(|&c| waves[c] == wave).collect();
         let found: Vec<(usize, FrontierRow)> = pool.install(|| {
             todo.par_iter()
                 .map(|&c| {
-                    let p = position(c);
+                    let (idx, v) = values_of(c);
                     let mut hints = Hints::default();
-                    // nearest searched neighbours: smaller Q (tighter) below,
-                    // larger Q (looser) above
-                    if let Some(t) = (0..p).rev().find_map(|q| done[at_position(c, q)].as_ref()) {
-                        hints.feasible_at = t.frontier_index;
+                    for &k in &loosening {
+                        let p = sorted[k].0[idx[k]];
+                        let at = |q: usize| c - idx[k] * strides[k] + sorted[k].1[q] * strides[k];
+                        // the nearest searched tighter and looser neighbours
+                        if let Some(t) = (0..p).rev().find_map(|q| done[at(q)].as_ref())
+                            && let Some(f) = t.frontier_index
+                        {
+                            hints.feasible_at = Some(hints.feasible_at.map_or(f, |h| h.min(f)));
+                        }
+                        if let Some(l) = (p + 1..sizes[k]).find_map(|q| done[at(q)].as_ref())
+                            && let Some(i) = l.frontier_index.and_then(|f| f.checked_sub(1))
+                        {
+                            hints.infeasible_at =
+                                Some(hints.infeasible_at.map_or(i, |h| h.max(i)));
+                        }
                     }
-                    if let Some(l) = (p + 1..q_len).find_map(|q| done[at_position(c, q)].as_ref()) {
-                        hints.infeasible_at = l.frontier_index.and_then(|f| f.checked_sub(1));
-                    }
-                    let (_, v) = values_of(c);
                     (c, search(&ctx, v, hints))
                 })
                 .collect()
@@ -312,6 +286,28 @@ pub fn compute(
     let mut rows: Vec<FrontierRow> = done.into_iter().map(|r| r.expect("searched")).collect();
     let limit_lps = limit_frontier(prep, grid, fs, &others, &mut rows, &pool, solver);
     (rows, limit_lps)
+}
+
+/// The wave of sorted position `p` of `n` in [`compute`]'s bisection
+/// order: 0 for the two ends, then 1 for the midpoint, 2 for the
+/// midpoints of the two halves, and so on.
+fn bisection_level(p: usize, n: usize) -> usize {
+    if n <= 2 || p == 0 || p == n - 1 {
+        return 0;
+    }
+    let (mut a, mut b, mut level) = (0, n - 1, 1);
+    loop {
+        let m = (a + b) / 2;
+        if p == m {
+            return level;
+        }
+        if p < m {
+            b = m;
+        } else {
+            a = m;
+        }
+        level += 1;
+    }
 }
 
 /// The m* LPs of a frontier, after every row's search: each row's
@@ -536,16 +532,15 @@ fn limit_search(
     (Some(value_of(hi)), lps)
 }
 
-/// What the neighbours of a combination along the Q-order axis already
-/// say about it (gamma is non-increasing in the Q order, so a frontier
-/// index is non-increasing too).
+/// What the neighbours of a combination along the loosening axes already
+/// say about it (feasibility is monotone along each, so a frontier index
+/// is non-increasing too).
 #[derive(Debug, Clone, Copy, Default)]
 struct Hints {
-    /// Feasible here: the frontier index of a combination with a smaller Q
-    /// order.
+    /// Feasible here: the smallest frontier index of a tighter neighbour.
     feasible_at: Option<i64>,
-    /// Infeasible here: one below the frontier index of a combination with
-    /// a larger Q order.
+    /// Infeasible here: one below the largest frontier index of a looser
+    /// neighbour.
     infeasible_at: Option<i64>,
 }
 
