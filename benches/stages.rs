@@ -11,8 +11,10 @@ use std::path::Path;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
 use qsweep::batch::grid::Grid;
-use qsweep::batch::runner::{StageTimes, evaluate, gamma_limit, prepare};
-use qsweep::core::design::{PreparedPlant, Solver, WarmStart, solve_design, verify};
+use qsweep::batch::runner::{StageTimes, basis_of, evaluate, gamma_limit, prepare, warm_start};
+use qsweep::core::design::{
+    PreparedPlant, Solver, WarmStart, solve_design, solve_design_from, verify, verify_tail,
+};
 use qsweep::core::lp::LpProblem;
 use qsweep::core::plant::{GeneralizedPlant, MassSpringParameters, Plant};
 use qsweep::core::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
@@ -136,6 +138,42 @@ fn per_design_stages(c: &mut Criterion) {
             b.iter(|| {
                 for (p, r) in points.iter().zip(&results) {
                     black_box(verify(&prep, p, r));
+                }
+            })
+        });
+        g.bench_function("tail_from_markov_32_designs", |b| {
+            b.iter(|| {
+                for (p, r) in points.iter().zip(&results) {
+                    black_box(verify_tail(&prep, p, r));
+                }
+            })
+        });
+        g.finish();
+        // one design solved as a run solves it: from its warm-start
+        // parent's optimal basis (found as the run finds it), against cold
+        let parents: Vec<Option<Vec<usize>>> = ids
+            .iter()
+            .map(|id| {
+                grid.warm_parent(*id)
+                    .and_then(|p| basis_of(&prep, &grid, p, Solver::Fast, &|_| None))
+            })
+            .collect();
+        let mut g = c.benchmark_group(format!("design_lp/{name}"));
+        g.sample_size(10);
+        g.bench_function("warm_from_parent_32_designs", |b| {
+            b.iter(|| {
+                for (p, basis) in points.iter().zip(&parents) {
+                    let warm = warm_start(Solver::Fast, basis.as_deref());
+                    black_box(solve_design_from(&prep, p, 1e-8, Solver::Fast, warm).unwrap());
+                }
+            })
+        });
+        g.bench_function("cold_32_designs", |b| {
+            b.iter(|| {
+                for p in &points {
+                    black_box(
+                        solve_design_from(&prep, p, 1e-8, Solver::Fast, WarmStart::Off).unwrap(),
+                    );
                 }
             })
         });

@@ -227,6 +227,19 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
         let meta: serde_json::Value = serde_json::from_slice(&read(&two.join("run.json"))).unwrap();
         assert_eq!(meta["complete"], true);
         assert_eq!(meta["finished"], meta["designs"]);
+        // the frontier's design LPs against the grid's (an LP count, not a
+        // timing: deterministic); the tank's settle axis is resolved to
+        // every sample (39), finer than its grid (20 values)
+        let f = &meta["frontier"];
+        assert_eq!(
+            f["lp_ratio"].as_f64().unwrap(),
+            f["lps"].as_f64().unwrap() / f["grid_lps"].as_f64().unwrap()
+        );
+        let most = if name == "mass_spring" { 0.15 } else { 0.17 };
+        assert!(f["lp_ratio"].as_f64().unwrap() <= most, "{name}: {f}");
+        // the warm starts are used, and the per-design median is reported
+        assert!(meta["warm_started"].as_u64().unwrap() * 2 > meta["designs"].as_u64().unwrap());
+        assert!(meta["design_median_us"].as_f64().unwrap() > 0.0);
     }
 }
 

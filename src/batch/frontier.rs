@@ -271,8 +271,7 @@ pub fn compute(
                         if let Some(l) = (p + 1..sizes[k]).find_map(|q| done[at(q)].as_ref())
                             && let Some(i) = l.frontier_index.and_then(|f| f.checked_sub(1))
                         {
-                            hints.infeasible_at =
-                                Some(hints.infeasible_at.map_or(i, |h| h.max(i)));
+                            hints.infeasible_at = Some(hints.infeasible_at.map_or(i, |h| h.max(i)));
                         }
                     }
                     (c, search(&ctx, v, hints))
