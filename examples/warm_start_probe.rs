@@ -6,6 +6,13 @@
 //! first round), then the polish from its active rows (pivots, time), and
 //! the simplex started from the optimal basis of the design before it in
 //! the grid's warm-start tree (pivots, time).
+//!
+//! `MSTAR=1`: the m* LPs (gamma_limit) instead; `MU`, `PL`: the early
+//! stop and the pivot allowance (4 k + PL). `IPMWARM=DELTA` (with
+//! `MSTAR=1`): the m* interior point started from the parent's final
+//! iterate, slacks and duals raised to DELTA times their mean, against a
+//! cold start (measured on the mass-spring: 18.2 -> 15.0 iterations at
+//! DELTA 0.1, 14.8 at 0.01, 16.8 at 0.001: not worth chaining the m* LPs).
 
 use std::path::Path;
 use std::time::Instant;
@@ -48,6 +55,47 @@ fn main() {
             .collect();
         LpProblem::assemble(&prep.markov, &e, p.q_order, p.horizon, p.steady_state).unwrap()
     };
+    if let Some(delta) = std::env::var("IPMWARM").ok().and_then(|s| s.parse::<f64>().ok()) {
+        let mut states = std::collections::HashMap::new();
+        let (mut cold_it, mut warm_it, mut cold_t, mut warm_t, mut n, mut bad) = (0u32, 0u32, 0.0, 0.0, 0, 0);
+        for id in 0..limit.min(grid.count) {
+            if grid.indices(id).last() != Some(&0) {
+                continue;
+            }
+            let lp = lp_of(id);
+            let t = Instant::now();
+            let cold = lp.interior_point(1e-9, 1e-12, 200);
+            let tc = t.elapsed().as_secs_f64();
+            let Some(cold) = cold else { continue };
+            if let Some(st) = grid.warm_parent(id).and_then(|p| states.get(&p)) {
+                let st: &qsweep::core::ipm::IpmState = st;
+                let mut st = st.clone();
+                let ms = st.s.iter().sum::<f64>() / st.s.len() as f64;
+                let mz = st.z.iter().sum::<f64>() / st.z.len() as f64;
+                st.s.iter_mut().for_each(|v| *v = v.max(delta * ms));
+                st.z.iter_mut().for_each(|v| *v = v.max(delta * mz));
+                let t = Instant::now();
+                let warm = lp.interior_point_from(1e-9, 1e-12, 200, Some(&st));
+                let tw = t.elapsed().as_secs_f64();
+                match warm {
+                    Some(w) if w.converged || true => {
+                        let gap = (w.x[w.x.len() - 1] - cold.x[cold.x.len() - 1]).abs();
+                        if gap > 1e-6 { bad += 1; }
+                        n += 1;
+                        cold_it += cold.iterations;
+                        warm_it += w.iterations;
+                        cold_t += tc;
+                        warm_t += tw;
+                    }
+                    _ => bad += 1,
+                }
+            }
+            states.insert(id, cold.state.clone());
+        }
+        println!("m* IPM: {n} warm starts ({bad} off), iterations cold {} warm {}, time cold {:.1} ms warm {:.1} ms (means)",
+            cold_it as f64 / n as f64, warm_it as f64 / n as f64, cold_t / n as f64 * 1e3, warm_t / n as f64 * 1e3);
+        return;
+    }
     let mut polish_t = Vec::new();
     let mut polish_p = Vec::new();
     let mut polish_fail = 0;
@@ -161,3 +209,4 @@ fn main() {
     }
     println!("warm pivots 0,1,2-3,4-7,8-15,16-31,32-63,64+: {hist:?}");
 }
+
