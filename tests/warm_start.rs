@@ -139,7 +139,8 @@ fn warm_starts_reach_the_reference_optimum() {
 
 /// The row's tail_ok and controller order from the Markov data equal
 /// those of the recovered controller's simulation on every cell of both
-/// shipped grids.
+/// shipped grids, for the Q the run reports (each design solved as the
+/// run solves it: from its warm-start parent's basis).
 #[test]
 fn verification_from_markov_data_matches_the_simulation() {
     for name in ["mass_spring", "double_tank"] {
@@ -147,9 +148,13 @@ fn verification_from_markov_data_matches_the_simulation() {
         let grid = Grid::new(&spec, 10_000_000).unwrap();
         let prep = prepare(&spec, &grid).unwrap();
         let (mut ok, mut not_ok) = (0, 0);
+        let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> = Default::default();
         for id in 0..grid.count {
             let point = grid.point(id);
-            let r = solve_design_with(&prep, &point, 1e-8, Solver::Fast).unwrap();
+            let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
+            let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
+            let mut r = solve_design_from(&prep, &point, 1e-8, Solver::Fast, start).unwrap();
+            bases.insert(id, r.basis.take());
             assert_eq!(r.status, SolveStatus::Solved);
             let light = verify_tail(&prep, &point, &r).expect("Markov data to 3N");
             let full = verify(&prep, &point, &r).unwrap();
