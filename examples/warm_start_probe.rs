@@ -55,9 +55,13 @@ fn main() {
             .collect();
         LpProblem::assemble(&prep.markov, &e, p.q_order, p.horizon, p.steady_state).unwrap()
     };
-    if let Some(delta) = std::env::var("IPMWARM").ok().and_then(|s| s.parse::<f64>().ok()) {
+    if let Some(delta) = std::env::var("IPMWARM")
+        .ok()
+        .and_then(|s| s.parse::<f64>().ok())
+    {
         let mut states = std::collections::HashMap::new();
-        let (mut cold_it, mut warm_it, mut cold_t, mut warm_t, mut n, mut bad) = (0u32, 0u32, 0.0, 0.0, 0, 0);
+        let (mut cold_it, mut warm_it, mut cold_t, mut warm_t, mut n, mut bad) =
+            (0u32, 0u32, 0.0, 0.0, 0, 0);
         for id in 0..limit.min(grid.count) {
             if grid.indices(id).last() != Some(&0) {
                 continue;
@@ -78,22 +82,29 @@ fn main() {
                 let warm = lp.interior_point_from(1e-9, 1e-12, 200, Some(&st));
                 let tw = t.elapsed().as_secs_f64();
                 match warm {
-                    Some(w) if w.converged || true => {
+                    Some(w) => {
                         let gap = (w.x[w.x.len() - 1] - cold.x[cold.x.len() - 1]).abs();
-                        if gap > 1e-6 { bad += 1; }
+                        if gap > 1e-6 {
+                            bad += 1;
+                        }
                         n += 1;
                         cold_it += cold.iterations;
                         warm_it += w.iterations;
                         cold_t += tc;
                         warm_t += tw;
                     }
-                    _ => bad += 1,
+                    None => bad += 1,
                 }
             }
             states.insert(id, cold.state.clone());
         }
-        println!("m* IPM: {n} warm starts ({bad} off), iterations cold {} warm {}, time cold {:.1} ms warm {:.1} ms (means)",
-            cold_it as f64 / n as f64, warm_it as f64 / n as f64, cold_t / n as f64 * 1e3, warm_t / n as f64 * 1e3);
+        println!(
+            "m* IPM: {n} warm starts ({bad} off), iterations cold {} warm {}, time cold {:.1} ms warm {:.1} ms (means)",
+            cold_it as f64 / n as f64,
+            warm_it as f64 / n as f64,
+            cold_t / n as f64 * 1e3,
+            warm_t / n as f64 * 1e3
+        );
         return;
     }
     let mut polish_t = Vec::new();
@@ -209,4 +220,3 @@ fn main() {
     }
     println!("warm pivots 0,1,2-3,4-7,8-15,16-31,32-63,64+: {hist:?}");
 }
-
