@@ -182,7 +182,7 @@ impl Grid {
             spec.bounds.len(),
             self.samples_needed() - 1
         );
-        s += "  per design: bound rows, one LP (--solver), controller recovery and a simulation to 3N\n";
+        s += "  per design: bound rows, one LP (--solver; from a neighbour's basis where it can), the tail check\n";
         s += "  per distinct bound set: one LP at the Q order m* (gamma_limit)\n";
         s
     }

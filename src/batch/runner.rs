@@ -128,9 +128,12 @@ pub fn gamma_limit(prep: &PreparedPlant, grid: &Grid, id: u64, solver: Solver) -
 /// run.json's `stage_seconds`.
 #[derive(Debug, Default)]
 pub struct StageTimes {
-    /// Bound rows, LP assembly and solve (incl. certificate and polish).
+    /// Bound rows, LP assembly and solve (incl. certificate and polish),
+    /// and the re-solves of warm-start ancestors whose basis a run does not
+    /// have (after a resume).
     pub design_lp: AtomicU64,
-    /// Controller recovery, simulation to 3N, poles, tail check.
+    /// The tail check (from the Markov data, [`verify_tail`]; a simulation
+    /// where they stop before 3N).
     pub verification: AtomicU64,
     /// The m* LPs of the gamma_limit column.
     pub gamma_limit: AtomicU64,
@@ -575,6 +578,7 @@ pub fn run_sweep(
                             let parent = grid
                                 .warm_parent(id)
                                 .and_then(|p| basis_of(prep, grid, p, cfg.solver, &known));
+                            StageTimes::add(&times.design_lp, t);
                             let warm = warm_start(cfg.solver, parent.as_deref());
                             let mut e = evaluate(prep, grid, &names, id, &times, cfg.solver, warm);
                             if cfg.solver == Solver::Fast {
