@@ -227,6 +227,48 @@ impl LpProblem {
 /// first k - 1 columns) of a row-major m x k matrix whose last column is
 /// gamma's: a sample-k row involves q_0..q_min(k,m) only, so at m = m* the
 /// rows form a lower-triangular band.
+/// Rows per pass of [`weighted_gram`]'s update. Measured
+/// (`cargo test --release --lib gram_timing -- --ignored --nocapture`,
+/// medians of 31, two runs each): a 1043 x 152 band (the tank's m* LP)
+/// 1209/1416 us one row at a time, 744/721 us four at a time, 1334/732 us
+/// eight, 723/754 us six; 708 x 62 (the mass-spring's) 251/264, 150/150,
+/// 317/250, 146/237 us.
+const GRAM_ROWS: usize = 4;
+
+/// `upper += sum over the R rows of w_i a_i a_i'` on the upper triangle
+/// (row-major k x k), over the widest band of the R rows and the gamma
+/// column.
+#[inline(always)]
+fn accumulate<const R: usize>(
+    upper: &mut [f64],
+    a: &[f64],
+    k: usize,
+    ext: &[usize],
+    rows: &[usize; R],
+    w: &impl Fn(usize) -> f64,
+) {
+    let g = k - 1;
+    let r: [&[f64]; R] = std::array::from_fn(|j| &a[rows[j] * k..(rows[j] + 1) * k]);
+    let wi: [f64; R] = std::array::from_fn(|j| w(rows[j]));
+    let e = rows.iter().map(|&i| ext[i]).max().unwrap_or(0);
+    for p in 0..e {
+        let wp: [f64; R] = std::array::from_fn(|j| wi[j] * r[j][p]);
+        if wp.iter().all(|v| *v == 0.0) {
+            continue;
+        }
+        let tails: [&[f64]; R] = std::array::from_fn(|j| &r[j][p..e]);
+        for (c, d) in upper[p * k + p..p * k + e].iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for j in 0..R {
+                acc += wp[j] * tails[j][c];
+            }
+            *d += acc;
+        }
+        upper[p * k + g] += (0..R).map(|j| wp[j] * r[j][g]).sum::<f64>();
+    }
+    upper[g * k + g] += (0..R).map(|j| wi[j] * r[j][g] * r[j][g]).sum::<f64>();
+}
+
 pub(crate) fn band_ends(a: &[f64], k: usize) -> Vec<usize> {
     a.chunks_exact(k)
         .map(|r| {
@@ -249,25 +291,19 @@ pub(crate) fn weighted_gram(
     ext: &[usize],
     w: impl Fn(usize) -> f64,
 ) -> DMatrix<f64> {
-    let g = k - 1;
     let mut upper = vec![0.0; k * k];
-    for (i, r) in a.chunks_exact(k).enumerate() {
-        let wi = w(i);
-        if wi == 0.0 {
-            continue;
-        }
-        let e = ext[i];
-        for p in 0..e {
-            let wp = wi * r[p];
-            if wp == 0.0 {
-                continue;
-            }
-            for (d, rq) in upper[p * k + p..p * k + e].iter_mut().zip(&r[p..e]) {
-                *d += wp * rq;
-            }
-            upper[p * k + g] += wp * r[g];
-        }
-        upper[g * k + g] += wi * r[g] * r[g];
+    // rows GRAM_ROWS at a time (each entry of the triangle read and
+    // written once per GRAM_ROWS rows, not per row: the one-row update is
+    // memory-bound), over the widest band among them (the others' entries
+    // there are zeros), then the rest one by one
+    let rows: Vec<usize> = (0..ext.len()).filter(|&i| w(i) != 0.0).collect();
+    let mut groups = rows.chunks_exact(GRAM_ROWS);
+    for group in groups.by_ref() {
+        let group: &[usize; GRAM_ROWS] = group.try_into().expect("chunk size");
+        accumulate(&mut upper, a, k, ext, group, &w);
+    }
+    for &i in groups.remainder() {
+        accumulate(&mut upper, a, k, ext, &[i], &w);
     }
     let mut nm = DMatrix::<f64>::from_fn(k, k, |p, q| {
         if p <= q {
@@ -281,4 +317,73 @@ pub(crate) fn weighted_gram(
         nm[(p, p)] += 1e-15 * tr / k as f64;
     }
     nm
+}
+
+#[cfg(test)]
+mod gram_tests {
+    use super::*;
+
+    /// A banded matrix like an m* LP's: row i reaches column i / 7.
+    fn banded(m: usize, k: usize) -> (Vec<f64>, Vec<usize>) {
+        let mut a = vec![0.0; m * k];
+        let mut state = 12345u64;
+        let mut rnd = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for i in 0..m {
+            let e = (i / 7 + 1).min(k - 1);
+            for j in 0..e {
+                a[i * k + j] = rnd();
+            }
+            a[i * k + k - 1] = -rnd().abs() - 0.1;
+        }
+        let ext = band_ends(&a, k);
+        (a, ext)
+    }
+
+    /// The blocked update against the plain sum over rows of w_i a_i a_i'.
+    #[test]
+    fn gram_equals_the_sum_of_weighted_outer_products() {
+        for (m, k) in [(1043, 152), (61, 9), (5, 3)] {
+            let (a, ext) = banded(m, k);
+            let w = |i: usize| {
+                if i % 11 == 3 {
+                    0.0
+                } else {
+                    0.5 + (i % 13) as f64
+                }
+            };
+            let g = weighted_gram(&a, k, &ext, w);
+            let mut want = DMatrix::<f64>::zeros(k, k);
+            for i in 0..m {
+                let r = DVector::from_column_slice(&a[i * k..(i + 1) * k]);
+                want += w(i) * &r * r.transpose();
+            }
+            let scale = want.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            let diff = (&want - &g).iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            assert!(diff <= 1e-12 * scale, "{m} x {k}: {diff} vs {scale}");
+            assert_eq!(g, g.transpose());
+        }
+    }
+
+    #[test]
+    #[ignore = "timing probe: cargo test --release --lib gram_timing -- --ignored --nocapture"]
+    fn gram_timing() {
+        for (m, k) in [(1043, 152), (708, 62), (300, 12)] {
+            let (a, ext) = banded(m, k);
+            let w = |i: usize| 0.5 + (i % 13) as f64;
+            let mut t: Vec<f64> = (0..31)
+                .map(|_| {
+                    let s = std::time::Instant::now();
+                    std::hint::black_box(weighted_gram(&a, k, &ext, w));
+                    s.elapsed().as_secs_f64() * 1e6
+                })
+                .collect();
+            t.sort_by(f64::total_cmp);
+            println!("{m} x {k}: median {:.1} us", t[15]);
+        }
+    }
 }
