@@ -227,6 +227,17 @@ impl LpProblem {
 /// first k - 1 columns) of a row-major m x k matrix whose last column is
 /// gamma's: a sample-k row involves q_0..q_min(k,m) only, so at m = m* the
 /// rows form a lower-triangular band.
+pub(crate) fn band_ends(a: &[f64], k: usize) -> Vec<usize> {
+    a.chunks_exact(k)
+        .map(|r| {
+            r[..k - 1]
+                .iter()
+                .rposition(|v| *v != 0.0)
+                .map_or(0, |j| j + 1)
+        })
+        .collect()
+}
+
 /// Rows per pass of [`weighted_gram`]'s update. Measured
 /// (`cargo test --release --lib gram_timing -- --ignored --nocapture`,
 /// medians of 31, two runs each): a 1043 x 152 band (the tank's m* LP)
@@ -267,17 +278,6 @@ fn accumulate<const R: usize>(
         upper[p * k + g] += (0..R).map(|j| wp[j] * r[j][g]).sum::<f64>();
     }
     upper[g * k + g] += (0..R).map(|j| wi[j] * r[j][g] * r[j][g]).sum::<f64>();
-}
-
-pub(crate) fn band_ends(a: &[f64], k: usize) -> Vec<usize> {
-    a.chunks_exact(k)
-        .map(|r| {
-            r[..k - 1]
-                .iter()
-                .rposition(|v| *v != 0.0)
-                .map_or(0, |j| j + 1)
-        })
-        .collect()
 }
 
 /// `A' W A` for a row-major m x k matrix A (last column gamma's, row i's q
