@@ -282,8 +282,8 @@ fn accumulate<const R: usize>(
 
 /// `A' W A` for a row-major m x k matrix A (last column gamma's, row i's q
 /// entries ending at `ext[i]`, see [`band_ends`]) and row weights w(i):
-/// the upper triangle accumulated row by row over each band (m k^2 / 2
-/// multiply-adds at most), mirrored, plus 1e-15 of the mean diagonal on the
+/// the upper triangle accumulated [`GRAM_ROWS`] rows at a time over their
+/// widest band (m k^2 / 2 multiply-adds at most), mirrored, plus 1e-15 of the mean diagonal on the
 /// diagonal so that Cholesky succeeds on a column no weighted row involves.
 pub(crate) fn weighted_gram(
     a: &[f64],
