@@ -547,10 +547,14 @@ pub fn run_sweep(
             });
             trees[slot].1.push(id);
         }
-        let jobs: Vec<Job> = keys
+        // the longest jobs first, so that the pass does not end with one
+        // thread on a long job: the trees (a chain of designs each, cold
+        // above WARM_COLUMNS), largest first, then the m* LPs
+        trees.sort_by_key(|(t, ids)| (std::cmp::Reverse(ids.len()), *t));
+        let jobs: Vec<Job> = trees
             .iter()
-            .map(|(k, id)| Job::Limit(k, *id))
-            .chain(trees.iter().map(|(_, ids)| Job::Tree(ids)))
+            .map(|(_, ids)| Job::Tree(ids))
+            .chain(keys.iter().map(|(k, id)| Job::Limit(k, *id)))
             .collect();
         let known_before = &bases;
         let done_jobs: Vec<JobDone> = pool.install(|| {
