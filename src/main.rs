@@ -455,6 +455,8 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                     "lps": f.lps,
                     "grid_lps": f.grid_lps,
                     "lp_ratio": f.lps as f64 / f.grid_lps.max(1) as f64,
+                    "resolved_grid_lps": f.resolved_grid_lps,
+                    "lp_ratio_resolved": f.lps as f64 / f.resolved_grid_lps.max(1) as f64,
                     "limit_lps": f.limit_lps,
                     "wall_time_s": f.wall_seconds,
                 });

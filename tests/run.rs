@@ -237,6 +237,17 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
         );
         let most = if name == "mass_spring" { 0.15 } else { 0.17 };
         assert!(f["lp_ratio"].as_f64().unwrap() <= most, "{name}: {f}");
+        // against a full grid at the frontier's resolution (every settle
+        // sample: the mass-spring lists every one, the tank every other)
+        let candidates = if name == "mass_spring" { 14 } else { 39 };
+        assert_eq!(
+            f["resolved_grid_lps"].as_u64().unwrap(),
+            f["combinations"].as_u64().unwrap() * candidates
+        );
+        assert!(
+            f["lp_ratio_resolved"].as_f64().unwrap() <= 0.15,
+            "{name}: {f}"
+        );
         // the warm starts are used, and the per-design median is reported
         assert!(meta["warm_started"].as_u64().unwrap() * 2 > meta["designs"].as_u64().unwrap());
         assert!(meta["design_median_us"].as_f64().unwrap() > 0.0);

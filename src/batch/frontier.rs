@@ -729,9 +729,14 @@ pub struct FrontierSummary {
     pub csv: std::path::PathBuf,
     pub rows: usize,
     pub lps: u64,
-    /// LPs of the full grid the frontier replaces (combinations × values
-    /// of the pushed axis).
+    /// LPs of the full grid the frontier replaces (combinations × listed
+    /// values of the pushed axis).
     pub grid_lps: u64,
+    /// LPs of a full grid at the frontier's own resolution (combinations ×
+    /// candidate values: every settle sample, every integer, or the
+    /// tolerance's steps between the axis' ends), which is what the
+    /// frontier's answer is exact to.
+    pub resolved_grid_lps: u64,
     /// LPs at m* solved: every row's gamma_limit (each distinct bound set
     /// once) and the limit frontier's search (`limit_value`).
     pub limit_lps: u64,
@@ -784,6 +789,7 @@ pub fn run_frontier(
         rows: rows.len(),
         lps,
         grid_lps: combos * grid.axes[fs.axis].values.len() as u64,
+        resolved_grid_lps: combos * candidates(fs).0.max(0) as u64,
         limit_lps,
         counts,
         wall_seconds: started.elapsed().as_secs_f64(),
