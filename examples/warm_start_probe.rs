@@ -174,18 +174,7 @@ fn main() {
         let lp = lp_of(id);
         let cols = lp.used_columns();
         let t = Instant::now();
-        if std::env::var("QS_ID")
-            .ok()
-            .and_then(|s| s.parse::<u64>().ok())
-            == Some(id)
-        {
-            unsafe { std::env::set_var("QS_TRACE", "1") };
-        }
         let v = lp.simplex(&cols, b.clone(), 4 * cols.len() + pl);
-        unsafe { std::env::remove_var("QS_TRACE") };
-        if v.is_err() && std::env::var_os("QS_LIST").is_some() {
-            println!("failed {id} (k = {}, m = {})", cols.len(), lp.n_rows());
-        }
         warm_t.push(t.elapsed().as_secs_f64() * 1e6);
         match v {
             Ok(v) => warm_p.push(v.pivots as f64),

@@ -328,17 +328,6 @@ impl LpProblem {
                 }
                 (Some(_), Some(_)) => unreachable!("shifted above"),
             };
-            if std::env::var_os("QS_TRACE").is_some() {
-                eprintln!(
-                    "pivot {pivots}: leave {} enter {entering} dual={} shifted={} gamma={:.12e} zb_min={:.3e} viol={:?}",
-                    basis[leaving],
-                    enter.is_some(),
-                    shifted.is_some(),
-                    xv[g],
-                    zb.iter().cloned().fold(f64::INFINITY, f64::min),
-                    enter.map(|e| e.1)
-                );
-            }
             if pivots as usize >= max_pivots {
                 return Err(SimplexStop::PivotLimit);
             }
