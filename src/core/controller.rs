@@ -259,7 +259,7 @@ mod tests {
                 for j in 0..NW {
                     let pm = md.pair(i, j);
                     for k in 0..len {
-                        let pred: f64 = (0..=k.min(q.len() - 1)).map(|l| pm.step_r[k - l] * q[l]).sum::<f64>() + pm.step_w[k];
+                        let pred = pm.step_response(&q, k);
                         let err = (sim[j][k][i] - pred).abs();
                         prop_assert!(err < 1e-8 * (1.0 + pred.abs()), "pair ({i},{j}) k {k}: {err}");
                     }

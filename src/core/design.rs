@@ -364,15 +364,27 @@ pub struct Verification {
     pub tail_ok: bool,
 }
 
+/// Whether the response value `s` keeps a pair's bounds in force at N,
+/// to 1e-6 relative (the tail check of [`verify`] and [`verify_tail`]).
+pub fn within_at_horizon(pb: &PairBounds, s: f64) -> bool {
+    pb.at_horizon.iter().all(|b| {
+        let over = match b.side {
+            Side::Upper => s - b.bound,
+            Side::Lower => b.bound - s,
+        };
+        over <= 1e-6 * b.bound.abs().max(1.0)
+    })
+}
+
 /// What a sweep row reports of [`verify`], from the closed-loop Markov
 /// data instead of a simulation: `(tail_ok, controller_order)`.
 ///
 /// The responses beyond the horizon are `step_w(k) + sum_l step_r(k-l) q_l`
 /// (2-11: T11 + T12 Q T21, whose Markov data the LP was built from) on
 /// N+1 ..= 3N, the final values `W(1) + R(1) Q(1)`; `tail_ok` and the
-/// tolerance (1e-6 relative) are exactly [`verify`]'s, the controller
+/// tolerance ([`within_at_horizon`]) are [`verify`]'s, the controller
 /// order is the recovered controller's (plant order + m, 2-14). The two
-/// agree on every cell of the shipped grids (tests/run.rs); the
+/// agree on every cell of the shipped grids (tests/warm_start.rs); the
 /// simulation itself (and the poles) stay with `qsweep design`.
 /// O(pairs N m) per design. None when the design is unsolved, or when the
 /// Markov data stops before 3N (the caller simulates).
@@ -386,35 +398,13 @@ pub fn verify_tail(
     if q.is_empty() || prep.markov.len <= 3 * n.max(1) {
         return None;
     }
-    let q_sum: f64 = q.iter().sum();
-    let within = |pb: &PairBounds, s: f64| -> bool {
-        pb.at_horizon.iter().all(|b| {
-            let over = match b.side {
-                Side::Upper => s - b.bound,
-                Side::Lower => b.bound - s,
-            };
-            over <= 1e-6 * b.bound.abs().max(1.0)
-        })
-    };
-    let mut ok = true;
-    for pb in &result.expanded {
+    let ok = result.expanded.iter().all(|pb| {
         let pm = prep.markov.pair(pb.pair.output, pb.pair.input);
-        let final_value = pm.w_dc + pm.r_dc * q_sum;
-        ok &= final_value.is_finite() && within(pb, final_value);
-        for k in n + 1..=3 * n.max(1) {
-            if !ok {
-                break;
-            }
-            let s: f64 = (0..=k.min(q.len() - 1))
-                .map(|l| pm.step_r[k - l] * q[l])
-                .sum::<f64>()
-                + pm.step_w[k];
-            ok &= within(pb, s);
-        }
-        if !ok {
-            break;
-        }
-    }
+        let final_value = pm.final_value(q);
+        final_value.is_finite()
+            && within_at_horizon(pb, final_value)
+            && (n + 1..=3 * n.max(1)).all(|k| within_at_horizon(pb, pm.step_response(q, k)))
+    });
     Some((ok, prep.plant.order() + q.len() - 1))
 }
 
@@ -440,11 +430,7 @@ pub fn verify(
         for j in 0..NW {
             let pm = prep.markov.pair(i, j);
             for k in 0..=last.min(prep.markov.len - 1) {
-                let pred: f64 = (0..=k.min(q.len() - 1))
-                    .map(|l| pm.step_r[k - l] * q[l])
-                    .sum::<f64>()
-                    + pm.step_w[k];
-                max_err = max_err.max((sim[j][k][i] - pred).abs());
+                max_err = max_err.max((sim[j][k][i] - pm.step_response(q, k)).abs());
             }
         }
     }
@@ -467,15 +453,7 @@ pub fn verify(
                 })
                 .fold(0.0, f64::max)
         };
-        let tol = |s: f64| -> bool {
-            pb.at_horizon.iter().all(|b| {
-                let over = match b.side {
-                    Side::Upper => s - b.bound,
-                    Side::Lower => b.bound - s,
-                };
-                over <= 1e-6 * b.bound.abs().max(1.0)
-            })
-        };
+        let tol = |s: f64| within_at_horizon(pb, s);
         let final_excess = if final_value.is_finite() {
             excess(final_value)
         } else {

@@ -183,6 +183,27 @@ pub struct PairMarkov {
     pub w_dc: f64,
 }
 
+impl PairMarkov {
+    /// The closed loop's step response at sample k for the FIR taps q
+    /// (2-11, T11 + T12 Q T21): `stepW(k) + sum_{l <= min(k, m)}
+    /// stepR(k - l) q_l`, what the LP row at sample k constrains.
+    /// k < len.
+    pub fn step_response(&self, q: &[f64], k: usize) -> f64 {
+        let taps = k.min(q.len().saturating_sub(1));
+        (0..=taps)
+            .take(q.len())
+            .map(|l| self.step_r[k - l] * q[l])
+            .sum::<f64>()
+            + self.step_w[k]
+    }
+
+    /// The closed loop's final value for the FIR taps q:
+    /// `W(1) + R(1) Q(1)`.
+    pub fn final_value(&self, q: &[f64]) -> f64 {
+        self.w_dc + self.r_dc * q.iter().sum::<f64>()
+    }
+}
+
 /// Markov data of every pair up to a number of samples: built once per
 /// (plant, stabilizer, length) and shared read-only by any number of LPs.
 #[derive(Debug, Clone)]
