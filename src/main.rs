@@ -10,12 +10,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use qsweep::batch::RunError;
 use qsweep::batch::compare::{TableKind, compare};
-use qsweep::batch::frontier::{FrontierSpec, run_frontier};
 use qsweep::batch::grid::{DEFAULT_MAX_DESIGNS, Grid};
 use qsweep::batch::merge::merge;
-use qsweep::batch::runner::{Progress, RunConfig, Shard, prepare, run_sweep};
-use qsweep::batch::{RunError, atomic_write, content_hash};
+use qsweep::batch::pipeline::{RunOptions, RunRequest, run_pipeline};
+use qsweep::batch::runner::{Progress, Shard};
 use qsweep::core::design::Solver;
 use qsweep::plot::{PlotError, PlotOptions, plot_dir};
 use qsweep::report::{DesignError, DesignOutcome};
@@ -42,7 +42,7 @@ enum Command {
         /// Output directory.
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
-        /// Worker threads (default: all cores).
+        /// Worker threads (default 0: all cores; at most 1024).
         #[arg(long, value_name = "N", default_value_t = 0)]
         threads: usize,
         /// Overwrite existing results.
@@ -51,8 +51,10 @@ enum Command {
         /// Continue an interrupted run: keep its finished rows.
         #[arg(long)]
         resume: bool,
-        /// Run only shard K of N (designs with design_id % N == K-1) into
-        /// a part file; default from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT,
+        /// Run only shard K of N into a part file: the designs of the
+        /// warm-start trees with tree % N == K-1 (whole trees, so that no
+        /// shard needs another's bases; more shards than trees leave some
+        /// empty); default from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT,
         /// or JOB_COMPLETION_INDEX with QSWEEP_SHARD_COUNT, when set.
         #[arg(long, value_name = "K/N")]
         shard: Option<String>,
@@ -159,28 +161,49 @@ enum Command {
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
+/// The process exit codes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Exit {
+    /// Done (a failed LP is a row status, not a failure).
+    Success = 0,
+    /// Any other failure (I/O), or `compare` found a regression.
+    Failure = 1,
+    /// Bad input: a one-line error naming the file and the key.
+    Input = 2,
+    /// Stopped by Ctrl-C or SIGTERM; `--resume` continues.
+    Interrupted = 130,
+}
+
 /// Writes to stdout, ignoring a closed pipe (`qsweep ... | head`).
 fn say(text: &str) {
     use std::io::Write;
     let _ = std::io::stdout().write_all(text.as_bytes());
 }
 
-macro_rules! sayln {
-    ($($arg:tt)*) => {
-        say(&format!("{}\n", format!($($arg)*)))
-    };
-}
-
 /// An error with its exit code.
 struct Failure {
-    code: u8,
+    code: Exit,
     error: anyhow::Error,
+}
+
+impl Failure {
+    fn input(message: String) -> Self {
+        Self {
+            code: Exit::Input,
+            error: anyhow::anyhow!(message),
+        }
+    }
 }
 
 impl From<RunError> for Failure {
     fn from(e: RunError) -> Self {
+        let code = if e.exit_code() == 1 {
+            Exit::Failure
+        } else {
+            Exit::Input
+        };
         Self {
-            code: e.exit_code(),
+            code,
             error: e.into(),
         }
     }
@@ -189,7 +212,7 @@ impl From<RunError> for Failure {
 impl From<SpecError> for Failure {
     fn from(e: SpecError) -> Self {
         Self {
-            code: 2,
+            code: Exit::Input,
             error: e.into(),
         }
     }
@@ -198,8 +221,8 @@ impl From<SpecError> for Failure {
 impl From<DesignError> for Failure {
     fn from(e: DesignError) -> Self {
         let code = match e {
-            DesignError::Spec(_) => 2,
-            DesignError::Io { .. } => 1,
+            DesignError::Spec(_) => Exit::Input,
+            DesignError::Io { .. } => Exit::Failure,
         };
         Self {
             code,
@@ -211,8 +234,8 @@ impl From<DesignError> for Failure {
 impl From<PlotError> for Failure {
     fn from(e: PlotError) -> Self {
         let code = match e {
-            PlotError::Io { .. } => 1,
-            _ => 2,
+            PlotError::Io { .. } => Exit::Failure,
+            _ => Exit::Input,
         };
         Self {
             code,
@@ -224,15 +247,31 @@ impl From<PlotError> for Failure {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
-        Ok(code) => ExitCode::from(code),
+        Ok(code) => ExitCode::from(code as u8),
         Err(f) => {
             eprintln!("qsweep: error: {:#}", f.error);
-            ExitCode::from(f.code)
+            ExitCode::from(f.code as u8)
         }
     }
 }
 
+/// The progress bar (indicatif) on a terminal, nothing otherwise.
 struct Bar(ProgressBar);
+
+impl Bar {
+    fn new(quiet: bool) -> Self {
+        if quiet || !std::io::stderr().is_terminal() {
+            return Self(ProgressBar::hidden());
+        }
+        let b = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
+        b.set_style(
+            ProgressStyle::with_template("{pos}/{len} designs [{bar:30}] {per_sec} ETA {eta}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        Self(b)
+    }
+}
 
 impl Progress for Bar {
     fn start(&self, total: u64, done: u64) {
@@ -248,69 +287,68 @@ impl Progress for Bar {
     }
 }
 
-/// Adds the frontier's figures to run.json (written atomically), creating
-/// a minimal one for a frontier-only run.
-fn add_to_run_json(
-    path: &std::path::Path,
-    spec: &DesignSpec,
-    bytes: &[u8],
-    frontier: serde_json::Value,
-) -> Result<(), RunError> {
-    let mut meta: serde_json::Value = std::fs::read(path)
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok())
-        .unwrap_or_else(|| {
-            serde_json::json!({
-                "tool": format!("qsweep {}", env!("CARGO_PKG_VERSION")),
-                "sweep_file": spec.file,
-                "sweep_hash": content_hash(bytes),
-                "name": spec.name,
-            })
-        });
-    meta["frontier"] = frontier;
-    let mut b = serde_json::to_vec_pretty(&meta).expect("json");
-    b.push(b'\n');
-    atomic_write(path, &b)
+fn solver(name: &str) -> Solver {
+    Solver::parse(name).expect("clap checked the value")
 }
 
-fn shard_from_env() -> Result<Option<Shard>, Failure> {
-    let var = |k: &str| {
-        std::env::var(k)
-            .ok()
-            .and_then(|v| v.trim().parse::<u64>().ok())
+fn run_command(
+    sweep: PathBuf,
+    options: RunOptions,
+    shard: Option<String>,
+    dry_run: bool,
+    quiet: bool,
+) -> Result<Exit, Failure> {
+    let mut options = options;
+    options.shard = match shard {
+        Some(s) => Some(Shard::parse(&s).ok_or_else(|| {
+            Failure::input(format!("--shard {s}: expected K/N with 1 <= K <= N"))
+        })?),
+        None => Shard::from_env(&|k| std::env::var(k).ok())?,
     };
-    let input = |m: String| Failure {
-        code: 2,
-        error: anyhow::anyhow!(m),
-    };
-    if let (Some(id), Some(count)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
-        let min = var("SLURM_ARRAY_TASK_MIN").unwrap_or(0);
-        let index = id.checked_sub(min).map(|k| k + 1);
-        return match index.filter(|k| *k <= count) {
-            Some(index) => Ok(Some(Shard { index, count })),
-            None => Err(input(format!(
-                "SLURM_ARRAY_TASK_ID {id} does not fit SLURM_ARRAY_TASK_MIN {min} and SLURM_ARRAY_TASK_COUNT {count}: use --shard K/N"
-            ))),
-        };
+    let req = RunRequest::load(&sweep, options)?;
+    if dry_run {
+        say(&req.plan());
+        return Ok(Exit::Success);
     }
-    if let Some(idx) = var("JOB_COMPLETION_INDEX") {
-        let count = var("QSWEEP_SHARD_COUNT").ok_or_else(|| {
-            input("JOB_COMPLETION_INDEX is set but QSWEEP_SHARD_COUNT is not: give the number of shards, or --shard K/N".into())
-        })?;
-        if idx >= count {
-            return Err(input(format!(
-                "JOB_COMPLETION_INDEX {idx} >= QSWEEP_SHARD_COUNT {count}"
-            )));
+    if let Some(s) = req.options.shard
+        && !quiet
+    {
+        eprintln!("qsweep: running shard {}/{}", s.index, s.count);
+    }
+    ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            std::process::exit(Exit::Interrupted as i32);
         }
-        return Ok(Some(Shard {
-            index: idx + 1,
-            count,
-        }));
+    })
+    .context("installing the Ctrl-C handler")
+    .map_err(|error| Failure {
+        code: Exit::Failure,
+        error,
+    })?;
+    let outcome = run_pipeline(&req, &Bar::new(quiet), &STOP)?;
+    if !quiet {
+        say(&outcome.human_summary(&req.spec.name));
     }
-    Ok(None)
+    if let Some(w) = &outcome.plot_warning {
+        eprintln!("qsweep: warning: plots not drawn: {w}");
+    }
+    if outcome.interrupted {
+        match &outcome.grid {
+            Some(g) if g.interrupted => eprintln!(
+                "qsweep: interrupted after {} of {} designs; continue with --resume",
+                g.finished, g.total
+            ),
+            _ => eprintln!("qsweep: interrupted in the frontier; continue with --resume"),
+        }
+        return Ok(Exit::Interrupted);
+    }
+    if outcome.frontier_skipped && !quiet {
+        eprintln!("qsweep: a shard does not compute the frontier; run with --frontier-only once");
+    }
+    Ok(Exit::Success)
 }
 
-fn run(cli: Cli) -> Result<u8, Failure> {
+fn run(cli: Cli) -> Result<Exit, Failure> {
     match cli.command {
         Command::Run {
             sweep,
@@ -322,180 +360,20 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             max_designs,
             dry_run,
             frontier_only,
-            solver,
+            solver: name,
             quiet,
         } => {
-            let solver = Solver::parse(&solver).expect("clap checked the value");
-            let bytes = std::fs::read(&sweep).map_err(|e| {
-                SpecError::new(
-                    &sweep.display().to_string(),
-                    "",
-                    format!("cannot read: {e}"),
-                )
-            })?;
-            let text = String::from_utf8_lossy(&bytes);
-            let spec = DesignSpec::from_str(&text, &sweep.display().to_string())?;
-            spec.validate(true)?;
-            let grid = Grid::new(&spec, max_designs)?;
-            let frontier = FrontierSpec::new(&spec, &grid)?;
-            if frontier_only && frontier.is_none() {
-                return Err(SpecError::new(
-                    &spec.file,
-                    "frontier",
-                    "--frontier-only needs a [frontier] table",
-                )
-                .into());
-            }
-            let shard = match shard {
-                Some(s) => Some(Shard::parse(&s).ok_or_else(|| Failure {
-                    code: 2,
-                    error: anyhow::anyhow!("--shard {s}: expected K/N with 1 <= K <= N"),
-                })?),
-                None => shard_from_env()?,
-            };
-            if dry_run {
-                say(&grid.describe(&spec, shard.map(|s| (s.index, s.count))));
-                return Ok(0);
-            }
-            if let Some(s) = shard
-                && !quiet
-            {
-                eprintln!("qsweep: running shard {}/{}", s.index, s.count);
-            }
-            let cfg = RunConfig {
-                out_dir: out.unwrap_or_else(|| PathBuf::from("results").join(&spec.name)),
+            let options = RunOptions {
+                out,
                 threads,
                 force,
                 resume,
-                shard,
-                solver,
+                shard: None,
+                max_designs,
+                frontier_only,
+                solver: solver(&name),
             };
-            ctrlc::set_handler(|| {
-                if STOP.swap(true, Ordering::SeqCst) {
-                    std::process::exit(130);
-                }
-            })
-            .context("installing the Ctrl-C handler")
-            .map_err(|error| Failure { code: 1, error })?;
-            let bar = if quiet || !std::io::stderr().is_terminal() {
-                ProgressBar::hidden()
-            } else {
-                let b = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
-                b.set_style(
-                    ProgressStyle::with_template(
-                        "{pos}/{len} designs [{bar:30}] {per_sec} ETA {eta}",
-                    )
-                    .expect("valid template")
-                    .progress_chars("=> "),
-                );
-                b
-            };
-            let prep = prepare(&spec, &grid)?;
-            if !frontier_only {
-                let summary = run_sweep(&spec, &bytes, &grid, &prep, &cfg, &Bar(bar), &STOP)?;
-                if !quiet {
-                    let counts: Vec<String> = summary
-                        .counts
-                        .iter()
-                        .map(|(s, n)| format!("{n} {s}"))
-                        .collect();
-                    let now = summary.finished - summary.resumed_from;
-                    sayln!(
-                        "{}: {} of {} designs ({}), {} feasible; {} solved now in {:.2} s ({:.0} designs/s, {} threads)",
-                        spec.name,
-                        summary.finished,
-                        summary.total,
-                        counts.join(", "),
-                        summary.feasible,
-                        now,
-                        summary.wall_seconds,
-                        now as f64 / summary.wall_seconds.max(1e-9),
-                        summary.threads
-                    );
-                    sayln!(
-                        "  wrote {} and {}",
-                        summary.csv.display(),
-                        summary.json.display()
-                    );
-                }
-                if summary.interrupted {
-                    eprintln!(
-                        "qsweep: interrupted after {} of {} designs; continue with --resume",
-                        summary.finished, summary.total
-                    );
-                    return Ok(130);
-                }
-            }
-            if let Some(fs) = frontier {
-                if shard.is_some() {
-                    if !quiet {
-                        eprintln!(
-                            "qsweep: a shard does not compute the frontier; run with --frontier-only once"
-                        );
-                    }
-                    return Ok(0);
-                }
-                let f = run_frontier(
-                    &spec,
-                    &grid,
-                    &prep,
-                    &fs,
-                    &cfg,
-                    force || resume || !frontier_only,
-                )?;
-                let counts: Vec<String> = f
-                    .counts
-                    .iter()
-                    .map(|(v, n)| format!("{n} {}", v.as_str()))
-                    .collect();
-                let info = serde_json::json!({
-                    "minimize": fs.name(&grid),
-                    "combinations": f.rows,
-                    "verdicts": f.counts.iter().map(|(v, n)| (v.as_str().to_string(), serde_json::json!(n))).collect::<serde_json::Map<_, _>>(),
-                    "lps": f.lps,
-                    "grid_lps": f.grid_lps,
-                    "lp_ratio": f.lps as f64 / f.grid_lps.max(1) as f64,
-                    "resolved_grid_lps": f.resolved_grid_lps,
-                    "lp_ratio_resolved": f.lps as f64 / f.resolved_grid_lps.max(1) as f64,
-                    "limit_lps": f.limit_lps,
-                    "wall_time_s": f.wall_seconds,
-                });
-                add_to_run_json(&cfg.out_dir.join("run.json"), &spec, &bytes, info)?;
-                if !quiet {
-                    sayln!(
-                        "  frontier of {} over {} combinations: {}; {} design LPs ({:.0} % of the {} of the full grid) and {} at m = m* (gamma_limit, limit frontier) in {:.2} s",
-                        fs.name(&grid),
-                        f.rows,
-                        counts.join(", "),
-                        f.lps,
-                        100.0 * f.lps as f64 / f.grid_lps.max(1) as f64,
-                        f.grid_lps,
-                        f.limit_lps,
-                        f.wall_seconds
-                    );
-                    sayln!("  wrote {}", f.csv.display());
-                }
-            }
-            if shard.is_none() {
-                // pictures of what was just written; a failure here is a bug
-                // in the plots, not in the results: warn, keep exit 0
-                let opts = PlotOptions {
-                    skip_frontier: spec.frontier.is_none(),
-                    skip_heatmap: frontier_only,
-                    lenient: true,
-                    ..PlotOptions::default()
-                };
-                match plot_dir(&cfg.out_dir, &cfg.out_dir, &opts) {
-                    Ok(files) if !quiet && !files.is_empty() => {
-                        let names: Vec<String> =
-                            files.iter().map(|f| f.display().to_string()).collect();
-                        sayln!("  wrote {}", names.join(", "));
-                    }
-                    Ok(_) => {}
-                    Err(e) => eprintln!("qsweep: warning: plots not drawn: {e}"),
-                }
-            }
-            Ok(0)
+            run_command(sweep, options, shard, dry_run, quiet)
         }
         Command::Plot {
             dir,
@@ -513,33 +391,26 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             opts.heat.y = heat_y;
             for a in &at {
                 let parsed = a.split_once('=').and_then(|(k, v)| {
-                    v.trim()
-                        .parse::<f64>()
-                        .ok()
-                        .map(|v| (k.trim().to_string(), v))
+                    let v = v.trim().parse::<f64>().ok()?;
+                    Some((k.trim().to_string(), v))
                 });
-                match parsed {
-                    Some(p) => opts.heat.at.push(p),
-                    None => {
-                        return Err(Failure {
-                            code: 2,
-                            error: anyhow::anyhow!("--at: expected AXIS=NUMBER, got \"{a}\""),
-                        });
-                    }
-                }
+                let p = parsed.ok_or_else(|| {
+                    Failure::input(format!("--at: expected AXIS=NUMBER, got \"{a}\""))
+                })?;
+                opts.heat.at.push(p);
             }
             let out = out.unwrap_or_else(|| dir.clone());
             let files = plot_dir(&dir, &out, &opts)?;
             let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
-            sayln!("wrote {}", names.join(", "));
-            Ok(0)
+            say(&format!("wrote {}\n", names.join(", ")));
+            Ok(Exit::Success)
         }
         Command::Plan { sweep, max_designs } => {
             let spec = DesignSpec::from_file(&sweep)?;
             spec.validate(true)?;
             let grid = Grid::new(&spec, max_designs)?;
             say(&grid.describe(&spec, None));
-            Ok(0)
+            Ok(Exit::Success)
         }
         Command::Compare {
             baseline,
@@ -553,45 +424,43 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                 _ => "designs",
             };
             for f in c.findings.iter().take(100) {
-                sayln!("{f}");
+                say(&format!("{f}\n"));
             }
             if c.findings.len() > 100 {
-                sayln!("... and {} more", c.findings.len() - 100);
+                say(&format!("... and {} more\n", c.findings.len() - 100));
             }
+            let n = c.rows_compared;
             if c.regressed() {
-                sayln!(
-                    "REGRESSION: {} findings over {} {kind} rows (rtol {rtol}, atol {atol})",
-                    c.findings.len(),
-                    c.rows_compared
-                );
-                Ok(1)
+                let k = c.findings.len();
+                say(&format!(
+                    "REGRESSION: {k} findings over {n} {kind} rows (rtol {rtol}, atol {atol})\n"
+                ));
+                Ok(Exit::Failure)
             } else {
-                sayln!(
-                    "ok: {} {kind} rows agree (rtol {rtol}, atol {atol}), monotone",
-                    c.rows_compared
-                );
-                Ok(0)
+                say(&format!(
+                    "ok: {n} {kind} rows agree (rtol {rtol}, atol {atol}), monotone\n"
+                ));
+                Ok(Exit::Success)
             }
         }
         Command::Merge { dirs, out, force } => {
             let out = out.unwrap_or_else(|| dirs[0].clone());
             let s = merge(&dirs, &out, force)?;
-            sayln!(
-                "merged {} parts, {} designs into {}",
+            say(&format!(
+                "merged {} parts, {} designs into {}\n",
                 s.parts,
                 s.rows,
                 s.csv.display()
-            );
-            Ok(0)
+            ));
+            Ok(Exit::Success)
         }
         Command::Design {
             sweep,
             set,
             out,
-            solver,
+            solver: name,
             quiet,
         } => {
-            let solver = Solver::parse(&solver).expect("clap checked the value");
             let mut spec = DesignSpec::from_file(&sweep)?;
             for kv in &set {
                 let (k, v) = kv.split_once('=').ok_or_else(|| {
@@ -601,7 +470,7 @@ fn run(cli: Cli) -> Result<u8, Failure> {
             }
             let dir =
                 out.unwrap_or_else(|| PathBuf::from("results").join(&spec.name).join("design"));
-            let outcome = DesignOutcome::compute(spec, solver)?;
+            let outcome = DesignOutcome::compute(spec, solver(&name))?;
             let written = outcome.write(&dir)?;
             if !quiet {
                 say(&outcome.human_summary());
@@ -609,9 +478,13 @@ fn run(cli: Cli) -> Result<u8, Failure> {
                     .iter()
                     .map(|p| p.strip_prefix(&dir).unwrap_or(p).display().to_string())
                     .collect();
-                sayln!("  wrote {} into {}", names.join(", "), dir.display());
+                say(&format!(
+                    "  wrote {} into {}\n",
+                    names.join(", "),
+                    dir.display()
+                ));
             }
-            Ok(0)
+            Ok(Exit::Success)
         }
     }
 }

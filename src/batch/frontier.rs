@@ -2,6 +2,8 @@
 //! axes, the smallest feasible value of one axis, found by bisection on the
 //! monotonicity of gamma (DESIGN.md §4) instead of the full grid.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use rayon::prelude::*;
 use toml::Value;
 
@@ -185,7 +187,8 @@ pub fn compute(
     names: &[String],
     threads: usize,
     solver: Solver,
-) -> (Vec<FrontierRow>, u64) {
+    stop: &AtomicBool,
+) -> Option<(Vec<FrontierRow>, u64)> {
     let others: Vec<usize> = (0..grid.axes.len()).filter(|k| *k != fs.axis).collect();
     let sizes: Vec<usize> = others.iter().map(|k| grid.axes[*k].values.len()).collect();
     let combos: usize = sizes.iter().product();
@@ -250,6 +253,7 @@ pub fn compute(
         names,
         others: &others,
         solver,
+        stop,
     };
     let mut done: Vec<Option<FrontierRow>> = vec![None; combos];
     for wave in 0..=last_wave {
@@ -278,13 +282,19 @@ pub fn compute(
                 })
                 .collect()
         });
+        if stop.load(Ordering::SeqCst) {
+            return None;
+        }
         for (c, r) in found {
             done[c] = Some(r);
         }
     }
     let mut rows: Vec<FrontierRow> = done.into_iter().map(|r| r.expect("searched")).collect();
-    let limit_lps = limit_frontier(prep, grid, fs, &others, &mut rows, &pool, solver);
-    (rows, limit_lps)
+    let limit_lps = limit_frontier(prep, grid, fs, &others, &mut rows, &pool, solver, stop);
+    if stop.load(Ordering::SeqCst) {
+        return None;
+    }
+    Some((rows, limit_lps))
 }
 
 /// The wave of sorted position `p` of `n` in [`compute`]'s bisection
@@ -317,6 +327,9 @@ fn bisection_level(p: usize, n: usize) -> usize {
 /// order's, bounded above by the smallest frontier of any Q order in the
 /// combination, reading the m* LPs already solved. Returns the m* LPs
 /// solved. No limit frontier when the pushed axis sets the Q order.
+/// Once `stop` is set, no further LP is solved (the rows are then not
+/// used).
+#[allow(clippy::too_many_arguments)]
 fn limit_frontier(
     prep: &PreparedPlant,
     grid: &Grid,
@@ -325,6 +338,7 @@ fn limit_frontier(
     rows: &mut [FrontierRow],
     pool: &rayon::ThreadPool,
     solver: Solver,
+    stop: &AtomicBool,
 ) -> u64 {
     let is_q = |k: usize| {
         grid.axes[k]
@@ -360,6 +374,9 @@ fn limit_frontier(
             .map(|(_, i)| {
                 let r = &rows[*i];
                 let v = r.limit_at.expect("wanted");
+                if stop.load(Ordering::Relaxed) {
+                    return None;
+                }
                 limit_gamma(prep, point_with(grid, fs, others, &r.others, v), solver)
             })
             .collect()
@@ -398,7 +415,9 @@ fn limit_frontier(
             .par_iter()
             .map(|(key, values, upper)| {
                 let known_at = |v: f64| known.get(&(key.clone(), v.to_bits())).copied();
-                limit_search(prep, grid, fs, others, values, *upper, solver, &known_at)
+                limit_search(
+                    prep, grid, fs, others, values, *upper, solver, &known_at, stop,
+                )
             })
             .collect()
     });
@@ -494,6 +513,7 @@ fn limit_search(
     upper: Option<i64>,
     solver: Solver,
     known: &dyn Fn(f64) -> Option<Option<f64>>,
+    stop: &AtomicBool,
 ) -> (Option<f64>, u64) {
     let (n_idx, value_of) = candidates(fs);
     let mut lps = 0u64;
@@ -501,6 +521,9 @@ fn limit_search(
         let v = value_of(i);
         known(v)
             .unwrap_or_else(|| {
+                if stop.load(Ordering::Relaxed) {
+                    return None;
+                }
                 lps += 1;
                 limit_gamma(prep, point_with(grid, fs, others, other_values, v), solver)
             })
@@ -552,6 +575,8 @@ struct SearchContext<'a> {
     /// The other axes (grid indices).
     others: &'a [usize],
     solver: Solver,
+    /// Set: no further LP is solved (the search's answer is then unused).
+    stop: &'a AtomicBool,
 }
 
 fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> FrontierRow {
@@ -562,6 +587,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         names,
         others,
         solver,
+        stop,
     } = *ctx;
     let point_of = |v: f64| point_with(grid, fs, others, &other_values, v);
     let (n_idx, value_of) = candidates(fs);
@@ -572,6 +598,13 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         cache
             .entry(i)
             .or_insert_with(|| {
+                if stop.load(Ordering::Relaxed) {
+                    return Probe {
+                        feasible: false,
+                        gamma: None,
+                        binding: String::new(),
+                    };
+                }
                 let point = point_of(value_of(i));
                 match solve_design_with(prep, &point, 1e-8, solver) {
                     Ok(r) => Probe {
@@ -742,10 +775,13 @@ pub struct FrontierSummary {
     pub limit_lps: u64,
     pub counts: Vec<(Verdict, usize)>,
     pub wall_seconds: f64,
+    /// Content hash of the frontier.csv written.
+    pub hash: String,
 }
 
 /// Computes the frontier and writes `frontier.csv` into `out_dir`
-/// atomically; refuses to overwrite one without `force`.
+/// atomically; refuses to overwrite one without `force`. None when `stop`
+/// was set before it finished (nothing is written then).
 pub fn run_frontier(
     spec: &DesignSpec,
     grid: &Grid,
@@ -753,7 +789,8 @@ pub fn run_frontier(
     fs: &FrontierSpec,
     cfg: &super::runner::RunConfig,
     force: bool,
-) -> Result<FrontierSummary, super::RunError> {
+    stop: &AtomicBool,
+) -> Result<Option<FrontierSummary>, super::RunError> {
     let started = std::time::Instant::now();
     let (out_dir, solver) = (cfg.out_dir.as_path(), cfg.solver);
     let csv = out_dir.join("frontier.csv");
@@ -763,17 +800,18 @@ pub fn run_frontier(
             csv.display()
         )));
     }
-    let threads = if cfg.threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        cfg.threads
+    let threads = super::runner::resolve_threads(cfg.threads);
+    let Some((rows, limit_lps)) =
+        compute(prep, grid, fs, &spec.output_names(), threads, solver, stop)
+    else {
+        return Ok(None);
     };
-    let (rows, limit_lps) = compute(prep, grid, fs, &spec.output_names(), threads, solver);
     std::fs::create_dir_all(out_dir).map_err(|source| super::RunError::Io {
         path: out_dir.display().to_string(),
         source,
     })?;
-    super::atomic_write(&csv, &to_csv(grid, fs, &rows))?;
+    let bytes = to_csv(grid, fs, &rows);
+    super::atomic_write(&csv, &bytes)?;
     let lps = rows.iter().map(|r| r.lps).sum();
     let combos = rows.len() as u64;
     let counts = [
@@ -784,7 +822,8 @@ pub fn run_frontier(
     .into_iter()
     .map(|v| (v, rows.iter().filter(|r| r.verdict == v).count()))
     .collect();
-    Ok(FrontierSummary {
+    Ok(Some(FrontierSummary {
+        hash: super::content_hash(&bytes),
         csv,
         rows: rows.len(),
         lps,
@@ -793,5 +832,5 @@ pub fn run_frontier(
         limit_lps,
         counts,
         wall_seconds: started.elapsed().as_secs_f64(),
-    })
+    }))
 }

@@ -4,7 +4,10 @@
 pub mod compare;
 pub mod frontier;
 pub mod grid;
+pub mod lock;
 pub mod merge;
+pub mod pipeline;
+pub mod records;
 pub mod runner;
 
 use std::io::Write;
@@ -22,13 +25,20 @@ pub enum RunError {
     Spec(#[from] SpecError),
     #[error("{0}")]
     Exists(String),
+    /// The run directory is held by another process.
+    #[error("{0}")]
+    Busy(String),
+    /// A command-line option out of its range.
+    #[error("{0}")]
+    Usage(String),
     #[error("cannot resume: {0}")]
     Resume(String),
     #[error("cannot merge: {0}")]
     Merge(String),
     #[error("cannot compare: {0}")]
     Compare(String),
-    #[error("{path}: {source}")]
+    /// Said with its source (`path: os error`), once.
+    #[error("{path}")]
     Io {
         path: String,
         #[source]
@@ -46,16 +56,7 @@ impl RunError {
     }
 }
 
-/// FNV-1a, 64 bits, of a sweep file's bytes, as `fnv1a64:<16 hex digits>`:
-/// identifies the sweep a run, a resumed run or a shard belongs to.
-pub fn content_hash(bytes: &[u8]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= u64::from(*b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    format!("fnv1a64:{h:016x}")
-}
+pub use records::content_hash;
 
 /// Writes `bytes` to `path` through a temporary file in the same
 /// directory and a rename, so readers see the old or the new file, never
@@ -74,14 +75,4 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
     f.write_all(bytes).map_err(io)?;
     f.sync_all().map_err(io)?;
     std::fs::rename(&tmp, path).map_err(io)
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn fnv_reference_values() {
-        // FNV-1a 64 test vectors (Fowler/Noll/Vo): "" and "a"
-        assert_eq!(super::content_hash(b""), "fnv1a64:cbf29ce484222325");
-        assert_eq!(super::content_hash(b"a"), "fnv1a64:af63dc4c8601ec8c");
-    }
 }

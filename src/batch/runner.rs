@@ -8,9 +8,12 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
-use serde_json::{Value, json};
 
 use super::grid::Grid;
+use super::records::{
+    AxisRecord, DesignRow, DesignSchema, Fnv64, GridManifest, RunManifest, ShardRecord,
+    StageSeconds, tool_version,
+};
 use super::{RunError, atomic_write, content_hash};
 use crate::core::design::{
     PreparedPlant, SolvedBy, Solver, WarmStart, solve_design_from, verify, verify_tail,
@@ -18,6 +21,8 @@ use crate::core::design::{
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, core_error};
+
+pub use super::records::DESIGN_COLUMNS;
 
 /// A deterministic 1/count of the designs: the warm-start trees
 /// ([`Grid::warm_tree`]) with `tree % count == index - 1`, so that no
@@ -53,6 +58,67 @@ impl Shard {
     pub fn stem(&self) -> String {
         format!("part-{}-of-{}", self.index, self.count)
     }
+
+    /// The shard a job scheduler's environment names, through `var` (the
+    /// process environment in the binary): `SLURM_ARRAY_TASK_ID` with
+    /// `SLURM_ARRAY_TASK_COUNT` (relative to `SLURM_ARRAY_TASK_MIN`,
+    /// default 0), or `JOB_COMPLETION_INDEX` (0-based, Kubernetes indexed
+    /// jobs) with `QSWEEP_SHARD_COUNT`. None when neither is set; an error
+    /// (exit code 2) when a value is not a number, an index comes without
+    /// its count, or they do not fit together.
+    pub fn from_env(var: &dyn Fn(&str) -> Option<String>) -> Result<Option<Self>, RunError> {
+        let bad = |m: String| RunError::Usage(m);
+        let num = |k: &str| -> Result<Option<u64>, RunError> {
+            match var(k) {
+                None => Ok(None),
+                Some(v) => v.trim().parse::<u64>().map(Some).map_err(|_| {
+                    bad(format!(
+                        "{k}={v:?}: expected a non-negative integer (or give --shard K/N)"
+                    ))
+                }),
+            }
+        };
+        let id = num("SLURM_ARRAY_TASK_ID")?;
+        let count = num("SLURM_ARRAY_TASK_COUNT")?;
+        match (id, count) {
+            (Some(id), Some(count)) => {
+                let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+                let index = id.checked_sub(min).map(|k| k + 1);
+                return match index.filter(|k| *k <= count && count > 0) {
+                    Some(index) => Ok(Some(Self { index, count })),
+                    None => Err(bad(format!(
+                        "SLURM_ARRAY_TASK_ID {id} does not fit SLURM_ARRAY_TASK_MIN {min} and SLURM_ARRAY_TASK_COUNT {count}: use --shard K/N"
+                    ))),
+                };
+            }
+            (Some(_), None) => {
+                return Err(bad(
+                    "SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not: give --shard K/N".into(),
+                ));
+            }
+            (None, Some(_)) => {
+                return Err(bad(
+                    "SLURM_ARRAY_TASK_COUNT is set but SLURM_ARRAY_TASK_ID is not: give --shard K/N".into(),
+                ));
+            }
+            (None, None) => {}
+        }
+        if let Some(idx) = num("JOB_COMPLETION_INDEX")? {
+            let count = num("QSWEEP_SHARD_COUNT")?.ok_or_else(|| {
+                bad("JOB_COMPLETION_INDEX is set but QSWEEP_SHARD_COUNT is not: give the number of shards, or --shard K/N".into())
+            })?;
+            if idx >= count {
+                return Err(bad(format!(
+                    "JOB_COMPLETION_INDEX {idx} >= QSWEEP_SHARD_COUNT {count}"
+                )));
+            }
+            return Ok(Some(Self {
+                index: idx + 1,
+                count,
+            }));
+        }
+        Ok(None)
+    }
 }
 
 /// How a run is carried out.
@@ -66,10 +132,28 @@ pub struct RunConfig {
     pub shard: Option<Shard>,
     /// The LP solver of the designs and of gamma_limit's m* LPs.
     pub solver: Solver,
+    /// More outputs follow the grid (the frontier, the pictures): run.json
+    /// then stays `complete: false` after the grid, until they are written.
+    pub more_outputs: bool,
+}
+
+/// The most worker threads a run accepts (`--threads`): beyond this a
+/// machine spends its time switching between them.
+pub const MAX_THREADS: usize = 1024;
+
+/// Worker threads for `threads` (0: every core).
+pub fn resolve_threads(threads: usize) -> usize {
+    if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    }
 }
 
 /// Progress reporting, implemented by the binary (indicatif) or not at all.
 pub trait Progress: Sync {
+    /// A new phase of the run begins.
+    fn phase(&self, _phase: super::pipeline::Phase) {}
     fn start(&self, _total: u64, _done: u64) {}
     fn advance(&self, _n: u64) {}
     fn finish(&self) {}
@@ -97,25 +181,10 @@ pub struct RunSummary {
     pub interrupted: bool,
 }
 
-/// designs.csv's columns after design_id and the axes.
-pub const DESIGN_COLUMNS: [&str; 7] = [
-    "status",
-    "gamma",
-    "feasible",
-    "tail_ok",
-    "binding",
-    "controller_order",
-    "gamma_limit",
-];
-
-/// designs.csv's header.
-pub fn header(grid: &Grid) -> Vec<String> {
-    let mut h = vec!["design_id".to_string()];
-    h.extend(grid.axes.iter().map(|a| a.name.clone()));
-    for c in DESIGN_COLUMNS {
-        h.push(c.into());
-    }
-    h
+/// designs.csv's schema for a grid.
+pub fn schema(grid: &Grid) -> DesignSchema {
+    let names: Vec<String> = grid.axes.iter().map(|a| a.name.clone()).collect();
+    DesignSchema::for_axes(&names)
 }
 
 /// gamma at m* for the design's bounds ([`Grid::limit_point`]): the best
@@ -204,15 +273,15 @@ impl StageTimes {
         counter.fetch_add(since.elapsed().as_nanos() as u64, Ordering::Relaxed);
     }
 
-    /// Seconds per stage as JSON.
-    pub fn to_json(&self) -> Value {
+    /// Thread-seconds per stage, for run.json.
+    pub fn seconds(&self) -> StageSeconds {
         let s = |c: &AtomicU64| c.load(Ordering::Relaxed) as f64 * 1e-9;
-        json!({
-            "design_lp": s(&self.design_lp),
-            "verification": s(&self.verification),
-            "gamma_limit": s(&self.gamma_limit),
-            "format": s(&self.format),
-        })
+        StageSeconds {
+            design_lp: s(&self.design_lp),
+            verification: s(&self.verification),
+            gamma_limit: s(&self.gamma_limit),
+            format: s(&self.format),
+        }
     }
 }
 
@@ -220,9 +289,8 @@ impl StageTimes {
 pub struct Evaluated {
     pub status: SolveStatus,
     pub feasible: bool,
-    /// design_id, the axis values and the columns of [`DESIGN_COLUMNS`]
-    /// but the last.
-    pub record: Vec<String>,
+    /// The row; its gamma_limit is filled in by the run (per bound set).
+    pub row: DesignRow,
     /// The LP's optimal basis, for the design's warm-start children.
     pub basis: Option<Vec<usize>>,
 }
@@ -253,8 +321,7 @@ pub fn evaluate(
         }
     }
     StageTimes::add(&times.design_lp, t0);
-    let mut rec = vec![id.to_string()];
-    rec.extend(grid.values(id).iter().map(|v| fmt_num(*v)));
+    let axis_values = grid.values(id).iter().map(|v| fmt_num(*v)).collect();
     let mut basis = None;
     let (status, gamma, feasible, tail_ok, binding, order) = match solved {
         Ok(mut r) => {
@@ -295,16 +362,20 @@ pub fn evaluate(
             None,
         ),
     };
-    rec.push(status.as_str().into());
-    rec.push(gamma.map(fmt_num).unwrap_or_default());
-    rec.push(feasible.to_string());
-    rec.push(tail_ok.map(|b| b.to_string()).unwrap_or_default());
-    rec.push(binding);
-    rec.push(order.map(|o| o.to_string()).unwrap_or_default());
     Evaluated {
         status,
         feasible,
-        record: rec,
+        row: DesignRow {
+            design_id: id,
+            axis_values,
+            status,
+            gamma,
+            feasible,
+            tail_ok,
+            binding,
+            controller_order: order,
+            gamma_limit: None,
+        },
         basis,
     }
 }
@@ -375,12 +446,6 @@ enum JobDone {
     ),
 }
 
-fn csv_line(fields: &[String]) -> Vec<u8> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(fields).expect("in-memory write");
-    w.into_inner().expect("in-memory write")
-}
-
 /// Output file names for a run or a shard.
 pub fn output_paths(dir: &Path, shard: Option<Shard>) -> (PathBuf, PathBuf) {
     match shard {
@@ -416,13 +481,14 @@ pub fn run_sweep(
     let shard = cfg.shard.unwrap_or(Shard { index: 1, count: 1 });
     let total = shard.len(grid);
     let (csv_path, json_path) = output_paths(&cfg.out_dir, cfg.shard);
-    let head = csv_line(&header(grid));
+    let schema = schema(grid);
+    let head = schema.header_line();
     let io = |p: &Path| {
         let path = p.display().to_string();
         move |source| RunError::Io { path, source }
     };
 
-    let mut counts = std::collections::BTreeMap::<SolveStatus, u64>::new();
+    let mut counts = Counts::new();
     let mut feasible = 0u64;
     let exists = csv_path.exists() || json_path.exists();
     let mut done = 0u64;
@@ -434,14 +500,19 @@ pub fn run_sweep(
     }
     std::fs::create_dir_all(&cfg.out_dir).map_err(io(&cfg.out_dir))?;
     let resumed = if exists && cfg.resume {
-        check_resume(&csv_path, &json_path, &hash, &head, shard, grid)?
+        check_resume(
+            &csv_path, &json_path, &hash, cfg.solver, &schema, shard, grid,
+        )?
     } else {
         None
     };
-    if let Some((kept, c, f)) = resumed {
-        done = kept;
-        counts = c;
-        feasible = f;
+    // the content hash of designs.csv as written so far
+    let mut csv_hash = Fnv64::default();
+    if let Some(r) = resumed {
+        done = r.kept;
+        counts = r.counts;
+        feasible = r.feasible;
+        csv_hash = r.hash;
     } else {
         if exists {
             for p in [&csv_path, &json_path] {
@@ -453,53 +524,73 @@ pub fn run_sweep(
         let mut f = File::create(&csv_path).map_err(io(&csv_path))?;
         f.write_all(&head).map_err(io(&csv_path))?;
         f.sync_all().map_err(io(&csv_path))?;
+        csv_hash.update(&head);
     }
     let resumed_from = done;
-    let threads = if cfg.threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        cfg.threads
-    };
+    let threads = resolve_threads(cfg.threads);
     let times = StageTimes::default();
     let meta = |complete: bool,
                 finished: u64,
-                counts: &std::collections::BTreeMap<SolveStatus, u64>,
+                counts: &Counts,
                 feasible: u64,
-                wall: f64|
-     -> Value {
+                wall: f64,
+                designs_hash: Option<String>|
+     -> RunManifest {
         let solved_now = finished - resumed_from;
-        json!({
-            "tool": format!("qsweep {}", env!("CARGO_PKG_VERSION")),
-            "sweep_file": spec.file,
-            "sweep_hash": hash,
-            "name": spec.name,
-            "axes": grid.axes.iter().map(|a| json!({
-                "name": a.name,
-                "count": a.values.len(),
-                "values": if a.values.len() <= 1000 { json!(a.values) } else { json!([a.values[0], a.values[a.values.len() - 1]]) },
-                "sets": a.sets,
-            })).collect::<Vec<_>>(),
-            "grid_designs": grid.count,
-            "shard": cfg.shard.map(|s| json!({"index": s.index, "count": s.count})),
-            "designs": total,
-            "complete": complete,
-            "finished": finished,
-            "resumed_from": resumed_from,
-            "status_counts": SolveStatus::ALL.iter().map(|s| (s.as_str().to_string(), json!(counts.get(s).copied().unwrap_or(0)))).collect::<serde_json::Map<_, _>>(),
-            "feasible": feasible,
-            "wall_time_s": wall,
-            "designs_per_second": if wall > 0.0 { solved_now as f64 / wall } else { 0.0 },
-            "threads": threads,
-            "solver": cfg.solver.name(),
-            "fast_fallbacks": times.fallbacks.load(Ordering::Relaxed),
-            "warm_started": times.warm.load(Ordering::Relaxed),
-            "design_median_us": times.per_design.median().map(|s| s * 1e6),
-            "stage_seconds": times.to_json(),
-        })
+        RunManifest {
+            tool: tool_version(),
+            sweep_file: spec.file.clone(),
+            sweep_hash: hash.clone(),
+            name: spec.name.clone(),
+            solver: Some(cfg.solver.name().into()),
+            complete,
+            grid: Some(GridManifest {
+                axes: grid
+                    .axes
+                    .iter()
+                    .map(|a| AxisRecord {
+                        name: a.name.clone(),
+                        count: a.values.len(),
+                        values: if a.values.len() <= 1000 {
+                            a.values.clone()
+                        } else {
+                            vec![a.values[0], a.values[a.values.len() - 1]]
+                        },
+                        sets: a.sets.clone(),
+                    })
+                    .collect(),
+                grid_designs: grid.count,
+                shard: cfg.shard.map(|s| ShardRecord {
+                    index: s.index,
+                    count: s.count,
+                }),
+                designs: total,
+                finished,
+                resumed_from,
+                status_counts: SolveStatus::ALL
+                    .iter()
+                    .map(|s| (s.as_str().to_string(), counts.get(s).copied().unwrap_or(0)))
+                    .collect(),
+                feasible,
+                wall_time_s: wall,
+                designs_per_second: if wall > 0.0 {
+                    solved_now as f64 / wall
+                } else {
+                    0.0
+                },
+                threads,
+                fast_fallbacks: times.fallbacks.load(Ordering::Relaxed),
+                warm_started: times.warm.load(Ordering::Relaxed),
+                design_median_us: times.per_design.median().map(|s| s * 1e6),
+                stage_seconds: times.seconds(),
+                designs_hash,
+            }),
+            frontier: None,
+        }
     };
     atomic_write(
         &json_path,
-        &pretty(&meta(false, done, &counts, feasible, 0.0)),
+        &meta(false, done, &counts, feasible, 0.0, None).to_bytes(),
     )?;
 
     let pool = rayon::ThreadPoolBuilder::new()
@@ -623,8 +714,8 @@ pub fn run_sweep(
                 e.map(|(mut e, spent)| {
                     let t = Instant::now();
                     let limit = limits.get(&grid.limit_key(id)).copied().flatten();
-                    e.record.push(limit.map(fmt_num).unwrap_or_default());
-                    let line = csv_line(&e.record);
+                    e.row.gamma_limit = limit;
+                    let line = e.row.to_line();
                     StageTimes::add(&times.format, t);
                     times.per_design.record(spent + t.elapsed());
                     (e.status, e.feasible, line)
@@ -642,6 +733,7 @@ pub fn run_sweep(
             buf.extend_from_slice(&line);
             done += 1;
         }
+        csv_hash.update(&buf);
         file.write_all(&buf).map_err(io(&csv_path))?;
         if last_sync.elapsed().as_secs_f64() > 2.0 {
             file.sync_data().map_err(io(&csv_path))?;
@@ -654,10 +746,19 @@ pub fn run_sweep(
     file.sync_all().map_err(io(&csv_path))?;
     progress.finish();
     let wall = started.elapsed().as_secs_f64();
-    let complete = done == total;
+    let all_rows = done == total;
+    let designs_hash = all_rows.then(|| csv_hash.hex());
     atomic_write(
         &json_path,
-        &pretty(&meta(complete, done, &counts, feasible, wall)),
+        &meta(
+            all_rows && !cfg.more_outputs,
+            done,
+            &counts,
+            feasible,
+            wall,
+            designs_hash,
+        )
+        .to_bytes(),
     )?;
     Ok(RunSummary {
         csv: csv_path,
@@ -669,37 +770,42 @@ pub fn run_sweep(
         feasible,
         wall_seconds: wall,
         threads,
-        interrupted: interrupted && !complete,
+        interrupted: interrupted && !all_rows,
     })
 }
 
-fn pretty(v: &Value) -> Vec<u8> {
-    let mut b = serde_json::to_vec_pretty(v).expect("json");
-    b.push(b'\n');
-    b
-}
-
 type Counts = std::collections::BTreeMap<SolveStatus, u64>;
+
+/// What `--resume` keeps of an interrupted run.
+struct Resumed {
+    kept: u64,
+    counts: Counts,
+    feasible: u64,
+    /// The content hash of the kept header and rows.
+    hash: Fnv64,
+}
 
 /// Checks an interrupted run's files and truncates designs.csv to its
 /// complete rows (a torn last line is dropped). Returns the rows kept and
 /// their status counts, or None when nothing was finished yet (no data
 /// row, e.g. killed while writing the header): the run starts afresh.
+/// Refuses a run of another sweep file, another solver or another version
+/// of qsweep (their rows would not be the rows of this run).
 fn check_resume(
     csv_path: &Path,
     json_path: &Path,
     hash: &str,
-    head: &[u8],
+    solver: Solver,
+    schema: &DesignSchema,
     shard: Shard,
     grid: &Grid,
-) -> Result<Option<(u64, Counts, u64)>, RunError> {
+) -> Result<Option<Resumed>, RunError> {
     let bad = |m: String| RunError::Resume(m);
+    let head = schema.header_line();
     let existing = std::fs::read(csv_path).unwrap_or_default();
     let no_rows = existing.len() <= head.len() && head.starts_with(&existing);
-    let meta: Option<Value> = std::fs::read(json_path)
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok());
-    let meta = match meta {
+    drop(existing);
+    let meta = match RunManifest::read(json_path) {
         Some(m) => m,
         None if no_rows => return Ok(None),
         None => {
@@ -709,11 +815,27 @@ fn check_resume(
             )));
         }
     };
-    if meta["sweep_hash"].as_str() != Some(hash) {
+    if meta.sweep_hash != hash {
         return Err(bad(format!(
             "{}: the sweep file changed since the run started (hash {} vs {hash}): use --force to start over",
             json_path.display(),
-            meta["sweep_hash"].as_str().unwrap_or("?")
+            meta.sweep_hash
+        )));
+    }
+    if meta.tool != tool_version() {
+        return Err(bad(format!(
+            "{}: the run was made by {}, this is {}: use --force to start over",
+            json_path.display(),
+            meta.tool,
+            tool_version()
+        )));
+    }
+    if meta.solver.as_deref() != Some(solver.name()) {
+        return Err(bad(format!(
+            "{}: the run's rows were solved with --solver {}, not {}: resume with --solver {0}, or use --force to start over",
+            json_path.display(),
+            meta.solver.as_deref().unwrap_or("(unrecorded)"),
+            solver.name()
         )));
     }
     let f = File::open(csv_path).map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
@@ -730,13 +852,13 @@ fn check_resume(
             csv_path.display()
         )));
     }
+    let mut csv_hash = Fnv64::default();
+    csv_hash.update(&line);
     let mut valid_len = line.len() as u64;
     let mut expected = shard.ids(grid);
     let mut kept = 0u64;
     let mut counts = Counts::new();
     let mut feasible = 0u64;
-    let statuses: Vec<&str> = SolveStatus::ALL.iter().map(|s| s.as_str()).collect();
-    let ncols = head.iter().filter(|b| **b == b',').count() + 1;
     loop {
         line.clear();
         let n = rd
@@ -745,25 +867,21 @@ fn check_resume(
         if n == 0 || line.last() != Some(&b'\n') {
             break; // end, or a torn last line: dropped
         }
-        let text = String::from_utf8_lossy(&line[..line.len() - 1]).into_owned();
-        let cols: Vec<&str> = text.split(',').collect();
+        let text = String::from_utf8_lossy(&line[..line.len() - 1]);
         let want = expected.next();
-        let ok = cols.len() == ncols
-            && cols[0].parse::<u64>().ok() == want
-            && statuses.contains(&cols[ncols - 7]);
-        if !ok {
-            // a row that is not what this run writes at this place: keep
-            // everything before it, recompute from here
+        // a row that is not what this run writes at this place: keep
+        // everything before it, recompute from here
+        let Some(row) = schema
+            .parse_line(&text)
+            .filter(|r| Some(r.design_id) == want)
+        else {
             break;
-        }
-        let s = SolveStatus::ALL[statuses
-            .iter()
-            .position(|x| *x == cols[ncols - 7])
-            .expect("checked")];
-        *counts.entry(s).or_default() += 1;
-        feasible += (cols[ncols - 5] == "true") as u64;
+        };
+        *counts.entry(row.status).or_default() += 1;
+        feasible += row.feasible as u64;
         kept += 1;
         valid_len += line.len() as u64;
+        csv_hash.update(&line);
     }
     drop(rd);
     let f = OpenOptions::new()
@@ -775,5 +893,10 @@ fn check_resume(
     let mut f = f;
     f.seek(SeekFrom::End(0)).ok();
     f.sync_all().ok();
-    Ok(Some((kept, counts, feasible)))
+    Ok(Some(Resumed {
+        kept,
+        counts,
+        feasible,
+        hash: csv_hash,
+    }))
 }

@@ -1,0 +1,489 @@
+//! `qsweep run` as a library function: a [`RunRequest`] (the sweep file,
+//! read and checked, and the run's options) goes through the grid, the
+//! frontier, the manifest and the pictures ([`run_pipeline`]), with a
+//! progress sink and a cancel flag, and comes back as a [`RunOutcome`] or a
+//! [`RunError`].
+//!
+//! The run directory's rules live here:
+//! - one process per directory ([`RunDirLock`]);
+//! - without `--force` or `--resume`, no file this run writes is
+//!   overwritten (whether or not a run.json is there);
+//! - `--force` removes qsweep's own outputs that the run does not rewrite
+//!   (and never any other file), so that run.json describes what is on disk;
+//! - run.json says `complete: true` only once every output of the run is
+//!   on disk; `--resume` finishes what is missing (grid rows, the frontier).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use super::frontier::{FrontierSpec, FrontierSummary, run_frontier};
+use super::grid::{Grid, Target};
+use super::lock::RunDirLock;
+use super::records::{FrontierManifest, RunManifest, content_hash, tool_version};
+use super::runner::{
+    MAX_THREADS, Progress, RunConfig, RunSummary, Shard, output_paths, prepare, run_sweep,
+};
+use super::{RunError, atomic_write};
+use crate::core::bounds::BoundField;
+use crate::core::design::Solver;
+use crate::plot::{PlotOptions, plot_dir};
+use crate::spec::{DesignSpec, SpecError};
+
+/// The files a (whole, unsharded) run writes into its directory.
+pub const RUN_OUTPUTS: [&str; 5] = [
+    "designs.csv",
+    "run.json",
+    "frontier.csv",
+    "frontier.svg",
+    "gamma.svg",
+];
+
+/// How a run is to be carried out (the command line's options, resolved).
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output directory (None: `results/<name>`).
+    pub out: Option<PathBuf>,
+    /// Worker threads (0: every core; at most [`MAX_THREADS`]).
+    pub threads: usize,
+    pub force: bool,
+    pub resume: bool,
+    /// A shard (None: the whole grid).
+    pub shard: Option<Shard>,
+    pub max_designs: u64,
+    /// Only the frontier of the `[frontier]` table, not the grid.
+    pub frontier_only: bool,
+    pub solver: Solver,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            out: None,
+            threads: 0,
+            force: false,
+            resume: false,
+            shard: None,
+            max_designs: super::grid::DEFAULT_MAX_DESIGNS,
+            frontier_only: false,
+            solver: Solver::Fast,
+        }
+    }
+}
+
+/// A checked run: the sweep file, its grid and frontier, and where and how
+/// to run it.
+#[derive(Debug, Clone)]
+pub struct RunRequest {
+    pub spec: DesignSpec,
+    /// The sweep file's bytes (their hash names the run).
+    pub sweep_bytes: Vec<u8>,
+    pub grid: Grid,
+    pub frontier: Option<FrontierSpec>,
+    pub options: RunOptions,
+    pub out_dir: PathBuf,
+}
+
+impl RunRequest {
+    /// Reads and checks the sweep file at `path` for a run with `options`:
+    /// every input error (exit code 2) is found here, before any file is
+    /// written.
+    pub fn load(path: &Path, options: RunOptions) -> Result<Self, RunError> {
+        let file = path.display().to_string();
+        let bytes = std::fs::read(path)
+            .map_err(|e| SpecError::new(&file, "", format!("cannot read: {e}")))?;
+        let text = String::from_utf8_lossy(&bytes);
+        let spec = DesignSpec::from_str(&text, &file)?;
+        Self::from_spec(spec, bytes.clone(), options)
+    }
+
+    /// [`RunRequest::load`] of a sweep already read.
+    pub fn from_spec(
+        spec: DesignSpec,
+        sweep_bytes: Vec<u8>,
+        options: RunOptions,
+    ) -> Result<Self, RunError> {
+        spec.validate(true)?;
+        if options.threads > MAX_THREADS {
+            return Err(RunError::Usage(format!(
+                "--threads {}: expected 0 (every core) to {MAX_THREADS}",
+                options.threads
+            )));
+        }
+        let grid = Grid::new(&spec, options.max_designs)?;
+        check_base_design(&spec, &grid)?;
+        let frontier = FrontierSpec::new(&spec, &grid)?;
+        if options.frontier_only && frontier.is_none() {
+            return Err(SpecError::new(
+                &spec.file,
+                "frontier",
+                "--frontier-only needs a [frontier] table",
+            )
+            .into());
+        }
+        let out_dir = options
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("results").join(&spec.name));
+        Ok(Self {
+            spec,
+            sweep_bytes,
+            grid,
+            frontier,
+            options,
+            out_dir,
+        })
+    }
+
+    /// The plan `--dry-run` prints.
+    pub fn plan(&self) -> String {
+        self.grid
+            .describe(&self.spec, self.options.shard.map(|s| (s.index, s.count)))
+    }
+
+    /// The files this run writes.
+    fn written(&self) -> Vec<String> {
+        let o = &self.options;
+        if let Some(s) = o.shard {
+            let (csv, json) = output_paths(Path::new(""), Some(s));
+            return vec![csv.display().to_string(), json.display().to_string()];
+        }
+        let mut w = vec!["run.json".to_string()];
+        if !o.frontier_only {
+            w.push("designs.csv".into());
+            w.push("gamma.svg".into());
+        }
+        if self.frontier.is_some() {
+            w.push("frontier.csv".into());
+            w.push("frontier.svg".into());
+        }
+        w
+    }
+}
+
+/// A base design invalid in a field that no axis sets gives every row the
+/// status invalid_spec: refused, with the message `qsweep design` gives.
+/// (A design invalid only at some grid points stays a row status.)
+fn check_base_design(spec: &DesignSpec, grid: &Grid) -> Result<(), RunError> {
+    let sets_horizon = grid
+        .axes
+        .iter()
+        .any(|a| a.targets.contains(&Target::Horizon));
+    for (index, b) in spec.bounds.iter().enumerate() {
+        let Err(issue) = b.bound.validate(spec.horizon) else {
+            continue;
+        };
+        let field = BoundField::parse(issue.field);
+        let swept = grid.axes.iter().any(|a| {
+            a.targets.iter().any(|t| match t {
+                Target::Bound {
+                    index: i, field: f, ..
+                } => *i == index && (Some(*f) == field || *f == BoundField::Desired),
+                _ => false,
+            })
+        });
+        if !swept && !sets_horizon {
+            return Err(spec.validate(false).expect_err("invalid").into());
+        }
+    }
+    Ok(())
+}
+
+/// The phases of a run, for a progress sink.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    Grid,
+    Frontier,
+    Pictures,
+}
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    pub out_dir: PathBuf,
+    /// The grid phase (None under `--frontier-only`).
+    pub grid: Option<RunSummary>,
+    /// The frontier phase, with the pushed axis' name.
+    pub frontier: Option<(String, FrontierSummary)>,
+    /// The pictures drawn.
+    pub pictures: Vec<PathBuf>,
+    /// Why pictures were not drawn (a bug in the plots, not in the
+    /// results: the run still succeeds).
+    pub plot_warning: Option<String>,
+    /// Stopped by the cancel flag: what finished is on disk, run.json says
+    /// `complete: false`, `--resume` continues.
+    pub interrupted: bool,
+    /// A shard of a sweep with a `[frontier]`: the frontier is left to a
+    /// `--frontier-only` run after the merge.
+    pub frontier_skipped: bool,
+    /// qsweep outputs of an earlier run removed under `--force`.
+    pub removed: Vec<PathBuf>,
+}
+
+/// Creates `dir` and any missing parents; on failure removes what it
+/// created, so that a refused run leaves no empty folder behind.
+pub fn create_dir_clean(dir: &Path) -> Result<(), RunError> {
+    let mut missing = Vec::new();
+    let mut p = Some(dir);
+    while let Some(d) = p {
+        if d.as_os_str().is_empty() || d.exists() {
+            break;
+        }
+        missing.push(d.to_path_buf());
+        p = d.parent();
+    }
+    std::fs::create_dir_all(dir).map_err(|source| {
+        for d in &missing {
+            let _ = std::fs::remove_dir(d);
+        }
+        RunError::Io {
+            path: dir.display().to_string(),
+            source,
+        }
+    })
+}
+
+/// Runs a checked request: the grid (unless `--frontier-only`), the
+/// frontier, run.json and the pictures. `stop` is polled between batches
+/// of the grid and between bisection steps of the frontier.
+pub fn run_pipeline(
+    req: &RunRequest,
+    progress: &dyn Progress,
+    stop: &AtomicBool,
+) -> Result<RunOutcome, RunError> {
+    let o = &req.options;
+    let dir = &req.out_dir;
+    create_dir_clean(dir)?;
+    let _lock = RunDirLock::acquire(dir)?;
+    let hash = content_hash(&req.sweep_bytes);
+    let (_, json_path) = output_paths(dir, o.shard);
+    let old = RunManifest::read(&json_path);
+    let written = req.written();
+    let same_sweep = old.as_ref().is_some_and(|m| m.sweep_hash == hash);
+
+    // the grid of an earlier run of the same sweep, solver and tool, kept by
+    // `--frontier-only` (with --force too: it is what the sweep gives)
+    let keeps_grid = o.frontier_only
+        && old.as_ref().is_some_and(|m| {
+            m.sweep_hash == hash
+                && m.tool == tool_version()
+                && m.solver.as_deref() == Some(o.solver.name())
+                && m.grid
+                    .as_ref()
+                    .is_some_and(|g| g.shard.is_none() && g.finished == g.designs)
+        });
+    let mut removed = Vec::new();
+    if o.force {
+        // every qsweep output this run does not rewrite, or rewrites later:
+        // nothing stale stays beside the new run's files
+        let mine: Vec<String> = match o.shard {
+            Some(_) => written.clone(),
+            None => RUN_OUTPUTS
+                .iter()
+                .filter(|n| !(keeps_grid && ["designs.csv", "gamma.svg"].contains(n)))
+                .map(|n| n.to_string())
+                .collect(),
+        };
+        for n in mine {
+            let p = dir.join(&n);
+            if p.is_file() {
+                std::fs::remove_file(&p).map_err(|source| RunError::Io {
+                    path: p.display().to_string(),
+                    source,
+                })?;
+                removed.push(p);
+            }
+        }
+    } else if !o.resume {
+        let present: Vec<&String> = written
+            .iter()
+            .filter(|n| dir.join(n).exists())
+            // a frontier-only run adds its frontier to its sweep's run.json
+            .filter(|n| !(o.frontier_only && *n == "run.json" && same_sweep))
+            .collect();
+        if !present.is_empty() {
+            let names: Vec<&str> = present.iter().map(|s| s.as_str()).collect();
+            return Err(RunError::Exists(format!(
+                "{} already holds {} of a run: use --resume to continue it or --force to overwrite it",
+                dir.display(),
+                names.join(", ")
+            )));
+        }
+        if o.frontier_only && old.is_some() && !same_sweep {
+            return Err(RunError::Exists(format!(
+                "{} holds the results of another sweep (run.json's sweep_hash differs): use --force to replace them",
+                json_path.display()
+            )));
+        }
+    } else if let Some(m) = &old
+        && o.frontier_only
+    {
+        if m.sweep_hash != hash {
+            return Err(RunError::Resume(format!(
+                "{}: the sweep file changed since the run started: use --force to start over",
+                json_path.display()
+            )));
+        }
+    }
+
+    let more_outputs = o.shard.is_none();
+    let cfg = RunConfig {
+        out_dir: dir.clone(),
+        threads: o.threads,
+        force: o.force,
+        resume: o.resume,
+        shard: o.shard,
+        solver: o.solver,
+        more_outputs,
+    };
+    let mut outcome = RunOutcome {
+        out_dir: dir.clone(),
+        grid: None,
+        frontier: None,
+        pictures: Vec::new(),
+        plot_warning: None,
+        interrupted: false,
+        frontier_skipped: false,
+        removed,
+    };
+    let prep = prepare(&req.spec, &req.grid)?;
+    if !o.frontier_only {
+        progress.phase(Phase::Grid);
+        let summary = run_sweep(
+            &req.spec,
+            &req.sweep_bytes,
+            &req.grid,
+            &prep,
+            &cfg,
+            progress,
+            stop,
+        )?;
+        let interrupted = summary.interrupted;
+        outcome.grid = Some(summary);
+        if interrupted {
+            outcome.interrupted = true;
+            return Ok(outcome);
+        }
+    }
+    if o.shard.is_some() {
+        outcome.frontier_skipped = req.frontier.is_some();
+        return Ok(outcome);
+    }
+    // the manifest the frontier and the pictures complete: the grid's, or
+    // a frontier-only one (keeping a finished grid of the same sweep)
+    let mut manifest = RunManifest::read(&json_path)
+        .filter(|m| !o.frontier_only || (keeps_grid && m.sweep_hash == hash))
+        .unwrap_or_else(|| RunManifest {
+            tool: tool_version(),
+            sweep_file: req.spec.file.clone(),
+            sweep_hash: hash.clone(),
+            name: req.spec.name.clone(),
+            solver: Some(o.solver.name().into()),
+            complete: false,
+            grid: None,
+            frontier: None,
+        });
+    if o.frontier_only {
+        manifest.complete = false;
+        manifest.frontier = None;
+        manifest.solver = Some(o.solver.name().into());
+        atomic_write(&json_path, &manifest.to_bytes())?;
+    }
+    if let Some(fs) = &req.frontier {
+        progress.phase(Phase::Frontier);
+        // the frontier is deterministic: under --resume (or --force, or
+        // after the grid) it is computed again and replaces any older one
+        let overwrite = o.force || o.resume || !o.frontier_only;
+        let Some(f) = run_frontier(&req.spec, &req.grid, &prep, fs, &cfg, overwrite, stop)? else {
+            outcome.interrupted = true;
+            return Ok(outcome);
+        };
+        let name = fs.name(&req.grid).to_string();
+        manifest.frontier = Some(FrontierManifest {
+            minimize: name.clone(),
+            combinations: f.rows,
+            verdicts: f
+                .counts
+                .iter()
+                .map(|(v, n)| (v.as_str().to_string(), *n))
+                .collect(),
+            lps: f.lps,
+            grid_lps: f.grid_lps,
+            lp_ratio: f.lps as f64 / f.grid_lps.max(1) as f64,
+            resolved_grid_lps: f.resolved_grid_lps,
+            lp_ratio_resolved: f.lps as f64 / f.resolved_grid_lps.max(1) as f64,
+            limit_lps: f.limit_lps,
+            wall_time_s: f.wall_seconds,
+            frontier_hash: Some(f.hash.clone()),
+        });
+        atomic_write(&json_path, &manifest.to_bytes())?;
+        outcome.frontier = Some((name, f));
+    }
+    progress.phase(Phase::Pictures);
+    // pictures of what was just written; a failure here is a bug in the
+    // plots, not in the results: a warning, and the run still succeeds
+    let opts = PlotOptions {
+        skip_frontier: req.frontier.is_none(),
+        skip_heatmap: o.frontier_only,
+        lenient: true,
+        ..PlotOptions::default()
+    };
+    match plot_dir(dir, dir, &opts) {
+        Ok(files) => outcome.pictures = files,
+        Err(e) => outcome.plot_warning = Some(e.to_string()),
+    }
+    manifest.complete = manifest
+        .grid
+        .as_ref()
+        .is_none_or(|g| g.finished == g.designs);
+    atomic_write(&json_path, &manifest.to_bytes())?;
+    Ok(outcome)
+}
+
+impl RunOutcome {
+    /// The summary `qsweep run` prints (without `--quiet`).
+    pub fn human_summary(&self, name: &str) -> String {
+        let mut s = String::new();
+        if let Some(g) = &self.grid {
+            let counts: Vec<String> = g.counts.iter().map(|(st, n)| format!("{n} {st}")).collect();
+            let now = g.finished - g.resumed_from;
+            s += &format!(
+                "{name}: {} of {} designs ({}), {} feasible; {now} solved now in {:.2} s ({:.0} designs/s, {} threads)\n",
+                g.finished,
+                g.total,
+                counts.join(", "),
+                g.feasible,
+                g.wall_seconds,
+                now as f64 / g.wall_seconds.max(1e-9),
+                g.threads
+            );
+            s += &format!("  wrote {} and {}\n", g.csv.display(), g.json.display());
+        }
+        if let Some((axis, f)) = &self.frontier {
+            let counts: Vec<String> = f
+                .counts
+                .iter()
+                .map(|(v, n)| format!("{n} {}", v.as_str()))
+                .collect();
+            s += &format!(
+                "  frontier of {axis} over {} combinations: {}; {} design LPs ({:.0} % of the {} of the full grid) and {} at m = m* (gamma_limit, limit frontier) in {:.2} s\n",
+                f.rows,
+                counts.join(", "),
+                f.lps,
+                100.0 * f.lps as f64 / f.grid_lps.max(1) as f64,
+                f.grid_lps,
+                f.limit_lps,
+                f.wall_seconds
+            );
+            s += &format!("  wrote {}\n", f.csv.display());
+        }
+        if !self.pictures.is_empty() {
+            let names: Vec<String> = self
+                .pictures
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect();
+            s += &format!("  wrote {}\n", names.join(", "));
+        }
+        s
+    }
+}

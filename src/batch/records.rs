@@ -1,0 +1,418 @@
+//! The run directory's tables and manifest as typed records: a designs.csv
+//! row ([`DesignRow`], read back by column name through a [`DesignSchema`]),
+//! and run.json ([`RunManifest`], serde). Every writer and reader of a run
+//! directory (runner, resume, merge, compare, plot) goes through these.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::core::lp::SolveStatus;
+use crate::report::fmt_num;
+
+/// designs.csv's columns after design_id and the axes.
+pub const DESIGN_COLUMNS: [&str; 7] = [
+    "status",
+    "gamma",
+    "feasible",
+    "tail_ok",
+    "binding",
+    "controller_order",
+    "gamma_limit",
+];
+
+/// One designs.csv row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignRow {
+    pub design_id: u64,
+    /// The axis values, formatted ([`fmt_num`]), in axis order.
+    pub axis_values: Vec<String>,
+    pub status: SolveStatus,
+    pub gamma: Option<f64>,
+    /// Solved and gamma <= 1 + 1e-7.
+    pub feasible: bool,
+    pub tail_ok: Option<bool>,
+    /// `;`-separated pair labels.
+    pub binding: String,
+    pub controller_order: Option<usize>,
+    pub gamma_limit: Option<f64>,
+}
+
+impl DesignRow {
+    /// The row's fields in designs.csv's column order.
+    pub fn to_record(&self) -> Vec<String> {
+        let mut rec = Vec::with_capacity(self.axis_values.len() + 8);
+        rec.push(self.design_id.to_string());
+        rec.extend(self.axis_values.iter().cloned());
+        rec.push(self.status.as_str().into());
+        rec.push(self.gamma.map(fmt_num).unwrap_or_default());
+        rec.push(self.feasible.to_string());
+        rec.push(self.tail_ok.map(|b| b.to_string()).unwrap_or_default());
+        rec.push(self.binding.clone());
+        rec.push(
+            self.controller_order
+                .map(|o| o.to_string())
+                .unwrap_or_default(),
+        );
+        rec.push(self.gamma_limit.map(fmt_num).unwrap_or_default());
+        rec
+    }
+
+    /// The row as one CSV line (with its newline).
+    pub fn to_line(&self) -> Vec<u8> {
+        csv_line(&self.to_record())
+    }
+}
+
+/// Fields as one CSV line (quoted where needed), with its newline.
+pub fn csv_line(fields: &[String]) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(fields).expect("in-memory write");
+    w.into_inner().expect("in-memory write")
+}
+
+/// Where each column of a designs.csv is, from its header: rows are read
+/// by column name, never by offset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignSchema {
+    pub header: Vec<String>,
+    /// The axis names, in order (the columns between design_id and status).
+    pub axes: Vec<String>,
+    columns: [usize; 7],
+    axis_columns: Vec<usize>,
+}
+
+impl DesignSchema {
+    /// The schema of a grid with these axes (what the runner writes).
+    pub fn for_axes(axes: &[String]) -> Self {
+        let mut header = vec!["design_id".to_string()];
+        header.extend(axes.iter().cloned());
+        header.extend(DESIGN_COLUMNS.iter().map(|c| c.to_string()));
+        Self::from_header(&header).expect("a designs header")
+    }
+
+    /// The schema of a header, or None when it is not a designs.csv header
+    /// (design_id first, then the axes, then [`DESIGN_COLUMNS`]).
+    pub fn from_header(header: &[String]) -> Option<Self> {
+        let n = header.len();
+        if n < 1 + DESIGN_COLUMNS.len() || header[0] != "design_id" {
+            return None;
+        }
+        let tail = &header[n - DESIGN_COLUMNS.len()..];
+        if tail.iter().zip(DESIGN_COLUMNS).any(|(a, b)| a != b) {
+            return None;
+        }
+        let axes = header[1..n - DESIGN_COLUMNS.len()].to_vec();
+        let find = |c: &str| header.iter().rposition(|h| h == c).expect("checked");
+        let columns = DESIGN_COLUMNS.map(find);
+        let axis_columns = (1..=axes.len()).collect();
+        Some(Self {
+            header: header.to_vec(),
+            axes,
+            columns,
+            axis_columns,
+        })
+    }
+
+    /// The column index of a named column (`design_id`, an axis, or one of
+    /// [`DESIGN_COLUMNS`]).
+    pub fn column(&self, name: &str) -> Option<usize> {
+        if name == "design_id" {
+            return Some(0);
+        }
+        if let Some(k) = DESIGN_COLUMNS.iter().position(|c| *c == name) {
+            return Some(self.columns[k]);
+        }
+        self.axes
+            .iter()
+            .position(|a| a == name)
+            .map(|k| self.axis_columns[k])
+    }
+
+    /// The header as one CSV line.
+    pub fn header_line(&self) -> Vec<u8> {
+        csv_line(&self.header)
+    }
+
+    /// Parses one row's fields, or None when they are not a row this
+    /// schema writes (wrong field count, unknown status, bad number).
+    pub fn parse(&self, fields: &[&str]) -> Option<DesignRow> {
+        if fields.len() != self.header.len() {
+            return None;
+        }
+        let col = |k: usize| fields[self.columns[k]];
+        let opt_f64 = |s: &str| -> Option<Option<f64>> {
+            if s.is_empty() {
+                Some(None)
+            } else {
+                s.parse().ok().map(Some)
+            }
+        };
+        let status = SolveStatus::ALL
+            .iter()
+            .copied()
+            .find(|s| s.as_str() == col(0))?;
+        let feasible = match col(2) {
+            "true" => true,
+            "false" => false,
+            _ => return None,
+        };
+        let tail_ok = match col(3) {
+            "" => None,
+            "true" => Some(true),
+            "false" => Some(false),
+            _ => return None,
+        };
+        let controller_order = match col(5) {
+            "" => None,
+            s => Some(s.parse().ok()?),
+        };
+        Some(DesignRow {
+            design_id: fields[0].parse().ok()?,
+            axis_values: self
+                .axis_columns
+                .iter()
+                .map(|c| fields[*c].to_string())
+                .collect(),
+            status,
+            gamma: opt_f64(col(1))?,
+            feasible,
+            tail_ok,
+            binding: col(4).to_string(),
+            controller_order,
+            gamma_limit: opt_f64(col(6))?,
+        })
+    }
+
+    /// Parses one CSV line (without its newline). qsweep's rows quote no
+    /// field (binding labels hold no comma), so a split on commas is the
+    /// CSV reading of them; a quoted line is read by the csv crate.
+    pub fn parse_line(&self, line: &str) -> Option<DesignRow> {
+        if line.contains('"') {
+            let mut r = csv::ReaderBuilder::new()
+                .has_headers(false)
+                .from_reader(line.as_bytes());
+            let rec = r.records().next()?.ok()?;
+            let fields: Vec<&str> = rec.iter().collect();
+            return self.parse(&fields);
+        }
+        let fields: Vec<&str> = line.split(',').collect();
+        self.parse(&fields)
+    }
+}
+
+/// FNV-1a, 64 bits, fed piece by piece: the content hash of sweep files
+/// and of designs.csv, as `fnv1a64:<16 hex digits>`.
+#[derive(Debug, Clone, Copy)]
+pub struct Fnv64(u64);
+
+impl Default for Fnv64 {
+    fn default() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv64 {
+    pub fn update(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 ^= u64::from(*b);
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+
+    pub fn hex(&self) -> String {
+        format!("fnv1a64:{:016x}", self.0)
+    }
+}
+
+/// FNV-1a 64 of `bytes` ([`Fnv64`]).
+pub fn content_hash(bytes: &[u8]) -> String {
+    let mut h = Fnv64::default();
+    h.update(bytes);
+    h.hex()
+}
+
+/// The tool's name and version as run.json's `tool` records it.
+pub fn tool_version() -> String {
+    format!("qsweep {}", env!("CARGO_PKG_VERSION"))
+}
+
+/// One axis in run.json.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AxisRecord {
+    pub name: String,
+    pub count: usize,
+    /// Every value, or the first and last of an axis of over 1000.
+    pub values: Vec<f64>,
+    pub sets: Vec<String>,
+}
+
+/// A shard in run.json.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ShardRecord {
+    pub index: u64,
+    pub count: u64,
+}
+
+/// Thread-seconds per stage of a grid run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageSeconds {
+    pub design_lp: f64,
+    pub verification: f64,
+    pub gamma_limit: f64,
+    pub format: f64,
+}
+
+/// run.json's figures of the grid (absent in a frontier-only run).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GridManifest {
+    pub axes: Vec<AxisRecord>,
+    pub grid_designs: u64,
+    pub shard: Option<ShardRecord>,
+    /// Designs this run (or shard) covers.
+    pub designs: u64,
+    /// Rows on disk.
+    pub finished: u64,
+    pub resumed_from: u64,
+    pub status_counts: BTreeMap<String, u64>,
+    pub feasible: u64,
+    pub wall_time_s: f64,
+    pub designs_per_second: f64,
+    pub threads: usize,
+    pub fast_fallbacks: u64,
+    pub warm_started: u64,
+    pub design_median_us: Option<f64>,
+    pub stage_seconds: StageSeconds,
+    /// Content hash ([`Fnv64`]) of the designs.csv (or part file) on disk,
+    /// once every row is there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub designs_hash: Option<String>,
+}
+
+/// run.json's figures of the frontier.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrontierManifest {
+    pub minimize: String,
+    pub combinations: usize,
+    pub verdicts: BTreeMap<String, usize>,
+    pub lps: u64,
+    pub grid_lps: u64,
+    pub lp_ratio: f64,
+    pub resolved_grid_lps: u64,
+    pub lp_ratio_resolved: f64,
+    pub limit_lps: u64,
+    pub wall_time_s: f64,
+    /// Content hash of frontier.csv.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frontier_hash: Option<String>,
+}
+
+/// run.json (or run.part-K-of-N.json): what a run directory holds, of
+/// which sweep, made by which tool and solver, and whether it is complete.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunManifest {
+    /// `qsweep <version>`.
+    pub tool: String,
+    pub sweep_file: String,
+    /// Content hash of the sweep file ([`content_hash`]).
+    pub sweep_hash: String,
+    pub name: String,
+    /// The LP solver of every LP of the run (`fast`, `clarabel`).
+    #[serde(default)]
+    pub solver: Option<String>,
+    /// True once every output of the run is on disk (the grid's rows, the
+    /// frontier, the pictures).
+    #[serde(default)]
+    pub complete: bool,
+    #[serde(flatten)]
+    pub grid: Option<GridManifest>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frontier: Option<FrontierManifest>,
+}
+
+impl RunManifest {
+    /// The manifest as written: pretty JSON with sorted keys and a final
+    /// newline.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        // through a Value: its maps sort the keys, whatever the field order
+        let v = serde_json::to_value(self).expect("serializable");
+        let mut b = serde_json::to_vec_pretty(&v).expect("json");
+        b.push(b'\n');
+        b
+    }
+
+    /// Reads a manifest; None when missing or not a qsweep run.json.
+    pub fn read(path: &std::path::Path) -> Option<Self> {
+        let b = std::fs::read(path).ok()?;
+        serde_json::from_slice(&b).ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fnv_reference_values() {
+        // FNV-1a 64 test vectors (Fowler/Noll/Vo): "" and "a"
+        assert_eq!(content_hash(b""), "fnv1a64:cbf29ce484222325");
+        assert_eq!(content_hash(b"a"), "fnv1a64:af63dc4c8601ec8c");
+        let mut h = Fnv64::default();
+        h.update(b"fo");
+        h.update(b"obar");
+        assert_eq!(h.hex(), content_hash(b"foobar"));
+    }
+
+    fn row() -> DesignRow {
+        DesignRow {
+            design_id: 7,
+            axis_values: vec!["0.35".into(), "4".into()],
+            status: SolveStatus::Solved,
+            gamma: Some(0.5),
+            feasible: true,
+            tail_ok: Some(false),
+            binding: "n->u;d->y2".into(),
+            controller_order: Some(12),
+            gamma_limit: None,
+        }
+    }
+
+    #[test]
+    fn a_row_reads_back_by_name_as_written() {
+        let s = DesignSchema::for_axes(&["settle_time".into(), "q_order".into()]);
+        let line = String::from_utf8(row().to_line()).unwrap();
+        assert_eq!(line, "7,0.35,4,solved,0.5,true,false,n->u;d->y2,12,\n");
+        assert_eq!(s.parse_line(line.trim_end()), Some(row()));
+        assert_eq!(s.column("q_order"), Some(2));
+        assert_eq!(s.column("gamma_limit"), Some(9));
+    }
+
+    #[test]
+    fn rows_of_another_shape_are_refused() {
+        let s = DesignSchema::for_axes(&["settle_time".into()]);
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,").is_some());
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,").is_none()); // short
+        assert!(s.parse_line("7,0.35,done,0.5,true,,,,").is_none()); // status
+        assert!(s.parse_line("7,0.35,solved,x,true,,,,").is_none()); // gamma
+        assert!(s.parse_line("x,0.35,solved,0.5,true,,,,").is_none()); // id
+        assert!(DesignSchema::from_header(&["design_id".into(), "status".into()]).is_none());
+    }
+
+    #[test]
+    fn a_frontier_only_manifest_has_no_grid_fields() {
+        let m = RunManifest {
+            tool: tool_version(),
+            sweep_file: "s.toml".into(),
+            sweep_hash: content_hash(b"x"),
+            name: "s".into(),
+            solver: Some("fast".into()),
+            complete: false,
+            grid: None,
+            frontier: None,
+        };
+        let text = String::from_utf8(m.to_bytes()).unwrap();
+        assert!(!text.contains("grid_designs"), "{text}");
+        let back: RunManifest = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, m);
+    }
+}
