@@ -46,6 +46,10 @@ impl SpecError {
     }
 }
 
+/// The longest sweep name: it names the results folder, and file
+/// systems refuse names over 255 bytes.
+pub const MAX_NAME: usize = 100;
+
 /// Largest horizon, Q order and tail length accepted: the LP holds a dense
 /// row per pair, side and sample and a column per tap.
 pub const MAX_SAMPLES: usize = 2000;
@@ -159,6 +163,15 @@ impl DesignSpec {
             return Err(top.err(
                 "name",
                 format!("expected letters, digits, `-` or `_`, got \"{name}\""),
+            ));
+        }
+        if name.len() > MAX_NAME {
+            return Err(top.err(
+                "name",
+                format!(
+                    "expected at most {MAX_NAME} characters (it names the results folder), got {}",
+                    name.len()
+                ),
             ));
         }
         let plant = read_plant(&mut top.table("plant")?)?;
@@ -353,7 +366,20 @@ impl DesignSpec {
             value_f64(value).ok_or_else(|| err(expected("a number", value)))
         };
         let int = || -> Result<usize, SpecError> {
-            value_usize(value).ok_or_else(|| err(expected("a non-negative integer", value)))
+            match value {
+                // digits that TOML could not hold in an integer
+                Value::String(s)
+                    if !s.is_empty()
+                        && s.trim_start_matches(['-', '+'])
+                            .chars()
+                            .all(|c| c.is_ascii_digit()) =>
+                {
+                    Err(err(format!(
+                        "expected a non-negative integer, got {s}, which is too large"
+                    )))
+                }
+                _ => usize::from_value(value).map_err(err),
+            }
         };
         match key {
             "q_order" => self.q_order = int()?,
@@ -730,6 +756,12 @@ fn read_plant(r: &mut Reader) -> Result<Plant, SpecError> {
             read_state_space(r, domain, sample_time)?
         } else {
             let num: Vec<f64> = r.req("num")?;
+            if num.iter().all(|c| *c == 0.0) {
+                return Err(r.err(
+                    "num",
+                    "expected at least one nonzero coefficient: a zero numerator is no plant (the input does not reach the output)",
+                ));
+            }
             let den: Vec<f64> = r.req("den")?;
             let output: String = r.opt("output")?.unwrap_or_else(|| "y".into());
             check_output_name(r, "output", &output)?;

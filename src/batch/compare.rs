@@ -6,12 +6,22 @@ use std::path::Path;
 
 use super::RunError;
 
-/// Columns after the axes of each table kind.
+/// Columns after the axes of a frontier table.
 use super::frontier::FRONTIER_COLUMNS as FRONTIER_TAIL;
-use super::runner::DESIGN_COLUMNS as DESIGN_TAIL;
 /// Axes along which a larger value is looser (gamma and frontiers must not
 /// get worse along them).
-const LOOSENING: [&str; 4] = ["settle_time", "steady_error", "actuator_limit", "q_order"];
+use super::frontier::LOOSENING_AXES as LOOSENING;
+use super::records::DesignSchema;
+
+/// The columns of each table kind that hold a number or nothing.
+const NUMERIC: [&str; 6] = [
+    "gamma",
+    "gamma_limit",
+    "gamma_tighter",
+    "gamma_looser",
+    "limit_value",
+    "settle_sample",
+];
 
 /// Which qsweep table a file is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,31 +55,26 @@ fn read_table(path: &Path) -> Result<Table, RunError> {
                 .zip(tail)
                 .all(|(a, b)| a == b)
     };
-    let (kind, axes, value_col) =
-        if header.first().map(String::as_str) == Some("design_id") && ends_with(&DESIGN_TAIL) {
-            (
-                TableKind::Designs,
-                header[1..header.len() - DESIGN_TAIL.len()].to_vec(),
-                None,
-            )
-        } else if ends_with(&FRONTIER_TAIL) {
-            let mut end = header.len() - FRONTIER_TAIL.len();
-            if header[end - 1] == "settle_sample" {
-                end -= 1;
-            }
-            if end == 0 {
-                return Err(bad("not a qsweep table (no frontier column)".into()));
-            }
-            (
-                TableKind::Frontier,
-                header[..end - 1].to_vec(),
-                Some(end - 1),
-            )
-        } else {
-            return Err(bad(
-                "not a qsweep designs.csv or frontier.csv (unknown columns)".into(),
-            ));
-        };
+    let (kind, axes, value_col) = if let Some(s) = DesignSchema::from_header(&header) {
+        (TableKind::Designs, s.axes, None)
+    } else if ends_with(&FRONTIER_TAIL) {
+        let mut end = header.len() - FRONTIER_TAIL.len();
+        if header[end - 1] == "settle_sample" {
+            end -= 1;
+        }
+        if end == 0 {
+            return Err(bad("not a qsweep table (no frontier column)".into()));
+        }
+        (
+            TableKind::Frontier,
+            header[..end - 1].to_vec(),
+            Some(end - 1),
+        )
+    } else {
+        return Err(bad(
+            "not a qsweep designs.csv or frontier.csv (unknown columns)".into(),
+        ));
+    };
     let key_cols: Vec<usize> = axes
         .iter()
         .map(|a| header.iter().position(|h| h == a).expect("axis"))
@@ -86,6 +91,15 @@ fn read_table(path: &Path) -> Result<Table, RunError> {
             .map(|c| fields[*c].parse::<f64>().map(|v| v.to_bits()))
             .collect();
         let key = key.map_err(|_| bad("an axis value that is not a number".into()))?;
+        for (c, h) in header.iter().enumerate() {
+            let numeric = NUMERIC.contains(&h.as_str()) || Some(c) == value_col;
+            if numeric && !fields[c].is_empty() && num(&fields[c]).is_none() {
+                return Err(bad(format!(
+                    "column {h}: expected a number or an empty cell, got \"{}\"",
+                    fields[c]
+                )));
+            }
+        }
         if rows.insert(key, fields).is_some() {
             return Err(bad("two rows with the same axis values".into()));
         }
@@ -133,6 +147,13 @@ fn key_text(axes: &[String], key: &[u64]) -> String {
 /// Compares NEW against BASELINE. Errors (exit code 2) when a file is not
 /// a qsweep table or the two have different kinds or axes.
 pub fn compare(baseline: &Path, new: &Path, rtol: f64, atol: f64) -> Result<Comparison, RunError> {
+    for (flag, x) in [("--rtol", rtol), ("--atol", atol)] {
+        if !(x.is_finite() && x >= 0.0) {
+            return Err(RunError::Usage(format!(
+                "{flag} {x}: expected a finite number >= 0"
+            )));
+        }
+    }
     let old = read_table(baseline)?;
     let cur = read_table(new)?;
     if old.kind != cur.kind {

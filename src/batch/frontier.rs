@@ -19,8 +19,13 @@ use crate::spec::{DesignSpec, SpecError};
 /// and six digits are what a reader compares it with.
 pub const LIMIT_CERTIFIED: f64 = 1e-6;
 
-/// The axes a frontier may push: larger values are looser for all four.
-pub const FRONTIER_AXES: [&str; 4] = ["settle_time", "steady_error", "actuator_limit", "q_order"];
+/// The loosening axes: a larger value is looser for all four, so gamma
+/// and feasibility are monotone along each (what brackets the frontier's
+/// searches and what `compare` checks). A frontier may push any of them.
+pub const LOOSENING_AXES: [&str; 4] = ["settle_time", "steady_error", "actuator_limit", "q_order"];
+
+/// The axes a frontier may push.
+pub const FRONTIER_AXES: [&str; 4] = LOOSENING_AXES;
 
 /// How the frontier axis is searched.
 #[derive(Debug, Clone, Copy, PartialEq)]

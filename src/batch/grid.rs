@@ -66,7 +66,7 @@ impl Grid {
         let table = spec.sweep.as_ref().unwrap_or(&empty);
         let mut axes = Vec::new();
         for (name, v) in table {
-            axes.push(parse_axis(spec, name, v)?);
+            axes.push(parse_axis(spec, name, v, max_designs)?);
         }
         for (i, a) in axes.iter().enumerate() {
             for b in &axes[..i] {
@@ -81,19 +81,23 @@ impl Grid {
                 }
             }
         }
-        let mut count: u64 = 1;
-        for a in &axes {
-            count = count.saturating_mul(a.values.len() as u64);
-        }
-        if count > max_designs {
-            return Err(SpecError::new(
+        let count = axes
+            .iter()
+            .try_fold(1u64, |n, a| n.checked_mul(a.values.len() as u64));
+        let too_many = |count: String| {
+            SpecError::new(
                 &spec.file,
                 "sweep",
                 format!(
                     "the grid has {count} designs, more than the cap of {max_designs} (raise it with --max-designs)"
                 ),
-            ));
-        }
+            )
+        };
+        let count = match count {
+            None => return Err(too_many("more than 10^19".into())),
+            Some(c) if c > max_designs => return Err(too_many(c.to_string())),
+            Some(c) => c,
+        };
         let mut strides = vec![1u64; axes.len()];
         for k in (0..axes.len().saturating_sub(1)).rev() {
             strides[k] = strides[k + 1] * axes[k + 1].values.len() as u64;
@@ -344,7 +348,12 @@ fn apply(p: &mut DesignPoint, tail: &mut Option<usize>, a: &Axis, v: f64) {
     }
 }
 
-fn parse_axis(spec: &DesignSpec, name: &str, v: &Value) -> Result<Axis, SpecError> {
+fn parse_axis(
+    spec: &DesignSpec,
+    name: &str,
+    v: &Value,
+    max_designs: u64,
+) -> Result<Axis, SpecError> {
     let key = format!("sweep.{}", quote(name));
     if name.is_empty()
         || !name
@@ -443,6 +452,21 @@ fn parse_axis(spec: &DesignSpec, name: &str, v: &Value) -> Result<Axis, SpecErro
                                 format!("expected a positive step, got {step}"),
                             ));
                         }
+                        // counted before anything is allocated
+                        let n = ((stop - start) / step + 1e-9).floor() + 1.0;
+                        if n.is_nan() || n > max_designs as f64 {
+                            return Err(err(
+                                "step",
+                                format!(
+                                    "the range has {} values, more than the cap of {max_designs} designs (raise it with --max-designs)",
+                                    if n.is_finite() && n < 1e19 {
+                                        format!("{n}")
+                                    } else {
+                                        "more than 10^19".into()
+                                    }
+                                ),
+                            ));
+                        }
                         range_step(start, stop, step)
                     }
                     (None, Some(c)) => {
@@ -452,6 +476,14 @@ fn parse_axis(spec: &DesignSpec, name: &str, v: &Value) -> Result<Axis, SpecErro
                         };
                         if c == 1 && stop != start {
                             return Err(err("count", "count = 1 needs start = stop".into()));
+                        }
+                        if c as u64 > max_designs {
+                            return Err(err(
+                                "count",
+                                format!(
+                                    "{c} values, more than the cap of {max_designs} designs (raise it with --max-designs)"
+                                ),
+                            ));
                         }
                         range_count(start, stop, c)
                     }
@@ -473,8 +505,23 @@ fn parse_axis(spec: &DesignSpec, name: &str, v: &Value) -> Result<Axis, SpecErro
     if values.is_empty() {
         return Err(err("", "the axis has no values".into()));
     }
-    if values.len() > 100_000_000 {
-        return Err(err("", format!("the axis has {} values", values.len())));
+    if values.len() as u64 > max_designs {
+        return Err(err(
+            "",
+            format!(
+                "the axis has {} values, more than the cap of {max_designs} designs (raise it with --max-designs)",
+                values.len()
+            ),
+        ));
+    }
+    // a value given twice would give two rows with the same key
+    let mut sorted = values.clone();
+    sorted.sort_by(f64::total_cmp);
+    if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+        return Err(err(
+            "",
+            format!("the value {} appears more than once", w[0]),
+        ));
     }
     let mut targets = Vec::new();
     let mut sets = Vec::new();

@@ -1,6 +1,7 @@
 //! `qsweep merge`: joins shard part files into one designs.csv, checking
-//! that all parts come from the same sweep and every design_id appears
-//! exactly once.
+//! that all parts come from the same sweep, tool and solver, that each part
+//! file is the one its run.part-K-of-N.json describes (its content hash),
+//! and that every design_id appears exactly once.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -8,11 +9,11 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
-use serde_json::{Value, json};
-
+use super::pipeline::{create_dir_clean, remove_created};
+use super::records::{Fnv64, GridManifest, RunManifest, tool_version};
 use super::{RunError, atomic_write};
 
-/// What a merge produced.
+/// What a merge did.
 #[derive(Debug, Clone)]
 pub struct MergeSummary {
     pub csv: PathBuf,
@@ -20,9 +21,11 @@ pub struct MergeSummary {
     pub parts: usize,
 }
 
+/// One shard's part file and its manifest.
 struct Part {
     csv: PathBuf,
-    meta: Value,
+    meta: RunManifest,
+    grid: GridManifest,
     index: u64,
     count: u64,
 }
@@ -41,36 +44,35 @@ fn find_parts(dirs: &[PathBuf]) -> Result<Vec<Part>, RunError> {
         for n in names {
             let stem = &n["designs.".len()..n.len() - ".csv".len()];
             let json = d.join(format!("run.{stem}.json"));
-            let meta: Value = std::fs::read(&json)
-                .ok()
-                .and_then(|b| serde_json::from_slice(&b).ok())
-                .ok_or_else(|| {
-                    bad(format!(
-                        "{}: missing or unreadable (needed for {n})",
-                        json.display()
-                    ))
-                })?;
-            let index = meta["shard"]["index"].as_u64();
-            let count = meta["shard"]["count"].as_u64();
-            let (Some(index), Some(count)) = (index, count) else {
+            let meta = RunManifest::read(&json).ok_or_else(|| {
+                bad(format!(
+                    "{}: missing or unreadable (needed for {n})",
+                    json.display()
+                ))
+            })?;
+            let Some((grid, shard)) = meta.grid.clone().and_then(|g| g.shard.map(|s| (g, s)))
+            else {
                 return Err(bad(format!(
                     "{}: not the run file of a shard",
                     json.display()
                 )));
             };
-            if meta["complete"] != Value::Bool(true) {
+            if !meta.complete || grid.finished != grid.designs {
                 return Err(bad(format!(
-                    "{}: shard {index}/{count} did not finish ({} of {} designs): resume it first",
+                    "{}: shard {}/{} did not finish ({} of {} designs): resume it first",
                     d.join(&n).display(),
-                    meta["finished"],
-                    meta["designs"]
+                    shard.index,
+                    shard.count,
+                    grid.finished,
+                    grid.designs
                 )));
             }
             parts.push(Part {
                 csv: d.join(&n),
                 meta,
-                index,
-                count,
+                grid,
+                index: shard.index,
+                count: shard.count,
             });
         }
     }
@@ -82,24 +84,32 @@ fn find_parts(dirs: &[PathBuf]) -> Result<Vec<Part>, RunError> {
     Ok(parts)
 }
 
-/// Merges the part files found in `dirs` into `out_dir/designs.csv` and
-/// `out_dir/run.json`.
-pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSummary, RunError> {
+/// Checks that the parts belong together: one sweep, tool and solver, one
+/// shard count, each shard once.
+fn check_parts(parts: &[Part]) -> Result<(), RunError> {
     let bad = RunError::Merge;
-    let parts = find_parts(dirs)?;
     let first = &parts[0];
-    let hash = first.meta["sweep_hash"].clone();
-    let total = first.meta["grid_designs"]
-        .as_u64()
-        .ok_or_else(|| bad(format!("{}: no grid_designs", first.csv.display())))?;
-    for p in &parts {
-        if p.meta["sweep_hash"] != hash {
-            return Err(bad(format!(
-                "{} comes from another sweep (hash {} vs {})",
+    for p in parts {
+        let differs = |what: &str, a: &str, b: &str| {
+            bad(format!(
+                "{} comes from another {what} ({a} vs {b} of {})",
                 p.csv.display(),
-                p.meta["sweep_hash"],
-                hash
-            )));
+                first.csv.display()
+            ))
+        };
+        if p.meta.sweep_hash != first.meta.sweep_hash {
+            return Err(differs("sweep", &p.meta.sweep_hash, &first.meta.sweep_hash));
+        }
+        if p.meta.solver != first.meta.solver {
+            let s = |m: &RunManifest| m.solver.clone().unwrap_or_else(|| "?".into());
+            return Err(differs(
+                "solver",
+                &format!("--solver {}", s(&p.meta)),
+                &format!("--solver {}", s(&first.meta)),
+            ));
+        }
+        if p.meta.tool != first.meta.tool {
+            return Err(differs("tool version", &p.meta.tool, &first.meta.tool));
         }
         if p.count != first.count {
             return Err(bad(format!(
@@ -120,6 +130,51 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSumma
             return Err(bad(format!("shard {k}/{} is given {n} times", first.count)));
         }
     }
+    Ok(())
+}
+
+/// A part file read line by line, hashed as it is read.
+struct PartReader {
+    reader: BufReader<File>,
+    hash: Fnv64,
+}
+
+impl PartReader {
+    /// The next row and its design_id, None at the end.
+    fn next(&mut self, path: &Path) -> Result<Option<(u64, Vec<u8>)>, RunError> {
+        let bad = RunError::Merge;
+        let mut line = Vec::new();
+        let n = self
+            .reader
+            .read_until(b'\n', &mut line)
+            .map_err(|e| bad(format!("{}: {e}", path.display())))?;
+        if n == 0 {
+            return Ok(None);
+        }
+        if line.last() != Some(&b'\n') {
+            return Err(bad(format!("{}: its last line is torn", path.display())));
+        }
+        self.hash.update(&line);
+        // design_id is the first column of every designs table
+        let id = line
+            .split(|b| *b == b',')
+            .next()
+            .and_then(|f| std::str::from_utf8(f).ok())
+            .and_then(|s| s.parse::<u64>().ok())
+            .ok_or_else(|| bad(format!("{}: a row without a design_id", path.display())))?;
+        Ok(Some((id, line)))
+    }
+}
+
+/// Joins the parts found in `dirs` into `out_dir/designs.csv` and
+/// `out_dir/run.json` (refusing to overwrite without `force`). A refused
+/// merge writes nothing and leaves no new directory behind.
+pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSummary, RunError> {
+    let bad = RunError::Merge;
+    let parts = find_parts(dirs)?;
+    check_parts(&parts)?;
+    let first = &parts[0];
+    let total = first.grid.grid_designs;
     let csv_out = out_dir.join("designs.csv");
     if csv_out.exists() && !force {
         return Err(RunError::Exists(format!(
@@ -127,10 +182,6 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSumma
             csv_out.display()
         )));
     }
-    std::fs::create_dir_all(out_dir).map_err(|source| RunError::Io {
-        path: out_dir.display().to_string(),
-        source,
-    })?;
     let mut readers = Vec::new();
     let mut header: Option<Vec<u8>> = None;
     for p in &parts {
@@ -140,7 +191,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSumma
         r.read_until(b'\n', &mut h)
             .map_err(|e| bad(format!("{}: {e}", p.csv.display())))?;
         match &header {
-            None => header = Some(h),
+            None => header = Some(h.clone()),
             Some(h0) if *h0 != h => {
                 return Err(bad(format!(
                     "{}: its header differs from the other parts'",
@@ -149,119 +200,136 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSumma
             }
             _ => {}
         }
-        readers.push(r);
+        let mut hash = Fnv64::default();
+        hash.update(&h);
+        readers.push(PartReader { reader: r, hash });
     }
     let header = header.expect("at least one part");
-    let next = |r: &mut BufReader<File>, path: &Path| -> Result<Option<(u64, Vec<u8>)>, RunError> {
-        let mut line = Vec::new();
-        let n = r
-            .read_until(b'\n', &mut line)
-            .map_err(|e| bad(format!("{}: {e}", path.display())))?;
-        if n == 0 {
-            return Ok(None);
-        }
-        if line.last() != Some(&b'\n') {
-            return Err(bad(format!("{}: its last line is torn", path.display())));
-        }
-        let id = line
-            .split(|b| *b == b',')
-            .next()
-            .and_then(|f| std::str::from_utf8(f).ok())
-            .and_then(|s| s.parse::<u64>().ok())
-            .ok_or_else(|| bad(format!("{}: a row without a design_id", path.display())))?;
-        Ok(Some((id, line)))
-    };
+    let created = create_dir_clean(out_dir)?;
     let tmp = out_dir.join(".designs.csv.tmp");
-    let io = |source| RunError::Io {
-        path: tmp.display().to_string(),
-        source,
-    };
-    let mut out = std::io::BufWriter::new(File::create(&tmp).map_err(io)?);
-    out.write_all(&header).map_err(io)?;
-    let mut heap = BinaryHeap::new();
-    let mut lines: Vec<Option<Vec<u8>>> = vec![None; readers.len()];
-    for (i, r) in readers.iter_mut().enumerate() {
-        if let Some((id, line)) = next(r, &parts[i].csv)? {
-            heap.push(Reverse((id, i)));
-            lines[i] = Some(line);
-        }
-    }
-    let mut expected = 0u64;
-    let result = (|| {
-        while let Some(Reverse((id, i))) = heap.pop() {
-            if id < expected {
-                return Err(bad(format!(
-                    "design {id} appears more than once ({})",
-                    parts[i].csv.display()
-                )));
-            }
-            if id > expected {
-                return Err(bad(format!("design {expected} is missing")));
-            }
-            out.write_all(lines[i].as_ref().expect("queued"))
-                .map_err(io)?;
-            expected += 1;
-            match next(&mut readers[i], &parts[i].csv)? {
-                Some((nid, line)) => {
-                    heap.push(Reverse((nid, i)));
-                    lines[i] = Some(line);
-                }
-                None => lines[i] = None,
-            }
-        }
-        if expected != total {
-            return Err(bad(format!(
-                "design {expected} is missing (the grid has {total})"
-            )));
-        }
-        out.flush().map_err(io)?;
-        out.get_ref().sync_all().map_err(io)?;
-        Ok(())
-    })();
+    let result = write_merged(&parts, &mut readers, &header, &tmp, total);
     if let Err(e) = result {
-        drop(out);
         let _ = std::fs::remove_file(&tmp);
+        remove_created(&created);
         return Err(e);
     }
-    drop(out);
     std::fs::rename(&tmp, &csv_out).map_err(|source| RunError::Io {
         path: csv_out.display().to_string(),
         source,
     })?;
-    let mut counts = serde_json::Map::new();
-    let mut feasible = 0u64;
+    let mut grid = first.grid.clone();
+    grid.shard = None;
+    grid.designs = total;
+    grid.finished = total;
+    grid.resumed_from = 0;
+    grid.status_counts.clear();
+    grid.feasible = 0;
+    grid.wall_time_s = 0.0;
+    grid.fast_fallbacks = 0;
+    grid.warm_started = 0;
+    grid.design_median_us = None;
+    grid.stage_seconds = Default::default();
     for p in &parts {
-        if let Some(m) = p.meta["status_counts"].as_object() {
-            for (k, v) in m {
-                let c =
-                    counts.get(k).and_then(Value::as_u64).unwrap_or(0) + v.as_u64().unwrap_or(0);
-                counts.insert(k.clone(), json!(c));
-            }
+        for (k, v) in &p.grid.status_counts {
+            *grid.status_counts.entry(k.clone()).or_default() += v;
         }
-        feasible += p.meta["feasible"].as_u64().unwrap_or(0);
+        grid.feasible += p.grid.feasible;
+        grid.wall_time_s += p.grid.wall_time_s;
+        grid.fast_fallbacks += p.grid.fast_fallbacks;
+        grid.warm_started += p.grid.warm_started;
+        let s = &p.grid.stage_seconds;
+        grid.stage_seconds.design_lp += s.design_lp;
+        grid.stage_seconds.verification += s.verification;
+        grid.stage_seconds.gamma_limit += s.gamma_limit;
+        grid.stage_seconds.format += s.format;
     }
-    let meta = json!({
-        "tool": format!("qsweep {}", env!("CARGO_PKG_VERSION")),
-        "sweep_file": first.meta["sweep_file"],
-        "sweep_hash": hash,
-        "name": first.meta["name"],
-        "axes": first.meta["axes"],
-        "grid_designs": total,
-        "shard": null,
-        "designs": total,
-        "complete": true,
-        "finished": total,
-        "merged_from": parts.iter().map(|p| p.csv.display().to_string()).collect::<Vec<_>>(),
-        "status_counts": counts,
-        "feasible": feasible,
-        "wall_time_s": parts.iter().map(|p| p.meta["wall_time_s"].as_f64().unwrap_or(0.0)).sum::<f64>(),
-    });
-    let mut b = serde_json::to_vec_pretty(&meta).expect("json");
-    b.push(b'\n');
-    atomic_write(&out_dir.join("run.json"), &b)?;
+    grid.designs_per_second = if grid.wall_time_s > 0.0 {
+        total as f64 / grid.wall_time_s
+    } else {
+        0.0
+    };
+    grid.threads = parts.iter().map(|p| p.grid.threads).sum();
+    grid.merged_from = Some(parts.iter().map(|p| p.csv.display().to_string()).collect());
+    grid.designs_hash = Some(result.expect("checked").hex());
+    let meta = RunManifest {
+        tool: tool_version(),
+        grid: Some(grid),
+        complete: true,
+        frontier: None,
+        ..first.meta.clone()
+    };
+    atomic_write(&out_dir.join("run.json"), &meta.to_bytes())?;
     Ok(MergeSummary {
         csv: csv_out,
         rows: total,
         parts: parts.len(),
     })
+}
+
+/// Streams the parts, in design_id order, into `tmp`; checks every id once
+/// and each part's content hash. Returns the merged file's hash.
+fn write_merged(
+    parts: &[Part],
+    readers: &mut [PartReader],
+    header: &[u8],
+    tmp: &Path,
+    total: u64,
+) -> Result<Fnv64, RunError> {
+    let bad = RunError::Merge;
+    let io = |source| RunError::Io {
+        path: tmp.display().to_string(),
+        source,
+    };
+    let mut out = std::io::BufWriter::new(File::create(tmp).map_err(io)?);
+    out.write_all(header).map_err(io)?;
+    let mut merged = Fnv64::default();
+    merged.update(header);
+    let mut heap = BinaryHeap::new();
+    let mut lines: Vec<Option<Vec<u8>>> = vec![None; readers.len()];
+    for (i, r) in readers.iter_mut().enumerate() {
+        if let Some((id, line)) = r.next(&parts[i].csv)? {
+            heap.push(Reverse((id, i)));
+            lines[i] = Some(line);
+        }
+    }
+    let mut expected = 0u64;
+    while let Some(Reverse((id, i))) = heap.pop() {
+        if id < expected {
+            return Err(bad(format!(
+                "design {id} appears more than once ({})",
+                parts[i].csv.display()
+            )));
+        }
+        if id > expected {
+            return Err(bad(format!("design {expected} is missing")));
+        }
+        let line = lines[i].take().expect("queued");
+        out.write_all(&line).map_err(io)?;
+        merged.update(&line);
+        expected += 1;
+        if let Some((nid, line)) = readers[i].next(&parts[i].csv)? {
+            heap.push(Reverse((nid, i)));
+            lines[i] = Some(line);
+        }
+    }
+    if expected != total {
+        return Err(bad(format!(
+            "design {expected} is missing (the grid has {total})"
+        )));
+    }
+    for (p, r) in parts.iter().zip(readers.iter()) {
+        let want = p.grid.designs_hash.as_deref();
+        if want != Some(r.hash.hex().as_str()) {
+            return Err(bad(format!(
+                "{} is not the file its run.{}.json describes (content hash {} vs {}): re-run the shard",
+                p.csv.display(),
+                format_args!("part-{}-of-{}", p.index, p.count),
+                r.hash.hex(),
+                want.unwrap_or("none recorded")
+            )));
+        }
+    }
+    out.flush().map_err(io)?;
+    out.get_ref().sync_all().map_err(io)?;
+    Ok(merged)
 }

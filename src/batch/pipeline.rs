@@ -219,9 +219,10 @@ pub struct RunOutcome {
     pub removed: Vec<PathBuf>,
 }
 
-/// Creates `dir` and any missing parents; on failure removes what it
-/// created, so that a refused run leaves no empty folder behind.
-pub fn create_dir_clean(dir: &Path) -> Result<(), RunError> {
+/// Creates `dir` and any missing parents, returning those it created
+/// (innermost first); on failure removes them, so that a refused run leaves
+/// no empty folder behind.
+pub fn create_dir_clean(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
     let mut missing = Vec::new();
     let mut p = Some(dir);
     while let Some(d) = p {
@@ -231,15 +232,23 @@ pub fn create_dir_clean(dir: &Path) -> Result<(), RunError> {
         missing.push(d.to_path_buf());
         p = d.parent();
     }
-    std::fs::create_dir_all(dir).map_err(|source| {
-        for d in &missing {
-            let _ = std::fs::remove_dir(d);
+    match std::fs::create_dir_all(dir) {
+        Ok(()) => Ok(missing),
+        Err(source) => {
+            remove_created(&missing);
+            Err(RunError::Io {
+                path: dir.display().to_string(),
+                source,
+            })
         }
-        RunError::Io {
-            path: dir.display().to_string(),
-            source,
-        }
-    })
+    }
+}
+
+/// Removes the (empty) directories [`create_dir_clean`] created.
+pub fn remove_created(created: &[PathBuf]) {
+    for d in created {
+        let _ = std::fs::remove_dir(d);
+    }
 }
 
 /// Runs a checked request: the grid (unless `--frontier-only`), the
@@ -250,9 +259,21 @@ pub fn run_pipeline(
     progress: &dyn Progress,
     stop: &AtomicBool,
 ) -> Result<RunOutcome, RunError> {
+    let created = create_dir_clean(&req.out_dir)?;
+    let result = run_locked(req, progress, stop);
+    if result.is_err() {
+        remove_created(&created); // only what is still empty
+    }
+    result
+}
+
+fn run_locked(
+    req: &RunRequest,
+    progress: &dyn Progress,
+    stop: &AtomicBool,
+) -> Result<RunOutcome, RunError> {
     let o = &req.options;
     let dir = &req.out_dir;
-    create_dir_clean(dir)?;
     let _lock = RunDirLock::acquire(dir)?;
     let hash = content_hash(&req.sweep_bytes);
     let (_, json_path) = output_paths(dir, o.shard);
@@ -316,13 +337,12 @@ pub fn run_pipeline(
         }
     } else if let Some(m) = &old
         && o.frontier_only
+        && m.sweep_hash != hash
     {
-        if m.sweep_hash != hash {
-            return Err(RunError::Resume(format!(
-                "{}: the sweep file changed since the run started: use --force to start over",
-                json_path.display()
-            )));
-        }
+        return Err(RunError::Resume(format!(
+            "{}: the sweep file changed since the run started: use --force to start over",
+            json_path.display()
+        )));
     }
 
     let more_outputs = o.shard.is_none();

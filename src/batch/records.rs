@@ -287,6 +287,9 @@ pub struct GridManifest {
     /// once every row is there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub designs_hash: Option<String>,
+    /// The part files a `qsweep merge` joined.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub merged_from: Option<Vec<String>>,
 }
 
 /// run.json's figures of the frontier.

@@ -584,6 +584,7 @@ pub fn run_sweep(
                 design_median_us: times.per_design.median().map(|s| s * 1e6),
                 stage_seconds: times.seconds(),
                 designs_hash,
+                merged_from: None,
             }),
             frontier: None,
         }

@@ -57,15 +57,23 @@ impl Stabilizer {
                 let q = DMatrix::identity(n, n);
                 let r = DMatrix::identity(1, 1);
                 let l = dlqr(a, &plant.bu, &q, &r).map_err(|e| match e {
-                    CoreError::NotStabilizable(m) => {
-                        CoreError::NotStabilizable(format!("(A, B) is not stabilizable: {m}"))
-                    }
+                    CoreError::NotStabilizable(m) => CoreError::NotStabilizable(format!(
+                        "(A, B) is not stabilizable: {}",
+                        m.replace(
+                            "is not reached by the second matrix (PBH test)",
+                            "cannot be moved by the input"
+                        )
+                    )),
                     e => e,
                 })?;
                 let kt =
                     dlqr(&a.transpose(), &plant.cy.transpose(), &q, &r).map_err(|e| match e {
                         CoreError::NotStabilizable(m) => CoreError::NotStabilizable(format!(
-                            "(A, C) is not detectable from the measured output: {m}"
+                            "(A, C) is not detectable from the measured output: {}",
+                            m.replace(
+                                "is not reached by the second matrix (PBH test)",
+                                "is not seen by the measured output"
+                            )
                         )),
                         e => e,
                     })?;
@@ -326,6 +334,11 @@ mod tests {
         let g = GeneralizedPlant::rejection(&p);
         let e = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap_err();
         assert!(e.to_string().contains("not detectable"), "{e}");
+        assert!(
+            e.to_string().contains("not seen by the measured output"),
+            "{e}"
+        );
+        assert!(!e.to_string().contains("input"), "{e}");
     }
 
     /// A continuous transfer function b/(s + a) discretized by ZOH is

@@ -181,7 +181,9 @@ pub fn dlqr(
 
 /// PBH stabilizability test: for every eigenvalue lambda of A with
 /// |lambda| >= 1 - 1e-10, `[A - lambda I, B]` must have full row rank
-/// (smallest singular value above 1e-9 · max(1, ||[A B]||)).
+/// (smallest singular value above 1e-9 · max(1, ||[A B]||)). The error
+/// names the mode; the caller says what B is (an input, or C' of a
+/// detectability test).
 pub fn check_stabilizable(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(), CoreError> {
     let n = a.nrows();
     if !a.iter().chain(b.iter()).all(|v| v.is_finite()) {
@@ -212,7 +214,7 @@ pub fn check_stabilizable(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(), Core
         let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
         if smin <= 1e-9 * scale {
             return Err(CoreError::NotStabilizable(format!(
-                "the mode at {:.6}{:+.6}i (|z| = {:.6}) cannot be moved by the input",
+                "the mode at {:.6}{:+.6}i (|z| = {:.6}) is not reached by the second matrix (PBH test)",
                 lam.re,
                 lam.im,
                 lam.norm()

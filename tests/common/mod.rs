@@ -1,5 +1,88 @@
-//! Shared by the property tests: a fixed seed, so that `cargo test` (and
-//! CI) is reproducible; `QSWEEP_PROPTEST_SEED=<u64>` explores others.
+//! Shared by the integration tests: the binary, the repository's files,
+//! small sweeps derived from the shipped ones, and a fixed proptest seed
+//! (so that `cargo test`, and CI, is reproducible;
+//! `QSWEEP_PROPTEST_SEED=<u64>` explores others).
+#![allow(dead_code)] // each test crate uses its own part of this
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The qsweep binary under test.
+pub fn qsweep() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_qsweep"))
+}
+
+/// The repository's root.
+pub fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A shipped sweep file.
+pub fn sweep(name: &str) -> PathBuf {
+    root().join("sweeps").join(format!("{name}.toml"))
+}
+
+/// A file's bytes.
+pub fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// `qsweep run SWEEP --out OUT ARGS...`.
+pub fn run(args: &[&str], sweep: &Path, out: &Path) -> Output {
+    qsweep()
+        .arg("run")
+        .arg(sweep)
+        .arg("--out")
+        .arg(out)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// Asserts a zero exit code, showing stderr otherwise.
+pub fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "exit {:?}: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Asserts exit code 2 and one line on stderr; returns that line.
+pub fn input_error(o: &Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(2), "stderr: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    err
+}
+
+/// A shipped sweep's text with replacements, written into `dir`.
+pub fn derived_sweep(dir: &Path, name: &str, from: &str, edits: &[(&str, &str)]) -> PathBuf {
+    let mut text = std::fs::read_to_string(sweep(from)).unwrap();
+    for (a, b) in edits {
+        assert!(text.contains(a), "{from}.toml has no {a:?}");
+        text = text.replace(a, b);
+    }
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// A small tank sweep (24 designs) with its [frontier].
+pub fn small_sweep(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(sweep("double_tank")).unwrap();
+    let base = &text[..text.find("[sweep]").unwrap()];
+    let p = dir.join("small.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "{base}[sweep]\nsettle_time = [20, 25, 30]\nsteady_error = [0.01, 0.02]\nactuator_limit = {{ values = [1.5, 2], sets = [\"d->u.upper\", \"n->u.upper\"] }}\nq_order = [5, 10]\n\n[frontier]\nminimize = \"settle_time\"\n"
+        ),
+    )
+    .unwrap();
+    p
+}
 
 /// A proptest configuration with `cases` cases and a fixed seed.
 pub fn seeded(cases: u32) -> proptest::test_runner::Config {

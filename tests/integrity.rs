@@ -1,0 +1,616 @@
+//! The run directory's integrity and the input limits: each test here
+//! covers one item of the "nothing can corrupt a results directory" list
+//! (README "Faults").
+
+mod common;
+
+use std::path::Path;
+use std::process::{Child, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use common::*;
+use qsweep::batch::pipeline::{Phase, RunOptions, RunRequest, run_pipeline};
+use qsweep::batch::records::RunManifest;
+use qsweep::batch::runner::Progress;
+
+fn manifest(dir: &Path) -> RunManifest {
+    RunManifest::read(&dir.join("run.json")).expect("run.json")
+}
+
+/// Waits (at most 60 s) until `cond` holds.
+fn wait_for(what: &str, cond: impl Fn() -> bool) {
+    let t = Instant::now();
+    while !cond() {
+        assert!(t.elapsed() < Duration::from_secs(60), "timed out: {what}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn spawn_run(sweep: &Path, out: &Path, args: &[&str]) -> Child {
+    qsweep()
+        .arg("run")
+        .arg(sweep)
+        .arg("--out")
+        .arg(out)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn signal(child: &Child, sig: &str) {
+    let s = std::process::Command::new("kill")
+        .arg(format!("-{sig}"))
+        .arg(child.id().to_string())
+        .status()
+        .unwrap();
+    assert!(s.success());
+}
+
+/// The mass-spring grid with two Q orders: a few seconds on one thread.
+fn long_sweep(dir: &Path) -> std::path::PathBuf {
+    derived_sweep(
+        dir,
+        "long",
+        "mass_spring",
+        &[(
+            "q_order        = [4, 6, 8, 10, 12, 15, 19]",
+            "q_order = [8, 19]",
+        )],
+    )
+}
+
+// 1. one process per run directory
+#[test]
+fn a_second_run_on_a_directory_in_use_is_refused_naming_the_holder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = long_sweep(tmp.path());
+    let out = tmp.path().join("out");
+    let mut first = spawn_run(&s, &out, &["--threads", "1", "--quiet"]);
+    wait_for("the first run's lock", || out.join(".qsweep.lock").exists());
+    for args in [&["--resume"][..], &["--force"], &[]] {
+        let mut a = vec!["--quiet"];
+        a.extend_from_slice(args);
+        let o = run(&a, &s, &out);
+        let err = input_error(&o);
+        assert!(err.contains("in use"), "{args:?}: {err}");
+        assert!(err.contains(&first.id().to_string()), "{args:?}: {err}");
+        assert!(err.contains(&out.display().to_string()), "{args:?}: {err}");
+    }
+    // kill -9 releases the lock: the directory can be resumed
+    signal(&first, "KILL");
+    first.wait().unwrap();
+    let o = run(&["--resume", "--quiet", "--threads", "2"], &s, &out);
+    ok(&o);
+    let m = manifest(&out);
+    assert!(m.complete);
+    let csv = String::from_utf8(read(&out.join("designs.csv"))).unwrap();
+    let ids: Vec<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    let unique: std::collections::HashSet<&&str> = ids.iter().collect();
+    assert_eq!(ids.len(), unique.len(), "duplicated design ids");
+    assert_eq!(ids.len() as u64, m.grid.unwrap().grid_designs);
+    assert!(
+        !out.join(".qsweep.lock").exists(),
+        "the lock file is removed"
+    );
+}
+
+// 2. the solver and version of a run; merge checks solvers and content
+#[test]
+fn resume_refuses_another_solver_or_tool_version() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = small_sweep(tmp.path());
+    let out = tmp.path().join("out");
+    ok(&run(&["--quiet"], &s, &out));
+    let m = manifest(&out);
+    assert_eq!(m.solver.as_deref(), Some("fast"));
+    assert_eq!(m.tool, format!("qsweep {}", env!("CARGO_PKG_VERSION")));
+    let before = read(&out.join("designs.csv"));
+    let err = input_error(&run(&["--resume", "--solver", "clarabel"], &s, &out));
+    assert!(err.contains("--solver fast"), "{err}");
+    assert_eq!(read(&out.join("designs.csv")), before, "nothing touched");
+    // another version of qsweep
+    let text = String::from_utf8(read(&out.join("run.json"))).unwrap();
+    std::fs::write(out.join("run.json"), text.replace(&m.tool, "qsweep 0.0.1")).unwrap();
+    let err = input_error(&run(&["--resume"], &s, &out));
+    assert!(err.contains("qsweep 0.0.1"), "{err}");
+    // --force starts over
+    ok(&run(
+        &["--force", "--quiet", "--solver", "clarabel"],
+        &s,
+        &out,
+    ));
+    assert_eq!(manifest(&out).solver.as_deref(), Some("clarabel"));
+}
+
+#[test]
+fn merge_refuses_parts_of_other_solvers_and_part_files_its_manifest_does_not_describe() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = small_sweep(tmp.path());
+    let parts = tmp.path().join("parts");
+    ok(&run(&["--quiet", "--shard", "1/2"], &s, &parts));
+    ok(&run(
+        &["--quiet", "--shard", "2/2", "--solver", "clarabel"],
+        &s,
+        &parts,
+    ));
+    let merged = tmp.path().join("merged");
+    let o = qsweep()
+        .arg("merge")
+        .arg(&parts)
+        .arg("--out")
+        .arg(&merged)
+        .output()
+        .unwrap();
+    let err = input_error(&o);
+    assert!(err.contains("solver"), "{err}");
+    assert!(!merged.exists(), "a refused merge leaves no --out folder");
+    // same solver, but the part file of shard 2 replaced by another sweep's
+    ok(&run(&["--quiet", "--shard", "2/2", "--force"], &s, &parts));
+    let other = tmp.path().join("other.toml");
+    let other_parts = tmp.path().join("other_parts");
+    let small_other = std::fs::read_to_string(&s)
+        .unwrap()
+        .replace("steady_error = [0.01, 0.02]", "steady_error = [0.01, 0.03]");
+    std::fs::write(&other, small_other).unwrap();
+    ok(&run(&["--quiet", "--shard", "2/2"], &other, &other_parts));
+    std::fs::copy(
+        other_parts.join("designs.part-2-of-2.csv"),
+        parts.join("designs.part-2-of-2.csv"),
+    )
+    .unwrap();
+    let o = qsweep()
+        .arg("merge")
+        .arg(&parts)
+        .arg("--out")
+        .arg(&merged)
+        .output()
+        .unwrap();
+    let err = input_error(&o);
+    assert!(err.contains("content hash"), "{err}");
+    assert!(!merged.exists());
+}
+
+// 3. --force removes qsweep's stale outputs, and nothing else
+#[test]
+fn force_removes_the_outputs_the_new_run_does_not_rewrite_and_only_those() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = small_sweep(tmp.path());
+    let out = tmp.path().join("out");
+    ok(&run(&["--quiet"], &s, &out));
+    for f in [
+        "designs.csv",
+        "frontier.csv",
+        "frontier.svg",
+        "gamma.svg",
+        "run.json",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    // the same sweep without its [frontier]
+    let text = std::fs::read_to_string(&s).unwrap();
+    let no_frontier = tmp.path().join("no_frontier.toml");
+    std::fs::write(
+        &no_frontier,
+        text.replace("[frontier]\nminimize = \"settle_time\"\n", ""),
+    )
+    .unwrap();
+    ok(&run(&["--quiet", "--force"], &no_frontier, &out));
+    assert!(!out.join("frontier.csv").exists());
+    assert!(!out.join("frontier.svg").exists());
+    assert!(out.join("designs.csv").exists() && out.join("gamma.svg").exists());
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    assert!(manifest(&out).frontier.is_none());
+    // --frontier-only with an edited sweep: the old grid goes
+    let edited = tmp.path().join("edited.toml");
+    std::fs::write(
+        &edited,
+        text.replace("q_order = [5, 10]", "q_order = [5, 12]"),
+    )
+    .unwrap();
+    ok(&run(
+        &["--quiet", "--force", "--frontier-only"],
+        &edited,
+        &out,
+    ));
+    assert!(!out.join("designs.csv").exists());
+    assert!(!out.join("gamma.svg").exists());
+    assert!(out.join("frontier.csv").exists());
+    let m = manifest(&out);
+    assert!(m.grid.is_none() && m.complete && m.frontier.is_some());
+    assert_eq!(
+        m.sweep_hash,
+        qsweep::batch::content_hash(&read(&edited)),
+        "run.json describes what is on disk"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+}
+
+#[test]
+fn a_qsweep_file_in_a_directory_without_run_json_is_not_overwritten_without_force() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = small_sweep(tmp.path());
+    let out = tmp.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("gamma.svg"), "someone's picture").unwrap();
+    let err = input_error(&run(&["--quiet"], &s, &out));
+    assert!(
+        err.contains("gamma.svg") && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("gamma.svg")).unwrap(),
+        "someone's picture"
+    );
+    assert!(!out.join("designs.csv").exists() && !out.join("run.json").exists());
+}
+
+/// A progress sink that raises the cancel flag when the frontier starts.
+struct StopAtFrontier<'a>(&'a AtomicBool);
+
+impl Progress for StopAtFrontier<'_> {
+    fn phase(&self, phase: Phase) {
+        if phase == Phase::Frontier {
+            self.0.store(true, Ordering::SeqCst);
+        }
+    }
+}
+
+// 4 and 5, through the library: cancelled in the frontier phase, run.json
+// is not complete and --resume finishes the frontier
+#[test]
+fn a_run_stopped_in_the_frontier_is_not_complete_and_resume_finishes_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = small_sweep(tmp.path());
+    let reference = tmp.path().join("reference");
+    ok(&run(&["--quiet"], &s, &reference));
+    let out = tmp.path().join("out");
+    let options = RunOptions {
+        out: Some(out.clone()),
+        threads: 1,
+        ..RunOptions::default()
+    };
+    let req = RunRequest::load(&s, options.clone()).unwrap();
+    let stop = AtomicBool::new(false);
+    let outcome = run_pipeline(&req, &StopAtFrontier(&stop), &stop).unwrap();
+    assert!(outcome.interrupted && outcome.frontier.is_none());
+    assert!(!out.join("frontier.csv").exists());
+    let m = manifest(&out);
+    assert!(!m.complete, "complete with the frontier missing");
+    let g = m.grid.unwrap();
+    assert_eq!(g.finished, g.designs, "the grid itself finished");
+    assert_eq!(
+        read(&out.join("designs.csv")),
+        read(&reference.join("designs.csv"))
+    );
+    // --resume computes what is missing
+    let resume = RunRequest::load(
+        &s,
+        RunOptions {
+            resume: true,
+            ..options
+        },
+    )
+    .unwrap();
+    let never = AtomicBool::new(false);
+    let outcome = run_pipeline(&resume, &qsweep::batch::runner::NoProgress, &never).unwrap();
+    assert!(!outcome.interrupted && outcome.frontier.is_some());
+    assert!(manifest(&out).complete);
+    assert_eq!(
+        read(&out.join("frontier.csv")),
+        read(&reference.join("frontier.csv"))
+    );
+}
+
+// 4 and 5 through the binary: kill -9 and SIGTERM in the frontier phase
+#[test]
+fn kill_9_and_sigterm_in_the_frontier_leave_an_incomplete_run_that_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = sweep("mass_spring");
+    for sig in ["KILL", "TERM"] {
+        let out = tmp.path().join(format!("out_{sig}"));
+        let mut child = spawn_run(&s, &out, &["--frontier-only", "--threads", "1", "--quiet"]);
+        // run.json is written as the frontier starts
+        wait_for("run.json", || out.join("run.json").exists());
+        signal(&child, sig);
+        let status = child.wait().unwrap();
+        if sig == "TERM" {
+            // stopped at the next bisection step, not after the frontier
+            assert_eq!(
+                status.code(),
+                Some(130),
+                "SIGTERM in the frontier: exit 130"
+            );
+        }
+        assert!(!out.join("frontier.csv").exists());
+        assert!(
+            !manifest(&out).complete,
+            "{sig}: complete without frontier.csv"
+        );
+        ok(&run(&["--frontier-only", "--resume", "--quiet"], &s, &out));
+        assert!(manifest(&out).complete);
+        assert!(out.join("frontier.csv").exists() && out.join("frontier.svg").exists());
+    }
+}
+
+// 6. input limits, refused before any large allocation
+#[test]
+fn oversized_and_repeated_axes_and_too_many_threads_are_input_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let axis = |name: &str, line: &str| {
+        derived_sweep(
+            tmp.path(),
+            name,
+            "mass_spring",
+            &[("steady_error   = [0.005, 0.01, 0.02, 0.05]", line)],
+        )
+    };
+    let cases = [
+        (
+            "huge_step",
+            "steady_error = { start = 0, stop = 1e12, step = 1 }",
+            "more than the cap",
+        ),
+        (
+            "huge_count",
+            "steady_error = { start = 0, stop = 1, count = 1000000000000 }",
+            "more than the cap",
+        ),
+        (
+            "repeated",
+            "steady_error = [0.01, 0.02, 0.01]",
+            "appears more than once",
+        ),
+    ];
+    for (name, line, says) in cases {
+        let out = tmp.path().join(name);
+        let err = input_error(&run(&["--quiet"], &axis(name, line), &out));
+        assert!(
+            err.contains("sweep.steady_error") && err.contains(says),
+            "{name}: {err}"
+        );
+        assert!(!out.exists(), "{name}: nothing written");
+    }
+    // a grid count beyond u64
+    let overflow = derived_sweep(
+        tmp.path(),
+        "overflow",
+        "mass_spring",
+        &[
+            (
+                "settle_time    = { start = 0.30, stop = 0.95, step = 0.05 }",
+                "settle_time = { start = 0.3, stop = 0.95, count = 9000000 }",
+            ),
+            (
+                "steady_error   = [0.005, 0.01, 0.02, 0.05]",
+                "steady_error = { start = 0.001, stop = 0.1, count = 9000000 }",
+            ),
+            (
+                "actuator_limit = [1, 1.5, 2, 3, 4, 6, 8]",
+                "actuator_limit = { start = 1, stop = 8, count = 9000000 }",
+            ),
+        ],
+    );
+    let err = input_error(&run(
+        &["--quiet", "--max-designs", "18446744073709551615"],
+        &overflow,
+        &tmp.path().join("o"),
+    ));
+    assert!(err.contains("more than 10^19"), "{err}");
+    assert!(!err.contains("18446744073709551615 designs"), "{err}");
+    // threads
+    let out = tmp.path().join("threads");
+    let err = input_error(&run(&["--threads", "100000"], &sweep("mass_spring"), &out));
+    assert!(err.contains("--threads") && err.contains("1024"), "{err}");
+    assert!(!out.exists());
+}
+
+// 7. a base design invalid in a field no axis sets
+#[test]
+fn a_base_design_invalid_in_an_unswept_field_is_refused_with_the_design_message() {
+    let tmp = tempfile::tempdir().unwrap();
+    // d->u's desired value 1.0 above its upper bound 0.5
+    let edit = (
+        "\"d->u\" = { action = { desired = 1.0, upper = 2.0 } }",
+        "\"d->u\" = { action = { desired = 1.0, upper = 0.5 } }",
+    );
+    let unswept = derived_sweep(
+        tmp.path(),
+        "unswept",
+        "double_tank",
+        &[
+            edit,
+            (
+                "actuator_limit = { values = [1.2, 1.5, 2, 3, 4], sets = [\"d->u.upper\", \"n->u.upper\"] }",
+                "",
+            ),
+        ],
+    );
+    let design = qsweep()
+        .args(["design"])
+        .arg(&unswept)
+        .arg("--out")
+        .arg(tmp.path().join("d"))
+        .output()
+        .unwrap();
+    let design_err = input_error(&design);
+    let out = tmp.path().join("out");
+    let err = input_error(&run(&["--quiet"], &unswept, &out));
+    assert_eq!(err, design_err, "the message `design` gives");
+    assert!(!out.exists());
+    // swept: the rows at 0.5 are a status, the others solve
+    let swept = derived_sweep(
+        tmp.path(),
+        "swept",
+        "double_tank",
+        &[
+            edit,
+            (
+                "actuator_limit = { values = [1.2, 1.5, 2, 3, 4]",
+                "actuator_limit = { values = [0.5, 2]",
+            ),
+            ("q_order        = [5, 10, 15, 20, 30, 49]", "q_order = [5]"),
+            (
+                "steady_error   = [0.005, 0.01, 0.02, 0.05]",
+                "steady_error = [0.02]",
+            ),
+        ],
+    );
+    ok(&run(&["--quiet"], &swept, &out));
+    let g = manifest(&out).grid.unwrap();
+    assert!(g.status_counts["invalid_spec"] > 0 && g.status_counts["solved"] > 0);
+}
+
+// 8. scheduler environments that do not say which shard
+#[test]
+fn malformed_scheduler_environments_are_input_errors() {
+    let s = sweep("mass_spring");
+    let cases: [&[(&str, &str)]; 4] = [
+        &[
+            ("SLURM_ARRAY_TASK_ID", "abc"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ],
+        &[("SLURM_ARRAY_TASK_ID", "2")],
+        &[
+            ("SLURM_ARRAY_TASK_ID", "1"),
+            ("SLURM_ARRAY_TASK_COUNT", "four"),
+        ],
+        &[("JOB_COMPLETION_INDEX", "0")],
+    ];
+    for env in cases {
+        let mut c = qsweep();
+        c.args(["run", "--dry-run"]).arg(&s);
+        for k in [
+            "SLURM_ARRAY_TASK_ID",
+            "SLURM_ARRAY_TASK_COUNT",
+            "SLURM_ARRAY_TASK_MIN",
+            "JOB_COMPLETION_INDEX",
+            "QSWEEP_SHARD_COUNT",
+        ] {
+            c.env_remove(k);
+        }
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        let err = input_error(&c.output().unwrap());
+        assert!(
+            err.contains(env[0].0) || err.contains(env[env.len() - 1].0),
+            "{env:?}: {err}"
+        );
+    }
+}
+
+// 9. compare's tolerances and cells
+#[test]
+fn compare_refuses_bad_tolerances_and_non_numeric_gamma_with_exit_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let golden = root().join("results/golden/double_tank/designs.csv");
+    for (flag, v) in [("--rtol", "-1"), ("--atol", "nan"), ("--rtol", "inf")] {
+        let o = qsweep()
+            .arg("compare")
+            .arg(&golden)
+            .arg(&golden)
+            .arg(format!("{flag}={v}"))
+            .output()
+            .unwrap();
+        let err = input_error(&o);
+        assert!(err.contains(flag), "{err}");
+    }
+    let text = String::from_utf8(read(&golden)).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let gamma = lines[0].split(',').position(|h| h == "gamma").unwrap();
+    let mut cells: Vec<String> = lines[1].split(',').map(String::from).collect();
+    cells[gamma] = "abc".into();
+    lines[1] = cells.join(",");
+    let bad = tmp.path().join("bad.csv");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    let o = qsweep()
+        .arg("compare")
+        .arg(&golden)
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let err = input_error(&o);
+    assert!(err.contains("gamma") && err.contains("abc"), "{err}");
+}
+
+// 10. messages
+#[test]
+fn messages_say_what_is_wrong_once_and_leave_nothing_behind() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = sweep("mass_spring");
+    let design = |set: &str| {
+        qsweep()
+            .arg("design")
+            .arg(&s)
+            .args(["--set", set, "--out"])
+            .arg(tmp.path().join("d"))
+            .output()
+            .unwrap()
+    };
+    let err = input_error(&design("horizon=-1"));
+    assert!(
+        err.contains("-1") && !err.contains("got an integer"),
+        "{err}"
+    );
+    let err = input_error(&design("q_order=99999999999999999999"));
+    assert!(
+        err.contains("too large") && !err.contains("got a string"),
+        "{err}"
+    );
+    // a 300-character name: exit 2, no results/ folder
+    let long = derived_sweep(
+        tmp.path(),
+        "long_name",
+        "mass_spring",
+        &[(
+            "name = \"mass_spring\"",
+            &format!("name = \"{}\"", "a".repeat(300)),
+        )],
+    );
+    let o = qsweep()
+        .current_dir(tmp.path())
+        .args(["run", "--quiet"])
+        .arg(&long)
+        .output()
+        .unwrap();
+    let err = input_error(&o);
+    assert!(err.contains("name"), "{err}");
+    assert!(!tmp.path().join("results").exists());
+    // an I/O error is said once
+    std::fs::write(tmp.path().join("file"), "").unwrap();
+    let o = run(&["--quiet"], &s, &tmp.path().join("file").join("out"));
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+    // `num = []` is not a plant
+    let no_num = derived_sweep(
+        tmp.path(),
+        "no_num",
+        "double_tank",
+        &[("num = [0.030, 0.026]", "num = []")],
+    );
+    let o = qsweep()
+        .arg("design")
+        .arg(&no_num)
+        .arg("--out")
+        .arg(tmp.path().join("n"))
+        .output()
+        .unwrap();
+    let err = input_error(&o);
+    assert!(err.contains("plant.num"), "{err}");
+    assert!(!tmp.path().join("n").exists());
+}
