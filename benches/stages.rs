@@ -13,7 +13,7 @@ use nalgebra::DMatrix;
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::{StageTimes, basis_of, evaluate, gamma_limit, prepare, warm_start};
 use qsweep::core::design::{
-    PreparedPlant, Solver, WarmStart, solve_design, solve_design_from, verify, verify_tail,
+    PreparedPlant, SolveOptions, Solver, WarmStart, solve_design, verify, verify_tail,
 };
 use qsweep::core::lp::LpProblem;
 use qsweep::core::plant::{GeneralizedPlant, MassSpringParameters, Plant};
@@ -130,7 +130,7 @@ fn per_design_stages(c: &mut Criterion) {
         g.finish();
         let results: Vec<_> = points
             .iter()
-            .map(|p| solve_design(&prep, p).unwrap())
+            .map(|p| solve_design(&prep, p, &SolveOptions::reference()).unwrap())
             .collect();
         let mut g = c.benchmark_group(format!("verification/{name}"));
         g.sample_size(20);
@@ -164,16 +164,17 @@ fn per_design_stages(c: &mut Criterion) {
             b.iter(|| {
                 for (p, basis) in points.iter().zip(&parents) {
                     let warm = warm_start(Solver::Fast, basis.as_deref());
-                    black_box(solve_design_from(&prep, p, 1e-8, Solver::Fast, warm).unwrap());
+                    black_box(
+                        solve_design(&prep, p, &SolveOptions::new(Solver::Fast).warm(warm))
+                            .unwrap(),
+                    );
                 }
             })
         });
         g.bench_function("cold_32_designs", |b| {
             b.iter(|| {
                 for p in &points {
-                    black_box(
-                        solve_design_from(&prep, p, 1e-8, Solver::Fast, WarmStart::Off).unwrap(),
-                    );
+                    black_box(solve_design(&prep, p, &SolveOptions::new(Solver::Fast)).unwrap());
                 }
             })
         });

@@ -10,8 +10,8 @@ use thiserror::Error;
 
 use crate::core::baseline::{BaselineResult, evaluate, pid, state_feedback, state_feedback_gains};
 use crate::core::design::{
-    DesignPoint, DesignResult, PreparedPlant, SolvedBy, Solver, Verification, constrained_bounds,
-    solve_design_with, verify,
+    DesignPoint, DesignResult, PreparedPlant, SolveOptions, SolvedBy, Solver, Verification,
+    constrained_bounds, solve_design, verify,
 };
 use crate::core::lp::SolveStatus;
 use crate::core::qparam::StabilizerKind;
@@ -51,8 +51,8 @@ impl DesignOutcome {
         let samples = PreparedPlant::samples_needed(point.horizon, point.steady_state);
         let prep = PreparedPlant::new(&spec.plant, spec.stabilizer.clone(), samples)
             .map_err(|e| core_error(&spec, &e))?;
-        let result =
-            solve_design_with(&prep, &point, 1e-8, solver).map_err(|e| core_error(&spec, &e))?;
+        let result = solve_design(&prep, &point, &SolveOptions::new(solver))
+            .map_err(|e| core_error(&spec, &e))?;
         let verification = verify(&prep, &point, &result);
         let mut baselines = Vec::new();
         if !result.expanded.is_empty() {

@@ -7,7 +7,7 @@ mod common;
 
 use proptest::prelude::*;
 use qsweep::core::bounds::{BoundSpec, Pair, Settling};
-use qsweep::core::design::{DesignPoint, PreparedPlant, Solver, solve_design, solve_design_with};
+use qsweep::core::design::{DesignPoint, PreparedPlant, SolveOptions, Solver, solve_design};
 use qsweep::core::lp::{SolveStatus, SteadyState};
 use qsweep::core::lti::TransferFunction;
 use qsweep::core::plant::{Plant, TimeDomain};
@@ -103,7 +103,7 @@ fn point_with(m: usize, mode: SteadyState, settle: f64, err: f64, act: f64) -> D
 
 fn gamma(p: &Plant, kind: &StabilizerKind, m: usize, mode: SteadyState) -> Option<f64> {
     let prep = PreparedPlant::new(p, kind.clone(), mode.last_sample(N) + 1).ok()?;
-    let r = solve_design(&prep, &point(m, mode)).ok()?;
+    let r = solve_design(&prep, &point(m, mode), &SolveOptions::reference()).ok()?;
     (r.status == SolveStatus::Solved).then_some(r.gamma?)
 }
 
@@ -144,8 +144,8 @@ proptest! {
             let prep = PreparedPlant::new(&p, StabilizerKind::Dlqr, mode.last_sample(N) + 1);
             prop_assume!(prep.is_ok());
             let prep = prep.unwrap();
-            let reference = solve_design(&prep, &point(m, mode)).unwrap();
-            let fast = solve_design_with(&prep, &point(m, mode), 1e-8, Solver::Fast).unwrap();
+            let reference = solve_design(&prep, &point(m, mode), &SolveOptions::reference()).unwrap();
+            let fast = solve_design(&prep, &point(m, mode), &SolveOptions::new(Solver::Fast)).unwrap();
             prop_assert_eq!(fast.status, reference.status, "m = {}, {:?}", m, mode);
             if let (Some(a), Some(b)) = (fast.gamma, reference.gamma) {
                 prop_assert!((a - b).abs() <= 1e-7 * b.abs().max(1.0),
@@ -199,9 +199,13 @@ fn frontier(p: &Plant, m: usize, err: f64, act: f64) -> Option<usize> {
     let mode = SteadyState::Horizon;
     let prep = PreparedPlant::new(p, StabilizerKind::Dlqr, N + 1).ok()?;
     (1..=N).find(|k| {
-        solve_design(&prep, &point_with(m, mode, *k as f64, err, act))
-            .map(|r| r.feasible)
-            .unwrap_or(false)
+        solve_design(
+            &prep,
+            &point_with(m, mode, *k as f64, err, act),
+            &SolveOptions::reference(),
+        )
+        .map(|r| r.feasible)
+        .unwrap_or(false)
     })
 }
 

@@ -200,7 +200,8 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
                 .arg("compare")
                 .arg(root().join("results/golden").join(name).join(table))
                 .arg(two.join(table))
-                // gamma_limit is certified to 1e-6 only (LIMIT_CERTIFIED)
+                // gamma_limit was certified to 1e-6 only when the
+                // goldens were made (now to 1e-8, as gamma)
                 .args(["--rtol", "1e-5"])
                 .output()
                 .unwrap();
@@ -278,23 +279,28 @@ fn check_fast_against_clarabel(fast: &Path, reference: &Path, name: &str) {
             );
             compared += 1;
         }
-        // gamma_limit (m*) from the run's own solver: both certified to
-        // LIMIT_CERTIFIED = 1e-6, and solved in every cell
+        // gamma_limit (m*) from the run's own solver: both certified like
+        // gamma (CERTIFIED = 1e-8; clarabel's answer may be up to 1e-6 wide
+        // where it certifies no tighter) as dual bounds, and solved in
+        // every cell: compared as gamma is
         let (g, h) = (x.gamma_limit, y.gamma_limit);
         let (g, h) = (
             g.unwrap_or_else(|| panic!("{name} design {i}: fast gamma_limit missing")),
             h.unwrap_or_else(|| panic!("{name} design {i}: clarabel gamma_limit missing")),
         );
         assert!(
-            (g - h).abs() <= 2e-6 * h.abs().max(1.0),
+            (g - h).abs() <= 1e-7 * h.abs().max(1.0),
             "{name} design {i}: gamma_limit fast {g} vs clarabel {h}"
         );
-        // and at m* no Q order does better than the limit
-        assert!(
-            g <= x.gamma.unwrap() * (1.0 + 2e-6),
-            "{name} design {i}: gamma_limit {g} above gamma {:?}",
-            x.gamma
-        );
+        // and no Q order does better than the limit: a dual bound is never
+        // above a feasible point's gamma, with no slack
+        for (limit, row) in [(g, x), (h, y)] {
+            assert!(
+                limit <= row.gamma.unwrap(),
+                "{name} design {i}: gamma_limit {limit} above gamma {:?}",
+                row.gamma
+            );
+        }
     }
     assert_eq!(compared, a.len(), "{name}: every design solved");
     let o = qsweep()
@@ -332,6 +338,7 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
     assert_eq!(fronts.len(), per_combo);
     let mut ok = 0;
     let mut limits_checked = 0;
+    let mut same_limit = 0;
     for (c, f) in fronts.iter().enumerate() {
         // designs of this combination: ids c, c + per_combo, ... (settle_time outermost)
         let first_feasible = (0..listed.len())
@@ -361,6 +368,31 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
                 }
                 ok += 1;
             }
+        }
+        // frontier values are printed like the grid's axis values (k h
+        // rounded to the decimals of h), and at a listed settle sample the
+        // frontier's design is the grid's: the same gamma_limit, bit for bit
+        for c_name in ["settle_time", "limit_value"] {
+            let text = &f[col(c_name)];
+            let decimals = text.split_once('.').map_or(0, |(_, d)| d.len());
+            assert!(
+                decimals <= 6,
+                "combination {c}: {c_name} {text} not rounded"
+            );
+        }
+        if let (Ok(v), Ok(gl)) = (
+            f[col("settle_time")].parse::<f64>(),
+            f[col("gamma_limit")].parse::<f64>(),
+        ) && let Some(i) = listed.iter().position(|t| sample(*t) == sample(v))
+        {
+            assert_eq!(v, listed[i], "combination {c}: the same settle time");
+            let d = &grid[i * per_combo + c];
+            assert_eq!(
+                d.gamma_limit,
+                Some(gl),
+                "combination {c}: frontier.csv and designs.csv give different gamma_limit"
+            );
+            same_limit += 1;
         }
         // the limit frontier (m*), found by its own bisection: no Q order
         // beats it, and it agrees with the grid's gamma_limit column
@@ -394,6 +426,10 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
     assert!(
         limits_checked > 0,
         "no limit frontier compared with the grid"
+    );
+    assert!(
+        same_limit > 0,
+        "no frontier gamma_limit compared with the grid"
     );
 }
 

@@ -3,7 +3,9 @@
 //! stabilizer, monotonicity in the Q order, and the steady-state modes.
 
 use nalgebra::Complex;
-use qsweep::core::design::{DesignResult, PreparedPlant, Verification, solve_design, verify};
+use qsweep::core::design::{
+    DesignResult, PreparedPlant, SolveOptions, Verification, solve_design, verify,
+};
 use qsweep::core::lp::{SolveStatus, SteadyState};
 use qsweep::core::qparam::StabilizerKind;
 use qsweep::spec::{DesignSpec, parse_set_value};
@@ -28,7 +30,7 @@ fn solve(s: &DesignSpec) -> (DesignResult, Option<Verification>) {
         PreparedPlant::samples_needed(point.horizon, point.steady_state),
     )
     .unwrap();
-    let r = solve_design(&prep, &point).unwrap();
+    let r = solve_design(&prep, &point, &SolveOptions::reference()).unwrap();
     let v = verify(&prep, &point, &r);
     (r, v)
 }

@@ -8,7 +8,7 @@ use std::path::Path;
 use qsweep::batch::grid::{Grid, WARM_BLOCK};
 use qsweep::batch::runner::{Shard, prepare};
 use qsweep::core::design::{
-    SolvedBy, Solver, WarmStart, solve_design_from, solve_design_with, verify, verify_tail,
+    SolveOptions, SolvedBy, Solver, WarmStart, solve_design, verify, verify_tail,
 };
 use qsweep::core::lp::SolveStatus;
 use qsweep::spec::DesignSpec;
@@ -110,8 +110,8 @@ fn warm_starts_reach_the_reference_optimum() {
         let point = grid.point(id);
         let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
         let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
-        let r = solve_design_from(&prep, &point, 1e-8, Solver::Fast, start).unwrap();
-        let c = solve_design_with(&prep, &point, 1e-8, Solver::Clarabel).unwrap();
+        let r = solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
+        let c = solve_design(&prep, &point, &SolveOptions::reference()).unwrap();
         assert_eq!(r.status, c.status, "design {id}");
         let (g, gc) = (r.gamma.unwrap(), c.gamma.unwrap());
         assert!(
@@ -126,12 +126,22 @@ fn warm_starts_reach_the_reference_optimum() {
     assert!(warm * 2 > grid.count as usize, "{warm} of {}", grid.count);
 
     let point = grid.point(5);
-    let cold = solve_design_from(&prep, &point, 1e-8, Solver::Fast, WarmStart::Root).unwrap();
+    let cold = solve_design(
+        &prep,
+        &point,
+        &SolveOptions::new(Solver::Fast).warm(WarmStart::Root),
+    )
+    .unwrap();
     let basis = cold.basis.clone().unwrap();
     let mut repeated = basis.clone();
     repeated[1] = repeated[0];
     for bad in [&basis[1..], &repeated[..]] {
-        let r = solve_design_from(&prep, &point, 1e-8, Solver::Fast, WarmStart::From(bad)).unwrap();
+        let r = solve_design(
+            &prep,
+            &point,
+            &SolveOptions::new(Solver::Fast).warm(WarmStart::From(bad)),
+        )
+        .unwrap();
         assert_ne!(r.solved_by, SolvedBy::Warm);
         assert_eq!(r.gamma, cold.gamma);
     }
@@ -153,7 +163,8 @@ fn verification_from_markov_data_matches_the_simulation() {
             let point = grid.point(id);
             let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
             let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
-            let mut r = solve_design_from(&prep, &point, 1e-8, Solver::Fast, start).unwrap();
+            let mut r =
+                solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
             bases.insert(id, r.basis.take());
             assert_eq!(r.status, SolveStatus::Solved);
             let light = verify_tail(&prep, &point, &r).expect("Markov data to 3N");

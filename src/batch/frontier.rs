@@ -9,15 +9,10 @@ use toml::Value;
 
 use super::grid::{Grid, Target};
 use crate::core::bounds::settle_sample;
-use crate::core::design::{PreparedPlant, Solver, solve_design_with};
+use crate::core::design::{PreparedPlant, SolveOptions, Solver, solve_design};
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, SpecError};
-
-/// Certificate width (relative) accepted for gamma_limit: its LP has
-/// m* + 2 columns (60 for the mass-spring, 150 for the tank in `held`),
-/// and six digits are what a reader compares it with.
-pub const LIMIT_CERTIFIED: f64 = 1e-6;
 
 /// The loosening axes: a larger value is looser for all four, so gamma
 /// and feasibility are monotone along each (what brackets the frontier's
@@ -445,9 +440,13 @@ fn candidates(fs: &FrontierSpec) -> (i64, Box<dyn Fn(i64) -> f64 + Send + Sync>)
         Resolution::SettleSamples { sample_time } => {
             let k0 = settle_sample(fs.lo, sample_time) as i64;
             let k1 = settle_sample(fs.hi, sample_time) as i64;
+            // k h rounded to the decimals of h, like the grid's axis values
+            // (48 x 0.05 is 2.4, not 2.4000000000000004): a frontier point
+            // that is a grid point is the same design, bit for bit
+            let d = super::grid::decimals(sample_time);
             (
                 k1 - k0 + 1,
-                Box::new(move |i| (k0 + i) as f64 * sample_time),
+                Box::new(move |i| super::grid::round_to((k0 + i) as f64 * sample_time, d)),
             )
         }
         Resolution::Integers => {
@@ -492,14 +491,19 @@ fn point_with(
 }
 
 /// gamma at m* (the limit of performance) at a point, certified to
-/// [`LIMIT_CERTIFIED`]; None when its LP gives no certified optimum.
+/// [`CERTIFIED`](crate::core::design::CERTIFIED) like every design's gamma,
+/// and reported as the certificate's dual bound: a lower bound on what any
+/// stable Q of any order achieves, hence never above the gamma of any
+/// design of the same bounds (whose gamma is a feasible point's); None when
+/// its LP gives no certified optimum.
 pub fn limit_gamma(
     prep: &PreparedPlant,
     point: crate::core::design::DesignPoint,
     solver: Solver,
 ) -> Option<f64> {
-    let r = solve_design_with(prep, &Grid::limit_point(point), LIMIT_CERTIFIED, solver).ok()?;
-    (r.status == SolveStatus::Solved).then_some(r.gamma?)
+    let opts = SolveOptions::new(solver).with_dual_bound();
+    let r = solve_design(prep, &Grid::limit_point(point), &opts).ok()?;
+    (r.status == SolveStatus::Solved).then_some(r.gamma_lower?)
 }
 
 /// The limit frontier of one combination of the other axes: the smallest
@@ -611,7 +615,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                     };
                 }
                 let point = point_of(value_of(i));
-                match solve_design_with(prep, &point, 1e-8, solver) {
+                match solve_design(prep, &point, &SolveOptions::new(solver)) {
                     Ok(r) => Probe {
                         feasible: r.feasible,
                         gamma: r.gamma.filter(|_| r.status == SolveStatus::Solved),

@@ -16,7 +16,7 @@ use super::records::{
 };
 use super::{RunError, atomic_write, content_hash};
 use crate::core::design::{
-    PreparedPlant, SolvedBy, Solver, WarmStart, solve_design_from, verify, verify_tail,
+    PreparedPlant, SolveOptions, SolvedBy, Solver, WarmStart, solve_design, verify, verify_tail,
 };
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
@@ -308,7 +308,7 @@ pub fn evaluate(
 ) -> Evaluated {
     let t0 = Instant::now();
     let point = grid.point(id);
-    let solved = solve_design_from(prep, &point, 1e-8, solver, warm);
+    let solved = solve_design(prep, &point, &SolveOptions::new(solver).warm(warm));
     if let Ok(r) = &solved {
         match r.solved_by {
             SolvedBy::Fallback => {
@@ -422,7 +422,7 @@ pub fn basis_of(
     }
     for &d in path.iter().rev() {
         let warm = warm_start(solver, basis.as_deref());
-        basis = solve_design_from(prep, &grid.point(d), 1e-8, solver, warm)
+        basis = solve_design(prep, &grid.point(d), &SolveOptions::new(solver).warm(warm))
             .ok()
             .and_then(|r| r.basis);
     }

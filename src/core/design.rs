@@ -91,6 +91,10 @@ pub struct DesignResult {
     /// An optimal basis of the LP (row indices), when asked for
     /// ([`WarmStart`]) and found: it starts the design's neighbours.
     pub basis: Option<Vec<usize>>,
+    /// The certificate's dual bound on the LP's optimum (weak duality, at
+    /// most `gamma`, within the certified width of it), when asked for
+    /// ([`SolveOptions::dual_bound`]) and solved.
+    pub gamma_lower: Option<f64>,
 }
 
 impl DesignResult {
@@ -111,23 +115,75 @@ pub fn check_bounds(point: &DesignPoint) -> Result<(), (Pair, BoundIssue)> {
     Ok(())
 }
 
-/// Solves one design on a prepared plant (whose Markov data must reach the
-/// design's last constrained sample).
-pub fn solve_design(prep: &PreparedPlant, point: &DesignPoint) -> Result<DesignResult, CoreError> {
-    solve_design_to(prep, point, 1e-8)
-}
+/// The certificate width (relative, [`LpProblem::solve_to`]) every design
+/// LP and every m* LP (gamma_limit) is solved to.
+pub const CERTIFIED: f64 = 1e-8;
 
 /// Which LP solver a design uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Solver {
     /// clarabel (interior point, sparse), certified and polished: the
     /// reference.
-    #[default]
     Clarabel,
     /// The dense interior-point method on the normal equations
     /// ([`LpProblem::solve_fast`]), certified and polished the same way;
-    /// clarabel on anything but a clean certified optimum.
+    /// clarabel on anything but a clean certified optimum. The default, as
+    /// on the command line.
+    #[default]
     Fast,
+}
+
+/// How one design's LP is solved ([`solve_design`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveOptions<'a> {
+    /// The certificate width accepted (relative): [`CERTIFIED`].
+    pub certified: f64,
+    pub solver: Solver,
+    /// Where the fast solver starts (clarabel ignores it).
+    pub warm: WarmStart<'a>,
+    /// Also the LP's dual bound ([`DesignResult::gamma_lower`]).
+    pub dual_bound: bool,
+}
+
+impl Default for SolveOptions<'_> {
+    fn default() -> Self {
+        Self::new(Solver::default())
+    }
+}
+
+impl<'a> SolveOptions<'a> {
+    /// `solver`, certified to [`CERTIFIED`], cold, no dual bound.
+    pub fn new(solver: Solver) -> Self {
+        Self {
+            certified: CERTIFIED,
+            solver,
+            warm: WarmStart::Off,
+            dual_bound: false,
+        }
+    }
+
+    /// clarabel, the reference.
+    pub fn reference() -> Self {
+        Self::new(Solver::Clarabel)
+    }
+
+    /// Starting from `warm`.
+    pub fn warm<'b>(self, warm: WarmStart<'b>) -> SolveOptions<'b> {
+        SolveOptions {
+            certified: self.certified,
+            solver: self.solver,
+            warm,
+            dual_bound: self.dual_bound,
+        }
+    }
+
+    /// With the dual bound.
+    pub fn with_dual_bound(self) -> Self {
+        Self {
+            dual_bound: true,
+            ..self
+        }
+    }
 }
 
 impl Solver {
@@ -181,35 +237,21 @@ pub enum WarmStart<'a> {
     From(&'a [usize]),
 }
 
-/// [`solve_design`] with gamma certified to `certified` (relative), see
-/// [`LpProblem::solve_to`].
-pub fn solve_design_to(
+/// Solves one design on a prepared plant (whose Markov data must reach the
+/// design's last constrained sample): the bound rows (2-19..2-21), the LP
+/// over [q; gamma] (2-22), solved and certified as `opts` says. The answer
+/// is a function of (design, options) alone.
+pub fn solve_design(
     prep: &PreparedPlant,
     point: &DesignPoint,
-    certified: f64,
+    opts: &SolveOptions<'_>,
 ) -> Result<DesignResult, CoreError> {
-    solve_design_with(prep, point, certified, Solver::Clarabel)
-}
-
-/// [`solve_design_to`] with a choice of solver.
-pub fn solve_design_with(
-    prep: &PreparedPlant,
-    point: &DesignPoint,
-    certified: f64,
-    solver: Solver,
-) -> Result<DesignResult, CoreError> {
-    solve_design_from(prep, point, certified, solver, WarmStart::Off)
-}
-
-/// [`solve_design_with`] with a warm start for the fast solver. The
-/// answer is a function of (design, solver, warm start) alone.
-pub fn solve_design_from(
-    prep: &PreparedPlant,
-    point: &DesignPoint,
-    certified: f64,
-    solver: Solver,
-    warm: WarmStart<'_>,
-) -> Result<DesignResult, CoreError> {
+    let SolveOptions {
+        certified,
+        solver,
+        warm,
+        dual_bound,
+    } = *opts;
     let n_var = point.q_order + 2;
     let mut result = DesignResult {
         status: SolveStatus::InvalidSpec,
@@ -225,6 +267,7 @@ pub fn solve_design_from(
         invalid: None,
         solved_by: SolvedBy::Clarabel,
         basis: None,
+        gamma_lower: None,
     };
     if let Err(e) = check_bounds(point) {
         if !e.1.invalid_spec {
@@ -301,6 +344,14 @@ pub fn solve_design_from(
     result.gamma = sol.gamma;
     result.feasible =
         sol.status == SolveStatus::Solved && sol.gamma.is_some_and(|g| g <= 1.0 + FEASIBILITY_TOL);
+    if dual_bound && sol.status == SolveStatus::Solved {
+        let mut x = sol.q.clone();
+        x.extend(sol.gamma);
+        result.gamma_lower = lp
+            .certify(&x, &sol.duals)
+            .zip(sol.gamma)
+            .map(|((_, lower), g)| lower.min(g));
+    }
     result.q = sol.q;
     if sol.status == SolveStatus::Solved {
         let mut mass = vec![0.0; point.bounds.len()];

@@ -1,0 +1,41 @@
+//! The m* LPs of gamma_limit (one per distinct bound set of a shipped
+//! grid), solved by the fast path at three certificate widths: time, who
+//! answered (fast or the clarabel fallback) and interior-point iterations.
+//! `cargo run --release --example limit_probe [mass_spring|double_tank]`.
+//! Measured (mass_spring, one thread): 1e-6 1.74 s (2 fallbacks), 1e-7
+//! 1.95 s (11), 1e-8 3.00 s (24): the runs certify at 1e-8 (`CERTIFIED`),
+//! and the fallbacks to clarabel are what the tighter width costs.
+
+use qsweep::batch::grid::Grid;
+use qsweep::batch::runner::prepare;
+use qsweep::core::design::{SolveOptions, Solver, solve_design};
+use qsweep::spec::DesignSpec;
+fn main() {
+    let name = std::env::args().nth(1).unwrap_or("mass_spring".into());
+    let spec = DesignSpec::from_file(std::path::Path::new(&format!("sweeps/{name}.toml"))).unwrap();
+    let grid = Grid::new(&spec, 10_000_000).unwrap();
+    let prep = prepare(&spec, &grid).unwrap();
+    let mut seen = std::collections::HashSet::new();
+    let ids: Vec<u64> = (0..grid.count)
+        .filter(|&id| seen.insert(grid.limit_key(id)))
+        .collect();
+    for tol in [1e-6, 1e-7, 1e-8] {
+        let t = std::time::Instant::now();
+        let mut by = std::collections::BTreeMap::new();
+        let mut iters = 0;
+        for &id in &ids {
+            let mut o = SolveOptions::new(Solver::Fast).with_dual_bound();
+            o.certified = tol;
+            let r = solve_design(&prep, &Grid::limit_point(grid.point(id)), &o).unwrap();
+            *by.entry(format!("{:?}", r.solved_by)).or_insert(0) += 1;
+            iters += r.iterations;
+        }
+        println!(
+            "{tol:e}: {} LPs {:.3} s {:?} iterations {}",
+            ids.len(),
+            t.elapsed().as_secs_f64(),
+            by,
+            iters
+        );
+    }
+}
