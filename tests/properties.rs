@@ -1,6 +1,6 @@
 //! Invariants on random stable and unstable plants (proptest): gamma is
 //! non-increasing in the Q order, constant from m* on, and at m* the same
-//! for every stabilizer (DESIGN.md §2).
+//! for every stabilizer (docs/conventions.md §6).
 
 use nalgebra::Complex;
 mod common;

@@ -103,7 +103,7 @@ fn placed(name: &str) -> StabilizerKind {
 }
 
 /// At m = m* the LP is exact over every stable Q, so gamma cannot depend
-/// on the stabilizer (DESIGN.md §2); below m* it may.
+/// on the stabilizer (docs/conventions.md §6); below m* it may.
 #[test]
 fn limit_of_performance_is_invariant_under_the_stabilizer() {
     for (name, mode) in [
@@ -201,7 +201,7 @@ fn held_designs_that_meet_their_bounds_have_tail_ok() {
 
 /// `final`: the final values (closed-loop DC gains, computed from the
 /// recovered controller, not from the LP) lie in the bounds at N, and
-/// `horizon` does not guarantee it for the mass-spring (DESIGN.md §2).
+/// `horizon` does not guarantee it for the mass-spring (docs/conventions.md §5).
 #[test]
 fn final_mode_puts_the_final_values_in_the_bounds() {
     let s = with(

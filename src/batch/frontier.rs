@@ -1,6 +1,6 @@
 //! Performance-limitation frontiers: for every combination of the other
 //! axes, the smallest feasible value of one axis, found by bisection on the
-//! monotonicity of gamma (DESIGN.md §4) instead of the full grid.
+//! monotonicity of gamma (docs/conventions.md §6) instead of the full grid.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 

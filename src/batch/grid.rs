@@ -151,12 +151,20 @@ impl Grid {
     pub fn describe(&self, spec: &DesignSpec, shard: Option<(u64, u64)>) -> String {
         let mut s = format!("{}: {} designs", spec.name, self.count);
         if let Some((k, n)) = shard {
-            let mine = if self.count > k - 1 {
-                (self.count - (k - 1)).div_ceil(n)
+            // shards are whole warm-start trees (tree % n == k - 1)
+            let trees = self.tree_count();
+            let mine = (0..self.count)
+                .filter(|&id| self.warm_tree(id) % n == k - 1)
+                .count();
+            let empty = if n > trees {
+                ": more shards than trees leave some empty"
             } else {
-                0
+                ""
             };
-            s += &format!(" (shard {k}/{n}: {mine})");
+            s += &format!(
+                " (shard {k}/{n}: {mine} designs, the warm-start trees t with t % {n} = {} of {trees}{empty})",
+                k - 1
+            );
         }
         s += "\n  axes, in expansion order (the first outermost):\n";
         for a in &self.axes {
@@ -268,8 +276,23 @@ impl Grid {
         tree
     }
 
+    /// The number of warm-start trees ([`Grid::warm_tree`]).
+    pub fn tree_count(&self) -> u64 {
+        self.axes
+            .iter()
+            .enumerate()
+            .map(|(k, a)| {
+                if self.is_warm_axis(k) {
+                    a.values.len().div_ceil(WARM_BLOCK) as u64
+                } else {
+                    a.values.len() as u64
+                }
+            })
+            .product()
+    }
+
     /// `point` at the Q order m* of its steady-state mode, where the LP is
-    /// exact over every stable Q (DESIGN.md §2): its gamma is gamma_limit.
+    /// exact over every stable Q (docs/conventions.md §6): its gamma is gamma_limit.
     pub fn limit_point(mut point: DesignPoint) -> DesignPoint {
         point.q_order = point.steady_state.limit_order(point.horizon);
         point

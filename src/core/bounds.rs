@@ -1,4 +1,4 @@
-//! Step-response bounds as users write them (DESIGN.md §2) and their
+//! Step-response bounds as users write them (docs/conventions.md §4) and their
 //! expansion into per-sample bound rows.
 
 use super::plant::INPUT_NAMES;
@@ -399,7 +399,7 @@ impl BoundSpec {
     }
 }
 
-/// The first sample of the steady band: `floor(t_s / h + 1e-9)` (DESIGN.md §2).
+/// The first sample of the steady band: `floor(t_s / h + 1e-9)` (docs/conventions.md §4).
 pub fn settle_sample(settle_time: f64, sample_time: f64) -> usize {
     (settle_time / sample_time + 1e-9).floor().max(0.0) as usize
 }

@@ -1,4 +1,4 @@
-//! LP assembly (DESIGN.md §1, thesis 2-17..2-21, plus the steady-state
+//! LP assembly (docs/conventions.md §3-§4, thesis 2-17..2-21, plus the steady-state
 //! rows) and its solution with clarabel.
 
 // dense linear algebra over rows and columns reads best with indices
@@ -15,7 +15,7 @@ use super::bounds::{PairBounds, SampleBound, Side};
 use super::ipm::{band_ends, weighted_gram};
 use super::qparam::MarkovData;
 
-/// What the LP enforces beyond the horizon N (DESIGN.md §2), with the
+/// What the LP enforces beyond the horizon N (docs/conventions.md §5), with the
 /// bounds in force at sample N.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SteadyState {

@@ -1,5 +1,5 @@
 //! The plant as the user gives it, and the rejection-configuration
-//! generalized plant built from it (DESIGN.md §2).
+//! generalized plant built from it (docs/conventions.md §2).
 
 use nalgebra::DMatrix;
 
@@ -166,7 +166,7 @@ pub const NW: usize = 2;
 /// Names of the exogenous inputs, in channel order.
 pub const INPUT_NAMES: [&str; NW] = ["d", "n"];
 
-/// The generalized plant of the rejection configuration (DESIGN.md §2):
+/// The generalized plant of the rejection configuration (docs/conventions.md §1, §2):
 ///
 /// ```text
 /// x+ = A x + Bw w + Bu u,   w = [d, n]
@@ -196,7 +196,7 @@ pub struct GeneralizedPlant {
 }
 
 impl GeneralizedPlant {
-    /// The rejection configuration of `plant` (DESIGN.md §2).
+    /// The rejection configuration of `plant` (docs/conventions.md §2).
     pub fn rejection(plant: &Plant) -> Self {
         let s = &plant.sys;
         let n = s.order();
@@ -264,7 +264,7 @@ mod tests {
     #[test]
     fn mass_spring_continuous_matrices() {
         let p = MassSpringParameters::thesis();
-        // the DESIGN.md sketch's rounded entries
+        // the design notes' sketch's rounded entries
         assert!((-p.k / p.m1 - -174.672489).abs() < 1e-6);
         assert!((p.k / p.m2 - 195.694716).abs() < 1e-6);
         assert!((p.km / p.m1 - 1.292576).abs() < 1e-6);
