@@ -1,21 +1,8 @@
 //! `qsweep design` through the binary, on temporary directories.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn qsweep() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_qsweep"))
-}
-
-fn sweep(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("sweeps")
-        .join(format!("{name}.toml"))
-}
-
-fn read_json(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-}
+use common::{qsweep, read_json, sweep};
 
 fn matrix(v: &serde_json::Value) -> Vec<Vec<f64>> {
     v.as_array()

@@ -4,20 +4,17 @@
 //! A change here is a change of the numbers the tool reports:
 //! regenerate with `qsweep design sweeps/NAME.toml` and say why.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn json(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-}
+use common::{qsweep, read_json, root};
 
 #[test]
 fn base_designs_match_their_goldens() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = root();
     let dir = tempfile::tempdir().unwrap();
     for name in ["mass_spring", "double_tank"] {
         let out = dir.path().join(name);
-        let o = Command::new(env!("CARGO_BIN_EXE_qsweep"))
+        let o = qsweep()
             .arg("design")
             .arg(root.join("sweeps").join(format!("{name}.toml")))
             .arg("--out")
@@ -26,8 +23,8 @@ fn base_designs_match_their_goldens() {
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let new = json(&out.join("summary.json"));
-        let old = json(
+        let new = read_json(&out.join("summary.json"));
+        let old = read_json(
             &root
                 .join("results")
                 .join(name)

@@ -105,7 +105,7 @@ fn a_second_run_on_a_directory_in_use_is_refused_naming_the_holder() {
 #[test]
 fn resume_refuses_another_solver_or_tool_version() {
     let tmp = tempfile::tempdir().unwrap();
-    let s = small_sweep(tmp.path());
+    let s = small_frontier_sweep(tmp.path());
     let out = tmp.path().join("out");
     ok(&run(&["--quiet"], &s, &out));
     let m = manifest(&out);
@@ -132,7 +132,7 @@ fn resume_refuses_another_solver_or_tool_version() {
 #[test]
 fn merge_refuses_parts_of_other_solvers_and_part_files_its_manifest_does_not_describe() {
     let tmp = tempfile::tempdir().unwrap();
-    let s = small_sweep(tmp.path());
+    let s = small_frontier_sweep(tmp.path());
     let parts = tmp.path().join("parts");
     ok(&run(&["--quiet", "--shard", "1/2"], &s, &parts));
     ok(&run(
@@ -181,7 +181,7 @@ fn merge_refuses_parts_of_other_solvers_and_part_files_its_manifest_does_not_des
 #[test]
 fn force_removes_the_outputs_the_new_run_does_not_rewrite_and_only_those() {
     let tmp = tempfile::tempdir().unwrap();
-    let s = small_sweep(tmp.path());
+    let s = small_frontier_sweep(tmp.path());
     let out = tmp.path().join("out");
     ok(&run(&["--quiet"], &s, &out));
     for f in [
@@ -242,7 +242,7 @@ fn force_removes_the_outputs_the_new_run_does_not_rewrite_and_only_those() {
 #[test]
 fn a_qsweep_file_in_a_directory_without_run_json_is_not_overwritten_without_force() {
     let tmp = tempfile::tempdir().unwrap();
-    let s = small_sweep(tmp.path());
+    let s = small_frontier_sweep(tmp.path());
     let out = tmp.path().join("out");
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("gamma.svg"), "someone's picture").unwrap();
@@ -274,7 +274,7 @@ impl Progress for StopAtFrontier<'_> {
 #[test]
 fn a_run_stopped_in_the_frontier_is_not_complete_and_resume_finishes_it() {
     let tmp = tempfile::tempdir().unwrap();
-    let s = small_sweep(tmp.path());
+    let s = small_frontier_sweep(tmp.path());
     let reference = tmp.path().join("reference");
     ok(&run(&["--quiet"], &s, &reference));
     let out = tmp.path().join("out");

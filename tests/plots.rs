@@ -3,22 +3,13 @@
 //! the figure's own tick labels) to the values in the CSV tables, so a
 //! plot that draws nothing, or draws the wrong numbers, fails.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+
+use std::path::Path;
+
+use common::{qsweep, read_text, root};
 
 use roxmltree::{Document, Node};
-
-fn qsweep() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_qsweep"))
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
 
 fn class_is(n: &Node, c: &str) -> bool {
     n.attribute("class") == Some(c)
@@ -88,14 +79,14 @@ fn responses_svg_draws_every_pair_at_its_csv_values() {
         .unwrap();
     assert!(st.success());
     let summary: serde_json::Value =
-        serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+        serde_json::from_str(&read_text(&out.join("summary.json"))).unwrap();
     let binding: Vec<String> = summary["binding"]
         .as_array()
         .unwrap()
         .iter()
         .map(|b| b.as_str().unwrap().to_string())
         .collect();
-    let text = read(&out.join("responses.svg"));
+    let text = read_text(&out.join("responses.svg"));
     let doc = Document::parse(&text).expect("well-formed XML");
     let panels = descendants_of_class(doc.root(), "panel");
     assert_eq!(panels.len(), 4, "one panel per pair of the tank");
@@ -141,7 +132,7 @@ fn responses_svg_draws_every_pair_at_its_csv_values() {
     }
     // the baseline's figure
     let b = out.join("baselines/pi-kp-2-ki-0-2/responses.svg");
-    let text = read(&b);
+    let text = read_text(&b);
     let doc = Document::parse(&text).expect("well-formed XML");
     assert_eq!(descendants_of_class(doc.root(), "panel").len(), 4);
     let title = descendants_of_class(doc.root(), "figure-title")[0]
@@ -175,7 +166,7 @@ fn frontier_svg_has_a_panel_per_combination_and_its_points_are_the_frontier() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let text = read(&dir.path().join("frontier.svg"));
+    let text = read_text(&dir.path().join("frontier.svg"));
     let doc = Document::parse(&text).expect("well-formed XML");
     let (h, rows) = csv_table(&root().join("results/mass_spring/frontier.csv"));
     let col = |n: &str| h.iter().position(|c| c == n).unwrap();
@@ -258,7 +249,7 @@ fn gamma_svg_cells_carry_the_grid_gamma_under_their_labels() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let text = read(&dir.path().join("gamma.svg"));
+    let text = read_text(&dir.path().join("gamma.svg"));
     let doc = Document::parse(&text).expect("well-formed XML");
     let (h, rows) = csv_table(&root().join("results/double_tank/designs.csv"));
     let col = |n: &str| h.iter().position(|c| c == n).unwrap();
@@ -320,7 +311,7 @@ fn plot_options_are_checked() {
         &["--x", "q_order", "--series", "actuator_limit"],
     );
     assert!(out.status.success());
-    let text = read(&d.path().join("frontier.svg"));
+    let text = read_text(&d.path().join("frontier.svg"));
     let doc = Document::parse(&text).unwrap();
     assert_eq!(descendants_of_class(doc.root(), "panel").len(), 4);
     // nothing to plot

@@ -6,6 +6,11 @@ use nalgebra::Complex;
 mod common;
 
 use proptest::prelude::*;
+use std::sync::atomic::AtomicBool;
+
+use qsweep::batch::frontier::{self, FrontierSpec};
+use qsweep::batch::grid::Grid;
+use qsweep::batch::runner::prepare;
 use qsweep::core::bounds::{BoundSpec, Pair, Settling};
 use qsweep::core::design::{DesignPoint, PreparedPlant, SolveOptions, Solver, solve_design};
 use qsweep::core::lp::{SolveStatus, SteadyState};
@@ -13,6 +18,7 @@ use qsweep::core::lti::TransferFunction;
 use qsweep::core::plant::{Plant, TimeDomain};
 use qsweep::core::qparam::StabilizerKind;
 use qsweep::core::riccati::poly_from_roots;
+use qsweep::spec::DesignSpec;
 
 const N: usize = 12;
 
@@ -209,10 +215,66 @@ fn frontier(p: &Plant, m: usize, err: f64, act: f64) -> Option<usize> {
     })
 }
 
+/// The sweep file of `plant(poles, zero, gain)` with `point_with`'s bounds,
+/// a grid over steady error {0.1, 0.3}, actuator limit {2, 4}, Q order
+/// {4, 10} and every settle time 1..=N, and a settle-time [frontier].
+fn frontier_sweep(poles: &[(f64, f64)], zero: f64, gain: f64) -> DesignSpec {
+    let mut roots = Vec::new();
+    for (re, im) in poles {
+        roots.push(Complex::new(*re, *im));
+        if *im != 0.0 {
+            roots.push(Complex::new(*re, -*im));
+        }
+    }
+    let den = poly_from_roots(&roots);
+    let num = if den.len() > 2 {
+        vec![gain, -gain * zero]
+    } else {
+        vec![gain]
+    };
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let text = format!(
+        r#"name = "random"
+[plant]
+time = "discrete"
+sample_time = 1.0
+num = [{}]
+den = [{}]
+[design]
+horizon = {N}
+q_order = 4
+stabilizer = "dlqr"
+steady_state = "horizon"
+[bounds]
+"d->u" = {{ action = {{ desired = 1.0, upper = 2.0, lower = -2.0 }} }}
+"n->u" = {{ action = {{ desired = 0.0, upper = 2.0, lower = -2.0 }} }}
+"d->y" = {{ reject = {{ desired = 0.0, limit = 2.0, settle_time = 6.0, steady_error = 0.1 }} }}
+"n->y" = {{ reject = {{ desired = 0.0, limit = 2.0, settle_time = 6.0, steady_error = 0.1 }} }}
+[sweep]
+settle_time = {{ start = 1, stop = {N}, step = 1 }}
+steady_error = [0.1, 0.3]
+actuator_limit = [2, 4]
+q_order = [4, 10]
+[frontier]
+minimize = "settle_time"
+"#,
+        list(&num),
+        list(&den)
+    );
+    DesignSpec::from_str(&text, "random.toml").unwrap()
+}
+
 proptest! {
     #![proptest_config(common::seeded(16))]
-    /// A looser actuator limit, a larger steady error or a higher Q order
-    /// never needs a longer settling time.
+    /// The frontier code (brackets from the neighbours, bisection) finds
+    /// what a brute force over every settle sample finds, and a looser
+    /// actuator limit, a larger steady error or a higher Q order never
+    /// needs a longer settling time.
     #[test]
     fn frontier_is_monotone_in_the_other_axes(
         poles in proptest::collection::vec(pole(), 1..3),
@@ -220,15 +282,35 @@ proptest! {
         gain in 0.2f64..3.0,
     ) {
         let p = plant(&poles, zero, gain);
-        let base = frontier(&p, 4, 0.1, 2.0);
+        let spec = frontier_sweep(&poles, zero, gain);
+        let grid = Grid::new(&spec, 1000).unwrap();
+        let fs = FrontierSpec::new(&spec, &grid).unwrap().unwrap();
+        let Ok(prep) = prepare(&spec, &grid) else {
+            return Ok(()); // an undetectable random plant: no design at all
+        };
+        let stop = AtomicBool::new(false);
+        let (rows, _) = frontier::compute(
+            &prep, &grid, &fs, &spec.output_names(), 1, Solver::Clarabel, &stop,
+        )
+        .unwrap();
+        // the other axes in grid order: steady_error, actuator_limit, q_order
+        let found = |err: f64, act: f64, m: f64| -> Option<usize> {
+            let r = rows.iter().find(|r| r.others == [err, act, m]).expect("a row");
+            r.settle_sample
+        };
+        for r in &rows {
+            let (err, act, m) = (r.others[0], r.others[1], r.others[2] as usize);
+            prop_assert_eq!(r.settle_sample, frontier(&p, m, err, act), "{:?}", r.others);
+        }
+        let base = found(0.1, 2.0, 4.0);
         let later = |a: Option<usize>, b: Option<usize>| match (a, b) {
             (Some(x), Some(y)) => y <= x,
             (Some(_), None) => false,
             (None, _) => true,
         };
-        let act = frontier(&p, 4, 0.1, 4.0);
-        let err = frontier(&p, 4, 0.3, 2.0);
-        let ord = frontier(&p, 10, 0.1, 2.0);
+        let act = found(0.1, 4.0, 4.0);
+        let err = found(0.3, 2.0, 4.0);
+        let ord = found(0.1, 2.0, 10.0);
         prop_assert!(later(base, act), "actuator 2 -> 4: {base:?} -> {act:?}");
         prop_assert!(later(base, err), "steady error 0.1 -> 0.3: {base:?} -> {err:?}");
         prop_assert!(later(base, ord), "q order 4 -> 10: {base:?} -> {ord:?}");

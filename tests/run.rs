@@ -1,20 +1,12 @@
 //! `qsweep run`, `plan` and `merge` through the binary, on temporary
 //! directories.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn qsweep() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_qsweep"))
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn sweep(name: &str) -> PathBuf {
-    root().join("sweeps").join(format!("{name}.toml"))
-}
+use common::{ok, qsweep, read, root, run, sweep};
 
 /// A small tank sweep (24 designs) for the fault tests.
 fn small_sweep(dir: &Path) -> PathBuf {
@@ -63,30 +55,6 @@ fn signal_sweep(dir: &Path) -> PathBuf {
     let p = dir.join("signal.toml");
     std::fs::write(&p, text).unwrap();
     p
-}
-
-fn run(args: &[&str], sweep: &Path, out: &Path) -> Output {
-    qsweep()
-        .arg("run")
-        .arg(sweep)
-        .arg("--out")
-        .arg(out)
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "exit {:?}: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
-fn read(p: &Path) -> Vec<u8> {
-    std::fs::read(p).unwrap()
 }
 
 struct Row {
@@ -175,18 +143,59 @@ fn check_monotone(csv_path: &Path) {
 
 /// The shipped sweeps: monotone, in agreement with the committed results
 /// (status, feasibility, gamma) and with the golden baselines.
+/// The shipped sweeps run once per test process (fast solver, 2 threads)
+/// into the target's scratch directory, shared by the tests below.
+fn shipped_run(name: &str) -> PathBuf {
+    static RUNS: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    let dir = RUNS.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("shipped_runs");
+        for name in SHIPPED {
+            let out = dir.join(name);
+            ok(&run(
+                &["--threads", "2", "--quiet", "--force"],
+                &sweep(name),
+                &out,
+            ));
+        }
+        dir
+    });
+    dir.join(name)
+}
+
+const SHIPPED: [&str; 2] = ["mass_spring", "double_tank"];
+
+fn sample_time(name: &str) -> f64 {
+    if name == "mass_spring" { 0.05 } else { 1.0 }
+}
+
 #[test]
-fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
+fn shipped_grids_are_monotone_along_every_loosening_axis() {
+    for name in SHIPPED {
+        check_monotone(&shipped_run(name).join("designs.csv"));
+    }
+}
+
+#[test]
+fn shipped_frontiers_agree_with_their_grids() {
+    for name in SHIPPED {
+        check_frontier_against_grid(&shipped_run(name), sample_time(name));
+    }
+}
+
+#[test]
+fn shipped_grids_agree_with_clarabel_on_every_cell() {
     let dir = tempfile::tempdir().unwrap();
-    for name in ["mass_spring", "double_tank"] {
-        let two = dir.path().join(format!("{name}-2"));
-        ok(&run(&["--threads", "2", "--quiet"], &sweep(name), &two));
-        check_monotone(&two.join("designs.csv"));
-        check_frontier_against_grid(&two, if name == "mass_spring" { 0.05 } else { 1.0 });
-        check_fast_against_clarabel(&two, &dir.path().join(format!("{name}-clarabel")), name);
-        // run drew both pictures (their content is tested in tests/plots.rs)
+    for name in SHIPPED {
+        check_fast_against_clarabel(&shipped_run(name), &dir.path().join(name), name);
+    }
+}
+
+#[test]
+fn shipped_runs_draw_both_pictures() {
+    // their content is tested in tests/plots.rs
+    for name in SHIPPED {
         for (svg, class, count) in [("frontier.svg", "panel", 4), ("gamma.svg", "heatmap", 1)] {
-            let text = String::from_utf8(read(&two.join(svg))).unwrap();
+            let text = String::from_utf8(read(&shipped_run(name).join(svg))).unwrap();
             let doc = roxmltree::Document::parse(&text).expect("well-formed SVG");
             let n = doc
                 .descendants()
@@ -194,12 +203,18 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
                 .count();
             assert_eq!(n, count, "{name} {svg}");
         }
-        // the golden baselines of the frontier shapes (and of the grids)
+    }
+}
+
+#[test]
+fn shipped_runs_match_their_golden_baselines() {
+    // the golden baselines of the frontier shapes (and of the grids)
+    for name in SHIPPED {
         for table in ["frontier.csv", "designs.csv"] {
             let o = qsweep()
                 .arg("compare")
                 .arg(root().join("results/golden").join(name).join(table))
-                .arg(two.join(table))
+                .arg(shipped_run(name).join(table))
                 // gamma_limit was certified to 1e-6 only when the
                 // goldens were made (now to 1e-8, as gamma)
                 .args(["--rtol", "1e-5"])
@@ -212,7 +227,13 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
                 String::from_utf8_lossy(&o.stdout)
             );
         }
-        let (_, new) = rows(&two.join("designs.csv"));
+    }
+}
+
+#[test]
+fn shipped_runs_reproduce_the_committed_results() {
+    for name in SHIPPED {
+        let (_, new) = rows(&shipped_run(name).join("designs.csv"));
         let (_, old) = rows(&root().join("results").join(name).join("designs.csv"));
         assert_eq!(new.len(), old.len());
         for (i, (a, b)) in new.iter().zip(&old).enumerate() {
@@ -225,7 +246,14 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
                 );
             }
         }
-        let meta: serde_json::Value = serde_json::from_slice(&read(&two.join("run.json"))).unwrap();
+    }
+}
+
+#[test]
+fn shipped_run_json_reports_a_complete_run_and_its_lp_counts() {
+    for name in SHIPPED {
+        let meta: serde_json::Value =
+            serde_json::from_slice(&read(&shipped_run(name).join("run.json"))).unwrap();
         assert_eq!(meta["complete"], true);
         assert_eq!(meta["finished"], meta["designs"]);
         // the frontier's design LPs against the grid's (an LP count, not a
@@ -252,6 +280,11 @@ fn shipped_sweeps_are_monotone_and_match_results_and_goldens() {
         // the warm starts are used, and the per-design median is reported
         assert!(meta["warm_started"].as_u64().unwrap() * 2 > meta["designs"].as_u64().unwrap());
         assert!(meta["design_median_us"].as_f64().unwrap() > 0.0);
+        // the grid's content hash is the file's
+        assert_eq!(
+            meta["designs_hash"].as_str().unwrap(),
+            qsweep::batch::content_hash(&read(&shipped_run(name).join("designs.csv")))
+        );
     }
 }
 

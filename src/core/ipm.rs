@@ -227,7 +227,7 @@ impl LpProblem {
 /// first k - 1 columns) of a row-major m x k matrix whose last column is
 /// gamma's: a sample-k row involves q_0..q_min(k,m) only, so at m = m* the
 /// rows form a lower-triangular band.
-pub(crate) fn band_ends(a: &[f64], k: usize) -> Vec<usize> {
+pub fn band_ends(a: &[f64], k: usize) -> Vec<usize> {
     a.chunks_exact(k)
         .map(|r| {
             r[..k - 1]
@@ -285,12 +285,7 @@ fn accumulate<const R: usize>(
 /// the upper triangle accumulated [`GRAM_ROWS`] rows at a time over their
 /// widest band (m k^2 / 2 multiply-adds at most), mirrored, plus 1e-15 of the mean diagonal on the
 /// diagonal so that Cholesky succeeds on a column no weighted row involves.
-pub(crate) fn weighted_gram(
-    a: &[f64],
-    k: usize,
-    ext: &[usize],
-    w: impl Fn(usize) -> f64,
-) -> DMatrix<f64> {
+pub fn weighted_gram(a: &[f64], k: usize, ext: &[usize], w: impl Fn(usize) -> f64) -> DMatrix<f64> {
     let mut upper = vec![0.0; k * k];
     // rows GRAM_ROWS at a time (each entry of the triangle read and
     // written once per GRAM_ROWS rows, not per row: the one-row update is
@@ -366,24 +361,6 @@ mod gram_tests {
             let diff = (&want - &g).iter().fold(0.0f64, |s, v| s.max(v.abs()));
             assert!(diff <= 1e-12 * scale, "{m} x {k}: {diff} vs {scale}");
             assert_eq!(g, g.transpose());
-        }
-    }
-
-    #[test]
-    #[ignore = "timing probe: cargo test --release --lib gram_timing -- --ignored --nocapture"]
-    fn gram_timing() {
-        for (m, k) in [(1043, 152), (708, 62), (300, 12)] {
-            let (a, ext) = banded(m, k);
-            let w = |i: usize| 0.5 + (i % 13) as f64;
-            let mut t: Vec<f64> = (0..31)
-                .map(|_| {
-                    let s = std::time::Instant::now();
-                    std::hint::black_box(weighted_gram(&a, k, &ext, w));
-                    s.elapsed().as_secs_f64() * 1e6
-                })
-                .collect();
-            t.sort_by(f64::total_cmp);
-            println!("{m} x {k}: median {:.1} us", t[15]);
         }
     }
 }

@@ -27,6 +27,16 @@ pub fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+/// A text file's contents.
+pub fn read_text(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// A JSON file's value.
+pub fn read_json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&read_text(p)).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
 /// `qsweep run SWEEP --out OUT ARGS...`.
 pub fn run(args: &[&str], sweep: &Path, out: &Path) -> Output {
     qsweep()
@@ -69,8 +79,8 @@ pub fn derived_sweep(dir: &Path, name: &str, from: &str, edits: &[(&str, &str)])
     p
 }
 
-/// A small tank sweep (24 designs) with its [frontier].
-pub fn small_sweep(dir: &Path) -> PathBuf {
+/// A small tank sweep (24 designs) with a settle-time [frontier].
+pub fn small_frontier_sweep(dir: &Path) -> PathBuf {
     let text = std::fs::read_to_string(sweep("double_tank")).unwrap();
     let base = &text[..text.find("[sweep]").unwrap()];
     let p = dir.join("small.toml");
