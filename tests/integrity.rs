@@ -614,3 +614,30 @@ fn messages_say_what_is_wrong_once_and_leave_nothing_behind() {
     assert!(err.contains("plant.num"), "{err}");
     assert!(!tmp.path().join("n").exists());
 }
+
+// 11. --dry-run --shard says what a shard runs: whole warm-start trees
+#[test]
+fn dry_run_counts_each_shard_as_the_run_does() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = small_frontier_sweep(tmp.path());
+    for k in 1..=3 {
+        let shard = format!("{k}/3");
+        let o = qsweep()
+            .args(["run", "--dry-run", "--shard", &shard])
+            .arg(&s)
+            .output()
+            .unwrap();
+        ok(&o);
+        let plan = String::from_utf8_lossy(&o.stdout).into_owned();
+        let first = plan.lines().next().unwrap();
+        assert!(first.contains("warm-start trees"), "{first}");
+        let out = tmp.path().join(format!("part{k}"));
+        ok(&run(&["--quiet", "--shard", &shard], &s, &out));
+        let csv = String::from_utf8(read(&out.join(format!("designs.part-{k}-of-3.csv")))).unwrap();
+        let rows = csv.lines().count() - 1;
+        assert!(
+            first.contains(&format!("shard {shard}: {rows} designs")),
+            "{first} vs {rows} rows"
+        );
+    }
+}

@@ -293,3 +293,86 @@ fn monotonicity(t: &Table, rtol: f64, atol: f64) -> Vec<String> {
     }
     found
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEAD: &str = "design_id,settle_time,q_order,status,gamma,feasible,tail_ok,binding,controller_order,gamma_limit\n";
+
+    fn table(dir: &Path, name: &str, rows: &[&str]) -> std::path::PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, format!("{HEAD}{}\n", rows.join("\n"))).unwrap();
+        p
+    }
+
+    const BASE: [&str; 4] = [
+        "0,1,4,solved,2,false,,n->u,6,0.5",
+        "1,1,8,solved,1.5,false,,n->u,10,0.5",
+        "2,2,4,solved,0.9,true,true,n->u,6,0.4",
+        "3,2,8,solved,0.8,true,true,n->u,10,0.4",
+    ];
+
+    #[test]
+    fn identical_tables_agree_and_a_moved_gamma_is_a_finding() {
+        let d = tempfile::tempdir().unwrap();
+        let a = table(d.path(), "a.csv", &BASE);
+        let c = compare(&a, &a, 1e-6, 1e-9).unwrap();
+        assert_eq!(c.kind, Some(TableKind::Designs));
+        assert_eq!(c.rows_compared, 4);
+        assert!(!c.regressed(), "{:?}", c.findings);
+        let mut moved = BASE;
+        moved[2] = "2,2,4,solved,1.1,false,false,n->u,6,0.4";
+        let b = table(d.path(), "b.csv", &moved);
+        let c = compare(&a, &b, 1e-6, 1e-9).unwrap();
+        let text = c.findings.join("\n");
+        assert!(text.contains("feasible true -> false"), "{text}");
+        assert!(text.contains("gamma 0.9 -> 1.1"), "{text}");
+        // within the tolerance: no finding
+        let c = compare(&a, &b, 0.5, 0.0).unwrap();
+        assert!(
+            !c.findings.iter().any(|f| f.contains("gamma 0.9")),
+            "{:?}",
+            c.findings
+        );
+    }
+
+    #[test]
+    fn gamma_rising_along_a_loosening_axis_is_a_monotonicity_finding() {
+        let d = tempfile::tempdir().unwrap();
+        let a = table(d.path(), "a.csv", &BASE);
+        let mut worse = BASE;
+        // a higher Q order does worse than a lower one
+        worse[3] = "3,2,8,solved,0.95,true,true,n->u,10,0.4";
+        let b = table(d.path(), "b.csv", &worse);
+        let c = compare(&a, &b, 1e-6, 1e-9).unwrap();
+        assert!(
+            c.findings
+                .iter()
+                .any(|f| f.contains("monotonicity broken") && f.contains("q_order")),
+            "{:?}",
+            c.findings
+        );
+    }
+
+    #[test]
+    fn rows_on_one_side_only_are_findings_and_other_columns_are_errors() {
+        let d = tempfile::tempdir().unwrap();
+        let a = table(d.path(), "a.csv", &BASE);
+        let b = table(d.path(), "b.csv", &BASE[..3]);
+        let c = compare(&a, &b, 1e-6, 1e-9).unwrap();
+        assert!(
+            c.findings
+                .iter()
+                .any(|f| f.contains("only in the baseline"))
+        );
+        let other = d.path().join("other.csv");
+        std::fs::write(&other, "a,b\n1,2\n").unwrap();
+        assert!(matches!(
+            compare(&a, &other, 1e-6, 1e-9),
+            Err(RunError::Compare(_))
+        ));
+        let twice = table(d.path(), "twice.csv", &[BASE[0], BASE[0]]);
+        assert!(compare(&a, &twice, 1e-6, 1e-9).is_err());
+    }
+}

@@ -843,3 +843,112 @@ pub fn run_frontier(
         wall_seconds: started.elapsed().as_secs_f64(),
     }))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::batch::runner::prepare;
+
+    #[test]
+    fn bisection_levels_bracket_every_position_by_lower_levels() {
+        assert_eq!(
+            (0..7).map(|p| bisection_level(p, 7)).collect::<Vec<_>>(),
+            vec![0, 2, 3, 1, 2, 3, 0]
+        );
+        for n in 1..40 {
+            for p in 0..n {
+                let l = bisection_level(p, n);
+                if l == 0 {
+                    assert!(p == 0 || p == n - 1 || n <= 2, "n {n} p {p}");
+                    continue;
+                }
+                // a position is searched after a lower-level neighbour on
+                // each side: its bracket is known when its wave comes
+                let below = (0..p).any(|q| bisection_level(q, n) < l);
+                let above = (p + 1..n).any(|q| bisection_level(q, n) < l);
+                assert!(below && above, "n {n} p {p} level {l}");
+            }
+        }
+    }
+
+    fn tank() -> (DesignSpec, Grid, PreparedPlant, FrontierSpec) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/double_tank.toml");
+        let spec = DesignSpec::from_file(&path).unwrap();
+        let grid = Grid::new(&spec, 10_000_000).unwrap();
+        let prep = prepare(&spec, &grid).unwrap();
+        let fs = FrontierSpec::new(&spec, &grid).unwrap().unwrap();
+        (spec, grid, prep, fs)
+    }
+
+    #[test]
+    fn hints_change_the_lps_solved_not_the_row() {
+        let (spec, grid, prep, fs) = tank();
+        let names = spec.output_names();
+        let others: Vec<usize> = (0..grid.axes.len()).filter(|k| *k != fs.axis).collect();
+        let stop = AtomicBool::new(false);
+        let ctx = SearchContext {
+            prep: &prep,
+            grid: &grid,
+            fs: &fs,
+            names: &names,
+            others: &others,
+            solver: Solver::Fast,
+            stop: &stop,
+        };
+        // steady error 0.02, pump limit 2, Q order 15
+        let values = vec![0.02, 2.0, 15.0];
+        let plain = search(&ctx, values.clone(), Hints::default());
+        let f = plain.frontier_index.expect("a frontier in range");
+        assert_eq!(plain.verdict, Verdict::Ok);
+        for hints in [
+            // right: a tighter neighbour's frontier above, a looser one's below
+            Hints {
+                feasible_at: Some(f + 3),
+                infeasible_at: Some(f - 2),
+            },
+            // contradictory (rounding at gamma ~ 1): dropped
+            Hints {
+                feasible_at: Some(f - 2),
+                infeasible_at: Some(f + 3),
+            },
+            // out of range: ignored
+            Hints {
+                feasible_at: Some(1000),
+                infeasible_at: Some(-5),
+            },
+        ] {
+            let r = search(&ctx, values.clone(), hints);
+            assert_eq!(r.frontier_index, plain.frontier_index, "{hints:?}");
+            assert_eq!(r.value, plain.value);
+            assert_eq!(r.gamma, plain.gamma);
+            assert_eq!(r.gamma_tighter, plain.gamma_tighter);
+            assert_eq!(r.gamma_looser, plain.gamma_looser);
+            assert_eq!(r.binding, plain.binding);
+        }
+        let narrow = search(
+            &ctx,
+            values,
+            Hints {
+                feasible_at: Some(f + 1),
+                infeasible_at: Some(f - 1),
+            },
+        );
+        assert!(narrow.lps < plain.lps, "{} vs {}", narrow.lps, plain.lps);
+    }
+
+    #[test]
+    fn a_raised_stop_flag_ends_the_frontier_without_rows() {
+        let (spec, grid, prep, fs) = tank();
+        let stop = AtomicBool::new(true);
+        let r = compute(
+            &prep,
+            &grid,
+            &fs,
+            &spec.output_names(),
+            1,
+            Solver::Fast,
+            &stop,
+        );
+        assert!(r.is_none());
+    }
+}

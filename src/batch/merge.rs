@@ -333,3 +333,105 @@ fn write_merged(
     out.get_ref().sync_all().map_err(io)?;
     Ok(merged)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::batch::records::{DesignSchema, ShardRecord, content_hash};
+
+    /// Writes shard `index` of `count` holding the rows `ids` of a grid of
+    /// `total` designs over one axis, with its manifest.
+    fn part(dir: &Path, index: u64, count: u64, ids: &[u64], total: u64, solver: &str) {
+        let schema = DesignSchema::for_axes(&["x".to_string()]);
+        let mut csv = schema.header_line();
+        for id in ids {
+            csv.extend(format!("{id},{id},solved,0.5,true,true,n->u,3,0.25\n").bytes());
+        }
+        let stem = format!("part-{index}-of-{count}");
+        std::fs::write(dir.join(format!("designs.{stem}.csv")), &csv).unwrap();
+        let m = RunManifest {
+            tool: tool_version(),
+            sweep_file: "s.toml".into(),
+            sweep_hash: content_hash(b"sweep"),
+            name: "s".into(),
+            solver: Some(solver.into()),
+            complete: true,
+            grid: Some(GridManifest {
+                axes: Vec::new(),
+                grid_designs: total,
+                shard: Some(ShardRecord { index, count }),
+                designs: ids.len() as u64,
+                finished: ids.len() as u64,
+                resumed_from: 0,
+                status_counts: [("solved".to_string(), ids.len() as u64)].into(),
+                feasible: ids.len() as u64,
+                wall_time_s: 1.0,
+                designs_per_second: 1.0,
+                threads: 1,
+                fast_fallbacks: 0,
+                warm_started: 0,
+                design_median_us: None,
+                stage_seconds: Default::default(),
+                designs_hash: Some(content_hash(&csv)),
+                merged_from: None,
+            }),
+            frontier: None,
+        };
+        std::fs::write(dir.join(format!("run.{stem}.json")), m.to_bytes()).unwrap();
+    }
+
+    fn merged(dir: &Path) -> Result<MergeSummary, RunError> {
+        merge(&[dir.to_path_buf()], &dir.join("out"), false)
+    }
+
+    #[test]
+    fn parts_interleave_into_design_id_order_with_a_manifest() {
+        let d = tempfile::tempdir().unwrap();
+        part(d.path(), 1, 2, &[0, 1, 4], 6, "fast");
+        part(d.path(), 2, 2, &[2, 3, 5], 6, "fast");
+        let s = merged(d.path()).unwrap();
+        assert_eq!((s.rows, s.parts), (6, 2));
+        let text = std::fs::read_to_string(&s.csv).unwrap();
+        let ids: Vec<&str> = text.lines().skip(1).map(|l| &l[..1]).collect();
+        assert_eq!(ids, ["0", "1", "2", "3", "4", "5"]);
+        let m = RunManifest::read(&d.path().join("out/run.json")).unwrap();
+        let g = m.grid.unwrap();
+        assert!(m.complete && g.shard.is_none());
+        assert_eq!((g.finished, g.status_counts["solved"]), (6, 6));
+        assert_eq!(g.designs_hash, Some(content_hash(text.as_bytes())));
+    }
+
+    #[test]
+    fn missing_duplicated_or_foreign_parts_are_refused_and_nothing_is_written() {
+        type Case = (&'static str, fn(&Path));
+        let cases: [Case; 5] = [
+            ("missing", |d| part(d, 1, 2, &[0, 1], 4, "fast")),
+            ("design 2 is missing", |d| {
+                part(d, 1, 2, &[0, 1], 4, "fast");
+                part(d, 2, 2, &[3], 4, "fast");
+            }),
+            ("more than once", |d| {
+                part(d, 1, 2, &[0, 1, 2], 4, "fast");
+                part(d, 2, 2, &[2, 3], 4, "fast");
+            }),
+            ("solver", |d| {
+                part(d, 1, 2, &[0, 1], 4, "fast");
+                part(d, 2, 2, &[2, 3], 4, "clarabel");
+            }),
+            ("content hash", |d| {
+                part(d, 1, 2, &[0, 1], 4, "fast");
+                part(d, 2, 2, &[2, 3], 4, "fast");
+                let p = d.join("designs.part-2-of-2.csv");
+                let text = std::fs::read_to_string(&p).unwrap().replace("0.5", "0.6");
+                std::fs::write(p, text).unwrap();
+            }),
+        ];
+        for (says, make) in cases {
+            let d = tempfile::tempdir().unwrap();
+            make(d.path());
+            let e = merged(d.path()).expect_err(says).to_string();
+            assert!(e.contains(says), "{says}: {e}");
+            assert!(!d.path().join("out").exists(), "{says}: an out folder");
+        }
+    }
+}

@@ -901,3 +901,107 @@ fn check_resume(
         hash: csv_hash,
     }))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env<'a>(vars: &'a [(&'a str, &'a str)]) -> impl Fn(&str) -> Option<String> + 'a {
+        move |k| {
+            vars.iter()
+                .find(|(n, _)| *n == k)
+                .map(|(_, v)| v.to_string())
+        }
+    }
+
+    #[test]
+    fn scheduler_variables_name_a_shard_or_are_refused() {
+        let s = |vars: &[(&str, &str)]| Shard::from_env(&env(vars));
+        assert_eq!(s(&[]).unwrap(), None);
+        let slurm = [
+            ("SLURM_ARRAY_TASK_ID", "5"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ("SLURM_ARRAY_TASK_MIN", "2"),
+        ];
+        assert_eq!(s(&slurm).unwrap(), Some(Shard { index: 4, count: 4 }));
+        let k8s = [("JOB_COMPLETION_INDEX", "0"), ("QSWEEP_SHARD_COUNT", "3")];
+        assert_eq!(s(&k8s).unwrap(), Some(Shard { index: 1, count: 3 }));
+        for bad in [
+            &[
+                ("SLURM_ARRAY_TASK_ID", "x"),
+                ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ][..],
+            &[("SLURM_ARRAY_TASK_ID", "1")],
+            &[("SLURM_ARRAY_TASK_COUNT", "4")],
+            &[
+                ("SLURM_ARRAY_TASK_ID", "9"),
+                ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ],
+            &[("JOB_COMPLETION_INDEX", "0")],
+            &[("JOB_COMPLETION_INDEX", "3"), ("QSWEEP_SHARD_COUNT", "3")],
+        ] {
+            assert!(matches!(s(bad), Err(RunError::Usage(_))), "{bad:?}");
+        }
+        assert_eq!(Shard::parse("2/3"), Some(Shard { index: 2, count: 3 }));
+        for bad in ["0/3", "4/3", "1", "a/b", "1/0"] {
+            assert_eq!(Shard::parse(bad), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn the_histogram_median_is_within_its_bin() {
+        let h = Histogram::default();
+        assert_eq!(h.median(), None);
+        for us in [10u64, 20, 30, 40, 1000] {
+            h.record(std::time::Duration::from_micros(us));
+        }
+        let m = h.median().unwrap();
+        assert!((m / 30e-6 - 1.0).abs() < 0.025, "{m}");
+    }
+
+    #[test]
+    fn resume_keeps_the_complete_rows_and_drops_a_torn_line() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/double_tank.toml");
+        let spec = DesignSpec::from_file(&path).unwrap();
+        let grid = Grid::new(&spec, 10_000_000).unwrap();
+        let schema = schema(&grid);
+        let d = tempfile::tempdir().unwrap();
+        let (csv, json) = output_paths(d.path(), None);
+        let row = |id: u64| {
+            let mut values: Vec<String> = grid.values(id).iter().map(|v| fmt_num(*v)).collect();
+            let mut r = vec![id.to_string()];
+            r.append(&mut values);
+            r.extend(["solved", "0.5", "true", "true", "n->u", "7", "0.25"].map(String::from));
+            crate::batch::records::csv_line(&r)
+        };
+        let mut bytes = schema.header_line();
+        bytes.extend(row(0));
+        bytes.extend(row(1));
+        let kept = bytes.len() as u64;
+        bytes.extend(&row(2)[..10]); // torn
+        std::fs::write(&csv, &bytes).unwrap();
+        let hash = content_hash(b"sweep");
+        let manifest = RunManifest {
+            tool: tool_version(),
+            sweep_file: "s".into(),
+            sweep_hash: hash.clone(),
+            name: "s".into(),
+            solver: Some("fast".into()),
+            complete: false,
+            grid: None,
+            frontier: None,
+        };
+        std::fs::write(&json, manifest.to_bytes()).unwrap();
+        let whole = Shard { index: 1, count: 1 };
+        let r = check_resume(&csv, &json, &hash, Solver::Fast, &schema, whole, &grid)
+            .unwrap()
+            .unwrap();
+        assert_eq!((r.kept, r.feasible), (2, 2));
+        assert_eq!(std::fs::metadata(&csv).unwrap().len(), kept);
+        assert_eq!(r.hash.hex(), content_hash(&bytes[..kept as usize]));
+        // another solver's rows are refused, and left alone
+        let e = check_resume(&csv, &json, &hash, Solver::Clarabel, &schema, whole, &grid);
+        assert!(matches!(e, Err(RunError::Resume(_))));
+        assert_eq!(std::fs::metadata(&csv).unwrap().len(), kept);
+    }
+}
