@@ -113,7 +113,7 @@ fn limit_of_performance_is_invariant_under_the_stabilizer() {
         ("double_tank", "final"),
     ] {
         let base = with(load(name), &[("steady_state", mode)]);
-        let m_star = base.steady_state().limit_order(base.horizon);
+        let m_star = base.steady_state.limit_order(base.horizon);
         let s = with(base, &[("q_order", &m_star.to_string())]);
         let g_dlqr = gamma(&s);
         let mut p = s.clone();
@@ -143,7 +143,7 @@ fn limit_of_performance_is_invariant_under_the_stabilizer() {
 #[test]
 fn held_limit_is_invariant_under_the_stabilizer() {
     let base = load("double_tank");
-    let m_star = base.steady_state().limit_order(base.horizon);
+    let m_star = base.steady_state.limit_order(base.horizon);
     let s = with(base, &[("q_order", &m_star.to_string())]);
     let mut n = s.clone();
     n.stabilizer = StabilizerKind::None;
@@ -191,7 +191,7 @@ fn held_designs_that_meet_their_bounds_have_tail_ok() {
         ("mass_spring", "30"),
     ] {
         let s = with(load(name), &[("q_order", m)]);
-        assert!(matches!(s.steady_state(), SteadyState::Held { .. }));
+        assert!(matches!(s.steady_state, SteadyState::Held { .. }));
         let (r, v) = solve(&s);
         assert!(r.feasible, "{name} m={m}: gamma {:?}", r.gamma);
         let v = v.unwrap();

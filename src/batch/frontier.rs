@@ -5,7 +5,6 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
-use toml::Value;
 
 use super::grid::{Grid, Target};
 use crate::core::bounds::settle_sample;
@@ -14,13 +13,7 @@ use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, SpecError};
 
-/// The loosening axes: a larger value is looser for all four, so gamma
-/// and feasibility are monotone along each (what brackets the frontier's
-/// searches and what `compare` checks). A frontier may push any of them.
-pub const LOOSENING_AXES: [&str; 4] = ["settle_time", "steady_error", "actuator_limit", "q_order"];
-
-/// The axes a frontier may push.
-pub const FRONTIER_AXES: [&str; 4] = LOOSENING_AXES;
+pub use crate::spec::frontier::LOOSENING_AXES;
 
 /// How the frontier axis is searched.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,55 +38,29 @@ pub struct FrontierSpec {
 }
 
 impl FrontierSpec {
-    /// Reads `[frontier]` (`minimize = AXIS`, default settle_time;
-    /// `tolerance` for a continuous axis, default 1/1000 of its range).
+    /// Resolves the sweep's `[frontier]` request
+    /// ([`DesignSpec::frontier_request`]) against the grid: the pushed axis
+    /// must be one of its axes.
     pub fn new(spec: &DesignSpec, grid: &Grid) -> Result<Option<Self>, SpecError> {
-        let Some(t) = &spec.frontier else {
+        let Some(req) = spec.frontier_request()? else {
             return Ok(None);
         };
-        let err = |k: &str, m: String| SpecError::new(&spec.file, format!("frontier.{k}"), m);
-        for k in t.keys() {
-            if k != "minimize" && k != "tolerance" {
-                return Err(err(k, "unknown key (expected minimize, tolerance)".into()));
-            }
-        }
-        let name = match t.get("minimize") {
-            None => "settle_time",
-            Some(Value::String(s)) => s.as_str(),
-            Some(_) => return Err(err("minimize", "expected an axis name (a string)".into())),
-        };
-        if !FRONTIER_AXES.contains(&name) {
-            return Err(err(
-                "minimize",
-                format!(
-                    "expected one of {}, got \"{name}\"",
-                    FRONTIER_AXES.join(", ")
-                ),
-            ));
-        }
+        let name = req.minimize.as_str();
         let axis = grid
             .axes
             .iter()
             .position(|a| a.name == name)
             .ok_or_else(|| {
-                err(
-                    "minimize",
+                SpecError::new(
+                    &spec.file,
+                    "frontier.minimize",
                     format!("the [sweep] table has no axis `{name}`"),
                 )
             })?;
         let a = &grid.axes[axis];
         let lo = a.values.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = a.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let tolerance = match t.get("tolerance") {
-            None => None,
-            Some(v) => {
-                let x = v.as_float().or(v.as_integer().map(|i| i as f64));
-                match x {
-                    Some(x) if x > 0.0 && x.is_finite() => Some(x),
-                    _ => return Err(err("tolerance", "expected a positive number".into())),
-                }
-            }
-        };
+        let tolerance = req.tolerance;
         let resolution = if name == "settle_time" {
             Resolution::SettleSamples {
                 sample_time: spec.plant.sample_time,
@@ -211,14 +178,14 @@ pub fn compute(
         (idx, v)
     };
     // Brackets from the neighbours along every loosening axis among the
-    // other axes (FRONTIER_AXES: larger values looser, so a frontier index
+    // other axes (LOOSENING_AXES: larger values looser, so a frontier index
     // is non-increasing along each): an axis' sorted positions get levels
     // (its two ends 0, then midpoints, recursively), and the combinations
     // are searched in waves of equal level sum, each bounded by the
     // nearest already searched neighbours on each such axis — a tighter
     // one's frontier is feasible here, a looser one's minus one is not.
     let loosening: Vec<usize> = (0..others.len())
-        .filter(|&k| FRONTIER_AXES.contains(&grid.axes[others[k]].name.as_str()))
+        .filter(|&k| LOOSENING_AXES.contains(&grid.axes[others[k]].name.as_str()))
         .collect();
     // per other axis: the sorted position of each value index, and back
     let sorted: Vec<(Vec<usize>, Vec<usize>)> = others
@@ -443,10 +410,10 @@ fn candidates(fs: &FrontierSpec) -> (i64, Box<dyn Fn(i64) -> f64 + Send + Sync>)
             // k h rounded to the decimals of h, like the grid's axis values
             // (48 x 0.05 is 2.4, not 2.4000000000000004): a frontier point
             // that is a grid point is the same design, bit for bit
-            let d = super::grid::decimals(sample_time);
+            let d = crate::spec::sweep::decimals(sample_time);
             (
                 k1 - k0 + 1,
-                Box::new(move |i| super::grid::round_to((k0 + i) as f64 * sample_time, d)),
+                Box::new(move |i| crate::spec::sweep::round_to((k0 + i) as f64 * sample_time, d)),
             )
         }
         Resolution::Integers => {
@@ -457,8 +424,8 @@ fn candidates(fs: &FrontierSpec) -> (i64, Box<dyn Fn(i64) -> f64 + Send + Sync>)
             let steps = ((fs.hi - fs.lo) / tol).ceil().max(1.0) as i64;
             let (lo, hi) = (fs.lo, fs.hi);
             // printed like a range: lo + i tol rounded to their decimals
-            let d = super::grid::decimals(lo)
-                .zip(super::grid::decimals(tol))
+            let d = crate::spec::sweep::decimals(lo)
+                .zip(crate::spec::sweep::decimals(tol))
                 .map(|(a, b)| a.max(b));
             (
                 steps + 1,
@@ -466,7 +433,7 @@ fn candidates(fs: &FrontierSpec) -> (i64, Box<dyn Fn(i64) -> f64 + Send + Sync>)
                     if i >= steps {
                         hi
                     } else {
-                        super::grid::round_to(lo + i as f64 * tol, d)
+                        crate::spec::sweep::round_to(lo + i as f64 * tol, d)
                     }
                 }),
             )

@@ -36,6 +36,29 @@ impl SteadyState {
         }
     }
 
+    /// The mode named `name` (`horizon`, `final`, `held`), for a horizon N
+    /// and a held tail as written (None: 3N).
+    pub fn parse(name: &str, horizon: usize, tail_samples: Option<usize>) -> Option<Self> {
+        let mode = match name {
+            "horizon" => Self::Horizon,
+            "final" => Self::Final,
+            "held" => Self::Held { tail_samples: 0 },
+            _ => return None,
+        };
+        Some(mode.for_horizon(horizon, tail_samples))
+    }
+
+    /// The same mode for another horizon N (or tail as written): `held`'s
+    /// tail is `tail_samples`, else 3N.
+    pub fn for_horizon(self, horizon: usize, tail_samples: Option<usize>) -> Self {
+        match self {
+            Self::Held { .. } => Self::Held {
+                tail_samples: tail_samples.unwrap_or(3 * horizon),
+            },
+            other => other,
+        }
+    }
+
     /// The last sample the LP constrains: N, or tail_samples in `held`.
     pub fn last_sample(&self, horizon: usize) -> usize {
         match self {

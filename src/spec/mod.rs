@@ -11,12 +11,15 @@ use thiserror::Error;
 use toml::{Table, Value};
 
 use crate::core::CoreError;
-use crate::core::bounds::{BoundField, BoundSpec, Pair, RawBound, Settling};
+use crate::core::bounds::{BoundSpec, Pair, RawBound, Settling};
 use crate::core::design::DesignPoint;
 use crate::core::lp::SteadyState;
 use crate::core::lti::{StateSpace, TransferFunction};
 use crate::core::plant::{MassSpringParameters, Plant, TimeDomain};
 use crate::core::qparam::StabilizerKind;
+
+pub mod frontier;
+pub mod sweep;
 
 /// An input error: the file, the key (a dotted path, empty for syntax
 /// errors) and what was expected.
@@ -54,25 +57,6 @@ pub const MAX_NAME: usize = 100;
 /// row per pair, side and sample and a column per tap.
 pub const MAX_SAMPLES: usize = 2000;
 
-/// The steady-state mode as written (tail length resolved per horizon).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SteadyStateMode {
-    Horizon,
-    Final,
-    Held,
-}
-
-impl SteadyStateMode {
-    fn parse(s: &str) -> Option<Self> {
-        match s {
-            "horizon" => Some(Self::Horizon),
-            "final" => Some(Self::Final),
-            "held" => Some(Self::Held),
-            _ => None,
-        }
-    }
-}
-
 /// One bound of the file, with its label as written.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairSpec {
@@ -91,15 +75,17 @@ pub struct DesignSpec {
     pub horizon: usize,
     pub q_order: usize,
     pub stabilizer: StabilizerKind,
-    pub steady_state: SteadyStateMode,
-    /// Last sample of the held tail; None means 3N.
+    /// Resolved for `horizon` and `tail_samples` ([`SteadyState::for_horizon`]).
+    pub steady_state: SteadyState,
+    /// Last sample of the held tail as written; None means 3N.
     pub tail_samples: Option<usize>,
     /// In canonical channel order: by output (u first), then input (d, n).
     pub bounds: Vec<PairSpec>,
-    /// The `[sweep]` table, read by `qsweep run`.
-    pub sweep: Option<Table>,
-    /// The `[frontier]` table, read by `qsweep run`.
-    pub frontier: Option<Table>,
+    /// The `[sweep]` table, read into typed axes by
+    /// [`DesignSpec::sweep_axes`] (`qsweep run`, `plan`; `design` ignores it).
+    sweep: Option<Table>,
+    /// The `[frontier]` table, read by [`DesignSpec::frontier_request`].
+    frontier: Option<Table>,
     /// `[[baseline]]`: classical controllers evaluated on the same bounds.
     pub baselines: Vec<BaselineSpec>,
 }
@@ -185,16 +171,14 @@ impl DesignSpec {
             None => StabilizerKind::Dlqr,
             Some(v) => read_stabilizer(&dr, v)?,
         };
-        let steady_state = match dr.opt::<String>("steady_state")? {
-            None => SteadyStateMode::Held,
-            Some(s) => SteadyStateMode::parse(&s).ok_or_else(|| {
-                dr.err(
-                    "steady_state",
-                    format!("expected \"horizon\", \"final\" or \"held\", got \"{s}\""),
-                )
-            })?,
-        };
+        let mode: String = dr.opt("steady_state")?.unwrap_or_else(|| "held".into());
         let tail_samples: Option<usize> = dr.opt("tail_samples")?;
+        let steady_state = SteadyState::parse(&mode, horizon, tail_samples).ok_or_else(|| {
+            dr.err(
+                "steady_state",
+                format!("expected \"horizon\", \"final\" or \"held\", got \"{mode}\""),
+            )
+        })?;
         dr.finish()?;
         let mut z_names = vec!["u".to_string()];
         z_names.extend(plant.output_names.iter().cloned());
@@ -259,23 +243,12 @@ impl DesignSpec {
         v
     }
 
-    /// The steady-state mode with its tail resolved (default 3N).
-    pub fn steady_state(&self) -> SteadyState {
-        match self.steady_state {
-            SteadyStateMode::Horizon => SteadyState::Horizon,
-            SteadyStateMode::Final => SteadyState::Final,
-            SteadyStateMode::Held => SteadyState::Held {
-                tail_samples: self.tail_samples.unwrap_or(3 * self.horizon),
-            },
-        }
-    }
-
     /// The design point the numerics solve.
     pub fn point(&self) -> DesignPoint {
         DesignPoint {
             horizon: self.horizon,
             q_order: self.q_order,
-            steady_state: self.steady_state(),
+            steady_state: self.steady_state,
             bounds: self
                 .bounds
                 .iter()
@@ -333,7 +306,7 @@ impl DesignSpec {
                 "expected a positive number of samples, got 0",
             ));
         }
-        if let (SteadyStateMode::Held, Some(t)) = (self.steady_state, self.tail_samples)
+        if let (SteadyState::Held { .. }, Some(t)) = (self.steady_state, self.tail_samples)
             && t <= self.horizon
         {
             return Err(SpecError::new(
@@ -355,127 +328,79 @@ impl DesignSpec {
         Ok(())
     }
 
-    /// Applies `KEY=VALUE` overrides (`--set`): the sweep-axis names
-    /// `settle_time`, `steady_error`, `actuator_limit`, `q_order`; the design's
-    /// fields `horizon`, `stabilizer`, `steady_state`, `tail_samples`; and
-    /// one bound field `PAIR.FIELD` (e.g. `d->u.upper`).
+    /// Applies a `KEY=VALUE` override (`--set`): the design fields
+    /// `steady_state` and `stabilizer`, or any name a sweep axis may have
+    /// without `sets` (`settle_time`, `steady_error`, `actuator_limit`,
+    /// `q_order`, `horizon`, `tail_samples`, `PAIR.FIELD`): a one-value axis,
+    /// written through the same targets ([`sweep::named_targets`]).
     pub fn set(&mut self, key: &str, value: &Value) -> Result<(), SpecError> {
         let k = format!("--set {key}");
         let err = |m: String| SpecError::new(&self.file, k.clone(), m);
-        let num = || -> Result<f64, SpecError> {
-            value_f64(value).ok_or_else(|| err(expected("a number", value)))
-        };
-        let int = || -> Result<usize, SpecError> {
-            match value {
-                // digits that TOML could not hold in an integer
-                Value::String(s)
-                    if !s.is_empty()
-                        && s.trim_start_matches(['-', '+'])
-                            .chars()
-                            .all(|c| c.is_ascii_digit()) =>
-                {
-                    Err(err(format!(
-                        "expected a non-negative integer, got {s}, which is too large"
-                    )))
-                }
-                _ => usize::from_value(value).map_err(err),
-            }
-        };
         match key {
-            "q_order" => self.q_order = int()?,
-            "horizon" => self.horizon = int()?,
-            "tail_samples" => self.tail_samples = Some(int()?),
             "steady_state" => {
                 let s = value
                     .as_str()
                     .ok_or_else(|| err(expected("a string", value)))?;
-                self.steady_state = SteadyStateMode::parse(s).ok_or_else(|| {
-                    err(format!(
-                        "expected \"horizon\", \"final\" or \"held\", got \"{s}\""
-                    ))
-                })?;
+                self.steady_state = SteadyState::parse(s, self.horizon, self.tail_samples)
+                    .ok_or_else(|| {
+                        err(format!(
+                            "expected \"horizon\", \"final\" or \"held\", got \"{s}\""
+                        ))
+                    })?;
             }
             "stabilizer" => match value.as_str() {
                 Some("dlqr") => self.stabilizer = StabilizerKind::Dlqr,
                 Some("none") => self.stabilizer = StabilizerKind::None,
                 _ => return Err(err(expected("\"dlqr\" or \"none\"", value))),
             },
-            "settle_time" | "steady_error" => {
-                let v = num()?;
-                let mut hit = false;
-                for b in &mut self.bounds {
-                    if let BoundSpec::Reject { settling, .. } = &mut b.bound {
-                        let s = settling.as_mut().ok_or_else(|| {
-                            SpecError::new(
-                                &self.file,
-                                k.clone(),
-                                format!(
-                                    "the rejection bound {} has no steady band (settle_time, steady_error)",
-                                    b.label
-                                ),
-                            )
-                        })?;
-                        if key == "settle_time" {
-                            s.settle_time = v;
-                        } else {
-                            s.steady_error = v;
-                        }
-                        hit = true;
-                    }
-                }
-                if !hit {
-                    return Err(err("the design has no rejection bound".into()));
-                }
-            }
-            "actuator_limit" => {
-                let v = num()?;
-                let mut hit = false;
-                for b in &mut self.bounds {
-                    if let (0, BoundSpec::Action { upper, lower, .. }) =
-                        (b.pair.output, &mut b.bound)
-                    {
-                        *upper = Some(v);
-                        if lower.is_some() {
-                            *lower = Some(-v);
-                        }
-                        hit = true;
-                    }
-                }
-                if !hit {
-                    return Err(err("the design has no action bound on u".into()));
-                }
-            }
             _ => {
-                let (label, field) = key.rsplit_once('.').ok_or_else(|| {
-                    err("unknown key: expected q_order, horizon, tail_samples, steady_state, stabilizer, settle_time, steady_error, actuator_limit or PAIR.FIELD (e.g. d->u.upper)".into())
-                })?;
-                let v = num()?;
-                let b = self
-                    .bounds
-                    .iter_mut()
-                    .find(|b| b.label == label)
-                    .ok_or_else(|| err(format!("no bound on the pair `{label}` in the file")))?;
-                set_bound_field(&mut b.bound, field, v).map_err(err)?;
+                let (targets, _) = sweep::named_targets(self, key).map_err(err)?;
+                let integer = targets
+                    .iter()
+                    .any(|t| !matches!(t, sweep::Target::Bound { .. }));
+                let v = if integer {
+                    match value {
+                        // digits that TOML could not hold in an integer
+                        Value::String(s)
+                            if !s.is_empty()
+                                && s.trim_start_matches(['-', '+'])
+                                    .chars()
+                                    .all(|c| c.is_ascii_digit()) =>
+                        {
+                            return Err(err(format!(
+                                "expected a non-negative integer, got {s}, which is too large"
+                            )));
+                        }
+                        _ => usize::from_value(value).map_err(err)? as f64,
+                    }
+                } else {
+                    f64::from_value(value).map_err(err)?
+                };
+                for t in &targets {
+                    t.apply(v, self);
+                }
+                self.steady_state = self
+                    .steady_state
+                    .for_horizon(self.horizon, self.tail_samples);
             }
         }
         self.check_fields()
     }
 }
 
-/// Sets one numeric field of a bound, by its name as written.
-pub fn set_bound_field(b: &mut BoundSpec, field: &str, v: f64) -> Result<(), String> {
-    if BoundField::parse(field).is_some_and(|f| b.set(f, v)) {
-        return Ok(());
+impl sweep::DesignFields for DesignSpec {
+    fn q_order(&mut self) -> &mut usize {
+        &mut self.q_order
     }
-    Err(match b {
-        BoundSpec::Action { .. } => {
-            format!("an action bound has desired, upper, lower; not `{field}`")
-        }
-        BoundSpec::Reject { .. } => format!(
-            "a rejection bound has desired, limit, settle_time, steady_error; not `{field}`"
-        ),
-        BoundSpec::Samples(_) => format!("a per-sample bound list has no field `{field}` to set"),
-    })
+    fn horizon(&mut self) -> &mut usize {
+        &mut self.horizon
+    }
+    fn tail_samples(&mut self) -> &mut Option<usize> {
+        &mut self.tail_samples
+    }
+    fn bound(&mut self, index: usize) -> &mut BoundSpec {
+        &mut self.bounds[index].bound
+    }
 }
 
 fn kind_key(b: &BoundSpec) -> &'static str {
@@ -1170,7 +1095,7 @@ steady_state = "horizon"
         assert_eq!(s.horizon, 49);
         assert_eq!(s.bounds.len(), 2);
         assert_eq!(s.bounds[0].label, "d->u");
-        assert_eq!(s.steady_state(), SteadyState::Horizon);
+        assert_eq!(s.steady_state, SteadyState::Horizon);
     }
 
     fn err_of(text: &str) -> SpecError {
@@ -1248,7 +1173,7 @@ steady_state = "horizon"
         s.set("actuator_limit", &parse_set_value("3")).unwrap();
         s.set("n->y.limit", &parse_set_value("1.5")).unwrap();
         assert_eq!(s.q_order, 19);
-        assert_eq!(s.steady_state(), SteadyState::Held { tail_samples: 147 });
+        assert_eq!(s.steady_state, SteadyState::Held { tail_samples: 147 });
         match &s.bounds[1].bound {
             BoundSpec::Reject {
                 limit, settling, ..
