@@ -19,7 +19,7 @@ use qsweep::batch::runner::{Progress, Shard};
 use qsweep::core::design::Solver;
 use qsweep::plot::{PlotError, PlotOptions, plot_dir};
 use qsweep::report::{DesignError, DesignOutcome};
-use qsweep::spec::{DesignSpec, SpecError, parse_set_value};
+use qsweep::spec::{DesignSpec, SpecError};
 
 #[derive(Parser)]
 #[command(
@@ -466,7 +466,7 @@ fn run(cli: Cli) -> Result<Exit, Failure> {
                 let (k, v) = kv.split_once('=').ok_or_else(|| {
                     SpecError::new(&spec.file, format!("--set {kv}"), "expected KEY=VALUE")
                 })?;
-                spec.set(k.trim(), &parse_set_value(v.trim()))?;
+                spec.set(k.trim(), v.trim())?;
             }
             let dir =
                 out.unwrap_or_else(|| PathBuf::from("results").join(&spec.name).join("design"));

@@ -8,7 +8,7 @@ use qsweep::core::design::{
 };
 use qsweep::core::lp::{SolveStatus, SteadyState};
 use qsweep::core::qparam::StabilizerKind;
-use qsweep::spec::{DesignSpec, parse_set_value};
+use qsweep::spec::DesignSpec;
 
 fn load(name: &str) -> DesignSpec {
     let path = format!("{}/sweeps/{name}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -17,7 +17,7 @@ fn load(name: &str) -> DesignSpec {
 
 fn with(mut s: DesignSpec, sets: &[(&str, &str)]) -> DesignSpec {
     for (k, v) in sets {
-        s.set(k, &parse_set_value(v)).unwrap();
+        s.set(k, v).unwrap();
     }
     s
 }

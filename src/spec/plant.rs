@@ -1,0 +1,295 @@
+//! `[plant]` and `design.stabilizer`: a transfer function, a state space
+//! (continuous ones by zero-order hold) or a named model, and the
+//! stabilizer choice.
+
+use nalgebra::{Complex, DMatrix};
+use toml::Value;
+
+use super::SpecError;
+use super::reader::{FromValue, Reader, expected, quote_key, value_f64};
+use crate::core::lti::{StateSpace, TransferFunction};
+use crate::core::plant::{MassSpringParameters, Plant, TimeDomain};
+use crate::core::qparam::StabilizerKind;
+
+pub(crate) fn read_plant(r: &mut Reader) -> Result<Plant, SpecError> {
+    let has = |k: &str| r.table.contains_key(k);
+    let forms = [has("model"), has("a"), has("num")];
+    if forms.iter().filter(|f| **f).count() != 1 {
+        return Err(SpecError::new(
+            r.file,
+            r.path.clone(),
+            "expected exactly one of `model` (named model), `a` (state space) or `num` (transfer function)",
+        ));
+    }
+    let sample_time: f64 = r.req("sample_time")?;
+    if sample_time <= 0.0 {
+        return Err(r.err(
+            "sample_time",
+            format!("expected a positive sample time in seconds, got {sample_time}"),
+        ));
+    }
+    let plant = if has("model") {
+        let model: String = r.req("model")?;
+        if model != "mass_spring" {
+            return Err(r.err(
+                "model",
+                format!("unknown model \"{model}\" (known: mass_spring)"),
+            ));
+        }
+        let mut pr = r.table("parameters")?;
+        let mut get = |k: &str| -> Result<f64, SpecError> {
+            let v: f64 = pr.req(k)?;
+            if v <= 0.0 {
+                return Err(pr.err(k, format!("expected a positive value, got {v}")));
+            }
+            Ok(v)
+        };
+        let p = MassSpringParameters {
+            m1: get("m1")?,
+            m2: get("m2")?,
+            d1: get("d1")?,
+            d2: get("d2")?,
+            k: get("k")?,
+            km: get("km")?,
+            ky1: get("ky1")?,
+            ky2: get("ky2")?,
+        };
+        pr.finish()?;
+        Plant::mass_spring(&p, sample_time).map_err(|e| r.err("model", e.to_string()))?
+    } else {
+        let time: String = r.req("time")?;
+        let domain = match time.as_str() {
+            "continuous" => TimeDomain::Continuous,
+            "discrete" => TimeDomain::Discrete,
+            _ => {
+                return Err(r.err(
+                    "time",
+                    format!("expected \"continuous\" or \"discrete\", got \"{time}\""),
+                ));
+            }
+        };
+        if has("a") {
+            read_state_space(r, domain, sample_time)?
+        } else {
+            let num: Vec<f64> = r.req("num")?;
+            if num.iter().all(|c| *c == 0.0) {
+                return Err(r.err(
+                    "num",
+                    "expected at least one nonzero coefficient: a zero numerator is no plant (the input does not reach the output)",
+                ));
+            }
+            let den: Vec<f64> = r.req("den")?;
+            let output: String = r.opt("output")?.unwrap_or_else(|| "y".into());
+            check_output_name(r, "output", &output)?;
+            let tf = TransferFunction { num, den };
+            let sys = tf
+                .to_state_space()
+                .map_err(|e| r.err("den", e.to_string()))?;
+            if sys.d[(0, 0)] != 0.0 {
+                return Err(r.err(
+                    "num",
+                    "the measured path must be strictly proper: the numerator degree must be below the denominator degree",
+                ));
+            }
+            Plant::from_transfer_function(&tf, domain, sample_time, output)
+                .map_err(|e| r.err("num", e.to_string()))?
+        }
+    };
+    r.finish()?;
+    Ok(plant)
+}
+
+pub(crate) fn check_output_name(r: &Reader, key: &str, name: &str) -> Result<(), SpecError> {
+    if name.is_empty()
+        || name == "u"
+        || name == "d"
+        || name == "n"
+        || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+    {
+        return Err(r.err(
+            key,
+            format!("output name \"{name}\" must be letters, digits or `_`, and not u, d or n"),
+        ));
+    }
+    Ok(())
+}
+
+pub(crate) fn read_state_space(
+    r: &mut Reader,
+    domain: TimeDomain,
+    h: f64,
+) -> Result<Plant, SpecError> {
+    let a: Vec<Vec<f64>> = r.req("a")?;
+    let n = a.len();
+    if n == 0 {
+        return Err(r.err("a", "expected a non-empty square matrix"));
+    }
+    for (i, row) in a.iter().enumerate() {
+        if row.len() != n {
+            return Err(r.err(
+                "a",
+                format!(
+                    "expected a square matrix: row {i} has {} entries, not {n}",
+                    row.len()
+                ),
+            ));
+        }
+    }
+    let b: Vec<f64> = r.req("b")?;
+    if b.len() != n {
+        return Err(r.err(
+            "b",
+            format!(
+                "expected {n} entries (the order of plant.a), got {}",
+                b.len()
+            ),
+        ));
+    }
+    let outputs = match r.raw("outputs") {
+        None => {
+            return Err(r.err(
+                "outputs",
+                "missing (required): a table of output name = C row",
+            ));
+        }
+        Some(Value::Table(t)) => t,
+        Some(v) => return Err(r.err("outputs", expected("a table of output name = C row", v))),
+    };
+    if outputs.is_empty() {
+        return Err(r.err("outputs", "expected at least one output"));
+    }
+    let outputs_path = r.path_of("outputs");
+    let mut names = Vec::new();
+    let mut c = DMatrix::zeros(outputs.len(), n);
+    for (i, (name, v)) in outputs.iter().enumerate() {
+        let key = format!("{outputs_path}.{}", quote_key(name));
+        check_output_name(r, "outputs", name)?;
+        let row = Vec::<f64>::from_value(v).map_err(|m| SpecError::new(r.file, key.clone(), m))?;
+        if row.len() != n {
+            return Err(SpecError::new(
+                r.file,
+                key,
+                format!(
+                    "expected {n} entries (the order of plant.a), got {}",
+                    row.len()
+                ),
+            ));
+        }
+        for (j, x) in row.iter().enumerate() {
+            c[(i, j)] = *x;
+        }
+        names.push(name.clone());
+    }
+    let measured: String = match r.opt::<String>("measured")? {
+        Some(m) => m,
+        None if names.len() == 1 => names[0].clone(),
+        None => {
+            return Err(r.err(
+                "measured",
+                format!(
+                    "missing: name the measured output (one of {})",
+                    names.join(", ")
+                ),
+            ));
+        }
+    };
+    let mi = names.iter().position(|x| *x == measured).ok_or_else(|| {
+        r.err(
+            "measured",
+            format!(
+                "unknown output \"{measured}\" (expected one of {})",
+                names.join(", ")
+            ),
+        )
+    })?;
+    let mut d = DMatrix::zeros(names.len(), 1);
+    if let Some(v) = r.raw("feedthrough") {
+        let key = r.path_of("feedthrough");
+        let t = v.as_table().ok_or_else(|| {
+            SpecError::new(
+                r.file,
+                key.clone(),
+                expected("a table of output name = D", v),
+            )
+        })?;
+        for (name, x) in t {
+            let k = format!("{key}.{}", quote_key(name));
+            let i = names.iter().position(|o| o == name).ok_or_else(|| {
+                SpecError::new(r.file, k.clone(), format!("unknown output \"{name}\""))
+            })?;
+            let val = f64::from_value(x).map_err(|m| SpecError::new(r.file, k.clone(), m))?;
+            if i == mi && val != 0.0 {
+                return Err(SpecError::new(
+                    r.file,
+                    k,
+                    format!("the measured path must be strictly proper (D = 0), got {val}"),
+                ));
+            }
+            d[(i, 0)] = val;
+        }
+    }
+    let am = DMatrix::from_fn(n, n, |i, j| a[i][j]);
+    let bm = DMatrix::from_column_slice(n, 1, &b);
+    let sys = StateSpace::new(am, bm, c, d).map_err(|e| r.err("a", e.to_string()))?;
+    Plant::from_state_space(sys, domain, h, names, mi).map_err(|e| r.err("a", e.to_string()))
+}
+
+pub(crate) fn read_poles(r: &Reader, key: &str, v: &Value) -> Result<Vec<Complex<f64>>, SpecError> {
+    let a = v.as_array().ok_or_else(|| {
+        r.err(
+            key,
+            expected(
+                "an array of poles (numbers, or [re, im] for a pair re ± im·i)",
+                v,
+            ),
+        )
+    })?;
+    let mut out = Vec::new();
+    for (i, p) in a.iter().enumerate() {
+        if let Some(x) = value_f64(p) {
+            out.push(Complex::new(x, 0.0));
+        } else {
+            let pair = Vec::<f64>::from_value(p)
+                .ok()
+                .filter(|v| v.len() == 2)
+                .ok_or_else(|| r.err(key, format!("entry {i}: expected a number or [re, im]")))?;
+            out.push(Complex::new(pair[0], pair[1]));
+            out.push(Complex::new(pair[0], -pair[1]));
+        }
+    }
+    Ok(out)
+}
+
+pub(crate) fn read_stabilizer(r: &Reader, v: &Value) -> Result<StabilizerKind, SpecError> {
+    match v {
+        Value::String(s) if s == "dlqr" => Ok(StabilizerKind::Dlqr),
+        Value::String(s) if s == "none" => Ok(StabilizerKind::None),
+        Value::Table(t) => {
+            let mut pr = Reader::new(r.file, &r.path_of("stabilizer"), t);
+            let place = pr.table("place")?;
+            let state = place
+                .table
+                .get("state")
+                .ok_or_else(|| place.err("state", "missing: the poles of A - Bu L"))?;
+            let observer = place
+                .table
+                .get("observer")
+                .ok_or_else(|| place.err("observer", "missing: the poles of A - K Cy"))?;
+            let kind = StabilizerKind::Place {
+                state: read_poles(&place, "state", state)?,
+                observer: read_poles(&place, "observer", observer)?,
+            };
+            for k in place.table.keys() {
+                if k != "state" && k != "observer" {
+                    return Err(place.err(k, "unknown key (expected one of: state, observer)"));
+                }
+            }
+            pr.finish()?;
+            Ok(kind)
+        }
+        _ => Err(r.err(
+            "stabilizer",
+            "expected \"dlqr\", \"none\" or { place = { state = [...], observer = [...] } }",
+        )),
+    }
+}
