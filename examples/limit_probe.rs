@@ -26,7 +26,7 @@ fn main() {
         for &id in &ids {
             let mut o = SolveOptions::new(Solver::Fast).with_dual_bound();
             o.certified = tol;
-            let r = solve_design(&prep, &Grid::limit_point(grid.point(id)), &o).unwrap();
+            let r = solve_design(&prep, &grid.point(id).at_limit_order(), &o).unwrap();
             *by.entry(format!("{:?}", r.solved_by)).or_insert(0) += 1;
             iters += r.iterations;
         }

@@ -46,7 +46,7 @@ fn main() {
     let lp_of = |id: u64| -> LpProblem {
         let mut p = grid.point(id);
         if limit_lps {
-            p = Grid::limit_point(p);
+            p = p.at_limit_order();
         }
         let e: Vec<_> = p
             .bounds

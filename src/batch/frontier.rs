@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::grid::{Grid, Target};
 use crate::core::bounds::settle_sample;
-use crate::core::design::{PreparedPlant, SolveOptions, Solver, solve_design};
+use crate::core::design::{PreparedPlant, SolveOptions, Solver, limit_gamma, solve_design};
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, SpecError};
@@ -455,22 +455,6 @@ fn point_with(
     }
     values[fs.axis] = v;
     grid.point_at(&values)
-}
-
-/// gamma at m* (the limit of performance) at a point, certified to
-/// [`CERTIFIED`](crate::core::design::CERTIFIED) like every design's gamma,
-/// and reported as the certificate's dual bound: a lower bound on what any
-/// stable Q of any order achieves, hence never above the gamma of any
-/// design of the same bounds (whose gamma is a feasible point's); None when
-/// its LP gives no certified optimum.
-pub fn limit_gamma(
-    prep: &PreparedPlant,
-    point: crate::core::design::DesignPoint,
-    solver: Solver,
-) -> Option<f64> {
-    let opts = SolveOptions::new(solver).with_dual_bound();
-    let r = solve_design(prep, &Grid::limit_point(point), &opts).ok()?;
-    (r.status == SolveStatus::Solved).then_some(r.gamma_lower?)
 }
 
 /// The limit frontier of one combination of the other axes: the smallest

@@ -244,13 +244,6 @@ impl Grid {
             .product()
     }
 
-    /// `point` at the Q order m* of its steady-state mode, where the LP is
-    /// exact over every stable Q (docs/conventions.md §6): its gamma is gamma_limit.
-    pub fn limit_point(mut point: DesignPoint) -> DesignPoint {
-        point.q_order = point.steady_state.limit_order(point.horizon);
-        point
-    }
-
     /// The design point with the given value of every axis (in axis
     /// order), on or off the grid's listed values.
     pub fn point_at(&self, values: &[f64]) -> DesignPoint {

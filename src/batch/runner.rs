@@ -16,7 +16,8 @@ use super::records::{
 };
 use super::{RunError, atomic_write, content_hash};
 use crate::core::design::{
-    PreparedPlant, SolveOptions, SolvedBy, Solver, WarmStart, solve_design, verify, verify_tail,
+    PreparedPlant, SolveOptions, SolvedBy, Solver, WarmStart, limit_gamma, solve_design, verify,
+    verify_tail,
 };
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
@@ -187,10 +188,10 @@ pub fn schema(grid: &Grid) -> DesignSchema {
     DesignSchema::for_axes(&names)
 }
 
-/// gamma at m* for the design's bounds ([`Grid::limit_point`]): the best
+/// gamma at m* for the design's bounds ([`limit_gamma`]): the best
 /// any stable Q of any order can do; None unless solved.
 pub fn gamma_limit(prep: &PreparedPlant, grid: &Grid, id: u64, solver: Solver) -> Option<f64> {
-    super::frontier::limit_gamma(prep, grid.point(id), solver)
+    limit_gamma(prep, grid.point(id), solver)
 }
 
 /// Thread-seconds spent per stage of a run (summed over the workers), for

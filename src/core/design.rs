@@ -56,6 +56,28 @@ pub struct DesignPoint {
     pub bounds: Vec<(Pair, BoundSpec)>,
 }
 
+impl DesignPoint {
+    /// The design at the Q order m* of its steady-state mode, where the LP
+    /// is exact over every stable Q of any order (docs/conventions.md §6):
+    /// its gamma is gamma_limit.
+    pub fn at_limit_order(mut self) -> Self {
+        self.q_order = self.steady_state.limit_order(self.horizon);
+        self
+    }
+}
+
+/// gamma_limit: gamma at m* ([`DesignPoint::at_limit_order`]) with the
+/// design's bounds, certified to [`CERTIFIED`] like every design's gamma
+/// and reported as the certificate's dual bound: a lower bound on what any
+/// stable Q of any order achieves, hence never above the gamma of any
+/// design with the same bounds (whose gamma is a feasible point's). None
+/// when its LP gives no certified optimum.
+pub fn limit_gamma(prep: &PreparedPlant, point: DesignPoint, solver: Solver) -> Option<f64> {
+    let opts = SolveOptions::new(solver).with_dual_bound();
+    let r = solve_design(prep, &point.at_limit_order(), &opts).ok()?;
+    (r.status == SolveStatus::Solved).then_some(r.gamma_lower?)
+}
+
 /// A pair's part in the optimum.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairDual {
