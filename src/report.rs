@@ -23,12 +23,23 @@ use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 pub enum DesignError {
     #[error(transparent)]
     Spec(#[from] SpecError),
-    #[error("{path}: {source}")]
+    /// Said with its source (`path: os error`), once.
+    #[error("{path}")]
     Io {
         path: String,
         #[source]
         source: std::io::Error,
     },
+}
+
+impl DesignError {
+    /// The process exit code: 2 for bad input, 1 for an I/O failure.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Self::Spec(_) => 2,
+            Self::Io { .. } => 1,
+        }
+    }
 }
 
 /// A solved and verified design with what is needed to report it.

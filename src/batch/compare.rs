@@ -126,6 +126,32 @@ impl Comparison {
     pub fn regressed(&self) -> bool {
         !self.findings.is_empty()
     }
+
+    /// The report `qsweep compare` prints: the first 100 findings and a
+    /// verdict line.
+    pub fn report(&self, rtol: f64, atol: f64) -> String {
+        let kind = match self.kind {
+            Some(TableKind::Frontier) => "frontier",
+            _ => "designs",
+        };
+        let mut s = String::new();
+        for f in self.findings.iter().take(100) {
+            s += &format!("{f}\n");
+        }
+        if self.findings.len() > 100 {
+            s += &format!("... and {} more\n", self.findings.len() - 100);
+        }
+        let n = self.rows_compared;
+        if self.regressed() {
+            let k = self.findings.len();
+            s += &format!(
+                "REGRESSION: {k} findings over {n} {kind} rows (rtol {rtol}, atol {atol})\n"
+            );
+        } else {
+            s += &format!("ok: {n} {kind} rows agree (rtol {rtol}, atol {atol}), monotone\n");
+        }
+        s
+    }
 }
 
 fn num(s: &str) -> Option<f64> {

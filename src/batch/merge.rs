@@ -21,6 +21,18 @@ pub struct MergeSummary {
     pub parts: usize,
 }
 
+impl std::fmt::Display for MergeSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "merged {} parts, {} designs into {}",
+            self.parts,
+            self.rows,
+            self.csv.display()
+        )
+    }
+}
+
 /// One shard's part file and its manifest.
 struct Part {
     csv: PathBuf,

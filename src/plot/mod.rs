@@ -24,12 +24,41 @@ pub enum PlotError {
     Input { file: String, message: String },
     #[error("{option}: {message}")]
     Option { option: String, message: String },
-    #[error("{path}: {source}")]
+    /// Said with its source (`path: os error`), once.
+    #[error("{path}")]
     Io {
         path: String,
         #[source]
         source: std::io::Error,
     },
+}
+
+impl PlotOptions {
+    /// Reads `--at AXIS=NUMBER` arguments into `heat.at`.
+    pub fn hold_at(&mut self, args: &[String]) -> Result<(), PlotError> {
+        for a in args {
+            let parsed = a.split_once('=').and_then(|(k, v)| {
+                let v = v.trim().parse::<f64>().ok()?;
+                Some((k.trim().to_string(), v))
+            });
+            let p = parsed.ok_or_else(|| PlotError::Option {
+                option: "--at".into(),
+                message: format!("expected AXIS=NUMBER, got \"{a}\""),
+            })?;
+            self.heat.at.push(p);
+        }
+        Ok(())
+    }
+}
+
+impl PlotError {
+    /// The process exit code: 2 for bad input, 1 for an I/O failure.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Self::Io { .. } => 1,
+            _ => 2,
+        }
+    }
 }
 
 /// Axis choices for the figures of a results directory.

@@ -48,6 +48,11 @@ fn key_prefix(key: &str) -> String {
 }
 
 impl SpecError {
+    /// The process exit code of an input error: 2.
+    pub fn exit_code(&self) -> u8 {
+        2
+    }
+
     pub fn new(file: &str, key: impl Into<String>, message: impl Into<String>) -> Self {
         Self {
             file: file.to_string(),
@@ -341,6 +346,17 @@ impl DesignSpec {
     /// without `sets` (`settle_time`, `steady_error`, `actuator_limit`,
     /// `q_order`, `horizon`, `tail_samples`, `PAIR.FIELD`): a one-value axis,
     /// written through the same targets ([`sweep::named_targets`]).
+    /// [`DesignSpec::set`] for each `KEY=VALUE`, in order.
+    pub fn set_all(&mut self, overrides: &[String]) -> Result<(), SpecError> {
+        for kv in overrides {
+            let (k, v) = kv.split_once('=').ok_or_else(|| {
+                SpecError::new(&self.file, format!("--set {kv}"), "expected KEY=VALUE")
+            })?;
+            self.set(k.trim(), v.trim())?;
+        }
+        Ok(())
+    }
+
     /// VALUE is TOML (`19`, `0.5`, `"held"`); a bare word that is not
     /// TOML is taken as a string (`held`).
     pub fn set(&mut self, key: &str, value: &str) -> Result<(), SpecError> {

@@ -1,0 +1,172 @@
+//! The command line (clap): what `qsweep --help` says. `main.rs` resolves
+//! these options into the library's typed requests.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+use qsweep::batch::grid::DEFAULT_MAX_DESIGNS;
+use qsweep::batch::pipeline::RunOptions;
+use qsweep::core::design::Solver;
+
+#[derive(Parser)]
+#[command(
+    name = "qsweep",
+    version,
+    about = "Limits of performance of feedback controllers by LP synthesis (Q-parameterization, FIR Q)"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Solve every design of a sweep file's grid, in parallel, into
+    /// designs.csv and run.json (default directory results/<name>).
+    Run(RunArgs),
+    /// Print a sweep's axes, design count and the work shared between designs.
+    Plan {
+        sweep: PathBuf,
+        #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_DESIGNS)]
+        max_designs: u64,
+    },
+    /// Join shard part files (designs.part-K-of-N.csv) into one designs.csv.
+    Merge {
+        /// Directories holding the parts.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory (default: the first DIR).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Overwrite an existing designs.csv.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Compare two designs.csv or two frontier.csv tables keyed by their
+    /// axis values: exit 0 when they agree, 1 on a regression, 2 on
+    /// unusable input.
+    Compare {
+        baseline: PathBuf,
+        new: PathBuf,
+        /// Relative tolerance on gamma and frontier values.
+        #[arg(long, default_value_t = 1e-6)]
+        rtol: f64,
+        /// Absolute tolerance on gamma and frontier values.
+        #[arg(long, default_value_t = 1e-9)]
+        atol: f64,
+    },
+    /// Redraw frontier.svg and gamma.svg of a results directory from its
+    /// CSV tables, without solving.
+    Plot {
+        /// A results directory (with designs.csv and/or frontier.csv).
+        dir: PathBuf,
+        /// Where to write the SVGs (default: the results directory).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// frontier.svg: the horizontal axis (default actuator_limit).
+        #[arg(long, value_name = "AXIS")]
+        x: Option<String>,
+        /// frontier.svg: one line per value of this axis, or "none"
+        /// (default q_order).
+        #[arg(long, value_name = "AXIS")]
+        series: Option<String>,
+        /// gamma.svg: the horizontal axis (default: the frontier's axis).
+        #[arg(long, value_name = "AXIS")]
+        heat_x: Option<String>,
+        /// gamma.svg: the vertical axis (default actuator_limit).
+        #[arg(long, value_name = "AXIS")]
+        heat_y: Option<String>,
+        /// gamma.svg: hold another axis at a grid value (default: its
+        /// largest value). Repeatable.
+        #[arg(long = "at", value_name = "AXIS=VALUE")]
+        at: Vec<String>,
+    },
+    /// Solve and verify the base design of a sweep file in full detail.
+    ///
+    /// Writes summary.json, responses.csv/svg and controller.json (and
+    /// baselines/<name>/responses.csv/svg per [[baseline]]) into the
+    /// output directory (default results/<name>/design).
+    Design {
+        /// The sweep file (TOML).
+        sweep: PathBuf,
+        /// Override a field: sweep-axis names (settle_time, steady_error,
+        /// actuator_limit, q_order), design fields (horizon, stabilizer,
+        /// steady_state, tail_samples) or PAIR.FIELD (e.g. d->u.upper).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output directory.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// The LP solver: "fast" or "clarabel" (see `run --help`).
+        #[arg(long, default_value = "fast", value_parser = ["fast", "clarabel"])]
+        solver: String,
+        /// Print nothing on success.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+}
+
+/// `qsweep run`'s options.
+#[derive(Args)]
+pub struct RunArgs {
+    /// The sweep file (TOML).
+    pub sweep: PathBuf,
+    /// Output directory.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default 0: all cores; at most 1024).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub threads: usize,
+    /// Overwrite existing results.
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
+    /// Continue an interrupted run: keep its finished rows.
+    #[arg(long)]
+    pub resume: bool,
+    /// Run only shard K of N into a part file: the designs of the
+    /// warm-start trees with tree % N == K-1 (whole trees, so that no
+    /// shard needs another's bases; more shards than trees leave some
+    /// empty); default from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT,
+    /// or JOB_COMPLETION_INDEX with QSWEEP_SHARD_COUNT, when set.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Refuse grids with more designs than this.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_DESIGNS)]
+    pub max_designs: u64,
+    /// Print the plan and stop.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Compute only the frontier of the [frontier] table, not the grid.
+    #[arg(long)]
+    pub frontier_only: bool,
+    /// The LP solver of the designs and of gamma_limit: "fast" (the
+    /// simplex method from a neighbouring design's optimal basis, else
+    /// a dense interior point; certified; clarabel when it gives no
+    /// certified optimum) or "clarabel" (the reference).
+    #[arg(long, default_value = "fast", value_parser = ["fast", "clarabel"])]
+    pub solver: String,
+    /// No progress bar and no summary.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl RunArgs {
+    /// The library's run options (the shard resolved by the caller).
+    pub fn options(&self) -> RunOptions {
+        RunOptions {
+            out: self.out.clone(),
+            threads: self.threads,
+            force: self.force,
+            resume: self.resume,
+            shard: None,
+            max_designs: self.max_designs,
+            frontier_only: self.frontier_only,
+            solver: solver(&self.solver),
+        }
+    }
+}
+
+/// A `--solver` value (clap has checked it).
+pub fn solver(name: &str) -> Solver {
+    Solver::parse(name).expect("clap checked the value")
+}
