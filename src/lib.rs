@@ -10,6 +10,7 @@
 
 pub mod batch;
 pub mod core;
+pub mod files;
 pub mod plot;
 pub mod report;
 pub mod spec;

@@ -1,7 +1,7 @@
 //! `qsweep design`: one design solved, verified and written out
 //! (summary.json, responses.csv, controller.json).
 
-use std::io::Write;
+use crate::files::write_temp;
 use std::path::{Path, PathBuf};
 
 use nalgebra::DMatrix;
@@ -374,11 +374,9 @@ impl DesignOutcome {
         }
         let mut tmps = Vec::new();
         for (name, bytes) in &files {
-            let tmp = dir.join(format!(".{name}.tmp"));
-            let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
-            f.write_all(bytes).map_err(io(&tmp))?;
-            f.sync_all().map_err(io(&tmp))?;
-            tmps.push((tmp, dir.join(name)));
+            let dest = dir.join(name);
+            let tmp = write_temp(&dest, bytes).map_err(|(p, e)| io(&p)(e))?;
+            tmps.push((tmp, dest));
         }
         // stale outputs of an earlier design with a Q must not survive
         for stale in ["controller.json", "responses.csv", "responses.svg"] {
@@ -398,9 +396,9 @@ impl DesignOutcome {
             let d = bdir.join(slug);
             std::fs::create_dir_all(&d).map_err(io(&d))?;
             for (name, bytes) in [("responses.csv", csv), ("responses.svg", svg.into_bytes())] {
-                let tmp = d.join(format!(".{name}.tmp"));
-                std::fs::write(&tmp, &bytes).map_err(io(&tmp))?;
-                tmps.push((tmp, d.join(name)));
+                let dest = d.join(name);
+                let tmp = write_temp(&dest, &bytes).map_err(|(p, e)| io(&p)(e))?;
+                tmps.push((tmp, dest));
             }
         }
         let mut out = Vec::new();
@@ -532,15 +530,22 @@ fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
 }
 
 /// A number in the shortest form that round-trips, in plain notation for
-/// ordinary magnitudes and scientific notation otherwise.
-pub fn fmt_num(x: f64) -> String {
+/// magnitudes in `plain` and scientific notation otherwise (0 is `0`):
+/// the one number formatter of the tables ([`fmt_num`]) and the pictures'
+/// labels (`plot::svg::tick_label`).
+pub fn shortest(x: f64, plain: std::ops::Range<f64>) -> String {
     if x == 0.0 {
         "0".into()
-    } else if x.is_finite() && (1e-5..1e16).contains(&x.abs()) {
+    } else if x.is_finite() && plain.contains(&x.abs()) {
         format!("{x}")
     } else {
         format!("{x:e}")
     }
+}
+
+/// A table cell's number: [`shortest`], plain from 1e-5 to 1e16.
+pub fn fmt_num(x: f64) -> String {
+    shortest(x, 1e-5..1e16)
 }
 
 #[cfg(test)]

@@ -620,7 +620,10 @@ fn messages_say_what_is_wrong_once_and_leave_nothing_behind() {
 fn dry_run_counts_each_shard_as_the_run_does() {
     let help = qsweep().args(["run", "--help"]).output().unwrap();
     let help = String::from_utf8_lossy(&help.stdout).into_owned();
-    assert!(help.contains("warm-start trees") && !help.contains("design_id % N"), "{help}");
+    assert!(
+        help.contains("warm-start trees") && !help.contains("design_id % N"),
+        "{help}"
+    );
     let tmp = tempfile::tempdir().unwrap();
     let s = small_frontier_sweep(tmp.path());
     for k in 1..=3 {

@@ -10,7 +10,6 @@ pub mod pipeline;
 pub mod records;
 pub mod runner;
 
-use std::io::Write;
 use std::path::Path;
 
 use thiserror::Error;
@@ -62,17 +61,8 @@ pub use records::content_hash;
 /// directory and a rename, so readers see the old or the new file, never
 /// a partial one.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
-    let io = |source| RunError::Io {
-        path: path.display().to_string(),
+    crate::files::atomic_write(path, bytes).map_err(|(p, source)| RunError::Io {
+        path: p.display().to_string(),
         source,
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    })
 }

@@ -129,9 +129,7 @@ pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBu
     let mut written = Vec::new();
     for (name, svg) in pictures {
         let dest = out.join(name);
-        let tmp = out.join(format!(".{name}.tmp"));
-        std::fs::write(&tmp, svg.as_bytes()).map_err(io(&tmp))?;
-        std::fs::rename(&tmp, &dest).map_err(io(&dest))?;
+        crate::files::atomic_write(&dest, svg.as_bytes()).map_err(|(p, e)| io(&p)(e))?;
         written.push(dest);
     }
     Ok(written)

@@ -1,0 +1,49 @@
+//! Writing output files so that a reader sees the old file or the new one,
+//! never a partial one: the bytes go to a synced temporary file beside the
+//! destination (`.NAME.tmp`), which a rename puts in place. One helper for
+//! every writer (runs, merges, designs, pictures).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Writes `bytes` to `.NAME.tmp` beside `path`, synced to disk; returns
+/// the temporary file's path for [`std::fs::rename`] onto `path` (several
+/// files can be written first and renamed together).
+pub fn write_temp(path: &Path, bytes: &[u8]) -> Result<PathBuf, (PathBuf, std::io::Error)> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let write = || -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    };
+    match write() {
+        Ok(()) => Ok(tmp),
+        Err(e) => Err((tmp, e)),
+    }
+}
+
+/// [`write_temp`] and the rename: `path` holds the old bytes or `bytes`.
+/// The error names the file it concerns.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), (PathBuf, std::io::Error)> {
+    let tmp = write_temp(path, bytes)?;
+    std::fs::rename(&tmp, path).map_err(|e| (path.to_path_buf(), e))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_file_is_replaced_whole_and_no_temporary_stays() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("a.txt");
+        std::fs::write(&p, "old").unwrap();
+        super::atomic_write(&p, b"new").unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "new");
+        assert!(!d.path().join(".a.txt.tmp").exists());
+        let (where_, _) = super::atomic_write(&d.path().join("no/such/dir/b"), b"x").unwrap_err();
+        assert!(where_.ends_with(".b.tmp"));
+    }
+}
