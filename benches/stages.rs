@@ -15,8 +15,8 @@ use qsweep::batch::runner::{StageTimes, basis_of, evaluate, gamma_limit, prepare
 use qsweep::core::design::{
     PreparedPlant, SolveOptions, Solver, WarmStart, solve_design, verify, verify_tail,
 };
-use qsweep::core::ipm::{band_ends, weighted_gram};
 use qsweep::core::lp::LpProblem;
+use qsweep::core::lp::ipm::{band_ends, weighted_gram};
 use qsweep::core::plant::{GeneralizedPlant, MassSpringParameters, Plant};
 use qsweep::core::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
 use qsweep::core::riccati::dlqr;

@@ -72,7 +72,7 @@ fn main() {
             let tc = t.elapsed().as_secs_f64();
             let Some(cold) = cold else { continue };
             if let Some(st) = grid.warm_parent(id).and_then(|p| states.get(&p)) {
-                let st: &qsweep::core::ipm::IpmState = st;
+                let st: &qsweep::core::lp::ipm::IpmState = st;
                 let mut st = st.clone();
                 let ms = st.s.iter().sum::<f64>() / st.s.len() as f64;
                 let mz = st.z.iter().sum::<f64>() / st.z.len() as f64;
@@ -124,7 +124,7 @@ fn main() {
         let t = Instant::now();
         let v = lp
             .start_basis(&cols, &ip.x, &ip.z)
-            .ok_or(qsweep::core::simplex::SimplexStop::Singular)
+            .ok_or(qsweep::core::lp::simplex::SimplexStop::Singular)
             .and_then(|b| lp.simplex(&cols, b, 4 * cols.len() + pl));
         polish_t.push(t.elapsed().as_secs_f64() * 1e6);
         match v {

@@ -139,7 +139,7 @@ pub fn check_bounds(point: &DesignPoint) -> Result<(), (Pair, BoundIssue)> {
 
 /// The certificate width (relative, [`LpProblem::solve_to`]) every design
 /// LP and every m* LP (gamma_limit) is solved to.
-pub const CERTIFIED: f64 = 1e-8;
+pub use super::lp::CERTIFIED;
 
 /// Which LP solver a design uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

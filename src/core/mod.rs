@@ -8,13 +8,11 @@ pub mod baseline;
 pub mod bounds;
 pub mod controller;
 pub mod design;
-pub mod ipm;
 pub mod lp;
 pub mod lti;
 pub mod plant;
 pub mod qparam;
 pub mod riccati;
-pub mod simplex;
 
 use thiserror::Error;
 

@@ -14,7 +14,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::lp::LpProblem;
+use super::LpProblem;
 
 /// Why the simplex method stopped without an optimum.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

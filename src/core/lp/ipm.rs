@@ -21,7 +21,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::lp::LpProblem;
+use super::LpProblem;
 
 /// The outcome of [`LpProblem::interior_point`].
 #[derive(Debug, Clone)]

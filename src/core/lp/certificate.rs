@@ -1,0 +1,186 @@
+//! Making an LP answer trustworthy: the certificate (gamma raised until x
+//! is feasible, against the dual bound of weak duality), the duals
+//! corrected to stationarity, and the simplex polish into an exact vertex.
+
+// dense linear algebra over rows and columns reads best with indices
+#![allow(clippy::needless_range_loop)]
+
+use nalgebra::DVector;
+
+use super::LpProblem;
+use super::ipm::{band_ends, weighted_gram};
+
+impl LpProblem {
+    /// An interior-point answer (x, z), from clarabel or the fast path,
+    /// made trustworthy: the certificate's feasible point when its width is
+    /// within `certified`, with the duals as given or else corrected to
+    /// stationarity ([`LpProblem::correct_duals`]); else the simplex
+    /// polish's exact vertex (width 0); else the narrower of the two
+    /// certificates. None when x cannot be made feasible and the polish
+    /// fails.
+    pub fn finish(
+        &self,
+        x: &[f64],
+        z: &[f64],
+        certified: f64,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+        self.finish_with(x, z, certified, true)
+    }
+
+    /// [`LpProblem::finish`], with or without the polish.
+    pub(crate) fn finish_with(
+        &self,
+        x: &[f64],
+        z: &[f64],
+        certified: f64,
+        polish: bool,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+        let n = self.n_var;
+        let width_of = |z: &[f64]| {
+            self.certify(x, z)
+                .map(|(xf, lower)| (certificate_width(xf[n - 1], lower), xf))
+        };
+        let as_given = width_of(z).map(|(w, xf)| (xf, z.to_vec(), w));
+        if let Some(c) = as_given.as_ref().filter(|c| c.2 <= certified) {
+            return Some(c.clone());
+        }
+        // (when x is infeasible beyond what gamma absorbs, no z certifies it)
+        let corrected = as_given
+            .as_ref()
+            .and_then(|_| self.correct_duals(z))
+            .and_then(|zc| width_of(&zc).map(|(w, xf)| (xf, zc, w)));
+        if let Some(c) = corrected.as_ref().filter(|c| c.2 <= certified) {
+            return Some(c.clone());
+        }
+        if let Some((xv, zv)) = polish.then(|| self.polish(x, z)).flatten() {
+            return Some((xv, zv, 0.0));
+        }
+        match (as_given, corrected) {
+            (Some(g), Some(c)) if c.2 < g.2 => Some(c),
+            (g, c) => g.or(c),
+        }
+    }
+
+    /// Duals made stationary: with r = e_gamma + A'z+ the dual residual of
+    /// z+ = max(z, 0), the smallest correction in the z-weighted norm
+    /// (min sum d_i^2 / z_i s.t. A'd = -r, d_i = 0 where z_i = 0):
+    /// `d = Z A y`, `(A' Z A) y = -r` (Cholesky, twice for refinement),
+    /// each z_i scaled by (1 + a_i'y), clipped at 0. An interior-point
+    /// answer near the optimum keeps its residual in z, not in the
+    /// objective: at gamma_limit's m* (60 to 150 columns) the term
+    /// |r|inf |x|1 of the certificate is 1e-5 relative where the gap is
+    /// 1e-10, and the correction removes it without moving a dual far
+    /// (a dual basis of k rows would: those LPs are dual degenerate and
+    /// their bases ill-conditioned). O(m k^2) ([`weighted_gram`]); None when
+    /// A'ZA is singular.
+    pub fn correct_duals(&self, z: &[f64]) -> Option<Vec<f64>> {
+        let n = self.n_var;
+        let mut zc: Vec<f64> = z.iter().map(|v| v.max(0.0)).collect();
+        let g = n - 1;
+        let ext = band_ends(&self.a, n);
+        let dot = |i: usize, v: &[f64]| -> f64 {
+            let (row, e) = (self.row(i), ext[i]);
+            row[..e]
+                .iter()
+                .zip(&v[..e])
+                .map(|(a, v)| a * v)
+                .sum::<f64>()
+                + row[g] * v[g]
+        };
+        for _ in 0..2 {
+            // r = c + A'z
+            let mut r = vec![0.0; n];
+            r[g] = 1.0;
+            for (i, zi) in zc.iter().enumerate().filter(|(_, zi)| **zi != 0.0) {
+                let row = self.row(i);
+                for (rj, a) in r[..ext[i]].iter_mut().zip(row) {
+                    *rj += a * zi;
+                }
+                r[g] += row[g] * zi;
+            }
+            let nm = weighted_gram(&self.a, n, &ext, |i| zc[i]);
+            let y = nm
+                .cholesky()?
+                .solve(&DVector::from_iterator(n, r.iter().map(|v| -v)));
+            if !y.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            for (i, zi) in zc.iter_mut().enumerate() {
+                if *zi != 0.0 {
+                    *zi = (*zi * (1.0 + dot(i, y.as_slice()))).max(0.0);
+                }
+            }
+        }
+        Some(zc)
+    }
+
+    /// Bounds the optimum from an interior-point answer (x, z): returns a
+    /// feasible point, x with gamma raised just enough to absorb every row
+    /// violation (an upper bound on gamma*), and the dual bound
+    /// `-b'z - |A'z + e_gamma|inf |x|1` (weak duality, with the dual
+    /// residual charged against an estimate of |x*|1).
+    /// None when a hard row (gamma coefficient 0) is violated by more than
+    /// 1e-12 relative, so that raising gamma cannot make x feasible.
+    pub fn certify(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, f64)> {
+        let n = self.n_var;
+        if !x.iter().chain(z).all(|v| v.is_finite()) {
+            return None;
+        }
+        let xnorm = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut raise: f64 = 0.0;
+        for i in 0..self.n_rows() {
+            let row = self.row(i);
+            let ax: f64 = row.iter().zip(x).map(|(a, v)| a * v).sum();
+            let viol = ax - self.b[i];
+            if viol > 0.0 {
+                let g = row[n - 1];
+                if g < 0.0 {
+                    raise = raise.max(viol / -g);
+                } else {
+                    let rnorm = row.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    if viol > 1e-12 * self.b[i].abs().max(1.0).max(rnorm * xnorm) {
+                        return None;
+                    }
+                }
+            }
+        }
+        let mut xf = x.to_vec();
+        // one ulp of slack on top, so that the raised point is feasible in
+        // floating point too
+        xf[n - 1] += raise * (1.0 + 1e-12) + f64::EPSILON * xf[n - 1].abs();
+        // gamma* = c'x* >= -b'z + r'x* with r = c + A'z for z >= 0 and
+        // any feasible x*; |r'x*| is bounded by |r|inf |x*|1, with |x*|1
+        // estimated by the near-optimal point's
+        let mut r = vec![0.0; n];
+        r[n - 1] = 1.0;
+        for (i, zi) in z.iter().enumerate() {
+            let zi = zi.max(0.0);
+            for (rj, a) in r.iter_mut().zip(self.row(i)) {
+                *rj += a * zi;
+            }
+        }
+        let r_inf = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let x1: f64 = xf.iter().map(|v| v.abs()).sum();
+        let lower: f64 = -self
+            .b
+            .iter()
+            .zip(z)
+            .map(|(b, z)| b * z.max(0.0))
+            .sum::<f64>()
+            - r_inf * x1;
+        Some((xf, lower))
+    }
+}
+
+/// The relative width of a certificate: a feasible point's gamma against a
+/// dual bound. Infinite (never accepted) when either is not finite or the
+/// bound exceeds the feasible value by more than rounding (1e-9 relative):
+/// weak duality then says the pair is not a certificate at all (an
+/// infeasible LP's diverging dual, or garbage), not a narrow one.
+pub(crate) fn certificate_width(feasible: f64, lower: f64) -> f64 {
+    let scale = lower.abs().max(feasible.abs()).max(1.0);
+    if !(feasible.is_finite() && lower.is_finite()) || lower - feasible > 1e-9 * scale {
+        return f64::INFINITY;
+    }
+    (feasible - lower).max(0.0) / lower.abs().max(1.0)
+}
