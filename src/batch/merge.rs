@@ -10,7 +10,7 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
 use super::pipeline::{create_dir_clean, remove_created};
-use super::records::{Fnv64, GridManifest, RunManifest, tool_version};
+use super::records::{DesignSchema, Fnv64, GridManifest, RunManifest, tool_version};
 use super::{RunError, atomic_write};
 
 /// What a merge did.
@@ -202,6 +202,17 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSumma
         let mut h = Vec::new();
         r.read_until(b'\n', &mut h)
             .map_err(|e| bad(format!("{}: {e}", p.csv.display())))?;
+        let names: Vec<String> = String::from_utf8_lossy(&h)
+            .trim_end()
+            .split(',')
+            .map(String::from)
+            .collect();
+        if DesignSchema::from_header(&names).is_none() {
+            return Err(bad(format!(
+                "{}: not a designs table (its header)",
+                p.csv.display()
+            )));
+        }
         match &header {
             None => header = Some(h.clone()),
             Some(h0) if *h0 != h => {
@@ -349,7 +360,7 @@ fn write_merged(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::batch::records::{DesignSchema, ShardRecord, content_hash};
+    use crate::batch::records::{ShardRecord, content_hash};
 
     /// Writes shard `index` of `count` holding the rows `ids` of a grid of
     /// `total` designs over one axis, with its manifest.

@@ -78,9 +78,8 @@ pub fn header_of<R: std::io::Read>(
 
 /// Axis columns of designs.csv: between `design_id` and `status`.
 pub fn designs_axes(header: &[String], file: &str) -> Result<Vec<String>, PlotError> {
-    let end = header.iter().position(|h| h == "status");
-    match (header.first().map(String::as_str), end) {
-        (Some("design_id"), Some(end)) if end > 1 => Ok(header[1..end].to_vec()),
+    match crate::batch::records::DesignSchema::from_header(header) {
+        Some(s) if !s.axes.is_empty() => Ok(s.axes),
         _ => Err(PlotError::Input {
             file: file.to_string(),
             message: "expected designs.csv columns design_id,<axes>,status,...".into(),
