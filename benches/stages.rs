@@ -16,7 +16,7 @@ use qsweep::core::design::{
     PreparedPlant, SolveOptions, Solver, WarmStart, solve_design, verify, verify_tail,
 };
 use qsweep::core::lp::LpProblem;
-use qsweep::core::lp::ipm::{band_ends, weighted_gram};
+use qsweep::core::lp::ipm::{banded_example, weighted_gram};
 use qsweep::core::plant::{GeneralizedPlant, MassSpringParameters, Plant};
 use qsweep::core::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
 use qsweep::core::riccati::dlqr;
@@ -214,35 +214,13 @@ fn per_design_stages(c: &mut Criterion) {
     }
 }
 
-/// A banded matrix like an m* LP's: row i reaches column i / 7, the last
-/// column (gamma's) negative.
-fn banded(m: usize, k: usize) -> (Vec<f64>, Vec<usize>) {
-    let mut a = vec![0.0; m * k];
-    let mut state = 12345u64;
-    let mut rnd = || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    for i in 0..m {
-        let e = (i / 7 + 1).min(k - 1);
-        for j in 0..e {
-            a[i * k + j] = rnd();
-        }
-        a[i * k + k - 1] = -rnd().abs() - 0.1;
-    }
-    let ext = band_ends(&a, k);
-    (a, ext)
-}
-
 /// The interior point's normal equations A'WA (`ipm::weighted_gram`) at
 /// the sizes of the tank's m* LP (1043 x 152), the mass-spring's (708 x 62)
 /// and a small design LP (300 x 12).
 fn normal_equations(c: &mut Criterion) {
     let mut g = c.benchmark_group("normal_equations");
     for (m, k) in [(1043, 152), (708, 62), (300, 12)] {
-        let (a, ext) = banded(m, k);
+        let (a, ext) = banded_example(m, k);
         let w = |i: usize| 0.5 + (i % 13) as f64;
         g.bench_function(format!("{m}x{k}"), |b| {
             b.iter(|| black_box(weighted_gram(&a, k, &ext, w)))

@@ -141,13 +141,7 @@ fn merge_refuses_parts_of_other_solvers_and_part_files_its_manifest_does_not_des
         &parts,
     ));
     let merged = tmp.path().join("merged");
-    let o = qsweep()
-        .arg("merge")
-        .arg(&parts)
-        .arg("--out")
-        .arg(&merged)
-        .output()
-        .unwrap();
+    let o = merge(&parts, &merged);
     let err = input_error(&o);
     assert!(err.contains("solver"), "{err}");
     assert!(!merged.exists(), "a refused merge leaves no --out folder");
@@ -165,13 +159,7 @@ fn merge_refuses_parts_of_other_solvers_and_part_files_its_manifest_does_not_des
         parts.join("designs.part-2-of-2.csv"),
     )
     .unwrap();
-    let o = qsweep()
-        .arg("merge")
-        .arg(&parts)
-        .arg("--out")
-        .arg(&merged)
-        .output()
-        .unwrap();
+    let o = merge(&parts, &merged);
     let err = input_error(&o);
     assert!(err.contains("content hash"), "{err}");
     assert!(!merged.exists());

@@ -6,22 +6,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{ok, qsweep, read, root, run, sweep};
-
-/// A small tank sweep (24 designs) for the fault tests.
-fn small_sweep(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(sweep("double_tank")).unwrap();
-    let base = &text[..text.find("[sweep]").unwrap()];
-    let p = dir.join("small.toml");
-    std::fs::write(
-        &p,
-        format!(
-            "{base}[sweep]\nsettle_time = [20, 25, 30]\nsteady_error = [0.01, 0.02]\nactuator_limit = {{ values = [1.5, 2], sets = [\"d->u.upper\", \"n->u.upper\"] }}\nq_order = [5, 10]\n"
-        ),
-    )
-    .unwrap();
-    p
-}
+use common::{merge, ok, qsweep, read, root, run, small_sweep, sweep};
 
 /// A mass-spring sweep of 224 designs (all settle times and steady errors,
 /// two actuator limits, two Q orders) with its frontier: a few seconds.
@@ -727,13 +712,7 @@ fn shards_merge_into_the_single_run() {
         ));
     }
     let merged = dir.path().join("merged");
-    let o = qsweep()
-        .arg("merge")
-        .arg(&parts)
-        .arg("--out")
-        .arg(&merged)
-        .output()
-        .unwrap();
+    let o = merge(&parts, &merged);
     ok(&o);
     assert!(read(&merged.join("designs.csv")) == read(&single.join("designs.csv")));
 

@@ -79,19 +79,50 @@ pub fn derived_sweep(dir: &Path, name: &str, from: &str, edits: &[(&str, &str)])
     p
 }
 
-/// A small tank sweep (24 designs) with a settle-time [frontier].
-pub fn small_frontier_sweep(dir: &Path) -> PathBuf {
+/// A small tank sweep (24 designs: 3 settle times, 2 steady errors, 2 pump
+/// limits, 2 Q orders), with a settle-time `[frontier]` or without.
+fn small_tank(dir: &Path, frontier: bool) -> PathBuf {
     let text = std::fs::read_to_string(sweep("double_tank")).unwrap();
     let base = &text[..text.find("[sweep]").unwrap()];
-    let p = dir.join("small.toml");
+    let tail = if frontier {
+        "\n[frontier]\nminimize = \"settle_time\"\n"
+    } else {
+        ""
+    };
+    let p = dir.join(if frontier {
+        "small_frontier.toml"
+    } else {
+        "small.toml"
+    });
     std::fs::write(
         &p,
         format!(
-            "{base}[sweep]\nsettle_time = [20, 25, 30]\nsteady_error = [0.01, 0.02]\nactuator_limit = {{ values = [1.5, 2], sets = [\"d->u.upper\", \"n->u.upper\"] }}\nq_order = [5, 10]\n\n[frontier]\nminimize = \"settle_time\"\n"
+            "{base}[sweep]\nsettle_time = [20, 25, 30]\nsteady_error = [0.01, 0.02]\nactuator_limit = {{ values = [1.5, 2], sets = [\"d->u.upper\", \"n->u.upper\"] }}\nq_order = [5, 10]\n{tail}"
         ),
     )
     .unwrap();
     p
+}
+
+/// [`small_tank`] without a frontier.
+pub fn small_sweep(dir: &Path) -> PathBuf {
+    small_tank(dir, false)
+}
+
+/// [`small_tank`] with a settle-time frontier.
+pub fn small_frontier_sweep(dir: &Path) -> PathBuf {
+    small_tank(dir, true)
+}
+
+/// `qsweep merge PARTS --out OUT`.
+pub fn merge(parts: &Path, out: &Path) -> Output {
+    qsweep()
+        .arg("merge")
+        .arg(parts)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
 }
 
 /// A proptest configuration with `cases` cases and a fixed seed.

@@ -314,29 +314,36 @@ pub fn weighted_gram(a: &[f64], k: usize, ext: &[usize], w: impl Fn(usize) -> f6
     nm
 }
 
+/// A banded m x k matrix like an m* LP's (row i reaches column i / 7, the
+/// last column, gamma's, negative) with its [`band_ends`]: pseudo-random,
+/// the same every time. For the tests and the `normal_equations` bench.
+#[doc(hidden)]
+pub fn banded_example(m: usize, k: usize) -> (Vec<f64>, Vec<usize>) {
+    let mut a = vec![0.0; m * k];
+    let mut state = 12345u64;
+    let mut rnd = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    for i in 0..m {
+        let e = (i / 7 + 1).min(k - 1);
+        for j in 0..e {
+            a[i * k + j] = rnd();
+        }
+        a[i * k + k - 1] = -rnd().abs() - 0.1;
+    }
+    let ext = band_ends(&a, k);
+    (a, ext)
+}
+
 #[cfg(test)]
 mod gram_tests {
     use super::*;
 
-    /// A banded matrix like an m* LP's: row i reaches column i / 7.
     fn banded(m: usize, k: usize) -> (Vec<f64>, Vec<usize>) {
-        let mut a = vec![0.0; m * k];
-        let mut state = 12345u64;
-        let mut rnd = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        for i in 0..m {
-            let e = (i / 7 + 1).min(k - 1);
-            for j in 0..e {
-                a[i * k + j] = rnd();
-            }
-            a[i * k + k - 1] = -rnd().abs() - 0.1;
-        }
-        let ext = band_ends(&a, k);
-        (a, ext)
+        banded_example(m, k)
     }
 
     /// The blocked update against the plain sum over rows of w_i a_i a_i'.
