@@ -28,12 +28,7 @@ fn wait_for(what: &str, cond: impl Fn() -> bool) {
 }
 
 fn spawn_run(sweep: &Path, out: &Path, args: &[&str]) -> Child {
-    qsweep()
-        .arg("run")
-        .arg(sweep)
-        .arg("--out")
-        .arg(out)
-        .args(args)
+    run_command(args, sweep, out)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

@@ -22,24 +22,28 @@ use qsweep::spec::DesignSpec;
 
 const N: usize = 12;
 
-fn plant(poles: &[(f64, f64)], zero: f64, gain: f64) -> Plant {
-    // poles (re, im): im != 0 gives the pair re ± im i
+/// num and den of the random plant: poles (re, im), im != 0 giving the
+/// pair re ± im i; a zero only when the denominator has degree >= 2
+/// (strictly proper).
+fn num_den(poles: &[(f64, f64)], zero: f64, gain: f64) -> (Vec<f64>, Vec<f64>) {
     let mut roots = Vec::new();
     for (re, im) in poles {
-        if *im == 0.0 {
-            roots.push(Complex::new(*re, 0.0));
-        } else {
-            roots.push(Complex::new(*re, *im));
+        roots.push(Complex::new(*re, *im));
+        if *im != 0.0 {
             roots.push(Complex::new(*re, -*im));
         }
     }
     let den = poly_from_roots(&roots);
-    // strictly proper: a zero only when the denominator has degree >= 2
     let num = if den.len() > 2 {
         vec![gain, -gain * zero]
     } else {
         vec![gain]
     };
+    (num, den)
+}
+
+fn plant(poles: &[(f64, f64)], zero: f64, gain: f64) -> Plant {
+    let (num, den) = num_den(poles, zero, gain);
     Plant::from_transfer_function(
         &TransferFunction { num, den },
         TimeDomain::Discrete,
@@ -219,19 +223,7 @@ fn frontier(p: &Plant, m: usize, err: f64, act: f64) -> Option<usize> {
 /// a grid over steady error {0.1, 0.3}, actuator limit {2, 4}, Q order
 /// {4, 10} and every settle time 1..=N, and a settle-time [frontier].
 fn frontier_sweep(poles: &[(f64, f64)], zero: f64, gain: f64) -> DesignSpec {
-    let mut roots = Vec::new();
-    for (re, im) in poles {
-        roots.push(Complex::new(*re, *im));
-        if *im != 0.0 {
-            roots.push(Complex::new(*re, -*im));
-        }
-    }
-    let den = poly_from_roots(&roots);
-    let num = if den.len() > 2 {
-        vec![gain, -gain * zero]
-    } else {
-        vec![gain]
-    };
+    let (num, den) = num_den(poles, zero, gain);
     let list = |v: &[f64]| {
         v.iter()
             .map(|x| format!("{x:?}"))

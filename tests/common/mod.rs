@@ -37,16 +37,16 @@ pub fn read_json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&read_text(p)).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
-/// `qsweep run SWEEP --out OUT ARGS...`.
+/// The command `qsweep run SWEEP --out OUT ARGS...`.
+pub fn run_command(args: &[&str], sweep: &Path, out: &Path) -> Command {
+    let mut c = qsweep();
+    c.arg("run").arg(sweep).arg("--out").arg(out).args(args);
+    c
+}
+
+/// `qsweep run SWEEP --out OUT ARGS...`, run to its end.
 pub fn run(args: &[&str], sweep: &Path, out: &Path) -> Output {
-    qsweep()
-        .arg("run")
-        .arg(sweep)
-        .arg("--out")
-        .arg(out)
-        .args(args)
-        .output()
-        .unwrap()
+    run_command(args, sweep, out).output().unwrap()
 }
 
 /// Asserts a zero exit code, showing stderr otherwise.
