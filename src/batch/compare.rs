@@ -6,12 +6,12 @@ use std::path::Path;
 
 use super::RunError;
 
-/// Columns after the axes of a frontier table.
-use super::frontier::FRONTIER_COLUMNS as FRONTIER_TAIL;
 /// Axes along which a larger value is looser (gamma and frontiers must not
 /// get worse along them).
 use super::frontier::LOOSENING_AXES as LOOSENING;
 use super::records::DesignSchema;
+/// Columns after the axes of a frontier table.
+use super::records::FRONTIER_COLUMNS as FRONTIER_TAIL;
 
 /// The columns of each table kind that hold a number or nothing.
 const NUMERIC: [&str; 6] = [

@@ -665,18 +665,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     row
 }
 
-/// frontier.csv's columns after the axes, the frontier value and (for
-/// settle_time) settle_sample.
-pub const FRONTIER_COLUMNS: [&str; 8] = [
-    "gamma",
-    "gamma_tighter",
-    "gamma_looser",
-    "binding",
-    "lps",
-    "verdict",
-    "gamma_limit",
-    "limit_value",
-];
+pub use super::records::FRONTIER_COLUMNS;
 
 /// frontier.csv: the other axes, the frontier value (and its settle
 /// sample), gamma at the frontier and one step tighter and looser, the

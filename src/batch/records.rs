@@ -1,4 +1,5 @@
-//! The run directory's tables and manifest as typed records: a designs.csv
+//! The run directory's tables and manifest as typed records: the schemas
+//! of designs.csv and frontier.csv, a designs.csv
 //! row ([`DesignRow`], read back by column name through a [`DesignSchema`]),
 //! and run.json ([`RunManifest`], serde). Every writer and reader of a run
 //! directory (runner, resume, merge, compare, plot) goes through these.
@@ -19,6 +20,19 @@ pub const DESIGN_COLUMNS: [&str; 7] = [
     "binding",
     "controller_order",
     "gamma_limit",
+];
+
+/// frontier.csv's columns after the axes, the frontier value and (for
+/// settle_time) settle_sample.
+pub const FRONTIER_COLUMNS: [&str; 8] = [
+    "gamma",
+    "gamma_tighter",
+    "gamma_looser",
+    "binding",
+    "lps",
+    "verdict",
+    "gamma_limit",
+    "limit_value",
 ];
 
 /// One designs.csv row.
