@@ -10,7 +10,6 @@ use super::grid::{Grid, Target};
 use crate::core::bounds::settle_sample;
 use crate::core::design::{PreparedPlant, SolveOptions, Solver, limit_gamma, solve_design};
 use crate::core::lp::SolveStatus;
-use crate::report::fmt_num;
 use crate::spec::{DesignSpec, SpecError};
 
 pub use crate::spec::frontier::LOOSENING_AXES;
@@ -666,41 +665,35 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
 }
 
 pub use super::records::FRONTIER_COLUMNS;
+use super::records::{FrontierRecord, frontier_header};
 
 /// frontier.csv: the other axes, the frontier value (and its settle
 /// sample), gamma at the frontier and one step tighter and looser, the
 /// binding pairs, the LPs solved and the verdict.
 pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    let mut h: Vec<String> = (0..grid.axes.len())
+    let others: Vec<String> = (0..grid.axes.len())
         .filter(|k| *k != fs.axis)
         .map(|k| grid.axes[k].name.clone())
         .collect();
-    h.push(fs.name(grid).to_string());
     let settle = matches!(fs.resolution, Resolution::SettleSamples { .. });
-    if settle {
-        h.push("settle_sample".into());
-    }
-    for c in FRONTIER_COLUMNS {
-        h.push(c.into());
-    }
-    w.write_record(&h).expect("in memory");
-    let opt = |x: Option<f64>| x.map(fmt_num).unwrap_or_default();
+    w.write_record(frontier_header(&others, fs.name(grid), settle))
+        .expect("in memory");
     for r in rows {
-        let mut rec: Vec<String> = r.others.iter().map(|v| fmt_num(*v)).collect();
-        rec.push(opt(r.value));
-        if settle {
-            rec.push(r.settle_sample.map(|k| k.to_string()).unwrap_or_default());
-        }
-        rec.push(opt(r.gamma));
-        rec.push(opt(r.gamma_tighter));
-        rec.push(opt(r.gamma_looser));
-        rec.push(r.binding.clone());
-        rec.push(r.lps.to_string());
-        rec.push(r.verdict.as_str().into());
-        rec.push(opt(r.gamma_limit));
-        rec.push(opt(r.limit_value));
-        w.write_record(&rec).expect("in memory");
+        let rec = FrontierRecord {
+            others: &r.others,
+            value: r.value,
+            settle_sample: settle.then_some(r.settle_sample),
+            gamma: r.gamma,
+            gamma_tighter: r.gamma_tighter,
+            gamma_looser: r.gamma_looser,
+            binding: &r.binding,
+            lps: r.lps,
+            verdict: r.verdict.as_str(),
+            gamma_limit: r.gamma_limit,
+            limit_value: r.limit_value,
+        };
+        w.write_record(rec.to_record()).expect("in memory");
     }
     w.into_inner().expect("in memory")
 }
