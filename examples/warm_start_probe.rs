@@ -68,7 +68,7 @@ fn main() {
             }
             let lp = lp_of(id);
             let t = Instant::now();
-            let cold = lp.interior_point(1e-9, 1e-12, 200);
+            let cold = lp.dense().interior_point(1e-9, 1e-12, 200);
             let tc = t.elapsed().as_secs_f64();
             let Some(cold) = cold else { continue };
             if let Some(st) = grid.warm_parent(id).and_then(|p| states.get(&p)) {
@@ -79,7 +79,7 @@ fn main() {
                 st.s.iter_mut().for_each(|v| *v = v.max(delta * ms));
                 st.z.iter_mut().for_each(|v| *v = v.max(delta * mz));
                 let t = Instant::now();
-                let warm = lp.interior_point_from(1e-9, 1e-12, 200, Some(&st));
+                let warm = lp.dense().interior_point_from(1e-9, 1e-12, 200, Some(&st));
                 let tw = t.elapsed().as_secs_f64();
                 match warm {
                     Some(w) => {
@@ -117,15 +117,16 @@ fn main() {
             continue;
         }
         let lp = lp_of(id);
-        let cols = lp.used_columns();
-        let Some(ip) = lp.interior_point(1e-9, mu, 80) else {
+        let cols = lp.dense().used_columns();
+        let Some(ip) = lp.dense().interior_point(1e-9, mu, 80) else {
             continue;
         };
         let t = Instant::now();
         let v = lp
+            .dense()
             .start_basis(&cols, &ip.x, &ip.z)
             .ok_or(qsweep::core::lp::simplex::SimplexStop::Singular)
-            .and_then(|b| lp.simplex(&cols, b, 4 * cols.len() + pl));
+            .and_then(|b| lp.dense().simplex(&cols, b, 4 * cols.len() + pl));
         polish_t.push(t.elapsed().as_secs_f64() * 1e6);
         match v {
             Ok(v) => {
@@ -172,9 +173,9 @@ fn main() {
             continue;
         };
         let lp = lp_of(id);
-        let cols = lp.used_columns();
+        let cols = lp.dense().used_columns();
         let t = Instant::now();
-        let v = lp.simplex(&cols, b.clone(), 4 * cols.len() + pl);
+        let v = lp.dense().simplex(&cols, b.clone(), 4 * cols.len() + pl);
         warm_t.push(t.elapsed().as_secs_f64() * 1e6);
         match v {
             Ok(v) => warm_p.push(v.pivots as f64),

@@ -10,7 +10,7 @@ use super::{LpProblem, LpSolution, POLISH_EARLY_COLUMNS, RowKind, RowMeta, TAIL_
 
 impl LpProblem {
     /// The fast solver path: the dense interior-point method
-    /// ([`LpProblem::interior_point`]), then [`LpProblem::finish`] exactly
+    /// ([`DenseLp::interior_point`](super::DenseLp::interior_point)), then [`LpProblem::finish`] exactly
     /// like a clarabel answer, accepted when within `certified`. None for
     /// anything else — not converged, infeasible, unbounded, a certificate
     /// too wide: the caller asks clarabel.
@@ -40,7 +40,10 @@ impl LpProblem {
             (0.1 * certified / self.n_rows().max(1) as f64).clamp(1e-14, 1e-8)
         };
         for (mu_stop, polish) in [(first, early), (1e-14, true)] {
-            let Some(p) = self.interior_point_from(1e-9, mu_stop, 80, state.as_ref()) else {
+            let Some(p) = self
+                .dense()
+                .interior_point_from(1e-9, mu_stop, 80, state.as_ref())
+            else {
                 state = None;
                 continue;
             };
@@ -130,7 +133,7 @@ impl LpProblem {
     /// Solves the LP by the simplex method from `basis`, the optimal basis
     /// of a neighbouring LP of the same shape (a design one bound step
     /// away: only b and the gamma column differ): often optimal as it is,
-    /// else a few pivots away ([`LpProblem::simplex`]). The vertex is
+    /// else a few pivots away ([`DenseLp::simplex`](super::DenseLp::simplex)). The vertex is
     /// certified like any answer ([`LpProblem::certify`]: gamma raised by
     /// any rounding-level violation; its duals are exact). Returns the
     /// answer and its optimal basis, or None (pivot limit, singular basis,
@@ -143,11 +146,12 @@ impl LpProblem {
         basis: &[usize],
         certified: f64,
     ) -> Option<(LpSolution, Vec<usize>)> {
-        let cols = self.used_columns();
+        let cols = self.dense().used_columns();
         if basis.len() != cols.len() {
             return None;
         }
         let v = self
+            .dense()
             .simplex(&cols, basis.to_vec(), 2 * cols.len() + 20)
             .ok()?;
         let (xf, lower) = self.certify(&v.x, &v.z)?;
@@ -159,10 +163,13 @@ impl LpProblem {
     /// on neighbouring LPs ([`LpProblem::solve_from_basis`]): the polish's
     /// vertex. None when the polish fails.
     pub fn optimal_basis(&self, x: &[f64], z: &[f64]) -> Option<Vec<usize>> {
-        let cols = self.used_columns();
+        let cols = self.dense().used_columns();
         let k = cols.len();
-        let basis = self.start_basis(&cols, x, z)?;
-        self.simplex(&cols, basis, 4 * k + 40).ok().map(|v| v.basis)
+        let basis = self.dense().start_basis(&cols, x, z)?;
+        self.dense()
+            .simplex(&cols, basis, 4 * k + 40)
+            .ok()
+            .map(|v| v.basis)
     }
 
     /// Polishes an interior-point optimum into an exact optimal vertex.
@@ -186,10 +193,11 @@ impl LpProblem {
     /// Returns (x, z) with z the basis duals, or None (rank too low, a
     /// singular basis, the pivot limit): the certificate decides then.
     pub fn polish(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
-        let cols = self.used_columns();
+        let cols = self.dense().used_columns();
         let k = cols.len();
-        let basis = self.start_basis(&cols, x, z)?;
-        self.simplex(&cols, basis, 4 * k + 40)
+        let basis = self.dense().start_basis(&cols, x, z)?;
+        self.dense()
+            .simplex(&cols, basis, 4 * k + 40)
             .ok()
             .map(|v| (v.x, v.z))
     }

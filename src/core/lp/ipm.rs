@@ -15,15 +15,15 @@
 //! min(k, m), so at m = m* the rows are a lower-triangular band and the
 //! cost is about half), the Cholesky factorization k^3 / 6.
 //!
-//! The answer is only a starting point: [`LpProblem::solve_fast`]
+//! The answer is only a starting point: [`super::LpProblem::solve_fast`]
 //! certifies it, or polishes it into an exact vertex, exactly like a
 //! clarabel answer, and leaves every other case to clarabel.
 
 use nalgebra::{DMatrix, DVector};
 
-use super::LpProblem;
+use super::DenseLp;
 
-/// The outcome of [`LpProblem::interior_point`].
+/// The outcome of [`DenseLp::interior_point`].
 #[derive(Debug, Clone)]
 pub struct IpmPoint {
     pub x: Vec<f64>,
@@ -37,7 +37,7 @@ pub struct IpmPoint {
     pub state: IpmState,
 }
 
-/// The iterate of [`LpProblem::interior_point`]: x, and the slacks s and
+/// The iterate of [`DenseLp::interior_point`]: x, and the slacks s and
 /// duals z of the rows scaled to unit infinity norm.
 #[derive(Debug, Clone)]
 pub struct IpmState {
@@ -46,7 +46,7 @@ pub struct IpmState {
     pub z: Vec<f64>,
 }
 
-impl LpProblem {
+impl DenseLp<'_> {
     /// Mehrotra's predictor-corrector (see the module), at most
     /// `max_iter` iterations, stopping when the relative duality gap and
     /// the scaled primal and dual residuals are below `tol`, or earlier,
@@ -57,7 +57,7 @@ impl LpProblem {
         self.interior_point_from(tol, mu_stop, max_iter, None)
     }
 
-    /// [`LpProblem::interior_point`], continued from an earlier stop's
+    /// [`DenseLp::interior_point`], continued from an earlier stop's
     /// `state` (an early stop carried on to a smaller `mu_stop` costs the
     /// few iterations between the two, not a restart).
     pub fn interior_point_from(

@@ -123,7 +123,37 @@ pub struct LpProblem {
     pub horizon: usize,
 }
 
+/// The LP `minimize x_last s.t. A x <= b` as the dense methods see it
+/// ([`ipm`], [`simplex`]): A row-major, m x `n_var`, its last column
+/// gamma's. They know nothing of pairs, samples or modes.
+#[derive(Debug, Clone, Copy)]
+pub struct DenseLp<'a> {
+    pub n_var: usize,
+    pub a: &'a [f64],
+    pub b: &'a [f64],
+}
+
+impl<'a> DenseLp<'a> {
+    pub fn n_rows(&self) -> usize {
+        self.b.len()
+    }
+
+    /// Row i of A.
+    pub fn row(&self, i: usize) -> &'a [f64] {
+        &self.a[i * self.n_var..(i + 1) * self.n_var]
+    }
+}
+
 impl LpProblem {
+    /// The LP's rows as the dense methods see them.
+    pub fn dense(&self) -> DenseLp<'_> {
+        DenseLp {
+            n_var: self.n_var,
+            a: &self.a,
+            b: &self.b,
+        }
+    }
+
     pub fn n_rows(&self) -> usize {
         self.meta.len()
     }
@@ -531,6 +561,7 @@ mod tests {
         let lp = mass_spring_lp(mode, mode.limit_order(19));
         let n = lp.n_var;
         let p = lp
+            .dense()
             .interior_point(1e-10, 1e-16, 80)
             .expect("an interior point");
         let residual = |z: &[f64]| {

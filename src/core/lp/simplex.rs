@@ -1,6 +1,6 @@
 //! A dense simplex method for the design LPs `min gamma s.t. A x <= b`
 //! (x = [q; gamma], k <= a few hundred columns, hundreds to thousands of
-//! rows): the engine of [`LpProblem::polish`], started from an
+//! rows): the engine of [`super::LpProblem::polish`], started from an
 //! interior-point answer's active rows.
 //!
 //! A basis is k linearly independent rows B; its vertex solves
@@ -14,7 +14,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::LpProblem;
+use super::DenseLp;
 
 /// Why the simplex method stopped without an optimum.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,7 +41,7 @@ pub struct Vertex {
     pub pivots: u32,
 }
 
-impl LpProblem {
+impl DenseLp<'_> {
     /// Columns that some row involves (the others are fixed at 0).
     pub fn used_columns(&self) -> Vec<usize> {
         let n = self.n_var;
@@ -143,7 +143,7 @@ impl LpProblem {
         // the rows restricted to the columns in use, row-major m x k
         let restricted: Vec<f64>;
         let ar: &[f64] = if k == n {
-            &self.a
+            self.a
         } else {
             restricted = (0..m)
                 .flat_map(|i| cols.iter().map(move |&j| (i, j)))
@@ -367,14 +367,14 @@ impl LpProblem {
 }
 
 /// Pivots between fresh factorizations of the basis in
-/// [`LpProblem::simplex`].
+/// [`DenseLp::simplex`].
 pub const REFACTOR_PIVOTS: usize = 32;
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::core::bounds::{SampleBound, Side};
-    use crate::core::lp::{RowKind, RowMeta};
+    use crate::core::lp::{LpProblem, RowKind, RowMeta};
 
     /// `min x_last s.t. A x <= b` from dense rows (the last column is
     /// gamma's).
@@ -430,9 +430,9 @@ mod tests {
             ],
             &[1.0, -3.0, 0.0, 10.0],
         );
-        let cols = p.used_columns();
+        let cols = p.dense().used_columns();
         // from the basis {1, 2, 3}: its vertex (10, 0, -7) violates row 0
-        let v = p.simplex(&cols, vec![1, 2, 3], 50).unwrap();
+        let v = p.dense().simplex(&cols, vec![1, 2, 3], 50).unwrap();
         assert_optimal(&p, &v, &[2.0, 0.0, 1.0]);
         assert_eq!(v.basis, vec![0, 1, 2]);
         assert_eq!(v.z[3], 0.0, "off the basis");
@@ -452,9 +452,9 @@ mod tests {
             ],
             &[1.0, -3.0, 0.5, -2.5],
         );
-        let cols = p.used_columns();
+        let cols = p.dense().used_columns();
         for start in [vec![0, 1, 2], vec![1, 2, 3], vec![0, 2, 3], vec![0, 1, 3]] {
-            let v = p.simplex(&cols, start.clone(), 50).unwrap();
+            let v = p.dense().simplex(&cols, start.clone(), 50).unwrap();
             assert_optimal(&p, &v, &[2.0, 1.5, 1.0]);
         }
     }
@@ -480,9 +480,9 @@ mod tests {
             ],
             &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
         );
-        let cols = p.used_columns();
+        let cols = p.dense().used_columns();
         // the degenerate origin: x = 0, gamma = 0, with rows 1 and 2 active too
-        let v = p.simplex(&cols, vec![0, 4, 5, 6, 7], 200).unwrap();
+        let v = p.dense().simplex(&cols, vec![0, 4, 5, 6, 7], 200).unwrap();
         assert_optimal(&p, &v, &[0.04, 0.0, 1.0, 0.0, -0.05]);
     }
 
@@ -493,16 +493,16 @@ mod tests {
             &[&[1.0, 0.0], &[-1.0, 0.0], &[0.0, -1.0]],
             &[-1.0, -1.0, 5.0],
         );
-        let cols = infeasible.used_columns();
-        let r = infeasible.simplex(&cols, vec![0, 2], 50);
+        let cols = infeasible.dense().used_columns();
+        let r = infeasible.dense().simplex(&cols, vec![0, 2], 50);
         assert!(
             matches!(r, Err(SimplexStop::Infeasible | SimplexStop::Singular)),
             "{r:?}"
         );
         // q0 + gamma <= 1, q0 >= 0: gamma decreases without bound
         let unbounded = lp(&[&[1.0, 1.0], &[-1.0, 0.0]], &[1.0, 0.0]);
-        let cols = unbounded.used_columns();
-        let r = unbounded.simplex(&cols, vec![0, 1], 50);
+        let cols = unbounded.dense().used_columns();
+        let r = unbounded.dense().simplex(&cols, vec![0, 1], 50);
         assert_eq!(r.err(), Some(SimplexStop::Unbounded));
     }
 }
