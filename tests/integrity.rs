@@ -64,7 +64,10 @@ fn a_second_run_on_a_directory_in_use_is_refused_naming_the_holder() {
     let s = long_sweep(tmp.path());
     let out = tmp.path().join("out");
     let mut first = spawn_run(&s, &out, &["--threads", "1", "--quiet"]);
-    wait_for("the first run's lock", || out.join(".qsweep.lock").exists());
+    // the lock file holds the holder's pid once it is taken
+    wait_for("the first run's lock", || {
+        std::fs::read_to_string(out.join(".qsweep.lock")).is_ok_and(|t| t.ends_with('\n'))
+    });
     for args in [&["--resume"][..], &["--force"], &[]] {
         let mut a = vec!["--quiet"];
         a.extend_from_slice(args);
