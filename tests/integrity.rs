@@ -633,3 +633,35 @@ fn dry_run_counts_each_shard_as_the_run_does() {
         );
     }
 }
+
+// 3 (continued): --frontier-only adds its frontier to its own run, and
+// does not mix with another solver's grid
+#[test]
+fn frontier_only_adds_to_its_own_run_and_refuses_another_solvers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = small_frontier_sweep(tmp.path());
+    let out = tmp.path().join("out");
+    ok(&run(&["--quiet"], &s, &out));
+    let grid = manifest(&out).grid.unwrap();
+    let frontier = read(&out.join("frontier.csv"));
+    for f in ["frontier.csv", "frontier.svg"] {
+        std::fs::remove_file(out.join(f)).unwrap();
+    }
+    ok(&run(&["--quiet", "--frontier-only"], &s, &out));
+    let m = manifest(&out);
+    assert!(m.complete);
+    assert_eq!(m.grid.unwrap(), grid, "the grid's figures are kept");
+    assert_eq!(read(&out.join("frontier.csv")), frontier);
+    for f in ["frontier.csv", "frontier.svg"] {
+        std::fs::remove_file(out.join(f)).unwrap();
+    }
+    let designs = read(&out.join("designs.csv"));
+    let err = input_error(&run(
+        &["--quiet", "--frontier-only", "--solver", "clarabel"],
+        &s,
+        &out,
+    ));
+    assert!(err.contains("solver") && err.contains("--force"), "{err}");
+    assert_eq!(read(&out.join("designs.csv")), designs);
+    assert!(!out.join("frontier.csv").exists());
+}

@@ -279,18 +279,21 @@ fn run_locked(
     let (_, json_path) = output_paths(dir, o.shard);
     let old = RunManifest::read(&json_path);
     let written = req.written();
-    let same_sweep = old.as_ref().is_some_and(|m| m.sweep_hash == hash);
-
-    // the grid of an earlier run of the same sweep, solver and tool, kept by
-    // `--frontier-only` (with --force too: it is what the sweep gives)
+    // an earlier run of the same sweep, tool and solver: `--frontier-only`
+    // adds its frontier to that run's manifest
+    let same_run = old.as_ref().is_some_and(|m| {
+        m.sweep_hash == hash
+            && m.tool == tool_version()
+            && m.solver.as_deref() == Some(o.solver.name())
+    });
+    // its finished grid, which `--frontier-only --force` keeps (it is what
+    // the sweep gives)
     let keeps_grid = o.frontier_only
+        && same_run
         && old.as_ref().is_some_and(|m| {
-            m.sweep_hash == hash
-                && m.tool == tool_version()
-                && m.solver.as_deref() == Some(o.solver.name())
-                && m.grid
-                    .as_ref()
-                    .is_some_and(|g| g.shard.is_none() && g.finished == g.designs)
+            m.grid
+                .as_ref()
+                .is_some_and(|g| g.shard.is_none() && g.finished == g.designs)
         });
     let mut removed = Vec::new();
     if o.force {
@@ -315,11 +318,17 @@ fn run_locked(
             }
         }
     } else if !o.resume {
+        if o.frontier_only && old.is_some() && !same_run {
+            return Err(RunError::Exists(format!(
+                "{} holds the results of another sweep, solver or qsweep version: use --force to replace them",
+                json_path.display()
+            )));
+        }
         let present: Vec<&String> = written
             .iter()
             .filter(|n| dir.join(n).exists())
-            // a frontier-only run adds its frontier to its sweep's run.json
-            .filter(|n| !(o.frontier_only && *n == "run.json" && same_sweep))
+            // a frontier-only run adds its frontier to its run's run.json
+            .filter(|n| !(o.frontier_only && *n == "run.json" && same_run))
             .collect();
         if !present.is_empty() {
             let names: Vec<&str> = present.iter().map(|s| s.as_str()).collect();
@@ -327,12 +336,6 @@ fn run_locked(
                 "{} already holds {} of a run: use --resume to continue it or --force to overwrite it",
                 dir.display(),
                 names.join(", ")
-            )));
-        }
-        if o.frontier_only && old.is_some() && !same_sweep {
-            return Err(RunError::Exists(format!(
-                "{} holds the results of another sweep (run.json's sweep_hash differs): use --force to replace them",
-                json_path.display()
             )));
         }
     } else if let Some(m) = &old
@@ -389,9 +392,10 @@ fn run_locked(
         return Ok(outcome);
     }
     // the manifest the frontier and the pictures complete: the grid's, or
-    // a frontier-only one (keeping a finished grid of the same sweep)
+    // under --frontier-only the same run's (with its grid figures) or a new one
     let mut manifest = RunManifest::read(&json_path)
-        .filter(|m| !o.frontier_only || (keeps_grid && m.sweep_hash == hash))
+        // (not when --force removed that run's grid)
+        .filter(|_| !o.frontier_only || (same_run && (keeps_grid || !o.force)))
         .unwrap_or_else(|| RunManifest {
             tool: tool_version(),
             sweep_file: req.spec.file.clone(),
