@@ -229,10 +229,19 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSumma
     }
     let header = header.expect("at least one part");
     let created = create_dir_clean(out_dir)?;
+    // the output directory is a run directory: one process at a time
+    let _lock = match super::lock::RunDirLock::acquire(out_dir) {
+        Ok(l) => l,
+        Err(e) => {
+            remove_created(&created);
+            return Err(e);
+        }
+    };
     let tmp = out_dir.join(".designs.csv.tmp");
     let result = write_merged(&parts, &mut readers, &header, &tmp, total);
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp);
+        drop(_lock);
         remove_created(&created);
         return Err(e);
     }
@@ -422,6 +431,20 @@ mod tests {
         assert!(m.complete && g.shard.is_none());
         assert_eq!((g.finished, g.status_counts["solved"]), (6, 6));
         assert_eq!(g.designs_hash, Some(content_hash(text.as_bytes())));
+    }
+
+    #[test]
+    fn a_merge_into_a_directory_in_use_is_refused() {
+        let d = tempfile::tempdir().unwrap();
+        part(d.path(), 1, 1, &[0, 1], 2, "fast");
+        let out = d.path().join("out");
+        std::fs::create_dir(&out).unwrap();
+        let held = crate::batch::lock::RunDirLock::acquire(&out).unwrap();
+        let e = merged(d.path()).expect_err("in use");
+        assert!(matches!(e, RunError::Busy(_)), "{e}");
+        assert!(!out.join("designs.csv").exists());
+        drop(held);
+        assert_eq!(merged(d.path()).unwrap().rows, 2);
     }
 
     #[test]
