@@ -662,6 +662,12 @@ fn frontier_only_adds_to_its_own_run_and_refuses_another_solvers() {
         &out,
     ));
     assert!(err.contains("solver") && err.contains("--force"), "{err}");
+    let err = input_error(&run(
+        &["--quiet", "--frontier-only", "--resume", "--solver", "clarabel"],
+        &s,
+        &out,
+    ));
+    assert!(err.contains("solver") && err.contains("--force"), "{err}");
     assert_eq!(read(&out.join("designs.csv")), designs);
     assert!(!out.join("frontier.csv").exists());
 }

@@ -722,26 +722,20 @@ pub struct FrontierSummary {
 }
 
 /// Computes the frontier and writes `frontier.csv` into `out_dir`
-/// atomically; refuses to overwrite one without `force`. None when `stop`
-/// was set before it finished (nothing is written then).
+/// atomically (the caller, `batch::pipeline`, decides what may be
+/// overwritten). None when `stop` was set before it finished (nothing is
+/// written then).
 pub fn run_frontier(
     spec: &DesignSpec,
     grid: &Grid,
     prep: &PreparedPlant,
     fs: &FrontierSpec,
     cfg: &super::runner::RunConfig,
-    force: bool,
     stop: &AtomicBool,
 ) -> Result<Option<FrontierSummary>, super::RunError> {
     let started = std::time::Instant::now();
     let (out_dir, solver) = (cfg.out_dir.as_path(), cfg.solver);
     let csv = out_dir.join("frontier.csv");
-    if csv.exists() && !force {
-        return Err(super::RunError::Exists(format!(
-            "{} exists: use --force to overwrite it",
-            csv.display()
-        )));
-    }
     let threads = super::runner::resolve_threads(cfg.threads);
     let Some((rows, limit_lps)) =
         compute(prep, grid, fs, &spec.output_names(), threads, solver, stop)

@@ -218,30 +218,31 @@ impl Grid {
     pub fn warm_tree(&self, id: u64) -> u64 {
         let idx = self.indices(id);
         let mut tree = 0u64;
-        for (k, a) in self.axes.iter().enumerate() {
-            let (digit, radix) = if self.is_warm_axis(k) {
-                (idx[k] / WARM_BLOCK, a.values.len().div_ceil(WARM_BLOCK))
+        for (k, &i) in idx.iter().enumerate() {
+            let digit = if self.is_warm_axis(k) {
+                i / WARM_BLOCK
             } else {
-                (idx[k], a.values.len())
+                i
             };
-            tree = tree * radix as u64 + digit as u64;
+            tree = tree * self.tree_radix(k) + digit as u64;
         }
         tree
     }
 
     /// The number of warm-start trees ([`Grid::warm_tree`]).
     pub fn tree_count(&self) -> u64 {
-        self.axes
-            .iter()
-            .enumerate()
-            .map(|(k, a)| {
-                if self.is_warm_axis(k) {
-                    a.values.len().div_ceil(WARM_BLOCK) as u64
-                } else {
-                    a.values.len() as u64
-                }
-            })
-            .product()
+        (0..self.axes.len()).map(|k| self.tree_radix(k)).product()
+    }
+
+    /// The tree index's digit count along axis k: blocks of [`WARM_BLOCK`]
+    /// values along a bound axis, every value along the others.
+    fn tree_radix(&self, k: usize) -> u64 {
+        let n = self.axes[k].values.len();
+        if self.is_warm_axis(k) {
+            n.div_ceil(WARM_BLOCK) as u64
+        } else {
+            n as u64
+        }
     }
 
     /// The design point with the given value of every axis (in axis

@@ -17,14 +17,13 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
 use super::frontier::{FrontierSpec, FrontierSummary, run_frontier};
-use super::grid::{Grid, Target};
+use super::grid::Grid;
 use super::lock::RunDirLock;
 use super::records::{FrontierManifest, RunManifest, content_hash, tool_version};
 use super::runner::{
     MAX_THREADS, Progress, RunConfig, RunSummary, Shard, output_paths, prepare, run_sweep,
 };
 use super::{RunError, atomic_write};
-use crate::core::bounds::BoundField;
 use crate::core::design::Solver;
 use crate::plot::{PlotOptions, plot_dir};
 use crate::spec::{DesignSpec, SpecError};
@@ -91,9 +90,8 @@ impl RunRequest {
         let file = path.display().to_string();
         let bytes = std::fs::read(path)
             .map_err(|e| SpecError::new(&file, "", format!("cannot read: {e}")))?;
-        let text = String::from_utf8_lossy(&bytes);
-        let spec = DesignSpec::from_str(&text, &file)?;
-        Self::from_spec(spec, bytes.clone(), options)
+        let spec = DesignSpec::from_str(&String::from_utf8_lossy(&bytes), &file)?;
+        Self::from_spec(spec, bytes, options)
     }
 
     /// [`RunRequest::load`] of a sweep already read.
@@ -110,7 +108,7 @@ impl RunRequest {
             )));
         }
         let grid = Grid::new(&spec, options.max_designs)?;
-        check_base_design(&spec, &grid)?;
+        spec.check_unswept_bounds(&grid.axes)?;
         let frontier = FrontierSpec::new(&spec, &grid)?;
         if options.frontier_only && frontier.is_none() {
             return Err(SpecError::new(
@@ -158,34 +156,6 @@ impl RunRequest {
         }
         w
     }
-}
-
-/// A base design invalid in a field that no axis sets gives every row the
-/// status invalid_spec: refused, with the message `qsweep design` gives.
-/// (A design invalid only at some grid points stays a row status.)
-fn check_base_design(spec: &DesignSpec, grid: &Grid) -> Result<(), RunError> {
-    let sets_horizon = grid
-        .axes
-        .iter()
-        .any(|a| a.targets.contains(&Target::Horizon));
-    for (index, b) in spec.bounds.iter().enumerate() {
-        let Err(issue) = b.bound.validate(spec.horizon) else {
-            continue;
-        };
-        let field = BoundField::parse(issue.field);
-        let swept = grid.axes.iter().any(|a| {
-            a.targets.iter().any(|t| match t {
-                Target::Bound {
-                    index: i, field: f, ..
-                } => *i == index && (Some(*f) == field || *f == BoundField::Desired),
-                _ => false,
-            })
-        });
-        if !swept && !sets_horizon {
-            return Err(spec.validate(false).expect_err("invalid").into());
-        }
-    }
-    Ok(())
 }
 
 /// The phases of a run, for a progress sink.
@@ -338,12 +308,10 @@ fn run_locked(
                 names.join(", ")
             )));
         }
-    } else if let Some(m) = &old
-        && o.frontier_only
-        && m.sweep_hash != hash
-    {
+    } else if o.frontier_only && old.is_some() && !same_run {
+        // as a grid's resume checks (runner::check_resume)
         return Err(RunError::Resume(format!(
-            "{}: the sweep file changed since the run started: use --force to start over",
+            "{}: the run was made from another sweep file, solver or qsweep version: use --force to start over",
             json_path.display()
         )));
     }
@@ -352,7 +320,6 @@ fn run_locked(
     let cfg = RunConfig {
         out_dir: dir.clone(),
         threads: o.threads,
-        force: o.force,
         resume: o.resume,
         shard: o.shard,
         solver: o.solver,
@@ -414,10 +381,9 @@ fn run_locked(
     }
     if let Some(fs) = &req.frontier {
         progress.phase(Phase::Frontier);
-        // the frontier is deterministic: under --resume (or --force, or
-        // after the grid) it is computed again and replaces any older one
-        let overwrite = o.force || o.resume || !o.frontier_only;
-        let Some(f) = run_frontier(&req.spec, &req.grid, &prep, fs, &cfg, overwrite, stop)? else {
+        // deterministic: under --resume it is computed again and replaces
+        // an older one (the overwrite rules were applied above)
+        let Some(f) = run_frontier(&req.spec, &req.grid, &prep, fs, &cfg, stop)? else {
             outcome.interrupted = true;
             return Ok(outcome);
         };

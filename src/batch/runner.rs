@@ -128,7 +128,8 @@ pub struct RunConfig {
     pub out_dir: PathBuf,
     /// 0: all cores.
     pub threads: usize,
-    pub force: bool,
+    /// Continue the rows on disk (else start afresh: the caller has
+    /// decided that the directory's files may be overwritten).
     pub resume: bool,
     pub shard: Option<Shard>,
     /// The LP solver of the designs and of gamma_limit's m* LPs.
@@ -288,9 +289,7 @@ impl StageTimes {
 
 /// One design's row, without its gamma_limit column (see [`Evaluated`]).
 pub struct Evaluated {
-    pub status: SolveStatus,
-    pub feasible: bool,
-    /// The row; its gamma_limit is filled in by the run (per bound set).
+    /// The row (its status and feasibility among them); its gamma_limit is filled in by the run (per bound set).
     pub row: DesignRow,
     /// The LP's optimal basis, for the design's warm-start children.
     pub basis: Option<Vec<usize>>,
@@ -364,8 +363,6 @@ pub fn evaluate(
         ),
     };
     Evaluated {
-        status,
-        feasible,
         row: DesignRow {
             design_id: id,
             axis_values,
@@ -491,15 +488,10 @@ pub fn run_sweep(
 
     let mut counts = Counts::new();
     let mut feasible = 0u64;
+    // what may be overwritten is the pipeline's decision
+    // (batch::pipeline::run_pipeline): here, continue or start afresh
     let exists = csv_path.exists() || json_path.exists();
     let mut done = 0u64;
-    if exists && !cfg.force && !cfg.resume {
-        return Err(RunError::Exists(format!(
-            "{} already holds results of a run: use --resume to continue it or --force to overwrite it",
-            cfg.out_dir.display()
-        )));
-    }
-    std::fs::create_dir_all(&cfg.out_dir).map_err(io(&cfg.out_dir))?;
     let resumed = if exists && cfg.resume {
         check_resume(
             &csv_path, &json_path, &hash, cfg.solver, &schema, shard, grid,
@@ -515,13 +507,7 @@ pub fn run_sweep(
         feasible = r.feasible;
         csv_hash = r.hash;
     } else {
-        if exists {
-            for p in [&csv_path, &json_path] {
-                if p.exists() {
-                    std::fs::remove_file(p).map_err(io(p))?;
-                }
-            }
-        }
+        // truncates an earlier file; run.json is replaced just below
         let mut f = File::create(&csv_path).map_err(io(&csv_path))?;
         f.write_all(&head).map_err(io(&csv_path))?;
         f.sync_all().map_err(io(&csv_path))?;
@@ -720,7 +706,7 @@ pub fn run_sweep(
                     let line = e.row.to_line();
                     StageTimes::add(&times.format, t);
                     times.per_design.record(spent + t.elapsed());
-                    (e.status, e.feasible, line)
+                    (e.row.status, e.row.feasible, line)
                 })
             })
             .collect();
@@ -804,9 +790,12 @@ fn check_resume(
 ) -> Result<Option<Resumed>, RunError> {
     let bad = |m: String| RunError::Resume(m);
     let head = schema.header_line();
-    let existing = std::fs::read(csv_path).unwrap_or_default();
-    let no_rows = existing.len() <= head.len() && head.starts_with(&existing);
-    drop(existing);
+    // only the header (or part of it) on disk: nothing finished yet
+    let size = std::fs::metadata(csv_path).map_or(0, |m| m.len());
+    let no_rows = size <= head.len() as u64 && {
+        let existing = std::fs::read(csv_path).unwrap_or_default();
+        head.starts_with(&existing)
+    };
     let meta = match RunManifest::read(json_path) {
         Some(m) => m,
         None if no_rows => return Ok(None),

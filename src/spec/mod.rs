@@ -286,7 +286,11 @@ impl DesignSpec {
         Ok(())
     }
 
-    fn bound_error(&self, b: &PairSpec, issue: crate::core::bounds::BoundIssue) -> SpecError {
+    pub(crate) fn bound_error(
+        &self,
+        b: &PairSpec,
+        issue: crate::core::bounds::BoundIssue,
+    ) -> SpecError {
         let key = format!(
             "bounds.{}.{}.{}",
             quote_key(&b.label),

@@ -71,6 +71,30 @@ pub trait DesignFields {
 }
 
 impl DesignSpec {
+    /// A base design invalid in a field that no axis sets (nor the horizon)
+    /// would give every row the status invalid_spec: refused, with the
+    /// message `qsweep design` gives for that bound. A design invalid only
+    /// at some grid points stays a row status.
+    pub fn check_unswept_bounds(&self, axes: &[Axis]) -> Result<(), SpecError> {
+        if axes.iter().any(|a| a.targets.contains(&Target::Horizon)) {
+            return Ok(());
+        }
+        for (index, b) in self.bounds.iter().enumerate() {
+            let Err(issue) = b.bound.validate(self.horizon) else {
+                continue;
+            };
+            let field = BoundField::parse(issue.field);
+            let swept = axes.iter().flat_map(|a| &a.targets).any(|t| {
+                matches!(t, Target::Bound { index: i, field: f, .. }
+                    if *i == index && (Some(*f) == field || *f == BoundField::Desired))
+            });
+            if !swept {
+                return Err(self.bound_error(b, issue));
+            }
+        }
+        Ok(())
+    }
+
     /// The `[sweep]` table's axes, in the file's order (the first
     /// outermost), each expanded and checked: values counted before they
     /// are allocated (refused above `max_designs`), finite, distinct,

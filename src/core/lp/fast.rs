@@ -6,6 +6,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::certificate::certificate_width;
+use super::simplex::Vertex;
 use super::{LpProblem, LpSolution, POLISH_EARLY_COLUMNS, RowKind, RowMeta, TAIL_STRIDE};
 
 impl LpProblem {
@@ -163,13 +164,7 @@ impl LpProblem {
     /// on neighbouring LPs ([`LpProblem::solve_from_basis`]): the polish's
     /// vertex. None when the polish fails.
     pub fn optimal_basis(&self, x: &[f64], z: &[f64]) -> Option<Vec<usize>> {
-        let cols = self.dense().used_columns();
-        let k = cols.len();
-        let basis = self.dense().start_basis(&cols, x, z)?;
-        self.dense()
-            .simplex(&cols, basis, 4 * k + 40)
-            .ok()
-            .map(|v| v.basis)
+        self.polished_vertex(x, z).map(|v| v.basis)
     }
 
     /// Polishes an interior-point optimum into an exact optimal vertex.
@@ -193,12 +188,14 @@ impl LpProblem {
     /// Returns (x, z) with z the basis duals, or None (rank too low, a
     /// singular basis, the pivot limit): the certificate decides then.
     pub fn polish(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
-        let cols = self.dense().used_columns();
-        let k = cols.len();
-        let basis = self.dense().start_basis(&cols, x, z)?;
-        self.dense()
-            .simplex(&cols, basis, 4 * k + 40)
-            .ok()
-            .map(|v| (v.x, v.z))
+        self.polished_vertex(x, z).map(|v| (v.x, v.z))
+    }
+
+    /// The vertex of [`LpProblem::polish`].
+    fn polished_vertex(&self, x: &[f64], z: &[f64]) -> Option<Vertex> {
+        let lp = self.dense();
+        let cols = lp.used_columns();
+        let basis = lp.start_basis(&cols, x, z)?;
+        lp.simplex(&cols, basis, 4 * cols.len() + 40).ok()
     }
 }
