@@ -663,7 +663,13 @@ fn frontier_only_adds_to_its_own_run_and_refuses_another_solvers() {
     ));
     assert!(err.contains("solver") && err.contains("--force"), "{err}");
     let err = input_error(&run(
-        &["--quiet", "--frontier-only", "--resume", "--solver", "clarabel"],
+        &[
+            "--quiet",
+            "--frontier-only",
+            "--resume",
+            "--solver",
+            "clarabel",
+        ],
         &s,
         &out,
     ));
