@@ -190,11 +190,8 @@ pub fn evaluate(
         sample_time: plant.sample_time,
         q: Vec::new(),
     };
-    let acl = closed_loop_matrix(plant, &c);
-    let pole_max = spectral_radius(&acl);
-    let stable = pole_max < 1.0 - 1e-10;
-    let last = mode.last_sample(horizon);
-    let samples = (3 * horizon).max(last) + 1;
+    let markov = markov_performance(plant, sys, bounds, horizon, mode)?;
+    let samples = (3 * horizon).max(mode.last_sample(horizon)) + 1;
     let sim = simulate_steps(plant, &c, samples);
     let responses: Vec<Vec<f64>> = bounds
         .iter()
@@ -205,10 +202,64 @@ pub fn evaluate(
                 .collect()
         })
         .collect();
-    // the closed loop's Markov parameters, from its own realization
+    let gamma_equivalent = if markov.stable {
+        gamma_equivalent(bounds, &responses, &markov.finals, horizon, mode)
+    } else {
+        None
+    };
+    Ok(BaselineResult {
+        pole_max: markov.pole_max,
+        stable: markov.stable,
+        gamma_equivalent,
+        gamma_equivalent_markov: markov.gamma_equivalent,
+        responses,
+    })
+}
+
+/// A loop's performance from the closed loop's own realization alone:
+/// its Markov parameters (step responses) and DC gains, no simulation.
+#[derive(Debug, Clone)]
+pub struct LoopPerformance {
+    /// Largest closed-loop pole modulus (eigenvalues of the full
+    /// closed-loop matrix).
+    pub pole_max: f64,
+    /// `pole_max < 1 - 1e-10`.
+    pub stable: bool,
+    /// As [`BaselineResult::gamma_equivalent`]; None when unstable.
+    pub gamma_equivalent: Option<f64>,
+    /// Step responses `[pair index][k]`, k = 0 ..= max(3N, last sample).
+    pub responses: Vec<Vec<f64>>,
+    /// Final values (closed-loop DC gains) per pair.
+    pub finals: Vec<Option<f64>>,
+}
+
+/// [`LoopPerformance`] of `sys` (input y_meas + n, output u) on the
+/// generalized plant against a design's expanded bounds.
+pub fn markov_performance(
+    plant: &GeneralizedPlant,
+    sys: &StateSpace,
+    bounds: &[PairBounds],
+    horizon: usize,
+    mode: SteadyState,
+) -> Result<LoopPerformance, CoreError> {
+    if sys.b.ncols() != 1 || sys.c.nrows() != 1 {
+        return Err(CoreError::Dimension(
+            "a controller here has one input (y) and one output (u)".into(),
+        ));
+    }
+    let c = Controller {
+        sys: sys.clone(),
+        sample_time: plant.sample_time,
+        q: Vec::new(),
+    };
+    let acl = closed_loop_matrix(plant, &c);
+    let pole_max = spectral_radius(&acl);
+    let stable = pole_max < 1.0 - 1e-10;
+    let last = mode.last_sample(horizon);
+    let samples = (3 * horizon).max(last) + 1;
     let cl = closed_loop_system(plant, &c);
     let markov = cl.markov(samples);
-    let markov_steps: Vec<Vec<f64>> = bounds
+    let responses: Vec<Vec<f64>> = bounds
         .iter()
         .map(|pb| {
             let h: Vec<f64> = markov
@@ -223,13 +274,17 @@ pub fn evaluate(
         .iter()
         .map(|pb| dc.as_ref().map(|d| d[(pb.pair.output, pb.pair.input)]))
         .collect();
-    let ge = |resp: &[Vec<f64>]| gamma_equivalent(bounds, resp, &finals, horizon, mode);
-    Ok(BaselineResult {
+    let gamma_equivalent = if stable {
+        gamma_equivalent(bounds, &responses, &finals, horizon, mode)
+    } else {
+        None
+    };
+    Ok(LoopPerformance {
         pole_max,
         stable,
-        gamma_equivalent: if stable { ge(&responses) } else { None },
-        gamma_equivalent_markov: if stable { ge(&markov_steps) } else { None },
+        gamma_equivalent,
         responses,
+        finals,
     })
 }
 

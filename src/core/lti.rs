@@ -87,6 +87,28 @@ impl StateSpace {
             .collect()
     }
 
+    /// The frequency response of a SISO system at a complex point z,
+    /// `G(z) = C (z I - A)^-1 B + D` (one complex LU of order n). NaN when
+    /// z is a pole.
+    pub fn eval_siso(&self, z: Complex<f64>) -> Complex<f64> {
+        let n = self.order();
+        let d = Complex::new(self.d[(0, 0)], 0.0);
+        if n == 0 {
+            return d;
+        }
+        let m = DMatrix::<Complex<f64>>::from_fn(n, n, |i, j| {
+            let diag = if i == j { z } else { Complex::new(0.0, 0.0) };
+            diag - Complex::new(self.a[(i, j)], 0.0)
+        });
+        let b = DMatrix::<Complex<f64>>::from_fn(n, 1, |i, _| Complex::new(self.b[(i, 0)], 0.0));
+        match m.lu().solve(&b) {
+            Some(x) => (0..n).fold(d, |acc, i| {
+                acc + Complex::new(self.c[(0, i)], 0.0) * x[(i, 0)]
+            }),
+            None => Complex::new(f64::NAN, f64::NAN),
+        }
+    }
+
     /// DC gain of a discrete system, `G(1) = C (I - A)^-1 B + D`.
     ///
     /// Errors when `I - A` is singular (a pole at z = 1).

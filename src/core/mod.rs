@@ -12,6 +12,7 @@ pub mod lp;
 pub mod lti;
 pub mod plant;
 pub mod qparam;
+pub mod reduction;
 pub mod riccati;
 
 use thiserror::Error;

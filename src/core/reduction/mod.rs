@@ -1,0 +1,349 @@
+//! Controller order reduction (DESIGN.md §7, docs/conventions.md §7): the
+//! smallest controller that still meets a design's bounds.
+//!
+//! The recovered controller C (2-14), order n + m, is split additively,
+//! `C = C_u + C_s` ([`schur::additive_split`]): C_u holds the modes with
+//! `|lambda| >= 1 - 1e-6` (unstable, marginal and near-integrators such as
+//! the tank's 1.00025), kept exactly; C_s the rest and D. C_s is balanced
+//! ([`balanced::balance`]: discrete Gramians, Hankel singular values,
+//! square-root method) and residualized to r_s states
+//! ([`balanced::residualize`]: matches C_s at z = 1). The controller of
+//! order `r = n_u + r_s` is `C_u + C_s,r`; the criterion ([`reduce`]) takes
+//! the smallest r whose loop with the plant is stable and whose
+//! gamma-equivalent over the design's own LP rows is at most
+//! `max(1, (1 + tol) gamma)`.
+
+pub mod balanced;
+pub mod lyapunov;
+pub mod schur;
+
+use nalgebra::DMatrix;
+
+use super::CoreError;
+use super::baseline::markov_performance;
+use super::bounds::PairBounds;
+use super::lp::SteadyState;
+use super::lti::StateSpace;
+use super::plant::GeneralizedPlant;
+use balanced::{Balanced, balance, residualize};
+use schur::{AdditiveSplit, additive_split};
+
+/// Modes of at least this modulus are kept exactly (DESIGN.md §7).
+pub const SLOW_RADIUS: f64 = 1.0 - 1e-6;
+
+/// The default `reduce_tolerance`: reduced controllers may be 5 % worse
+/// than the optimum, or meet the bounds (gamma-equivalent <= 1).
+pub const DEFAULT_TOLERANCE: f64 = 0.05;
+
+/// A controller prepared for reduction to any order.
+#[derive(Debug, Clone)]
+pub struct ReducibleController {
+    pub split: AdditiveSplit,
+    pub balanced: Balanced,
+    full_order: usize,
+}
+
+/// `G1 + G2` in parallel: `(diag(A1, A2), [B1; B2], [C1 C2], D1 + D2)`.
+pub fn parallel(g1: &StateSpace, g2: &StateSpace) -> StateSpace {
+    let (n1, n2) = (g1.order(), g2.order());
+    let (ny, nu) = (g1.c.nrows(), g1.b.ncols());
+    let mut a = DMatrix::zeros(n1 + n2, n1 + n2);
+    a.view_mut((0, 0), (n1, n1)).copy_from(&g1.a);
+    a.view_mut((n1, n1), (n2, n2)).copy_from(&g2.a);
+    let mut b = DMatrix::zeros(n1 + n2, nu);
+    b.view_mut((0, 0), (n1, nu)).copy_from(&g1.b);
+    b.view_mut((n1, 0), (n2, nu)).copy_from(&g2.b);
+    let mut c = DMatrix::zeros(ny, n1 + n2);
+    c.view_mut((0, 0), (ny, n1)).copy_from(&g1.c);
+    c.view_mut((0, n1), (ny, n2)).copy_from(&g2.c);
+    StateSpace::new(a, b, c, &g1.d + &g2.d).expect("parallel sizes fit by construction")
+}
+
+impl ReducibleController {
+    /// Splits and balances `c`. Errors when a step is numerically
+    /// impossible (Schur iteration, a Sylvester equation with shared
+    /// eigenvalues, a Lyapunov equation that does not converge).
+    pub fn new(c: &StateSpace) -> Result<Self, CoreError> {
+        let split = additive_split(c, SLOW_RADIUS)?;
+        let balanced = balance(&split.stable)?;
+        Ok(Self {
+            split,
+            balanced,
+            full_order: c.order(),
+        })
+    }
+
+    /// n_u: the modes kept exactly.
+    pub fn unstable_order(&self) -> usize {
+        self.split.slow.order()
+    }
+
+    /// The order of the controller given.
+    pub fn full_order(&self) -> usize {
+        self.full_order
+    }
+
+    /// n_u + k, k the Hankel singular values of C_s not zero to machine
+    /// precision: the largest order [`Self::at_order`] builds, with C's
+    /// transfer function.
+    pub fn max_order(&self) -> usize {
+        self.unstable_order() + self.balanced.sys.order()
+    }
+
+    /// `C_u + C_s,r` of order r (clamped to n_u ..= [`Self::max_order`]).
+    pub fn at_order(&self, r: usize) -> Result<StateSpace, CoreError> {
+        let rs = r.saturating_sub(self.unstable_order());
+        Ok(parallel(
+            &self.split.slow,
+            &residualize(&self.balanced.sys, rs)?,
+        ))
+    }
+}
+
+/// What a reduced controller must meet: the design's own LP rows.
+#[derive(Debug, Clone, Copy)]
+pub struct ReductionCriterion<'a> {
+    pub plant: &'a GeneralizedPlant,
+    /// The design's expanded bounds (its LP rows on 0..=N).
+    pub bounds: &'a [PairBounds],
+    pub horizon: usize,
+    /// The steady-state mode: its final-value rows and held tail count.
+    pub mode: SteadyState,
+    /// The design's gamma.
+    pub gamma: f64,
+    /// `reduce_tolerance`.
+    pub tolerance: f64,
+}
+
+impl ReductionCriterion<'_> {
+    /// `max(1, (1 + tol) gamma)`.
+    pub fn threshold(&self) -> f64 {
+        ((1.0 + self.tolerance) * self.gamma).max(1.0)
+    }
+
+    /// The loop of `sys` with the plant: stability and gamma-equivalent
+    /// from its Markov parameters.
+    pub fn trial(&self, sys: &StateSpace) -> Result<(OrderTrial, Vec<Vec<f64>>), CoreError> {
+        let perf = markov_performance(self.plant, sys, self.bounds, self.horizon, self.mode)?;
+        let meets = perf.stable && perf.gamma_equivalent.is_some_and(|g| g <= self.threshold());
+        Ok((
+            OrderTrial {
+                order: sys.order(),
+                stable: perf.stable,
+                pole_max: perf.pole_max,
+                gamma_equivalent: perf.gamma_equivalent,
+                meets,
+            },
+            perf.responses,
+        ))
+    }
+}
+
+/// One order tried.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrderTrial {
+    pub order: usize,
+    /// The loop with the plant is stable (pole modulus < 1 - 1e-10).
+    pub stable: bool,
+    pub pole_max: f64,
+    /// max over the design's LP rows of (s - d)/(b - d); None (infinite)
+    /// when unstable or a hard row is violated by more than 1e-9.
+    pub gamma_equivalent: Option<f64>,
+    /// stable and gamma_equivalent <= the criterion's threshold.
+    pub meets: bool,
+}
+
+/// The outcome of [`reduce`].
+#[derive(Debug, Clone)]
+pub struct Reduction {
+    /// Of C_s, descending, including the ones zero to machine precision.
+    pub hankel_singular_values: Vec<f64>,
+    /// n_u.
+    pub unstable_order: usize,
+    /// The order of the controller reduced.
+    pub full_order: usize,
+    pub lyapunov_residual: f64,
+    /// `max(1, (1 + tol) gamma)`.
+    pub threshold: f64,
+    /// Every order tried, ascending from n_u, up to the first that meets
+    /// the criterion (the full controller last when no reduced one does).
+    pub orders: Vec<OrderTrial>,
+    /// The smallest order meeting the criterion; the full order when none
+    /// does.
+    pub reduced_order: usize,
+    /// Its gamma-equivalent.
+    pub reduced_gamma: Option<f64>,
+    /// The reduced controller.
+    pub controller: StateSpace,
+    /// Its loop's step responses `[pair index][k]` (Markov parameters).
+    pub responses: Vec<Vec<f64>>,
+}
+
+/// DESIGN.md §7's criterion: for r = n_u, n_u + 1, ... the first order
+/// whose loop is stable with gamma-equivalent <= `max(1, (1 + tol) gamma)`.
+/// Each order costs one closed loop of order n + r: its eigenvalues and
+/// Markov parameters to max(3N, last constrained sample).
+pub fn reduce(c: &StateSpace, criterion: &ReductionCriterion) -> Result<Reduction, CoreError> {
+    let prepared = ReducibleController::new(c)?;
+    let mut orders = Vec::new();
+    let mut found = None;
+    for r in prepared.unstable_order()..=prepared.max_order() {
+        let sys = prepared.at_order(r)?;
+        let (trial, responses) = criterion.trial(&sys)?;
+        let meets = trial.meets;
+        orders.push(trial);
+        if meets {
+            found = Some((sys, responses));
+            break;
+        }
+    }
+    let (controller, responses) = match found {
+        Some(f) => f,
+        None => {
+            // no reduced controller meets it: the full one is the answer
+            let (trial, responses) = criterion.trial(c)?;
+            if prepared.max_order() < c.order() {
+                orders.push(trial);
+            }
+            (c.clone(), responses)
+        }
+    };
+    let last = orders.last().expect("at least one order is tried");
+    Ok(Reduction {
+        hankel_singular_values: prepared.balanced.hankel_singular_values.clone(),
+        unstable_order: prepared.unstable_order(),
+        full_order: c.order(),
+        lyapunov_residual: prepared.balanced.lyapunov_residual,
+        threshold: criterion.threshold(),
+        reduced_order: controller.order(),
+        reduced_gamma: last.gamma_equivalent,
+        orders,
+        controller,
+        responses,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::controller::Controller;
+    use crate::core::plant::{MassSpringParameters, Plant, thesis_tank};
+    use crate::core::qparam::{Stabilizer, StabilizerKind};
+    use nalgebra::Complex;
+    use proptest::prelude::*;
+
+    fn mass_spring() -> GeneralizedPlant {
+        GeneralizedPlant::rejection(
+            &Plant::mass_spring(&MassSpringParameters::thesis(), 0.05).unwrap(),
+        )
+    }
+
+    /// An LP-shaped controller (2-14) on one of the thesis plants.
+    fn controller(tank: bool, q: &[f64]) -> StateSpace {
+        let g = if tank { thesis_tank() } else { mass_spring() };
+        let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
+        Controller::recover(&g, &s, q).sys
+    }
+
+    /// Points on and off the unit circle, away from z = 1.
+    fn points() -> Vec<Complex<f64>> {
+        let mut v = Vec::new();
+        for (r, k) in [(1.0, 7), (0.6, 5), (1.7, 5)] {
+            for i in 0..k {
+                let th = 0.1 + 3.0 * i as f64 / k as f64;
+                v.push(Complex::from_polar(r, th));
+            }
+        }
+        v
+    }
+
+    fn rel(a: Complex<f64>, b: Complex<f64>) -> f64 {
+        (a - b).norm() / b.norm().max(1.0)
+    }
+
+    proptest! {
+        #![proptest_config(crate::testing::seeded(24))]
+        /// C_u + C_s equals C at points on and off the unit circle (1e-9),
+        /// the Gramians solve their Lyapunov equations (1e-10 relative),
+        /// the reduced C_s at its full order equals C_s (1e-9) and every
+        /// reduced C_s matches C_s at z = 1 (1e-9).
+        #[test]
+        fn split_balance_and_residualize(
+            tank in any::<bool>(),
+            q in proptest::collection::vec(-2.0f64..2.0, 1..20),
+        ) {
+            let c = controller(tank, &q);
+            let prepared = ReducibleController::new(&c).unwrap();
+            prop_assert!(prepared.balanced.lyapunov_residual < 1e-10,
+                "residual {}", prepared.balanced.lyapunov_residual);
+            let sum = parallel(&prepared.split.slow, &prepared.split.stable);
+            for z in points() {
+                prop_assert!(rel(sum.eval_siso(z), c.eval_siso(z)) < 1e-9, "split at {z}");
+            }
+            let cs = &prepared.split.stable;
+            let bal = &prepared.balanced.sys;
+            for z in points() {
+                prop_assert!(rel(bal.eval_siso(z), cs.eval_siso(z)) < 1e-9, "balanced at {z}");
+            }
+            let one = Complex::new(1.0, 0.0);
+            let dc = cs.eval_siso(one);
+            for r in 0..=bal.order() {
+                let red = balanced::residualize(bal, r).unwrap();
+                prop_assert_eq!(red.order(), r);
+                prop_assert!(rel(red.eval_siso(one), dc) < 1e-9, "order {r} at z = 1");
+            }
+            let full = prepared.at_order(prepared.max_order()).unwrap();
+            for z in points() {
+                prop_assert!(rel(full.eval_siso(z), c.eval_siso(z)) < 1e-9);
+            }
+        }
+
+        /// Hankel singular values do not depend on the state coordinates
+        /// (1e-8 of the largest).
+        #[test]
+        fn hankel_values_are_invariant(
+            tank in any::<bool>(),
+            q in proptest::collection::vec(-2.0f64..2.0, 1..12),
+            t in proptest::collection::vec(-0.4f64..0.4, 64..65),
+        ) {
+            let c = controller(tank, &q);
+            let n = c.order();
+            let tm = DMatrix::from_fn(n, n, |i, j| t[(i * 7 + j * 3) % t.len()]) + DMatrix::identity(n, n);
+            let ti = tm.clone().try_inverse().unwrap();
+            let moved = StateSpace::new(&tm * &c.a * &ti, &tm * &c.b, &c.c * &ti, c.d.clone()).unwrap();
+            let s1 = ReducibleController::new(&c).unwrap().balanced.hankel_singular_values;
+            let s2 = ReducibleController::new(&moved).unwrap().balanced.hankel_singular_values;
+            prop_assert_eq!(s1.len(), s2.len());
+            let top = s1[0].max(1e-300);
+            for (a, b) in s1.iter().zip(&s2) {
+                prop_assert!((a - b).abs() <= 1e-8 * top, "{a} vs {b}");
+            }
+        }
+    }
+
+    /// A hand-made system with a known split: an integrator-like pole
+    /// 1.00025 (kept exactly), a marginal one at -1 and stable ones.
+    #[test]
+    fn slow_modes_are_kept_exactly() {
+        let a = DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                1.00025, 0.3, 0.0, 0.1, 0.0, 0.5, 0.2, 0.0, 0.0, 0.0, -1.0, 0.4, 0.0, 0.0, 0.0, 0.2,
+            ],
+        );
+        let b = DMatrix::from_row_slice(4, 1, &[1.0, 0.5, -0.3, 1.0]);
+        let c = DMatrix::from_row_slice(1, 4, &[0.7, 1.0, 0.2, -0.5]);
+        let g = StateSpace::new(a, b, c, DMatrix::from_element(1, 1, 0.3)).unwrap();
+        let p = ReducibleController::new(&g).unwrap();
+        assert_eq!(p.unstable_order(), 2);
+        let mut slow: Vec<f64> = crate::core::lti::eigenvalues(&p.split.slow.a)
+            .iter()
+            .map(|l| l.re)
+            .collect();
+        slow.sort_by(f64::total_cmp);
+        assert!((slow[0] + 1.0).abs() < 1e-12 && (slow[1] - 1.00025).abs() < 1e-12);
+        assert_eq!(p.split.slow.d[(0, 0)], 0.0);
+        assert_eq!(p.split.stable.d[(0, 0)], 0.3);
+    }
+}
