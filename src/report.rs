@@ -15,6 +15,7 @@ use crate::core::design::{
 };
 use crate::core::lp::SolveStatus;
 use crate::core::qparam::StabilizerKind;
+use crate::core::reduction::{OrderTrial, Reduction, ReductionCriterion, reduce};
 use crate::plot::responses::ResponsesFigure;
 use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 
@@ -51,6 +52,58 @@ pub struct DesignOutcome {
     pub verification: Option<Verification>,
     /// The `[[baseline]]` controllers on the same bounds.
     pub baselines: Vec<(String, BaselineResult)>,
+    /// The recovered controller reduced (DESIGN.md §7), when the design
+    /// has one; an error message when a step of the reduction failed.
+    pub reduction: Option<Result<ReducedDesign, String>>,
+}
+
+/// A design's controller reduction with its independent checks.
+pub struct ReducedDesign {
+    pub reduction: Reduction,
+    /// The full controller on the criterion (its gamma-equivalent equals
+    /// the design's gamma: the identity the criterion rests on).
+    pub full: OrderTrial,
+    /// The reduced controller's loop by time simulation (responses and the
+    /// gamma-equivalent from them, beside the Markov one of `reduction`).
+    pub simulated: BaselineResult,
+}
+
+/// Reduces a verified design's controller (DESIGN.md §7) with tolerance
+/// `tolerance`, and checks the result by simulation.
+pub fn reduce_design(
+    prep: &PreparedPlant,
+    point: &DesignPoint,
+    result: &DesignResult,
+    verification: &Verification,
+    tolerance: f64,
+) -> Option<Result<ReducedDesign, String>> {
+    let gamma = result.gamma?;
+    let criterion = ReductionCriterion {
+        plant: &prep.plant,
+        bounds: &result.expanded,
+        horizon: point.horizon,
+        mode: point.steady_state,
+        gamma,
+        tolerance,
+    };
+    let sys = &verification.controller.sys;
+    let run = || -> Result<ReducedDesign, crate::core::CoreError> {
+        let reduction = reduce(sys, &criterion)?;
+        let (full, _) = criterion.trial(sys)?;
+        let simulated = evaluate(
+            &prep.plant,
+            &reduction.controller,
+            &result.expanded,
+            point.horizon,
+            point.steady_state,
+        )?;
+        Ok(ReducedDesign {
+            reduction,
+            full,
+            simulated,
+        })
+    };
+    Some(run().map_err(|e| e.to_string()))
 }
 
 impl DesignOutcome {
@@ -93,6 +146,9 @@ impl DesignOutcome {
                 baselines.push((b.name.clone(), r));
             }
         }
+        let reduction = verification
+            .as_ref()
+            .and_then(|v| reduce_design(&prep, &point, &result, v, spec.reduce_tolerance));
         Ok(Self {
             spec,
             point,
@@ -100,6 +156,7 @@ impl DesignOutcome {
             result,
             verification,
             baselines,
+            reduction,
         })
     }
 
@@ -178,6 +235,7 @@ impl DesignOutcome {
             "notes": r.notes,
             "pairs": pairs,
             "verification": verification,
+            "reduction": self.reduction_json(),
             "baselines": self.baselines.iter().zip(self.baseline_dirs()).map(|((name, b), dir)| json!({
                 "name": name,
                 "responses": format!("baselines/{dir}/responses.csv"),
@@ -187,6 +245,71 @@ impl DesignOutcome {
                 "gamma_equivalent_markov": b.gamma_equivalent_markov,
             })).collect::<Vec<_>>(),
         })
+    }
+
+    /// summary.json's `reduction`: null without a controller, `{"error"}`
+    /// when it failed; a gamma-equivalent of null is infinite (unstable,
+    /// or a hard row violated).
+    fn reduction_json(&self) -> Value {
+        let Some(r) = &self.reduction else {
+            return Value::Null;
+        };
+        let d = match r {
+            Ok(d) => d,
+            Err(e) => return json!({ "error": e }),
+        };
+        let red = &d.reduction;
+        let trial = |t: &OrderTrial| {
+            json!({
+                "order": t.order,
+                "stable": t.stable,
+                "closed_loop_pole_max": t.pole_max,
+                "gamma_equivalent": t.gamma_equivalent,
+                "meets": t.meets,
+            })
+        };
+        json!({
+            "method": "balanced residualization of the stable part (DESIGN.md §7)",
+            "tolerance": self.spec.reduce_tolerance,
+            "threshold": red.threshold,
+            "hankel_singular_values": red.hankel_singular_values,
+            "lyapunov_residual": red.lyapunov_residual,
+            "unstable_order": red.unstable_order,
+            "full_order": red.full_order,
+            "full_gamma_equivalent": d.full.gamma_equivalent,
+            "orders": red.orders.iter().map(trial).collect::<Vec<_>>(),
+            "reduced_order": red.reduced_order,
+            "reduced_gamma": red.reduced_gamma,
+            "reduced_gamma_simulated": d.simulated.gamma_equivalent,
+            "controller": "controller_reduced.json",
+            "responses": "reduced/responses.csv",
+        })
+    }
+
+    /// controller_reduced.json: the reduced controller in controller.json's
+    /// format (no FIR taps: it is not of the form 2-14 any more).
+    pub fn reduced_controller_json(&self) -> Option<Value> {
+        let d = self.reduction.as_ref()?.as_ref().ok()?;
+        let mut v = self.controller_json()?;
+        let sys = &d.reduction.controller;
+        let o = v.as_object_mut()?;
+        o.insert("order".into(), json!(sys.order()));
+        o.insert("a".into(), json!(rows(&sys.a)));
+        o.insert("b".into(), json!(rows(&sys.b)));
+        o.insert("c".into(), json!(rows(&sys.c)));
+        o.insert("d".into(), json!(rows(&sys.d)));
+        o.remove("q");
+        o.remove("stabilizer");
+        o.insert("reduced_from".into(), json!(d.reduction.full_order));
+        o.insert("gamma_equivalent".into(), json!(d.reduction.reduced_gamma));
+        Some(v)
+    }
+
+    /// reduced/responses.csv: the reduced loop's simulated responses
+    /// against the bounds, tightened with its gamma-equivalent.
+    pub fn reduced_responses_csv(&self) -> Option<Vec<u8>> {
+        let d = self.reduction.as_ref()?.as_ref().ok()?;
+        self.responses_table(&d.simulated.responses, d.reduction.reduced_gamma)
     }
 
     /// controller.json, or None when the LP gave no Q.
@@ -313,7 +436,7 @@ impl DesignOutcome {
 
     /// responses.svg, drawn from the responses.csv just written (the same
     /// path as `qsweep plot`).
-    pub fn responses_svg(&self, csv: &[u8]) -> Option<String> {
+    pub fn responses_svg(&self, csv: &[u8], reduced: Option<&[u8]>) -> Option<String> {
         let names = self.names();
         let binding: Vec<String> = self
             .result
@@ -337,7 +460,7 @@ impl DesignOutcome {
             self.point.horizon,
             self.point.steady_state.name()
         );
-        ResponsesFigure::from_csv(
+        let fig = ResponsesFigure::from_csv(
             csv,
             "responses.csv",
             title,
@@ -345,8 +468,24 @@ impl DesignOutcome {
             &binding,
             "gamma",
         )
-        .ok()
-        .map(|f| f.render())
+        .ok()?;
+        let fig = match (reduced, self.reduced_label()) {
+            (Some(r), Some(label)) => fig
+                .clone()
+                .with_overlay(r, "reduced/responses.csv", &label)
+                .unwrap_or(fig),
+            _ => fig,
+        };
+        Some(fig.render())
+    }
+
+    /// The legend entry of the reduced controller's responses.
+    fn reduced_label(&self) -> Option<String> {
+        let d = self.reduction.as_ref()?.as_ref().ok()?;
+        Some(format!(
+            "reduced controller, order {}",
+            d.reduction.reduced_order
+        ))
     }
 
     /// Writes the files into `dir` (created if needed): each to a
@@ -367,10 +506,20 @@ impl DesignOutcome {
             b.push(b'\n');
             files.push(("controller.json", b));
         }
+        if let Some(c) = self.reduced_controller_json() {
+            let mut b = serde_json::to_vec_pretty(&c).expect("json");
+            b.push(b'\n');
+            files.push(("controller_reduced.json", b));
+        }
+        let reduced = self.reduced_responses_csv();
         if let Some(csv) = self.responses_csv() {
-            let svg = self.responses_svg(&csv);
+            let svg = self.responses_svg(&csv, reduced.as_deref());
             files.push(("responses.csv", csv));
             files.extend(svg.map(|s| ("responses.svg", s.into_bytes())));
+        }
+        if let Some(csv) = reduced {
+            std::fs::create_dir_all(dir.join("reduced")).map_err(io(&dir.join("reduced")))?;
+            files.push(("reduced/responses.csv", csv));
         }
         let mut tmps = Vec::new();
         for (name, bytes) in &files {
@@ -379,7 +528,13 @@ impl DesignOutcome {
             tmps.push((tmp, dest));
         }
         // stale outputs of an earlier design with a Q must not survive
-        for stale in ["controller.json", "responses.csv", "responses.svg"] {
+        for stale in [
+            "controller.json",
+            "controller_reduced.json",
+            "responses.csv",
+            "responses.svg",
+            "reduced/responses.csv",
+        ] {
             if !files.iter().any(|(n, _)| *n == stale) {
                 let p = dir.join(stale);
                 if p.exists() {
@@ -483,6 +638,7 @@ impl DesignOutcome {
                     "UNSTABLE"
                 }
             );
+            s += &self.reduction_line();
             s += &format!(
                 "  simulation vs LP prediction: max |error| = {:.1e}; tail to sample {}: {}\n",
                 v.max_prediction_error,
@@ -501,6 +657,44 @@ impl DesignOutcome {
             );
         }
         s
+    }
+}
+
+impl DesignOutcome {
+    /// "controller order 12 -> 9 still meets the bounds (gamma-equivalent
+    /// 0.71)" and the like.
+    fn reduction_line(&self) -> String {
+        let d = match &self.reduction {
+            None => return String::new(),
+            Some(Err(e)) => return format!("  reduction failed: {e}\n"),
+            Some(Ok(d)) => d,
+        };
+        let r = &d.reduction;
+        let ge = r
+            .reduced_gamma
+            .map(|g| format!("{g:.6}"))
+            .unwrap_or_else(|| "inf".into());
+        let what = if self.result.feasible {
+            "still meets the bounds".to_string()
+        } else {
+            format!(
+                "stays within {}% of the optimum",
+                fmt_num(100.0 * self.spec.reduce_tolerance)
+            )
+        };
+        if r.reduced_order < r.full_order {
+            format!(
+                "  controller order {} -> {} {what} (gamma-equivalent {ge}; {} unstable or slow modes kept)\n",
+                r.full_order, r.reduced_order, r.unstable_order
+            )
+        } else {
+            format!(
+                "  controller order {}: no lower order {what} (tried {} .. {})\n",
+                r.full_order,
+                r.unstable_order,
+                r.full_order.saturating_sub(1)
+            )
+        }
     }
 }
 

@@ -44,6 +44,18 @@ pub struct ResponsesFigure {
     /// What the tightened bounds were scaled with ("gamma" for a design,
     /// "gamma-equivalent" for a baseline).
     pub gamma_name: String,
+    /// A second controller's responses drawn over the first (the reduced
+    /// controller's, `qsweep design`), per pair of [`Self::pairs`].
+    pub overlay: Option<Overlay>,
+}
+
+/// Responses of another controller on the same pairs and samples.
+#[derive(Debug, Clone)]
+pub struct Overlay {
+    /// Its legend entry.
+    pub label: String,
+    /// `[pair index][k]`, NaN where it has no value.
+    pub responses: Vec<Vec<f64>>,
 }
 
 /// Suffixes of a pair's columns in responses.csv.
@@ -143,7 +155,38 @@ impl ResponsesFigure {
             horizon,
             pairs,
             gamma_name: gamma_name.to_string(),
+            overlay: None,
         })
+    }
+
+    /// Draws the responses of another responses.csv (`bytes`, read as
+    /// [`Self::from_csv`]) over this figure's, pair by pair by label.
+    pub fn with_overlay(
+        mut self,
+        bytes: &[u8],
+        source: &str,
+        label: &str,
+    ) -> Result<Self, PlotError> {
+        let other = Self::from_csv(bytes, source, String::new(), self.horizon, &[], "")?;
+        let responses = self
+            .pairs
+            .iter()
+            .map(|p| {
+                let found = other.pairs.iter().find(|o| o.label == p.label);
+                (0..self.time.len())
+                    .map(|k| {
+                        found
+                            .and_then(|o| o.response.get(k).copied())
+                            .unwrap_or(f64::NAN)
+                    })
+                    .collect()
+            })
+            .collect();
+        self.overlay = Some(Overlay {
+            label: label.to_string(),
+            responses,
+        });
+        Ok(self)
     }
 
     /// Inputs (columns) and outputs (rows) in order of first appearance.
@@ -213,22 +256,19 @@ impl ResponsesFigure {
             }
         }
         let lx = left + inputs.len() as f64 * (pw + gx) - gx + 24.0;
-        legend(
-            &mut svg,
-            lx,
-            top + 8.0,
-            &[
-                (Stroke::solid(RESPONSE, 1.8), "step response"),
-                (Stroke::solid(BOUND, 1.4), "bounds"),
-                (
-                    Stroke::dashed(TIGHT, 1.2, "6 3"),
-                    &format!("d + {} (b - d)", self.gamma_name),
-                ),
-                (Stroke::dashed(DESIRED, 1.0, "2 3"), "desired value"),
-                (Stroke::dashed(HORIZON, 1.0, "4 4"), "horizon N"),
-                (Stroke::solid(BINDING, 2.4), "binding pair (frame)"),
-            ],
-        );
+        let tight = format!("d + {} (b - d)", self.gamma_name);
+        let mut entries = vec![(Stroke::solid(RESPONSE, 1.8), "step response")];
+        if let Some(o) = &self.overlay {
+            entries.push((Stroke::dashed(OVERLAY, 1.6, "5 2"), o.label.as_str()));
+        }
+        entries.extend([
+            (Stroke::solid(BOUND, 1.4), "bounds"),
+            (Stroke::dashed(TIGHT, 1.2, "6 3"), tight.as_str()),
+            (Stroke::dashed(DESIRED, 1.0, "2 3"), "desired value"),
+            (Stroke::dashed(HORIZON, 1.0, "4 4"), "horizon N"),
+            (Stroke::solid(BINDING, 2.4), "binding pair (frame)"),
+        ]);
+        legend(&mut svg, lx, top + 8.0, &entries);
         svg.finish(&self.title)
     }
 
@@ -350,6 +390,19 @@ impl ResponsesFigure {
                 "",
             );
         }
+        if let Some(o) = &self.overlay {
+            let r = &o.responses[index];
+            let pts: Vec<(f64, f64)> = (0..self.time.len())
+                .filter(|k| r[*k].is_finite())
+                .map(|k| panel.at(self.time[k], r[k]))
+                .collect();
+            svg.polyline(
+                &pts,
+                Stroke::dashed(OVERLAY, 1.6, "5 2"),
+                "overlay-response",
+                "",
+            );
+        }
         svg.close_group();
         if t_n.is_finite() && t_n <= x1 {
             let (hx, _) = panel.at(t_n, 0.0);
@@ -373,6 +426,7 @@ const TIGHT: &str = "#e67e22";
 const DESIRED: &str = "#7f8c8d";
 const HORIZON: &str = "#555555";
 const BINDING: &str = "#d35400";
+const OVERLAY: &str = "#27ae60";
 
 /// A bound sequence as staircases (the value at sample k holds on
 /// [t_k, t_{k+1}), the last one on a half-sample), broken where the bound

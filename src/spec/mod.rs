@@ -92,6 +92,12 @@ pub struct DesignSpec {
     pub steady_state: SteadyState,
     /// Last sample of the held tail as written; None means 3N.
     pub tail_samples: Option<usize>,
+    /// `design.reduce`: every solved design of a sweep is also reduced
+    /// (DESIGN.md §7; `qsweep design` always reduces).
+    pub reduce: bool,
+    /// `design.reduce_tolerance` (default 0.05): a reduced controller
+    /// meets the criterion at gamma-equivalent <= max(1, (1 + tol) gamma).
+    pub reduce_tolerance: f64,
     /// In canonical channel order: by output (u first), then input (d, n).
     pub bounds: Vec<PairSpec>,
     /// The `[sweep]` table, read into typed axes by
@@ -186,6 +192,10 @@ impl DesignSpec {
         };
         let mode: String = dr.opt("steady_state")?.unwrap_or_else(|| "held".into());
         let tail_samples: Option<usize> = dr.opt("tail_samples")?;
+        let reduce: bool = dr.opt("reduce")?.unwrap_or(false);
+        let reduce_tolerance: f64 = dr
+            .opt("reduce_tolerance")?
+            .unwrap_or(crate::core::reduction::DEFAULT_TOLERANCE);
         let steady_state = SteadyState::parse(&mode, horizon, tail_samples).ok_or_else(|| {
             dr.err(
                 "steady_state",
@@ -240,6 +250,8 @@ impl DesignSpec {
             stabilizer,
             steady_state,
             tail_samples,
+            reduce,
+            reduce_tolerance,
             bounds,
             sweep,
             frontier,
@@ -323,6 +335,16 @@ impl DesignSpec {
                 "expected a positive number of samples, got 0",
             ));
         }
+        if !(self.reduce_tolerance >= 0.0) {
+            return Err(SpecError::new(
+                &self.file,
+                "design.reduce_tolerance",
+                format!(
+                    "expected a non-negative number, got {}",
+                    self.reduce_tolerance
+                ),
+            ));
+        }
         if let (SteadyState::Held { .. }, Some(t)) = (self.steady_state, self.tail_samples)
             && t <= self.horizon
         {
@@ -346,7 +368,7 @@ impl DesignSpec {
     }
 
     /// Applies a `KEY=VALUE` override (`--set`): the design fields
-    /// `steady_state` and `stabilizer`, or any name a sweep axis may have
+    /// `steady_state`, `stabilizer`, `reduce` and `reduce_tolerance`, or any name a sweep axis may have
     /// without `sets` (`settle_time`, `steady_error`, `actuator_limit`,
     /// `q_order`, `horizon`, `tail_samples`, `PAIR.FIELD`): a one-value axis,
     /// written through the same targets ([`sweep::named_targets`]).
@@ -379,6 +401,8 @@ impl DesignSpec {
                         ))
                     })?;
             }
+            "reduce" => self.reduce = bool::from_value(value).map_err(err)?,
+            "reduce_tolerance" => self.reduce_tolerance = f64::from_value(value).map_err(err)?,
             "stabilizer" => match value.as_str() {
                 Some("dlqr") => self.stabilizer = StabilizerKind::Dlqr,
                 Some("none") => self.stabilizer = StabilizerKind::None,
