@@ -13,7 +13,7 @@ use clap::Parser;
 use cli::{Cli, Command, RunArgs, solver};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qsweep::batch::RunError;
-use qsweep::batch::compare::compare;
+use qsweep::batch::compare::compare_with;
 use qsweep::batch::merge::merge;
 use qsweep::batch::pipeline::{RunOptions, RunRequest, run_pipeline};
 use qsweep::batch::runner::{Progress, Shard};
@@ -175,8 +175,9 @@ fn run(cli: Cli) -> anyhow::Result<Exit> {
             new,
             rtol,
             atol,
+            ignore_reduction,
         } => {
-            let c = compare(&baseline, &new, rtol, atol)?;
+            let c = compare_with(&baseline, &new, rtol, atol, !ignore_reduction)?;
             say(&c.report(rtol, atol));
             Ok(if c.regressed() {
                 Exit::Failure

@@ -11,11 +11,11 @@ use thiserror::Error;
 use crate::core::baseline::{BaselineResult, evaluate, pid, state_feedback, state_feedback_gains};
 use crate::core::design::{
     DesignPoint, DesignResult, PreparedPlant, SolveOptions, SolvedBy, Solver, Verification,
-    constrained_bounds, solve_design, verify,
+    constrained_bounds, reduce_design, reduction_criterion, solve_design, verify,
 };
 use crate::core::lp::SolveStatus;
 use crate::core::qparam::StabilizerKind;
-use crate::core::reduction::{OrderTrial, Reduction, ReductionCriterion, reduce};
+use crate::core::reduction::{OrderTrial, Reduction};
 use crate::plot::responses::ResponsesFigure;
 use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 
@@ -68,28 +68,21 @@ pub struct ReducedDesign {
     pub simulated: BaselineResult,
 }
 
-/// Reduces a verified design's controller (DESIGN.md §7) with tolerance
-/// `tolerance`, and checks the result by simulation.
-pub fn reduce_design(
+/// Reduces a verified design's controller (DESIGN.md §7,
+/// [`reduce_design`], as a sweep does) and checks the result: the full
+/// controller on the same criterion, the reduced loop by simulation.
+pub fn reduce_checked(
     prep: &PreparedPlant,
     point: &DesignPoint,
     result: &DesignResult,
     verification: &Verification,
     tolerance: f64,
 ) -> Option<Result<ReducedDesign, String>> {
-    let gamma = result.gamma?;
-    let criterion = ReductionCriterion {
-        plant: &prep.plant,
-        bounds: &result.expanded,
-        horizon: point.horizon,
-        mode: point.steady_state,
-        gamma,
-        tolerance,
-    };
-    let sys = &verification.controller.sys;
+    let reduction = reduce_design(prep, point, result, tolerance)?;
+    let criterion = reduction_criterion(prep, point, result, tolerance)?;
     let run = || -> Result<ReducedDesign, crate::core::CoreError> {
-        let reduction = reduce(sys, &criterion)?;
-        let (full, _) = criterion.trial(sys)?;
+        let reduction = reduction?;
+        let (full, _) = criterion.trial(&verification.controller.sys)?;
         let simulated = evaluate(
             &prep.plant,
             &reduction.controller,
@@ -148,7 +141,7 @@ impl DesignOutcome {
         }
         let reduction = verification
             .as_ref()
-            .and_then(|v| reduce_design(&prep, &point, &result, v, spec.reduce_tolerance));
+            .and_then(|v| reduce_checked(&prep, &point, &result, v, spec.reduce_tolerance));
         Ok(Self {
             spec,
             point,

@@ -53,17 +53,25 @@ struct Row {
 fn rows(csv_path: &Path) -> (Vec<String>, Vec<Row>) {
     let mut r = csv::Reader::from_path(csv_path).unwrap();
     let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
-    let naxes = h.len() - 8;
+    // the axes sit between design_id and status; the rest by name
+    let naxes = h.iter().position(|c| c == "status").unwrap() - 1;
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    let (status, gamma, feasible, limit) = (
+        col("status"),
+        col("gamma"),
+        col("feasible"),
+        col("gamma_limit"),
+    );
     let mut out = Vec::new();
     for (i, rec) in r.records().enumerate() {
         let rec = rec.unwrap();
         assert_eq!(rec[0].parse::<usize>().unwrap(), i, "design_id order");
         out.push(Row {
             values: (1..=naxes).map(|k| rec[k].parse().unwrap()).collect(),
-            status: rec[naxes + 1].to_string(),
-            gamma: rec[naxes + 2].parse().ok(),
-            feasible: &rec[naxes + 3] == "true",
-            gamma_limit: rec[naxes + 7].parse().ok(),
+            status: rec[status].to_string(),
+            gamma: rec[gamma].parse().ok(),
+            feasible: &rec[feasible] == "true",
+            gamma_limit: rec[limit].parse().ok(),
         });
     }
     (h[1..=naxes].to_vec(), out)
@@ -321,8 +329,11 @@ fn check_fast_against_clarabel(fast: &Path, reference: &Path, name: &str) {
         }
     }
     assert_eq!(compared, a.len(), "{name}: every design solved");
+    // the reductions of the two solvers' optimal Q may differ where the
+    // optimum is not unique: left out here
     let o = qsweep()
         .arg("compare")
+        .arg("--ignore-reduction")
         .arg(reference.join("frontier.csv"))
         .arg(fast.join("frontier.csv"))
         .output()

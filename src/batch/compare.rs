@@ -14,13 +14,15 @@ use super::records::DesignSchema;
 use super::records::FRONTIER_COLUMNS as FRONTIER_TAIL;
 
 /// The columns of each table kind that hold a number or nothing.
-const NUMERIC: [&str; 6] = [
+const NUMERIC: [&str; 8] = [
     "gamma",
     "gamma_limit",
     "gamma_tighter",
     "gamma_looser",
     "limit_value",
     "settle_sample",
+    "reduced_order",
+    "reduced_gamma",
 ];
 
 /// Which qsweep table a file is.
@@ -159,7 +161,7 @@ fn num(s: &str) -> Option<f64> {
 }
 
 fn close(a: f64, b: f64, rtol: f64, atol: f64) -> bool {
-    (a - b).abs() <= atol + rtol * a.abs().max(b.abs())
+    a == b || (a - b).abs() <= atol + rtol * a.abs().max(b.abs())
 }
 
 fn key_text(axes: &[String], key: &[u64]) -> String {
@@ -173,6 +175,21 @@ fn key_text(axes: &[String], key: &[u64]) -> String {
 /// Compares NEW against BASELINE. Errors (exit code 2) when a file is not
 /// a qsweep table or the two have different kinds or axes.
 pub fn compare(baseline: &Path, new: &Path, rtol: f64, atol: f64) -> Result<Comparison, RunError> {
+    compare_with(baseline, new, rtol, atol, true)
+}
+
+/// [`compare`], with the reduction's columns (`reduced_order`,
+/// `reduced_gamma`) compared or not: tables of two solvers may differ
+/// there legitimately, since at a degenerate optimum (many Q with the same
+/// gamma, common at high Q order) each returns its own optimal Q, and
+/// their controllers reduce differently.
+pub fn compare_with(
+    baseline: &Path,
+    new: &Path,
+    rtol: f64,
+    atol: f64,
+    reduction: bool,
+) -> Result<Comparison, RunError> {
     for (flag, x) in [("--rtol", rtol), ("--atol", atol)] {
         if !(x.is_finite() && x >= 0.0) {
             return Err(RunError::Usage(format!(
@@ -254,7 +271,17 @@ pub fn compare(baseline: &Path, new: &Path, rtol: f64, atol: f64) -> Result<Comp
                 }
             }
         }
-        for g in [gamma, col("gamma_limit")] {
+        // the reduced controller's order is an integer: it must not move
+        let ro = col("reduced_order");
+        if reduction && a[ro] != b[ro] {
+            out.findings
+                .push(format!("{at}: reduced_order '{}' -> '{}'", a[ro], b[ro]));
+        }
+        let mut numbers = vec![gamma, col("gamma_limit")];
+        if reduction {
+            numbers.push(col("reduced_gamma"));
+        }
+        for g in numbers {
             match (num(&a[g]), num(&b[g])) {
                 (Some(x), Some(y)) if !close(x, y, rtol, atol) => out
                     .findings
@@ -324,7 +351,7 @@ fn monotonicity(t: &Table, rtol: f64, atol: f64) -> Vec<String> {
 mod tests {
     use super::*;
 
-    const HEAD: &str = "design_id,settle_time,q_order,status,gamma,feasible,tail_ok,binding,controller_order,gamma_limit\n";
+    const HEAD: &str = "design_id,settle_time,q_order,status,gamma,feasible,tail_ok,binding,controller_order,gamma_limit,reduced_order,reduced_gamma\n";
 
     fn table(dir: &Path, name: &str, rows: &[&str]) -> std::path::PathBuf {
         let p = dir.join(name);
@@ -333,10 +360,10 @@ mod tests {
     }
 
     const BASE: [&str; 4] = [
-        "0,1,4,solved,2,false,,n->u,6,0.5",
-        "1,1,8,solved,1.5,false,,n->u,10,0.5",
-        "2,2,4,solved,0.9,true,true,n->u,6,0.4",
-        "3,2,8,solved,0.8,true,true,n->u,10,0.4",
+        "0,1,4,solved,2,false,,n->u,6,0.5,5,2.05",
+        "1,1,8,solved,1.5,false,,n->u,10,0.5,8,inf",
+        "2,2,4,solved,0.9,true,true,n->u,6,0.4,,",
+        "3,2,8,solved,0.8,true,true,n->u,10,0.4,7,0.95",
     ];
 
     #[test]
@@ -348,12 +375,15 @@ mod tests {
         assert_eq!(c.rows_compared, 4);
         assert!(!c.regressed(), "{:?}", c.findings);
         let mut moved = BASE;
-        moved[2] = "2,2,4,solved,1.1,false,false,n->u,6,0.4";
+        moved[2] = "2,2,4,solved,1.1,false,false,n->u,6,0.4,,";
+        moved[3] = "3,2,8,solved,0.8,true,true,n->u,10,0.4,6,0.99";
         let b = table(d.path(), "b.csv", &moved);
         let c = compare(&a, &b, 1e-6, 1e-9).unwrap();
         let text = c.findings.join("\n");
         assert!(text.contains("feasible true -> false"), "{text}");
         assert!(text.contains("gamma 0.9 -> 1.1"), "{text}");
+        assert!(text.contains("reduced_order '7' -> '6'"), "{text}");
+        assert!(text.contains("reduced_gamma 0.95 -> 0.99"), "{text}");
         // within the tolerance: no finding
         let c = compare(&a, &b, 0.5, 0.0).unwrap();
         assert!(
@@ -369,7 +399,7 @@ mod tests {
         let a = table(d.path(), "a.csv", &BASE);
         let mut worse = BASE;
         // a higher Q order does worse than a lower one
-        worse[3] = "3,2,8,solved,0.95,true,true,n->u,10,0.4";
+        worse[3] = "3,2,8,solved,0.95,true,true,n->u,10,0.4,7,0.95";
         let b = table(d.path(), "b.csv", &worse);
         let c = compare(&a, &b, 1e-6, 1e-9).unwrap();
         assert!(

@@ -8,7 +8,9 @@ use rayon::prelude::*;
 
 use super::grid::{Grid, Target};
 use crate::core::bounds::settle_sample;
-use crate::core::design::{PreparedPlant, SolveOptions, Solver, limit_gamma, solve_design};
+use crate::core::design::{
+    DesignPoint, DesignResult, PreparedPlant, SolveOptions, Solver, limit_gamma, solve_design,
+};
 use crate::core::lp::SolveStatus;
 use crate::spec::{DesignSpec, SpecError};
 
@@ -109,6 +111,9 @@ struct Probe {
     feasible: bool,
     gamma: Option<f64>,
     binding: String,
+    /// The design and its solution, kept with `design.reduce` (the
+    /// frontier design's controller is reduced).
+    solved: Option<std::rc::Rc<(DesignPoint, DesignResult)>>,
 }
 
 /// One frontier row.
@@ -135,6 +140,8 @@ pub struct FrontierRow {
     /// the same for every Q order (None: not even at the loosest value, or
     /// the pushed axis is q_order itself).
     pub limit_value: Option<f64>,
+    /// The frontier design's controller reduced (`design.reduce`).
+    pub reduced: Reduced,
     /// Candidate index of `value`.
     frontier_index: Option<i64>,
     /// Where gamma_limit is wanted: the frontier value, or the loosest
@@ -562,6 +569,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                         feasible: false,
                         gamma: None,
                         binding: String::new(),
+                        solved: None,
                     };
                 }
                 let point = point_of(value_of(i));
@@ -575,11 +583,13 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                             .map(|p| p.label(names))
                             .collect::<Vec<_>>()
                             .join(";"),
+                        solved: grid.reduce.map(|_| std::rc::Rc::new((point, r))),
                     },
                     Err(_) => Probe {
                         feasible: false,
                         gamma: None,
                         binding: String::new(),
+                        solved: None,
                     },
                 }
             })
@@ -599,6 +609,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         limit_value: None,
         frontier_index: None,
         limit_at: None,
+        reduced: Reduced::default(),
     };
     // hints that contradict each other (rounding at gamma ~ 1) are dropped
     let hints = match (hints.feasible_at, hints.infeasible_at) {
@@ -652,6 +663,9 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     }
     row.gamma = at.gamma;
     row.binding = at.binding;
+    if let (Some(tol), Some(solved)) = (grid.reduce, &at.solved) {
+        row.reduced = reduced_cells(prep, &solved.0, &solved.1, tol);
+    }
     row.gamma_tighter = tighter.and_then(|p| p.gamma);
     row.gamma_looser = looser;
     row.verdict = if frontier == 0 {
@@ -665,7 +679,8 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
 }
 
 pub use super::records::FRONTIER_COLUMNS;
-use super::records::{FrontierRecord, frontier_header};
+use super::records::{FrontierRecord, Reduced, frontier_header};
+use super::runner::reduced_cells;
 
 /// frontier.csv: the other axes, the frontier value (and its settle
 /// sample), gamma at the frontier and one step tighter and looser, the
@@ -692,6 +707,7 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
             verdict: r.verdict.as_str(),
             gamma_limit: r.gamma_limit,
             limit_value: r.limit_value,
+            reduced: r.reduced,
         };
         w.write_record(rec.to_record()).expect("in memory");
     }

@@ -24,6 +24,9 @@ pub struct Grid {
     pub base: DesignPoint,
     /// `design.tail_samples` as written (None: 3N per design).
     pub tail_samples: Option<usize>,
+    /// `design.reduce_tolerance` when `design.reduce` is on: every solved
+    /// design's controller is reduced (DESIGN.md §7).
+    pub reduce: Option<f64>,
     pub axes: Vec<Axis>,
     /// `strides[k]`: designs per step of axis k (row-major).
     strides: Vec<u64>,
@@ -59,6 +62,7 @@ impl Grid {
         let grid = Self {
             base: spec.point(),
             tail_samples: spec.tail_samples,
+            reduce: spec.reduce.then_some(spec.reduce_tolerance),
             axes,
             strides,
             count,

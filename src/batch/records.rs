@@ -12,7 +12,7 @@ use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 
 /// designs.csv's columns after design_id and the axes.
-pub const DESIGN_COLUMNS: [&str; 7] = [
+pub const DESIGN_COLUMNS: [&str; 9] = [
     "status",
     "gamma",
     "feasible",
@@ -20,11 +20,13 @@ pub const DESIGN_COLUMNS: [&str; 7] = [
     "binding",
     "controller_order",
     "gamma_limit",
+    "reduced_order",
+    "reduced_gamma",
 ];
 
 /// frontier.csv's columns after the axes, the frontier value and (for
 /// settle_time) settle_sample.
-pub const FRONTIER_COLUMNS: [&str; 8] = [
+pub const FRONTIER_COLUMNS: [&str; 10] = [
     "gamma",
     "gamma_tighter",
     "gamma_looser",
@@ -33,6 +35,8 @@ pub const FRONTIER_COLUMNS: [&str; 8] = [
     "verdict",
     "gamma_limit",
     "limit_value",
+    "reduced_order",
+    "reduced_gamma",
 ];
 
 /// frontier.csv's header: the other axes, the pushed axis, `settle_sample`
@@ -65,6 +69,43 @@ pub struct FrontierRecord<'a> {
     pub verdict: &'a str,
     pub gamma_limit: Option<f64>,
     pub limit_value: Option<f64>,
+    /// The frontier design's controller reduced (DESIGN.md §7), with
+    /// `design.reduce`.
+    pub reduced: Reduced,
+}
+
+/// A design's `reduced_order` and `reduced_gamma` cells (DESIGN.md §7):
+/// empty when `design.reduce` is off or the design has no controller;
+/// a reduced_gamma of None with an order is infinite (`inf`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Reduced {
+    pub order: Option<usize>,
+    pub gamma: Option<f64>,
+}
+
+impl Reduced {
+    fn cells(&self) -> [String; 2] {
+        match self.order {
+            None => [String::new(), String::new()],
+            Some(o) => [
+                o.to_string(),
+                self.gamma.map(fmt_num).unwrap_or_else(|| "inf".into()),
+            ],
+        }
+    }
+
+    fn parse(order: &str, gamma: &str) -> Option<Self> {
+        if order.is_empty() {
+            return gamma.is_empty().then_some(Self::default());
+        }
+        Some(Self {
+            order: Some(order.parse().ok()?),
+            gamma: match gamma {
+                "inf" => None,
+                g => Some(g.parse().ok()?),
+            },
+        })
+    }
 }
 
 impl FrontierRecord<'_> {
@@ -84,6 +125,7 @@ impl FrontierRecord<'_> {
         rec.push(self.verdict.to_string());
         rec.push(opt(self.gamma_limit));
         rec.push(opt(self.limit_value));
+        rec.extend(self.reduced.cells());
         rec
     }
 }
@@ -103,12 +145,13 @@ pub struct DesignRow {
     pub binding: String,
     pub controller_order: Option<usize>,
     pub gamma_limit: Option<f64>,
+    pub reduced: Reduced,
 }
 
 impl DesignRow {
     /// The row's fields in designs.csv's column order.
     pub fn to_record(&self) -> Vec<String> {
-        let mut rec = Vec::with_capacity(self.axis_values.len() + 8);
+        let mut rec = Vec::with_capacity(self.axis_values.len() + 1 + DESIGN_COLUMNS.len());
         rec.push(self.design_id.to_string());
         rec.extend(self.axis_values.iter().cloned());
         rec.push(self.status.as_str().into());
@@ -122,6 +165,7 @@ impl DesignRow {
                 .unwrap_or_default(),
         );
         rec.push(self.gamma_limit.map(fmt_num).unwrap_or_default());
+        rec.extend(self.reduced.cells());
         rec
     }
 
@@ -145,7 +189,7 @@ pub struct DesignSchema {
     pub header: Vec<String>,
     /// The axis names, in order (the columns between design_id and status).
     pub axes: Vec<String>,
-    columns: [usize; 7],
+    columns: [usize; DESIGN_COLUMNS.len()],
     axis_columns: Vec<usize>,
 }
 
@@ -248,6 +292,7 @@ impl DesignSchema {
             binding: col(4).to_string(),
             controller_order,
             gamma_limit: opt_f64(col(6))?,
+            reduced: Reduced::parse(col(7), col(8))?,
         })
     }
 
@@ -327,6 +372,9 @@ pub struct StageSeconds {
     pub design_lp: f64,
     pub verification: f64,
     pub gamma_limit: f64,
+    /// Controller reduction (`design.reduce`).
+    #[serde(default)]
+    pub reduction: f64,
     pub format: f64,
 }
 
@@ -444,6 +492,10 @@ mod tests {
             binding: "n->u;d->y2".into(),
             controller_order: Some(12),
             gamma_limit: None,
+            reduced: Reduced {
+                order: Some(9),
+                gamma: None,
+            },
         }
     }
 
@@ -451,7 +503,10 @@ mod tests {
     fn a_row_reads_back_by_name_as_written() {
         let s = DesignSchema::for_axes(&["settle_time".into(), "q_order".into()]);
         let line = String::from_utf8(row().to_line()).unwrap();
-        assert_eq!(line, "7,0.35,4,solved,0.5,true,false,n->u;d->y2,12,\n");
+        assert_eq!(
+            line,
+            "7,0.35,4,solved,0.5,true,false,n->u;d->y2,12,,9,inf\n"
+        );
         assert_eq!(s.parse_line(line.trim_end()), Some(row()));
         assert_eq!(s.column("q_order"), Some(2));
         assert_eq!(s.column("gamma_limit"), Some(9));
@@ -460,11 +515,13 @@ mod tests {
     #[test]
     fn rows_of_another_shape_are_refused() {
         let s = DesignSchema::for_axes(&["settle_time".into()]);
-        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,").is_some());
-        assert!(s.parse_line("7,0.35,solved,0.5,true,,,").is_none()); // short
-        assert!(s.parse_line("7,0.35,done,0.5,true,,,,").is_none()); // status
-        assert!(s.parse_line("7,0.35,solved,x,true,,,,").is_none()); // gamma
-        assert!(s.parse_line("x,0.35,solved,0.5,true,,,,").is_none()); // id
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,,").is_some());
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,").is_none()); // short
+        assert!(s.parse_line("7,0.35,done,0.5,true,,,,,,").is_none()); // status
+        assert!(s.parse_line("7,0.35,solved,x,true,,,,,,").is_none()); // gamma
+        assert!(s.parse_line("x,0.35,solved,0.5,true,,,,,,").is_none()); // id
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,2.5").is_none()); // gamma, no order
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,x,").is_none()); // order
         assert!(DesignSchema::from_header(&["design_id".into(), "status".into()]).is_none());
     }
 

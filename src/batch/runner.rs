@@ -11,13 +11,13 @@ use rayon::prelude::*;
 
 use super::grid::Grid;
 use super::records::{
-    AxisRecord, DesignRow, DesignSchema, Fnv64, GridManifest, RunManifest, ShardRecord,
+    AxisRecord, DesignRow, DesignSchema, Fnv64, GridManifest, Reduced, RunManifest, ShardRecord,
     StageSeconds, tool_version,
 };
 use super::{RunError, atomic_write, content_hash};
 use crate::core::design::{
-    PreparedPlant, SolveOptions, SolvedBy, Solver, WarmStart, limit_gamma, solve_design, verify,
-    verify_tail,
+    DesignPoint, DesignResult, PreparedPlant, SolveOptions, SolvedBy, Solver, WarmStart,
+    limit_gamma, reduce_design, solve_design, verify, verify_tail,
 };
 use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
@@ -208,6 +208,9 @@ pub struct StageTimes {
     pub verification: AtomicU64,
     /// The m* LPs of the gamma_limit column.
     pub gamma_limit: AtomicU64,
+    /// Controller reduction (`design.reduce`): split, balancing and the
+    /// closed loops of the orders tried.
+    pub reduction: AtomicU64,
     /// Row formatting.
     pub format: AtomicU64,
     /// Designs where the fast solver gave no certified optimum and
@@ -282,6 +285,7 @@ impl StageTimes {
             design_lp: s(&self.design_lp),
             verification: s(&self.verification),
             gamma_limit: s(&self.gamma_limit),
+            reduction: s(&self.reduction),
             format: s(&self.format),
         }
     }
@@ -323,6 +327,7 @@ pub fn evaluate(
     StageTimes::add(&times.design_lp, t0);
     let axis_values = grid.values(id).iter().map(|v| fmt_num(*v)).collect();
     let mut basis = None;
+    let mut reduced = Reduced::default();
     let (status, gamma, feasible, tail_ok, binding, order) = match solved {
         Ok(mut r) => {
             basis = r.basis.take();
@@ -335,6 +340,11 @@ pub fn evaluate(
                 None
             };
             StageTimes::add(&times.verification, t1);
+            if let Some(tol) = grid.reduce {
+                let t2 = Instant::now();
+                reduced = reduced_cells(prep, &point, &r, tol);
+                StageTimes::add(&times.reduction, t2);
+            }
             let binding: Vec<String> = r.binding().iter().map(|p| p.label(names)).collect();
             (
                 r.status,
@@ -373,8 +383,27 @@ pub fn evaluate(
             binding,
             controller_order: order,
             gamma_limit: None,
+            reduced,
         },
         basis,
+    }
+}
+
+/// A solved design's `reduced_order` and `reduced_gamma` cells
+/// ([`reduce_design`]); empty when it has no controller or a step of the
+/// reduction fails numerically.
+pub fn reduced_cells(
+    prep: &PreparedPlant,
+    point: &DesignPoint,
+    result: &DesignResult,
+    tolerance: f64,
+) -> Reduced {
+    match reduce_design(prep, point, result, tolerance) {
+        Some(Ok(r)) => Reduced {
+            order: Some(r.reduced_order),
+            gamma: r.reduced_gamma,
+        },
+        _ => Reduced::default(),
     }
 }
 
@@ -961,7 +990,9 @@ mod tests {
             let mut values: Vec<String> = grid.values(id).iter().map(|v| fmt_num(*v)).collect();
             let mut r = vec![id.to_string()];
             r.append(&mut values);
-            r.extend(["solved", "0.5", "true", "true", "n->u", "7", "0.25"].map(String::from));
+            r.extend(
+                ["solved", "0.5", "true", "true", "n->u", "7", "0.25", "", ""].map(String::from),
+            );
             crate::batch::records::csv_line(&r)
         };
         let mut bytes = schema.header_line();

@@ -10,6 +10,7 @@ use super::controller::{
 use super::lp::{LpProblem, SolveStatus, SteadyState};
 use super::plant::{GeneralizedPlant, NW, Plant};
 use super::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
+use super::reduction::{Reduction, ReductionCriterion, reduce};
 
 /// Slack allowed on gamma <= 1 for a design to count as feasible.
 pub const FEASIBILITY_TOL: f64 = 1e-7;
@@ -479,6 +480,41 @@ pub fn verify_tail(
             && (n + 1..=3 * n.max(1)).all(|k| within_at_horizon(pb, pm.step_response(q, k)))
     });
     Some((ok, prep.plant.order() + q.len() - 1))
+}
+
+/// DESIGN.md §7's criterion for a solved design: its own LP rows (the
+/// expanded bounds, the mode's final and held rows), its gamma and the
+/// tolerance. None without a gamma.
+pub fn reduction_criterion<'a>(
+    prep: &'a PreparedPlant,
+    point: &DesignPoint,
+    result: &'a DesignResult,
+    tolerance: f64,
+) -> Option<ReductionCriterion<'a>> {
+    Some(ReductionCriterion {
+        plant: &prep.plant,
+        bounds: &result.expanded,
+        horizon: point.horizon,
+        mode: point.steady_state,
+        gamma: result.gamma?,
+        tolerance,
+    })
+}
+
+/// The controller of a solved design (2-14) reduced by DESIGN.md §7
+/// ([`reduce`]): None when the design has no Q or gamma.
+pub fn reduce_design(
+    prep: &PreparedPlant,
+    point: &DesignPoint,
+    result: &DesignResult,
+    tolerance: f64,
+) -> Option<Result<Reduction, CoreError>> {
+    if result.q.is_empty() || result.status != SolveStatus::Solved {
+        return None;
+    }
+    let criterion = reduction_criterion(prep, point, result, tolerance)?;
+    let c = Controller::recover(&prep.plant, &prep.stabilizer, &result.q);
+    Some(reduce(&c.sys, &criterion))
 }
 
 /// Recovers the controller of a solved design and simulates the closed loop.
