@@ -335,7 +335,7 @@ impl DesignSpec {
                 "expected a positive number of samples, got 0",
             ));
         }
-        if !(self.reduce_tolerance >= 0.0) {
+        if self.reduce_tolerance.is_nan() || self.reduce_tolerance < 0.0 {
             return Err(SpecError::new(
                 &self.file,
                 "design.reduce_tolerance",
