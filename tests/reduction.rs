@@ -1,0 +1,331 @@
+//! Controller order reduction (DESIGN.md §7): the identity the criterion
+//! rests on over every shipped cell, minimality and the Markov responses
+//! against a simulation, and `qsweep design`'s reduced controller against
+//! the plant as its own difference equation.
+
+mod common;
+
+use common::{derived_sweep, input_error, ok, qsweep, read_json, read_text, sweep};
+use qsweep::batch::grid::Grid;
+use qsweep::batch::runner::prepare;
+use qsweep::core::baseline::evaluate;
+use qsweep::core::controller::Controller;
+use qsweep::core::design::{SolveOptions, Solver, reduction_criterion, solve_design};
+use qsweep::core::lp::SolveStatus;
+use qsweep::core::reduction::{ReducibleController, reduce};
+use qsweep::spec::DesignSpec;
+
+fn shipped(name: &str) -> DesignSpec {
+    DesignSpec::from_file(&sweep(name)).expect("shipped sweep")
+}
+
+/// On every cell of both shipped grids: the unreduced controller's
+/// gamma-equivalent (its closed loop's Markov parameters against the LP's
+/// rows) equals the design's gamma to 1e-7 relative; the reduced
+/// controller meets the criterion and is no larger; and on every 9th cell
+/// the order below the reduced one fails it when evaluated by simulation
+/// (minimality), while the reduced loop's Markov responses equal the
+/// simulated ones (1e-9).
+#[test]
+fn the_criterion_holds_on_every_shipped_cell() {
+    for name in ["mass_spring", "double_tank"] {
+        let spec = shipped(name);
+        let grid = Grid::new(&spec, 1 << 20).unwrap();
+        let prep = prepare(&spec, &grid).unwrap();
+        let tol = spec.reduce_tolerance;
+        let mut checked = 0;
+        let mut minimal = 0;
+        for id in 0..grid.count {
+            let point = grid.point(id);
+            let r = solve_design(&prep, &point, &SolveOptions::new(Solver::Fast)).unwrap();
+            if r.status != SolveStatus::Solved {
+                continue;
+            }
+            let gamma = r.gamma.unwrap();
+            let criterion = reduction_criterion(&prep, &point, &r, tol).unwrap();
+            let c = Controller::recover(&prep.plant, &prep.stabilizer, &r.q).sys;
+            let (full, _) = criterion.trial(&c).unwrap();
+            let ge = full
+                .gamma_equivalent
+                .expect("the LP's controller violates no hard row");
+            assert!(
+                (ge - gamma).abs() <= 1e-7 * gamma.abs().max(1.0),
+                "{name} design {id}: gamma-equivalent {ge} vs gamma {gamma}"
+            );
+            assert!(full.stable, "{name} design {id}");
+            let red = reduce(&c, &criterion).unwrap();
+            assert!(red.reduced_order <= c.order());
+            assert!(red.unstable_order <= red.reduced_order);
+            let met = red
+                .reduced_gamma
+                .is_some_and(|g| g <= criterion.threshold());
+            assert!(met, "{name} design {id}: reduced {:?}", red.reduced_gamma);
+            checked += 1;
+            if id % 9 != 0 {
+                continue;
+            }
+            // the reduced loop: Markov responses against the simulation
+            let sim = evaluate(
+                &prep.plant,
+                &red.controller,
+                &r.expanded,
+                point.horizon,
+                point.steady_state,
+            )
+            .unwrap();
+            for (a, b) in red.responses.iter().zip(&sim.responses) {
+                for (x, y) in a.iter().zip(b) {
+                    assert!(
+                        (x - y).abs() <= 1e-9 * y.abs().max(1.0),
+                        "{name} {id}: {x} vs {y}"
+                    );
+                }
+            }
+            // one order less fails, by simulation
+            if red.reduced_order > red.unstable_order && red.reduced_order < c.order() {
+                let prepared = ReducibleController::new(&c).unwrap();
+                let below = prepared.at_order(red.reduced_order - 1).unwrap();
+                assert_eq!(below.order(), red.reduced_order - 1);
+                let e = evaluate(
+                    &prep.plant,
+                    &below,
+                    &r.expanded,
+                    point.horizon,
+                    point.steady_state,
+                )
+                .unwrap();
+                let meets = e.stable
+                    && e.gamma_equivalent
+                        .is_some_and(|g| g <= criterion.threshold());
+                assert!(
+                    !meets,
+                    "{name} design {id}: order {} meets it too",
+                    below.order()
+                );
+                minimal += 1;
+            }
+        }
+        assert!(
+            checked as u64 > grid.count * 9 / 10,
+            "{name}: {checked} solved"
+        );
+        assert!(minimal > 20, "{name}: minimality checked {minimal} times");
+    }
+}
+
+/// A discrete SISO plant `num(z)/den(z)` (den monic) as its own difference
+/// equation, closed by the controller of `controller_reduced.json` as its
+/// own state recursion, for a unit step in d (plant input d - u) or in n
+/// (measured y + n): the (u, y + n) responses over `samples`.
+fn simulate_tank(
+    num: &[f64],
+    den: &[f64],
+    k: &serde_json::Value,
+    d: f64,
+    n: f64,
+    samples: usize,
+) -> Vec<(f64, f64)> {
+    let m = |key: &str| -> Vec<Vec<f64>> {
+        k[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                r.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect()
+            })
+            .collect()
+    };
+    let (a, b, c, dd) = (m("a"), m("b"), m("c"), m("d"));
+    let nk = a.len();
+    let order = den.len() - 1;
+    // num aligned to den's degree: y(t) = -sum den[i] y(t-i) + sum num[i] v(t-i)
+    let mut nump = vec![0.0; den.len() - num.len()];
+    nump.extend_from_slice(num);
+    let mut ys = vec![0.0; samples + order];
+    let mut vs = vec![0.0; samples + order];
+    let mut xc = vec![0.0; nk];
+    let mut out = Vec::new();
+    assert_eq!(nump[0], 0.0, "a strictly proper plant");
+    for t in 0..samples {
+        let at = t + order;
+        let mut y = 0.0;
+        for i in 1..=order {
+            y += -den[i] * ys[at - i] + nump[i] * vs[at - i];
+        }
+        ys[at] = y;
+        let e = y + n;
+        let u: f64 = (0..nk).map(|j| c[0][j] * xc[j]).sum::<f64>() + dd[0][0] * e;
+        vs[at] = d - u;
+        xc = (0..nk)
+            .map(|i| (0..nk).map(|j| a[i][j] * xc[j]).sum::<f64>() + b[i][0] * e)
+            .collect();
+        out.push((u, e));
+    }
+    out
+}
+
+/// `qsweep design` on the tank: controller_reduced.json, simulated with
+/// the plant as its own difference equation, reproduces
+/// reduced/responses.csv; summary.json's reduction holds the identity
+/// (full gamma-equivalent = gamma), its orders ascend with only the last
+/// meeting the criterion, and the printed summary says what was reduced.
+#[test]
+fn the_design_reports_and_writes_its_reduced_controller() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("design");
+    let o = qsweep()
+        .arg("design")
+        .arg(sweep("double_tank"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    ok(&o);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let s = read_json(&out.join("summary.json"));
+    let red = &s["reduction"];
+    let gamma = s["gamma"].as_f64().unwrap();
+    let full = red["full_gamma_equivalent"].as_f64().unwrap();
+    assert!(
+        (full - gamma).abs() <= 1e-7 * gamma.max(1.0),
+        "{full} vs {gamma}"
+    );
+    let order = red["reduced_order"].as_u64().unwrap();
+    assert!(order <= s["controller_order"].as_u64().unwrap());
+    let orders = red["orders"].as_array().unwrap();
+    for (i, t) in orders.iter().enumerate() {
+        let last = i + 1 == orders.len();
+        assert_eq!(t["meets"].as_bool().unwrap(), last, "{t}");
+        if i > 0 {
+            assert_eq!(
+                t["order"].as_u64().unwrap(),
+                orders[i - 1]["order"].as_u64().unwrap() + 1
+            );
+        }
+    }
+    assert_eq!(orders.last().unwrap()["order"].as_u64(), Some(order));
+    assert!(
+        stdout.contains(&format!(
+            "controller order {} -> {order}",
+            s["controller_order"]
+        )),
+        "{stdout}"
+    );
+    let k = read_json(&out.join("controller_reduced.json"));
+    assert_eq!(k["order"].as_u64(), Some(order));
+    assert_eq!(k["a"].as_array().unwrap().len() as u64, order);
+    // the plant as written in the sweep: (0.030 z + 0.026)/(z^2 - 1.65 z + 0.68)
+    let (num, den) = ([0.030, 0.026], [1.0, -1.65, 0.68]);
+    let csv = read_text(&out.join("reduced/responses.csv"));
+    let mut rd = csv::Reader::from_reader(csv.as_bytes());
+    let h: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+    let rows: Vec<Vec<f64>> = rd
+        .records()
+        .map(|r| {
+            r.unwrap()
+                .iter()
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    for (input, d, n) in [("d", 1.0, 0.0), ("n", 0.0, 1.0)] {
+        let sim = simulate_tank(&num, &den, &k, d, n, rows.len());
+        for (t, (u, y)) in sim.iter().enumerate() {
+            let (cu, cy) = (
+                rows[t][col(&format!("{input}->u"))],
+                rows[t][col(&format!("{input}->y"))],
+            );
+            assert!(
+                (u - cu).abs() <= 1e-9 * cu.abs().max(1.0),
+                "{input}->u at {t}: {u} vs {cu}"
+            );
+            assert!(
+                (y - cy).abs() <= 1e-9 * cy.abs().max(1.0),
+                "{input}->y at {t}: {y} vs {cy}"
+            );
+        }
+    }
+    let svg = read_text(&out.join("responses.svg"));
+    assert!(
+        svg.contains("overlay-response"),
+        "the reduced response is drawn"
+    );
+    assert!(svg.contains(&format!("reduced controller, order {order}")));
+}
+
+/// With `reduce` off the columns are there and empty; a bad tolerance is an
+/// input error naming its key.
+#[test]
+fn reduce_is_opt_in_and_its_tolerance_is_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let off = derived_sweep(
+        dir.path(),
+        "off",
+        "double_tank",
+        &[
+            ("reduce = true ", "reduce = false"),
+            ("q_order        = [5, 10, 15, 20, 30, 49]", "q_order = [5]"),
+        ],
+    );
+    let out = dir.path().join("off_out");
+    ok(&common::run(&["--quiet", "--threads", "2"], &off, &out));
+    let csv = read_text(&out.join("designs.csv"));
+    let mut rd = csv::Reader::from_reader(csv.as_bytes());
+    let h: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+    let (ro, rg) = (
+        h.iter().position(|c| c == "reduced_order").unwrap(),
+        h.iter().position(|c| c == "reduced_gamma").unwrap(),
+    );
+    for r in rd.records() {
+        let r = r.unwrap();
+        assert_eq!((&r[ro], &r[rg]), ("", ""));
+    }
+    for (bad, what) in [
+        ("reduce = true ", "reduce_tolerance = -0.1\nreduce = true "),
+        ("reduce = true ", "reduce_tolerance = nan\nreduce = true "),
+        (
+            "reduce = true ",
+            "reduce_tolerance = \"5%\"\nreduce = true ",
+        ),
+    ] {
+        let p = derived_sweep(dir.path(), "bad", "double_tank", &[(bad, what)]);
+        let o = qsweep()
+            .arg("run")
+            .arg(&p)
+            .arg("--out")
+            .arg(dir.path().join("never"))
+            .output()
+            .unwrap();
+        let line = input_error(&o);
+        assert!(line.contains("design.reduce_tolerance"), "{line}");
+        assert!(line.contains("bad.toml"), "{line}");
+        assert!(!dir.path().join("never").exists());
+    }
+    let p = derived_sweep(
+        dir.path(),
+        "bad2",
+        "double_tank",
+        &[("reduce = true ", "reduce = 1    ")],
+    );
+    let o = qsweep()
+        .arg("design")
+        .arg(&p)
+        .arg("--out")
+        .arg(dir.path().join("never2"))
+        .output()
+        .unwrap();
+    assert!(input_error(&o).contains("design.reduce"));
+    let o = qsweep()
+        .arg("design")
+        .arg(sweep("double_tank"))
+        .args(["--set", "reduce_tolerance=-1", "--out"])
+        .arg(dir.path().join("never3"))
+        .output()
+        .unwrap();
+    assert!(input_error(&o).contains("reduce_tolerance"));
+}
