@@ -13,7 +13,8 @@ use nalgebra::DMatrix;
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::{StageTimes, basis_of, evaluate, gamma_limit, prepare, warm_start};
 use qsweep::core::design::{
-    PreparedPlant, SolveOptions, Solver, WarmStart, solve_design, verify, verify_tail,
+    PreparedPlant, SolveOptions, Solver, WarmStart, reduce_design, solve_design, verify,
+    verify_tail,
 };
 use qsweep::core::lp::LpProblem;
 use qsweep::core::lp::ipm::{banded_example, weighted_gram};
@@ -146,6 +147,18 @@ fn per_design_stages(c: &mut Criterion) {
             b.iter(|| {
                 for (p, r) in points.iter().zip(&results) {
                     black_box(verify_tail(&prep, p, r));
+                }
+            })
+        });
+        g.finish();
+        // DESIGN.md §7 per design: recovery, split, balancing and the
+        // closed loops of the orders tried (what `design.reduce` adds)
+        let mut g = c.benchmark_group(format!("reduction/{name}"));
+        g.sample_size(10);
+        g.bench_function("32_designs", |b| {
+            b.iter(|| {
+                for (p, r) in points.iter().zip(&results) {
+                    black_box(reduce_design(&prep, p, r, spec.reduce_tolerance, false));
                 }
             })
         });

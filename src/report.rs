@@ -78,7 +78,7 @@ pub fn reduce_checked(
     verification: &Verification,
     tolerance: f64,
 ) -> Option<Result<ReducedDesign, String>> {
-    let reduction = reduce_design(prep, point, result, tolerance)?;
+    let reduction = reduce_design(prep, point, result, tolerance, true)?;
     let criterion = reduction_criterion(prep, point, result, tolerance)?;
     let run = || -> Result<ReducedDesign, crate::core::CoreError> {
         let reduction = reduction?;
@@ -667,13 +667,14 @@ impl DesignOutcome {
             .reduced_gamma
             .map(|g| format!("{g:.6}"))
             .unwrap_or_else(|| "inf".into());
-        let what = if self.result.feasible {
-            "still meets the bounds".to_string()
-        } else {
-            format!(
-                "stays within {}% of the optimum",
-                fmt_num(100.0 * self.spec.reduce_tolerance)
-            )
+        let tol = fmt_num(100.0 * self.spec.reduce_tolerance);
+        // max(1, (1 + tol) gamma) exceeds 1 for a feasible gamma above
+        // 1/(1 + tol): the criterion is met there without the bounds
+        let what = match r.reduced_gamma {
+            Some(g) if g <= 1.0 + crate::core::design::FEASIBILITY_TOL => {
+                "still meets the bounds".to_string()
+            }
+            _ => format!("stays within {tol}% of the optimum, the bounds not met"),
         };
         if r.reduced_order < r.full_order {
             format!(
@@ -682,7 +683,7 @@ impl DesignOutcome {
             )
         } else {
             format!(
-                "  controller order {}: no lower order {what} (tried {} .. {})\n",
+                "  controller order {}: no lower order meets the reduction criterion (tried {} .. {})\n",
                 r.full_order,
                 r.unstable_order,
                 r.full_order.saturating_sub(1)

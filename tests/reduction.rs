@@ -52,7 +52,7 @@ fn the_criterion_holds_on_every_shipped_cell() {
                 (ge - gamma).abs() <= 1e-7 * gamma.abs().max(1.0),
                 "{name} design {id}: gamma-equivalent {ge} vs gamma {gamma}"
             );
-            assert!(full.stable, "{name} design {id}");
+            assert_eq!(full.stable, Some(true), "{name} design {id}");
             let red = reduce(&c, &criterion).unwrap();
             assert!(red.reduced_order <= c.order());
             assert!(red.unstable_order <= red.reduced_order);

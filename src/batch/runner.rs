@@ -398,7 +398,7 @@ pub fn reduced_cells(
     result: &DesignResult,
     tolerance: f64,
 ) -> Reduced {
-    match reduce_design(prep, point, result, tolerance) {
+    match reduce_design(prep, point, result, tolerance, false) {
         Some(Ok(r)) => Reduced {
             order: Some(r.reduced_order),
             gamma: r.reduced_gamma,

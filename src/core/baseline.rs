@@ -7,9 +7,7 @@ use nalgebra::{Complex, DMatrix};
 
 use super::CoreError;
 use super::bounds::{PairBounds, SampleBound, Side};
-use super::controller::{
-    Controller, closed_loop_dc, closed_loop_matrix, closed_loop_system, simulate_steps,
-};
+use super::controller::{Controller, closed_loop_matrix, closed_loop_system, simulate_steps};
 use super::lp::SteadyState;
 use super::lti::{StateSpace, cumulative, spectral_radius};
 use super::plant::GeneralizedPlant;
@@ -242,6 +240,41 @@ pub fn markov_performance(
     horizon: usize,
     mode: SteadyState,
 ) -> Result<LoopPerformance, CoreError> {
+    let (responses, finals, raw) = markov_responses(plant, sys, bounds, horizon, mode)?;
+    let pole_max = loop_pole_max(plant, sys);
+    let stable = pole_max < 1.0 - 1e-10;
+    Ok(LoopPerformance {
+        pole_max,
+        stable,
+        gamma_equivalent: if stable { raw } else { None },
+        responses,
+        finals,
+    })
+}
+
+/// The largest pole modulus of the loop of `sys` with the plant
+/// (eigenvalues of the full closed-loop matrix).
+pub fn loop_pole_max(plant: &GeneralizedPlant, sys: &StateSpace) -> f64 {
+    let c = Controller {
+        sys: sys.clone(),
+        sample_time: plant.sample_time,
+        q: Vec::new(),
+    };
+    spectral_radius(&closed_loop_matrix(plant, &c))
+}
+
+/// Step responses and final values of the loop of `sys` with the plant
+/// from its closed loop's Markov parameters and DC gains, and the
+/// gamma-equivalent they give (None when a hard row is violated or a final
+/// value is missing) — without the stability test, which the caller makes.
+#[allow(clippy::type_complexity)]
+pub fn markov_responses(
+    plant: &GeneralizedPlant,
+    sys: &StateSpace,
+    bounds: &[PairBounds],
+    horizon: usize,
+    mode: SteadyState,
+) -> Result<(Vec<Vec<f64>>, Vec<Option<f64>>, Option<f64>), CoreError> {
     if sys.b.ncols() != 1 || sys.c.nrows() != 1 {
         return Err(CoreError::Dimension(
             "a controller here has one input (y) and one output (u)".into(),
@@ -252,9 +285,6 @@ pub fn markov_performance(
         sample_time: plant.sample_time,
         q: Vec::new(),
     };
-    let acl = closed_loop_matrix(plant, &c);
-    let pole_max = spectral_radius(&acl);
-    let stable = pole_max < 1.0 - 1e-10;
     let last = mode.last_sample(horizon);
     let samples = (3 * horizon).max(last) + 1;
     let cl = closed_loop_system(plant, &c);
@@ -269,23 +299,13 @@ pub fn markov_performance(
             cumulative(&h)
         })
         .collect();
-    let dc = closed_loop_dc(plant, &c);
+    let dc = cl.dc_gain().ok();
     let finals: Vec<Option<f64>> = bounds
         .iter()
         .map(|pb| dc.as_ref().map(|d| d[(pb.pair.output, pb.pair.input)]))
         .collect();
-    let gamma_equivalent = if stable {
-        gamma_equivalent(bounds, &responses, &finals, horizon, mode)
-    } else {
-        None
-    };
-    Ok(LoopPerformance {
-        pole_max,
-        stable,
-        gamma_equivalent,
-        responses,
-        finals,
-    })
+    let raw = gamma_equivalent(bounds, &responses, &finals, horizon, mode);
+    Ok((responses, finals, raw))
 }
 
 /// max over rows of (s - d) / (b - d): the rows on 0..=N, and with
@@ -520,7 +540,7 @@ mod tests {
                 q: Vec::new(),
             };
             assert!(spectral_radius(&closed_loop_matrix(&g, &c)) < 1.0);
-            closed_loop_dc(&g, &c).unwrap()
+            crate::core::controller::closed_loop_dc(&g, &c).unwrap()
         };
         let with = dc(true);
         assert!((with[(0, 0)] - 1.0).abs() < 1e-9, "d->u {}", with[(0, 0)]);

@@ -498,21 +498,27 @@ pub fn reduction_criterion<'a>(
         mode: point.steady_state,
         gamma: result.gamma?,
         tolerance,
+        every_pole: false,
     })
 }
 
 /// The controller of a solved design (2-14) reduced by DESIGN.md §7
-/// ([`reduce`]): None when the design has no Q or gamma.
+/// ([`reduce`]): None when the design has no Q or gamma. `every_pole`:
+/// [`ReductionCriterion::every_pole`].
 pub fn reduce_design(
     prep: &PreparedPlant,
     point: &DesignPoint,
     result: &DesignResult,
     tolerance: f64,
+    every_pole: bool,
 ) -> Option<Result<Reduction, CoreError>> {
     if result.q.is_empty() || result.status != SolveStatus::Solved {
         return None;
     }
-    let criterion = reduction_criterion(prep, point, result, tolerance)?;
+    let criterion = ReductionCriterion {
+        every_pole,
+        ..reduction_criterion(prep, point, result, tolerance)?
+    };
     let c = Controller::recover(&prep.plant, &prep.stabilizer, &result.q);
     Some(reduce(&c.sys, &criterion))
 }

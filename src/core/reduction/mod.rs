@@ -20,7 +20,7 @@ pub mod schur;
 use nalgebra::DMatrix;
 
 use super::CoreError;
-use super::baseline::markov_performance;
+use super::baseline::{loop_pole_max, markov_responses};
 use super::bounds::PairBounds;
 use super::lp::SteadyState;
 use super::lti::StateSpace;
@@ -113,6 +113,11 @@ pub struct ReductionCriterion<'a> {
     pub gamma: f64,
     /// `reduce_tolerance`.
     pub tolerance: f64,
+    /// Test the stability of every order tried (`qsweep design`, for its
+    /// report); otherwise only of an order whose gamma-equivalent meets
+    /// the threshold (a sweep: the eigenvalues are most of a trial's cost,
+    /// and a failing order's stability changes nothing).
+    pub every_pole: bool,
 }
 
 impl ReductionCriterion<'_> {
@@ -121,20 +126,25 @@ impl ReductionCriterion<'_> {
         ((1.0 + self.tolerance) * self.gamma).max(1.0)
     }
 
-    /// The loop of `sys` with the plant: stability and gamma-equivalent
-    /// from its Markov parameters.
+    /// The loop of `sys` with the plant: its gamma-equivalent from its
+    /// Markov parameters, and its stability (eigenvalues of the closed
+    /// loop) when [`Self::every_pole`] or when the gamma-equivalent meets
+    /// the threshold.
     pub fn trial(&self, sys: &StateSpace) -> Result<(OrderTrial, Vec<Vec<f64>>), CoreError> {
-        let perf = markov_performance(self.plant, sys, self.bounds, self.horizon, self.mode)?;
-        let meets = perf.stable && perf.gamma_equivalent.is_some_and(|g| g <= self.threshold());
+        let (responses, _, raw) =
+            markov_responses(self.plant, sys, self.bounds, self.horizon, self.mode)?;
+        let within = raw.is_some_and(|g| g <= self.threshold());
+        let pole_max = (self.every_pole || within).then(|| loop_pole_max(self.plant, sys));
+        let stable = pole_max.map(|p| p < 1.0 - 1e-10);
         Ok((
             OrderTrial {
                 order: sys.order(),
-                stable: perf.stable,
-                pole_max: perf.pole_max,
-                gamma_equivalent: perf.gamma_equivalent,
-                meets,
+                stable,
+                pole_max,
+                gamma_equivalent: if stable == Some(false) { None } else { raw },
+                meets: within && stable == Some(true),
             },
-            perf.responses,
+            responses,
         ))
     }
 }
@@ -143,9 +153,10 @@ impl ReductionCriterion<'_> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct OrderTrial {
     pub order: usize,
-    /// The loop with the plant is stable (pole modulus < 1 - 1e-10).
-    pub stable: bool,
-    pub pole_max: f64,
+    /// The loop with the plant is stable (pole modulus < 1 - 1e-10); None
+    /// when not tested ([`ReductionCriterion::every_pole`]).
+    pub stable: Option<bool>,
+    pub pole_max: Option<f64>,
     /// max over the design's LP rows of (s - d)/(b - d); None (infinite)
     /// when unstable or a hard row is violated by more than 1e-9.
     pub gamma_equivalent: Option<f64>,
