@@ -59,6 +59,7 @@ fn main() {
         }
     }
     let (mut lowest, mut reduced, mut grid) = (Vec::new(), Vec::new(), Vec::new());
+    let mut gain = Vec::new();
     let (mut smaller, mut equal, mut larger) = (0, 0, 0);
     for r in &frows {
         let Ok(m) = r[col(&fh, "q_order")].parse::<usize>() else {
@@ -69,6 +70,7 @@ fn main() {
         reduced.push(r[col(&fh, "reduced_order")].parse().expect("reduce = true"));
         if let Some(&g) = best.get(&key(&fh, r)) {
             grid.push(g);
+            gain.push(full as i64 - g as i64);
             match g.cmp(&full) {
                 std::cmp::Ordering::Less => smaller += 1,
                 std::cmp::Ordering::Equal => equal += 1,
@@ -77,7 +79,10 @@ fn main() {
         }
     }
     let saved: Vec<usize> = lowest.iter().zip(&reduced).map(|(a, b)| a - b).collect();
-    println!("bound sets with a lowest feasible Q order: {}", lowest.len());
+    println!(
+        "bound sets with a lowest feasible Q order: {}",
+        lowest.len()
+    );
     println!(
         "  lowest Q order, controller order n + m*: median {}, range {}..{}",
         median(lowest.clone()),
@@ -94,5 +99,12 @@ fn main() {
     println!(
         "  smallest reduced feasible design of the grid: median {}; below n + m* in {smaller}, equal in {equal}, above in {larger}",
         median(grid)
+    );
+    gain.sort_unstable();
+    println!(
+        "  n + m* minus that, per bound set: median {}, range {}..{}",
+        gain[gain.len() / 2],
+        gain[0],
+        gain[gain.len() - 1]
     );
 }
