@@ -1,4 +1,4 @@
-//! Controller order reduction (DESIGN.md §7, docs/conventions.md §7): the
+//! Controller order reduction (DESIGN.md §7, docs/conventions.md §8): the
 //! smallest controller that still meets a design's bounds.
 //!
 //! The recovered controller C (2-14), order n + m, is split additively,
