@@ -12,7 +12,10 @@ use qsweep::batch::frontier::{self, FrontierSpec};
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
 use qsweep::core::bounds::{BoundSpec, Pair, Settling};
-use qsweep::core::design::{DesignPoint, PreparedPlant, SolveOptions, Solver, solve_design};
+use qsweep::core::design::{
+    DesignPoint, PreparedPlant, SolveOptions, Solver, reduce_design, reduction_criterion,
+    solve_design,
+};
 use qsweep::core::lp::{SolveStatus, SteadyState};
 use qsweep::core::lti::TransferFunction;
 use qsweep::core::plant::{Plant, TimeDomain};
@@ -306,5 +309,46 @@ proptest! {
         prop_assert!(later(base, act), "actuator 2 -> 4: {base:?} -> {act:?}");
         prop_assert!(later(base, err), "steady error 0.1 -> 0.3: {base:?} -> {err:?}");
         prop_assert!(later(base, ord), "q order 4 -> 10: {base:?} -> {ord:?}");
+    }
+}
+
+proptest! {
+    #![proptest_config(common::seeded(24))]
+    /// DESIGN.md §7 on random plants, modes and Q orders: the recovered
+    /// controller's gamma-equivalent over the design's own rows equals its
+    /// gamma (1e-7 relative), and the reduced controller is no larger,
+    /// stable in the loop and meets max(1, 1.05 gamma).
+    #[test]
+    fn reduction_criterion_holds_on_random_plants(
+        poles in proptest::collection::vec(pole(), 1..3),
+        zero in -0.9f64..0.9,
+        gain in 0.2f64..3.0,
+        m in 1usize..14,
+        mode in 0usize..3,
+    ) {
+        let mode = [SteadyState::Horizon, SteadyState::Final, SteadyState::Held { tail_samples: 3 * N }][mode];
+        let p = plant(&poles, zero, gain);
+        let Ok(prep) = PreparedPlant::new(&p, StabilizerKind::Dlqr, 3 * N + 2) else {
+            return Ok(());
+        };
+        let point = point(m, mode);
+        let r = solve_design(&prep, &point, &SolveOptions::new(Solver::Fast)).unwrap();
+        if r.status != SolveStatus::Solved {
+            return Ok(());
+        }
+        let gamma = r.gamma.unwrap();
+        let criterion = reduction_criterion(&prep, &point, &r, 0.05).unwrap();
+        let c = qsweep::core::controller::Controller::recover(&prep.plant, &prep.stabilizer, &r.q).sys;
+        let (full, _) = criterion.trial(&c).unwrap();
+        let ge = full.gamma_equivalent.unwrap();
+        prop_assert!((ge - gamma).abs() <= 1e-7 * gamma.abs().max(1.0), "{ge} vs {gamma}");
+        let red = reduce_design(&prep, &point, &r, 0.05, true).unwrap().unwrap();
+        prop_assert!(red.reduced_order <= c.order());
+        let last = red.orders.last().unwrap();
+        prop_assert!(last.meets || red.reduced_order == c.order());
+        prop_assert!(red.reduced_gamma.is_some_and(|g| g <= criterion.threshold() * (1.0 + 1e-12)));
+        for t in &red.orders[..red.orders.len() - 1] {
+            prop_assert!(!t.meets, "order {} meets it before {}", t.order, red.reduced_order);
+        }
     }
 }

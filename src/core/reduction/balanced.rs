@@ -39,7 +39,28 @@ pub struct Balanced {
 /// `(T A T^-1, T B, C T^-1, D)`.
 pub fn balance(g: &StateSpace) -> Result<Balanced, CoreError> {
     let n = g.order();
+    let (ny, nu) = (g.c.nrows(), g.b.ncols());
+    if n == 0 {
+        return Ok(Balanced {
+            hankel_singular_values: Vec::new(),
+            sys: g.clone(),
+            lyapunov_residual: 0.0,
+        });
+    }
     let (lp, lq, residual) = gramian_factors(&g.a, &g.b, &g.c)?;
+    if lp.ncols() == 0 || lq.ncols() == 0 || lp.norm() == 0.0 || lq.norm() == 0.0 {
+        // no state is both reachable and observable: G = D
+        return Ok(Balanced {
+            hankel_singular_values: vec![0.0; n],
+            sys: StateSpace::new(
+                DMatrix::zeros(0, 0),
+                DMatrix::zeros(0, nu),
+                DMatrix::zeros(ny, 0),
+                g.d.clone(),
+            )?,
+            lyapunov_residual: residual,
+        });
+    }
     let svd = (lq.transpose() * &lp).svd(true, true);
     let mut order: Vec<usize> = (0..svd.singular_values.len()).collect();
     order.sort_by(|&i, &j| svd.singular_values[j].total_cmp(&svd.singular_values[i]));

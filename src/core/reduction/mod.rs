@@ -332,6 +332,30 @@ mod tests {
         }
     }
 
+    /// Edge cases: every mode slow (C_s is D alone), and no input (no
+    /// state reachable: C_s reduces to D at every order).
+    #[test]
+    fn empty_stable_parts_reduce_to_d() {
+        let one = |v: f64| DMatrix::from_element(1, 1, v);
+        let slow = StateSpace::new(one(1.0), one(0.5), one(2.0), one(0.1)).unwrap();
+        let p = ReducibleController::new(&slow).unwrap();
+        assert_eq!((p.unstable_order(), p.max_order()), (1, 1));
+        assert!(p.balanced.hankel_singular_values.is_empty());
+        let z = Complex::new(0.3, 0.8);
+        assert!(rel(p.at_order(1).unwrap().eval_siso(z), slow.eval_siso(z)) < 1e-12);
+        let unreachable = StateSpace::new(
+            DMatrix::from_row_slice(2, 2, &[0.5, 0.1, 0.0, 0.2]),
+            DMatrix::zeros(2, 1),
+            DMatrix::from_row_slice(1, 2, &[1.0, 1.0]),
+            one(0.7),
+        )
+        .unwrap();
+        let p = ReducibleController::new(&unreachable).unwrap();
+        assert_eq!(p.balanced.hankel_singular_values, vec![0.0, 0.0]);
+        assert_eq!(p.max_order(), 0);
+        assert!(rel(p.at_order(0).unwrap().eval_siso(z), Complex::new(0.7, 0.0)) < 1e-15);
+    }
+
     /// A hand-made system with a known split: an integrator-like pole
     /// 1.00025 (kept exactly), a marginal one at -1 and stable ones.
     #[test]
