@@ -2,27 +2,7 @@
 
 mod common;
 
-use common::{qsweep, read_json, sweep};
-
-fn matrix(v: &serde_json::Value) -> Vec<Vec<f64>> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|r| {
-            r.as_array()
-                .unwrap()
-                .iter()
-                .map(|x| x.as_f64().unwrap())
-                .collect()
-        })
-        .collect()
-}
-
-fn mat_vec(m: &[Vec<f64>], x: &[f64]) -> Vec<f64> {
-    m.iter()
-        .map(|r| r.iter().zip(x).map(|(a, b)| a * b).sum())
-        .collect()
-}
+use common::{check_tank_controller, matrix, qsweep, read_json, sweep};
 
 #[test]
 fn design_writes_the_three_files() {
@@ -66,50 +46,7 @@ fn exported_controller_reproduces_reported_responses() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let c = read_json(&out.join("controller.json"));
-    let (a, b, cc, d) = (
-        matrix(&c["a"]),
-        matrix(&c["b"]),
-        matrix(&c["c"]),
-        matrix(&c["d"]),
-    );
-    let nk = a.len();
-    let mut rdr = csv::Reader::from_path(out.join("responses.csv")).unwrap();
-    let header: Vec<String> = rdr.headers().unwrap().iter().map(String::from).collect();
-    let rows: Vec<Vec<String>> = rdr
-        .records()
-        .map(|r| r.unwrap().iter().map(String::from).collect())
-        .collect();
-    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
-    for (input, (du, yn)) in [("d", (1.0, 0.0)), ("n", (0.0, 1.0))] {
-        // y(k) = 1.65 y(k-1) - 0.68 y(k-2) + 0.030 v(k-1) + 0.026 v(k-2), v = d - u
-        let (mut y1, mut y2, mut v1, mut v2) = (0.0, 0.0, 0.0, 0.0);
-        let mut xc = vec![0.0; nk];
-        for (k, row) in rows.iter().enumerate() {
-            let y = 1.65 * y1 - 0.68 * y2 + 0.030 * v1 + 0.026 * v2;
-            let meas = y + yn;
-            let u = mat_vec(&cc, &xc)[0] + d[0][0] * meas;
-            let bx = mat_vec(&a, &xc);
-            for i in 0..nk {
-                xc[i] = bx[i] + b[i][0] * meas;
-            }
-            let got_u: f64 = row[col(&format!("{input}->u"))].parse().unwrap();
-            let got_y: f64 = row[col(&format!("{input}->y"))].parse().unwrap();
-            assert!(
-                (got_u - u).abs() < 1e-9,
-                "{input}->u at {k}: {got_u} vs {u}"
-            );
-            assert!(
-                (got_y - meas).abs() < 1e-9,
-                "{input}->y at {k}: {got_y} vs {meas}"
-            );
-            let v = du - u;
-            y2 = y1;
-            y1 = y;
-            v2 = v1;
-            v1 = v;
-        }
-    }
+    check_tank_controller(&out.join("controller.json"), &out.join("responses.csv"));
 }
 
 const TANK: &str = r#"name = "bad"

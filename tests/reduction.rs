@@ -5,7 +5,9 @@
 
 mod common;
 
-use common::{derived_sweep, input_error, ok, qsweep, read_json, read_text, sweep};
+use common::{
+    check_tank_controller, derived_sweep, input_error, ok, qsweep, read_json, read_text, sweep,
+};
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
 use qsweep::core::baseline::evaluate;
@@ -113,61 +115,6 @@ fn the_criterion_holds_on_every_shipped_cell() {
     }
 }
 
-/// A discrete SISO plant `num(z)/den(z)` (den monic) as its own difference
-/// equation, closed by the controller of `controller_reduced.json` as its
-/// own state recursion, for a unit step in d (plant input d - u) or in n
-/// (measured y + n): the (u, y + n) responses over `samples`.
-fn simulate_tank(
-    num: &[f64],
-    den: &[f64],
-    k: &serde_json::Value,
-    d: f64,
-    n: f64,
-    samples: usize,
-) -> Vec<(f64, f64)> {
-    let m = |key: &str| -> Vec<Vec<f64>> {
-        k[key]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|r| {
-                r.as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|v| v.as_f64().unwrap())
-                    .collect()
-            })
-            .collect()
-    };
-    let (a, b, c, dd) = (m("a"), m("b"), m("c"), m("d"));
-    let nk = a.len();
-    let order = den.len() - 1;
-    // num aligned to den's degree: y(t) = -sum den[i] y(t-i) + sum num[i] v(t-i)
-    let mut nump = vec![0.0; den.len() - num.len()];
-    nump.extend_from_slice(num);
-    let mut ys = vec![0.0; samples + order];
-    let mut vs = vec![0.0; samples + order];
-    let mut xc = vec![0.0; nk];
-    let mut out = Vec::new();
-    assert_eq!(nump[0], 0.0, "a strictly proper plant");
-    for t in 0..samples {
-        let at = t + order;
-        let mut y = 0.0;
-        for i in 1..=order {
-            y += -den[i] * ys[at - i] + nump[i] * vs[at - i];
-        }
-        ys[at] = y;
-        let e = y + n;
-        let u: f64 = (0..nk).map(|j| c[0][j] * xc[j]).sum::<f64>() + dd[0][0] * e;
-        vs[at] = d - u;
-        xc = (0..nk)
-            .map(|i| (0..nk).map(|j| a[i][j] * xc[j]).sum::<f64>() + b[i][0] * e)
-            .collect();
-        out.push((u, e));
-    }
-    out
-}
-
 /// `qsweep design` on the tank: controller_reduced.json, simulated with
 /// the plant as its own difference equation, reproduces
 /// reduced/responses.csv; summary.json's reduction holds the identity
@@ -218,38 +165,10 @@ fn the_design_reports_and_writes_its_reduced_controller() {
     let k = read_json(&out.join("controller_reduced.json"));
     assert_eq!(k["order"].as_u64(), Some(order));
     assert_eq!(k["a"].as_array().unwrap().len() as u64, order);
-    // the plant as written in the sweep: (0.030 z + 0.026)/(z^2 - 1.65 z + 0.68)
-    let (num, den) = ([0.030, 0.026], [1.0, -1.65, 0.68]);
-    let csv = read_text(&out.join("reduced/responses.csv"));
-    let mut rd = csv::Reader::from_reader(csv.as_bytes());
-    let h: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
-    let rows: Vec<Vec<f64>> = rd
-        .records()
-        .map(|r| {
-            r.unwrap()
-                .iter()
-                .map(|v| v.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
-    for (input, d, n) in [("d", 1.0, 0.0), ("n", 0.0, 1.0)] {
-        let sim = simulate_tank(&num, &den, &k, d, n, rows.len());
-        for (t, (u, y)) in sim.iter().enumerate() {
-            let (cu, cy) = (
-                rows[t][col(&format!("{input}->u"))],
-                rows[t][col(&format!("{input}->y"))],
-            );
-            assert!(
-                (u - cu).abs() <= 1e-9 * cu.abs().max(1.0),
-                "{input}->u at {t}: {u} vs {cu}"
-            );
-            assert!(
-                (y - cy).abs() <= 1e-9 * cy.abs().max(1.0),
-                "{input}->y at {t}: {y} vs {cy}"
-            );
-        }
-    }
+    check_tank_controller(
+        &out.join("controller_reduced.json"),
+        &out.join("reduced/responses.csv"),
+    );
     let svg = read_text(&out.join("responses.svg"));
     assert!(
         svg.contains("overlay-response"),

@@ -178,17 +178,8 @@ pub fn evaluate(
     horizon: usize,
     mode: SteadyState,
 ) -> Result<BaselineResult, CoreError> {
-    if sys.b.ncols() != 1 || sys.c.nrows() != 1 {
-        return Err(CoreError::Dimension(
-            "a baseline controller has one input (y) and one output (u)".into(),
-        ));
-    }
-    let c = Controller {
-        sys: sys.clone(),
-        sample_time: plant.sample_time,
-        q: Vec::new(),
-    };
     let markov = markov_performance(plant, sys, bounds, horizon, mode)?;
+    let c = as_controller(plant, sys);
     let samples = (3 * horizon).max(mode.last_sample(horizon)) + 1;
     let sim = simulate_steps(plant, &c, samples);
     let responses: Vec<Vec<f64>> = bounds
@@ -255,12 +246,16 @@ pub fn markov_performance(
 /// The largest pole modulus of the loop of `sys` with the plant
 /// (eigenvalues of the full closed-loop matrix).
 pub fn loop_pole_max(plant: &GeneralizedPlant, sys: &StateSpace) -> f64 {
-    let c = Controller {
+    spectral_radius(&closed_loop_matrix(plant, &as_controller(plant, sys)))
+}
+
+/// `sys` as the controller of the plant's loop (no FIR taps).
+fn as_controller(plant: &GeneralizedPlant, sys: &StateSpace) -> Controller {
+    Controller {
         sys: sys.clone(),
         sample_time: plant.sample_time,
         q: Vec::new(),
-    };
-    spectral_radius(&closed_loop_matrix(plant, &c))
+    }
 }
 
 /// Step responses and final values of the loop of `sys` with the plant
@@ -280,11 +275,7 @@ pub fn markov_responses(
             "a controller here has one input (y) and one output (u)".into(),
         ));
     }
-    let c = Controller {
-        sys: sys.clone(),
-        sample_time: plant.sample_time,
-        q: Vec::new(),
-    };
+    let c = as_controller(plant, sys);
     let last = mode.last_sample(horizon);
     let samples = (3 * horizon).max(last) + 1;
     let cl = closed_loop_system(plant, &c);

@@ -137,3 +137,76 @@ pub fn seeded(cases: u32) -> proptest::test_runner::Config {
         ..proptest::test_runner::Config::default()
     }
 }
+
+/// A JSON array of rows as a matrix.
+pub fn matrix(v: &serde_json::Value) -> Vec<Vec<f64>> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        })
+        .collect()
+}
+
+pub fn mat_vec(m: &[Vec<f64>], x: &[f64]) -> Vec<f64> {
+    m.iter()
+        .map(|r| r.iter().zip(x).map(|(a, b)| a * b).sum())
+        .collect()
+}
+
+/// The controller of a controller.json-format file (`a, b, c, d`),
+/// simulated against the shipped double tank written as its own
+/// difference equation (not the library's realization), with the plant
+/// input d - u, reproduces the `d->u`, `d->y`, `n->u`, `n->y` columns of a
+/// responses.csv (1e-9).
+pub fn check_tank_controller(controller: &Path, responses: &Path) {
+    let c = read_json(controller);
+    let (a, b, cc, d) = (
+        matrix(&c["a"]),
+        matrix(&c["b"]),
+        matrix(&c["c"]),
+        matrix(&c["d"]),
+    );
+    let nk = a.len();
+    let mut rdr = csv::Reader::from_path(responses).unwrap();
+    let header: Vec<String> = rdr.headers().unwrap().iter().map(String::from).collect();
+    let rows: Vec<Vec<String>> = rdr
+        .records()
+        .map(|r| r.unwrap().iter().map(String::from).collect())
+        .collect();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    for (input, (du, yn)) in [("d", (1.0, 0.0)), ("n", (0.0, 1.0))] {
+        // y(k) = 1.65 y(k-1) - 0.68 y(k-2) + 0.030 v(k-1) + 0.026 v(k-2), v = d - u
+        let (mut y1, mut y2, mut v1, mut v2) = (0.0, 0.0, 0.0, 0.0);
+        let mut xc = vec![0.0; nk];
+        for (k, row) in rows.iter().enumerate() {
+            let y = 1.65 * y1 - 0.68 * y2 + 0.030 * v1 + 0.026 * v2;
+            let meas = y + yn;
+            let u = mat_vec(&cc, &xc)[0] + d[0][0] * meas;
+            let bx = mat_vec(&a, &xc);
+            for i in 0..nk {
+                xc[i] = bx[i] + b[i][0] * meas;
+            }
+            let got_u: f64 = row[col(&format!("{input}->u"))].parse().unwrap();
+            let got_y: f64 = row[col(&format!("{input}->y"))].parse().unwrap();
+            assert!(
+                (got_u - u).abs() < 1e-9 * u.abs().max(1.0),
+                "{input}->u at {k}: {got_u} vs {u}"
+            );
+            assert!(
+                (got_y - meas).abs() < 1e-9 * meas.abs().max(1.0),
+                "{input}->y at {k}: {got_y} vs {meas}"
+            );
+            let v = du - u;
+            y2 = y1;
+            y1 = y;
+            v2 = v1;
+            v1 = v;
+        }
+    }
+}
