@@ -14,6 +14,7 @@ use crate::core::design::{
     constrained_bounds, reduce_design, reduction_criterion, solve_design, verify,
 };
 use crate::core::lp::SolveStatus;
+use crate::core::margins::{Margins, margins_of_loop};
 use crate::core::qparam::StabilizerKind;
 use crate::core::reduction::{OrderTrial, Reduction};
 use crate::plot::responses::ResponsesFigure;
@@ -52,6 +53,12 @@ pub struct DesignOutcome {
     pub verification: Option<Verification>,
     /// The `[[baseline]]` controllers on the same bounds.
     pub baselines: Vec<(String, BaselineResult)>,
+    /// Each baseline's margins (None when its loop is unstable).
+    pub baseline_margins: Vec<Option<Margins>>,
+    /// The design's margins two ways (DESIGN.md §6): from the shared S
+    /// data (as a sweep computes them), and from the plant and the
+    /// recovered controller directly.
+    pub margins: Option<(Margins, Margins)>,
     /// The recovered controller reduced (DESIGN.md §7), when the design
     /// has one; an error message when a step of the reduction failed.
     pub reduction: Option<Result<ReducedDesign, String>>,
@@ -112,6 +119,7 @@ impl DesignOutcome {
             .map_err(|e| core_error(&spec, &e))?;
         let verification = verify(&prep, &point, &result);
         let mut baselines = Vec::new();
+        let mut baseline_margins = Vec::new();
         if !result.expanded.is_empty() {
             for (i, b) in spec.baselines.iter().enumerate() {
                 let key = format!("baseline[{i}]");
@@ -136,12 +144,20 @@ impl DesignOutcome {
                     point.steady_state,
                 )
                 .map_err(|e| SpecError::new(&spec.file, &key, format!("{}: {e}", b.name)))?;
+                baseline_margins.push(r.stable.then(|| margins_of_loop(&prep.plant, &sys)));
                 baselines.push((b.name.clone(), r));
             }
         }
         let reduction = verification
             .as_ref()
             .and_then(|v| reduce_checked(&prep, &point, &result, v, spec.reduce_tolerance));
+        let margins = verification.as_ref().map(|v| {
+            (
+                prep.frequency.margins(&result.q),
+                margins_of_loop(&prep.plant, &v.controller.sys),
+            )
+        });
+
         Ok(Self {
             spec,
             point,
@@ -149,6 +165,8 @@ impl DesignOutcome {
             result,
             verification,
             baselines,
+            baseline_margins,
+            margins,
             reduction,
         })
     }
@@ -228,9 +246,16 @@ impl DesignOutcome {
             "notes": r.notes,
             "pairs": pairs,
             "verification": verification,
+            "margins": self.margins.as_ref().map(|(m, direct)| {
+                let mut v = margins_json(m);
+                v["direct"] = margins_json(direct);
+                v["two_way_difference"] = json!(m.difference(direct));
+                v
+            }),
             "reduction": self.reduction_json(),
-            "baselines": self.baselines.iter().zip(self.baseline_dirs()).map(|((name, b), dir)| json!({
+            "baselines": self.baselines.iter().zip(self.baseline_dirs()).zip(&self.baseline_margins).map(|(((name, b), dir), m)| json!({
                 "name": name,
+                "margins": m.as_ref().map(margins_json),
                 "responses": format!("baselines/{dir}/responses.csv"),
                 "stable": b.stable,
                 "closed_loop_pole_max": b.pole_max,
@@ -631,6 +656,13 @@ impl DesignOutcome {
                     "UNSTABLE"
                 }
             );
+            if let Some((m, direct)) = &self.margins {
+                s += &format!(
+                    "  margins: {} (from the plant and controller directly: within {:.1e})\n",
+                    margins_text(m),
+                    m.difference(direct)
+                );
+            }
             s += &self.reduction_line();
             s += &format!(
                 "  simulation vs LP prediction: max |error| = {:.1e}; tail to sample {}: {}\n",
@@ -705,6 +737,39 @@ pub fn slug(name: &str) -> String {
     }
     let s = s.trim_end_matches('-').to_string();
     if s.is_empty() { "baseline".into() } else { s }
+}
+
+/// summary.json's margins: ms, mt, gm, pm (null: infinite), sm and the
+/// frequencies (rad/s) of the peaks and crossovers.
+fn margins_json(m: &Margins) -> Value {
+    json!({
+        "ms": m.ms,
+        "mt": m.mt,
+        "gm": m.gm,
+        "pm": m.pm,
+        "sm": m.sm(),
+        "ms_omega": m.ms_omega,
+        "mt_omega": m.mt_omega,
+        "gm_omega": m.gm_omega,
+        "pm_omega": m.pm_omega,
+    })
+}
+
+/// "ms 1.73 at 0.362 rad/s, mt 1.17, gm 2.91 at 0.464 rad/s, pm 50.5 deg
+/// at 0.208 rad/s".
+pub fn margins_text(m: &Margins) -> String {
+    let at = |w: Option<f64>| w.map(|w| format!(" at {w:.4} rad/s")).unwrap_or_default();
+    format!(
+        "ms {:.4}{} (sm {:.4}), mt {:.4}, gm {}{}, pm {}{}",
+        m.ms,
+        at(Some(m.ms_omega)),
+        m.sm(),
+        m.mt,
+        m.gm.map(|g| format!("{g:.4}")).unwrap_or("inf".into()),
+        at(m.gm_omega),
+        m.pm.map(|p| format!("{p:.2} deg")).unwrap_or("inf".into()),
+        at(m.pm_omega)
+    )
 }
 
 fn finite(x: f64) -> Option<f64> {

@@ -14,7 +14,7 @@ use super::records::DesignSchema;
 use super::records::FRONTIER_COLUMNS as FRONTIER_TAIL;
 
 /// The columns of each table kind that hold a number or nothing.
-const NUMERIC: [&str; 8] = [
+const NUMERIC: [&str; 12] = [
     "gamma",
     "gamma_limit",
     "gamma_tighter",
@@ -23,6 +23,10 @@ const NUMERIC: [&str; 8] = [
     "settle_sample",
     "reduced_order",
     "reduced_gamma",
+    "ms",
+    "mt",
+    "gm",
+    "pm",
 ];
 
 /// Which qsweep table a file is.
@@ -281,6 +285,9 @@ pub fn compare_with(
         if reduction {
             numbers.push(col("reduced_gamma"));
         }
+        if cur.kind == TableKind::Designs {
+            numbers.extend(["ms", "mt", "gm", "pm"].map(col));
+        }
         for g in numbers {
             match (num(&a[g]), num(&b[g])) {
                 (Some(x), Some(y)) if !close(x, y, rtol, atol) => out
@@ -351,7 +358,7 @@ fn monotonicity(t: &Table, rtol: f64, atol: f64) -> Vec<String> {
 mod tests {
     use super::*;
 
-    const HEAD: &str = "design_id,settle_time,q_order,status,gamma,feasible,tail_ok,binding,controller_order,gamma_limit,reduced_order,reduced_gamma\n";
+    const HEAD: &str = "design_id,settle_time,q_order,status,gamma,feasible,tail_ok,binding,controller_order,gamma_limit,reduced_order,reduced_gamma,ms,mt,gm,pm\n";
 
     fn table(dir: &Path, name: &str, rows: &[&str]) -> std::path::PathBuf {
         let p = dir.join(name);
@@ -360,10 +367,10 @@ mod tests {
     }
 
     const BASE: [&str; 4] = [
-        "0,1,4,solved,2,false,,n->u,6,0.5,5,2.05",
-        "1,1,8,solved,1.5,false,,n->u,10,0.5,8,inf",
-        "2,2,4,solved,0.9,true,true,n->u,6,0.4,,",
-        "3,2,8,solved,0.8,true,true,n->u,10,0.4,7,0.95",
+        "0,1,4,solved,2,false,,n->u,6,0.5,5,2.05,1.5,1.2,inf,40",
+        "1,1,8,solved,1.5,false,,n->u,10,0.5,8,inf,1.5,1.2,3,40",
+        "2,2,4,solved,0.9,true,true,n->u,6,0.4,,,1.5,1.2,3,inf",
+        "3,2,8,solved,0.8,true,true,n->u,10,0.4,7,0.95,1.5,1.2,3,40",
     ];
 
     #[test]
@@ -375,8 +382,8 @@ mod tests {
         assert_eq!(c.rows_compared, 4);
         assert!(!c.regressed(), "{:?}", c.findings);
         let mut moved = BASE;
-        moved[2] = "2,2,4,solved,1.1,false,false,n->u,6,0.4,,";
-        moved[3] = "3,2,8,solved,0.8,true,true,n->u,10,0.4,6,0.99";
+        moved[2] = "2,2,4,solved,1.1,false,false,n->u,6,0.4,,,1.5,1.2,3,inf";
+        moved[3] = "3,2,8,solved,0.8,true,true,n->u,10,0.4,6,0.99,1.6,1.2,3,40";
         let b = table(d.path(), "b.csv", &moved);
         let c = compare(&a, &b, 1e-6, 1e-9).unwrap();
         let text = c.findings.join("\n");
@@ -384,6 +391,7 @@ mod tests {
         assert!(text.contains("gamma 0.9 -> 1.1"), "{text}");
         assert!(text.contains("reduced_order '7' -> '6'"), "{text}");
         assert!(text.contains("reduced_gamma 0.95 -> 0.99"), "{text}");
+        assert!(text.contains("ms 1.5 -> 1.6"), "{text}");
         // within the tolerance: no finding
         let c = compare(&a, &b, 0.5, 0.0).unwrap();
         assert!(
@@ -399,7 +407,7 @@ mod tests {
         let a = table(d.path(), "a.csv", &BASE);
         let mut worse = BASE;
         // a higher Q order does worse than a lower one
-        worse[3] = "3,2,8,solved,0.95,true,true,n->u,10,0.4,7,0.95";
+        worse[3] = "3,2,8,solved,0.95,true,true,n->u,10,0.4,7,0.95,1.5,1.2,3,40";
         let b = table(d.path(), "b.csv", &worse);
         let c = compare(&a, &b, 1e-6, 1e-9).unwrap();
         assert!(

@@ -12,7 +12,7 @@ use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 
 /// designs.csv's columns after design_id and the axes.
-pub const DESIGN_COLUMNS: [&str; 9] = [
+pub const DESIGN_COLUMNS: [&str; 13] = [
     "status",
     "gamma",
     "feasible",
@@ -22,6 +22,10 @@ pub const DESIGN_COLUMNS: [&str; 9] = [
     "gamma_limit",
     "reduced_order",
     "reduced_gamma",
+    "ms",
+    "mt",
+    "gm",
+    "pm",
 ];
 
 /// frontier.csv's columns after the axes, the frontier value and (for
@@ -108,6 +112,52 @@ impl Reduced {
     }
 }
 
+/// A design's `ms`, `mt`, `gm`, `pm` cells (DESIGN.md §6): empty when the
+/// design has no controller; `inf` for a margin without a crossover.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MarginCells {
+    /// (ms, mt, gm, pm), gm and pm None when infinite.
+    pub values: Option<(f64, f64, Option<f64>, Option<f64>)>,
+}
+
+impl MarginCells {
+    pub fn of(m: &crate::core::margins::Margins) -> Self {
+        Self {
+            values: Some((m.ms, m.mt, m.gm, m.pm)),
+        }
+    }
+
+    fn cells(&self) -> [String; 4] {
+        let inf = |x: Option<f64>| x.map(fmt_num).unwrap_or_else(|| "inf".into());
+        match self.values {
+            None => Default::default(),
+            Some((ms, mt, gm, pm)) => [fmt_num(ms), fmt_num(mt), inf(gm), inf(pm)],
+        }
+    }
+
+    fn parse(cells: [&str; 4]) -> Option<Self> {
+        if cells.iter().all(|c| c.is_empty()) {
+            return Some(Self::default());
+        }
+        let num = |s: &str| s.parse::<f64>().ok().filter(|v| v.is_finite());
+        let inf = |s: &str| -> Option<Option<f64>> {
+            if s == "inf" {
+                Some(None)
+            } else {
+                num(s).map(Some)
+            }
+        };
+        Some(Self {
+            values: Some((
+                num(cells[0])?,
+                num(cells[1])?,
+                inf(cells[2])?,
+                inf(cells[3])?,
+            )),
+        })
+    }
+}
+
 impl FrontierRecord<'_> {
     /// The row's fields.
     pub fn to_record(&self) -> Vec<String> {
@@ -146,6 +196,7 @@ pub struct DesignRow {
     pub controller_order: Option<usize>,
     pub gamma_limit: Option<f64>,
     pub reduced: Reduced,
+    pub margins: MarginCells,
 }
 
 impl DesignRow {
@@ -166,6 +217,7 @@ impl DesignRow {
         );
         rec.push(self.gamma_limit.map(fmt_num).unwrap_or_default());
         rec.extend(self.reduced.cells());
+        rec.extend(self.margins.cells());
         rec
     }
 
@@ -293,6 +345,7 @@ impl DesignSchema {
             controller_order,
             gamma_limit: opt_f64(col(6))?,
             reduced: Reduced::parse(col(7), col(8))?,
+            margins: MarginCells::parse([col(9), col(10), col(11), col(12)])?,
         })
     }
 
@@ -375,6 +428,9 @@ pub struct StageSeconds {
     /// Controller reduction (`design.reduce`).
     #[serde(default)]
     pub reduction: f64,
+    /// The margins (ms, mt, gm, pm) of every solved design.
+    #[serde(default)]
+    pub margins: f64,
     pub format: f64,
 }
 
@@ -496,6 +552,9 @@ mod tests {
                 order: Some(9),
                 gamma: None,
             },
+            margins: MarginCells {
+                values: Some((1.5, 1.25, None, Some(45.5))),
+            },
         }
     }
 
@@ -505,7 +564,7 @@ mod tests {
         let line = String::from_utf8(row().to_line()).unwrap();
         assert_eq!(
             line,
-            "7,0.35,4,solved,0.5,true,false,n->u;d->y2,12,,9,inf\n"
+            "7,0.35,4,solved,0.5,true,false,n->u;d->y2,12,,9,inf,1.5,1.25,inf,45.5\n"
         );
         assert_eq!(s.parse_line(line.trim_end()), Some(row()));
         assert_eq!(s.column("q_order"), Some(2));
@@ -515,13 +574,18 @@ mod tests {
     #[test]
     fn rows_of_another_shape_are_refused() {
         let s = DesignSchema::for_axes(&["settle_time".into()]);
-        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,,").is_some());
-        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,").is_none()); // short
-        assert!(s.parse_line("7,0.35,done,0.5,true,,,,,,").is_none()); // status
-        assert!(s.parse_line("7,0.35,solved,x,true,,,,,,").is_none()); // gamma
-        assert!(s.parse_line("x,0.35,solved,0.5,true,,,,,,").is_none()); // id
-        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,2.5").is_none()); // gamma, no order
-        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,x,").is_none()); // order
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,,,,,,").is_some());
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,,,,,").is_none()); // short
+        assert!(s.parse_line("7,0.35,done,0.5,true,,,,,,,,,,").is_none()); // status
+        assert!(s.parse_line("7,0.35,solved,x,true,,,,,,,,,,").is_none()); // gamma
+        assert!(s.parse_line("x,0.35,solved,0.5,true,,,,,,,,,,").is_none()); // id
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,2.5,,,,").is_none()); // gamma, no order
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,x,,,,,").is_none()); // order
+        assert!(
+            s.parse_line("7,0.35,solved,0.5,true,,,,,,inf,1,2,3")
+                .is_none()
+        ); // ms
+        assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,,2,1,,3").is_none()); // gm
         assert!(DesignSchema::from_header(&["design_id".into(), "status".into()]).is_none());
     }
 

@@ -11,8 +11,8 @@ use rayon::prelude::*;
 
 use super::grid::Grid;
 use super::records::{
-    AxisRecord, DesignRow, DesignSchema, Fnv64, GridManifest, Reduced, RunManifest, ShardRecord,
-    StageSeconds, tool_version,
+    AxisRecord, DesignRow, DesignSchema, Fnv64, GridManifest, MarginCells, Reduced, RunManifest,
+    ShardRecord, StageSeconds, tool_version,
 };
 use super::{RunError, atomic_write, content_hash};
 use crate::core::design::{
@@ -211,6 +211,8 @@ pub struct StageTimes {
     /// Controller reduction (`design.reduce`): split, balancing and the
     /// closed loops of the orders tried.
     pub reduction: AtomicU64,
+    /// The margins (ms, mt, gm, pm) from the shared S data.
+    pub margins: AtomicU64,
     /// Row formatting.
     pub format: AtomicU64,
     /// Designs where the fast solver gave no certified optimum and
@@ -286,6 +288,7 @@ impl StageTimes {
             verification: s(&self.verification),
             gamma_limit: s(&self.gamma_limit),
             reduction: s(&self.reduction),
+            margins: s(&self.margins),
             format: s(&self.format),
         }
     }
@@ -328,6 +331,7 @@ pub fn evaluate(
     let axis_values = grid.values(id).iter().map(|v| fmt_num(*v)).collect();
     let mut basis = None;
     let mut reduced = Reduced::default();
+    let mut margins = MarginCells::default();
     let (status, gamma, feasible, tail_ok, binding, order) = match solved {
         Ok(mut r) => {
             basis = r.basis.take();
@@ -340,6 +344,11 @@ pub fn evaluate(
                 None
             };
             StageTimes::add(&times.verification, t1);
+            if r.status == SolveStatus::Solved && !r.q.is_empty() {
+                let t3 = Instant::now();
+                margins = MarginCells::of(&prep.frequency.margins(&r.q));
+                StageTimes::add(&times.margins, t3);
+            }
             if let Some(tol) = grid.reduce {
                 let t2 = Instant::now();
                 reduced = reduced_cells(prep, &point, &r, tol);
@@ -384,6 +393,7 @@ pub fn evaluate(
             controller_order: order,
             gamma_limit: None,
             reduced,
+            margins,
         },
         basis,
     }
@@ -991,7 +1001,10 @@ mod tests {
             let mut r = vec![id.to_string()];
             r.append(&mut values);
             r.extend(
-                ["solved", "0.5", "true", "true", "n->u", "7", "0.25", "", ""].map(String::from),
+                [
+                    "solved", "0.5", "true", "true", "n->u", "7", "0.25", "", "", "", "", "", "",
+                ]
+                .map(String::from),
             );
             crate::batch::records::csv_line(&r)
         };

@@ -8,6 +8,7 @@ use super::controller::{
     ClosedLoopPoles, Controller, closed_loop_dc, closed_loop_poles, simulate_steps,
 };
 use super::lp::{LpProblem, SolveStatus, SteadyState};
+use super::margins::LoopFrequencyData;
 use super::plant::{GeneralizedPlant, NW, Plant};
 use super::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
 use super::reduction::{Reduction, ReductionCriterion, reduce};
@@ -24,6 +25,8 @@ pub struct PreparedPlant {
     pub stabilizer: Stabilizer,
     pub qparam: QParameterization,
     pub markov: MarkovData,
+    /// S's W and R on the margins' frequency grid (DESIGN.md §6).
+    pub frequency: LoopFrequencyData,
 }
 
 impl PreparedPlant {
@@ -32,11 +35,13 @@ impl PreparedPlant {
         let stabilizer = Stabilizer::new(&g, kind)?;
         let qparam = QParameterization::new(&g, &stabilizer);
         let markov = MarkovData::new(&qparam, samples)?;
+        let frequency = LoopFrequencyData::new(&g, &qparam);
         Ok(Self {
             plant: g,
             stabilizer,
             qparam,
             markov,
+            frequency,
         })
     }
 

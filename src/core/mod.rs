@@ -10,6 +10,7 @@ pub mod controller;
 pub mod design;
 pub mod lp;
 pub mod lti;
+pub mod margins;
 pub mod plant;
 pub mod qparam;
 pub mod reduction;

@@ -1,0 +1,472 @@
+//! Robustness margins of a loop (DESIGN.md §6): the peaks of |S| and |T|
+//! and the gain and phase margins, from the sensitivity S on the unit
+//! circle alone (`L = (1 - S)/S`, `T = 1 - S`).
+//!
+//! Method: S on a dense frequency grid ([`margin_grid`]), then local
+//! refinement — golden-section search around the largest grid values of
+//! |S| and |1 - S|, bisection on every sign change of `Re S - 1/2`
+//! (|L| = 1, a gain crossover) and of `Im S` (L real; a phase crossover
+//! where L < 0, i.e. S real outside [0, 1]).
+//!
+//! Two sources of S: a design's shared data, `S = W + R Q` for the pair
+//! n -> measured output ([`LoopFrequencyData`], precomputed once per
+//! plant), or any plant and controller, `S = 1/(1 + P C)` (`qsweep design`
+//! computes both and reports the difference).
+
+use nalgebra::{Complex, DMatrix};
+
+use super::lti::StateSpace;
+use super::plant::{GeneralizedPlant, NW};
+use super::qparam::QParameterization;
+
+type C64 = Complex<f64>;
+
+/// Grid points per decade-spaced part of [`margin_grid`].
+pub const MARGIN_GRID_LOG: usize = 2000;
+/// Uniformly spaced points of [`margin_grid`].
+pub const MARGIN_GRID_LINEAR: usize = 500;
+
+/// The margins' frequency grid in rad/s on [0, pi/h]: 0, `MARGIN_GRID_LOG`
+/// points log-spaced from 1e-5 pi/h to pi/h and `MARGIN_GRID_LINEAR`
+/// uniformly spaced ones, sorted, duplicates dropped.
+pub fn margin_grid(h: f64) -> Vec<f64> {
+    let nyq = std::f64::consts::PI / h;
+    let mut w = vec![0.0, nyq];
+    let n = MARGIN_GRID_LOG;
+    for k in 0..n {
+        w.push(nyq * 10f64.powf(-5.0 + 5.0 * k as f64 / (n - 1) as f64));
+    }
+    for k in 1..MARGIN_GRID_LINEAR {
+        w.push(nyq * k as f64 / MARGIN_GRID_LINEAR as f64);
+    }
+    w.sort_by(f64::total_cmp);
+    w.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * nyq);
+    w
+}
+
+/// The margins of a stable loop. `None` for gm or pm: no crossover of that
+/// kind (an infinite margin).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Margins {
+    /// max |S| over [0, pi/h], and where (rad/s).
+    pub ms: f64,
+    pub ms_omega: f64,
+    /// max |T| = max |1 - S|, and where.
+    pub mt: f64,
+    pub mt_omega: f64,
+    /// Gain margin (a factor): over the phase crossovers the 1/|L|
+    /// nearest to 1 in log scale (it can be below 1).
+    pub gm: Option<f64>,
+    pub gm_omega: Option<f64>,
+    /// Phase margin in degrees: over the gain crossovers
+    /// `(arg L mod 360) - 180` of the smallest magnitude.
+    pub pm: Option<f64>,
+    pub pm_omega: Option<f64>,
+}
+
+impl Margins {
+    /// The stability margin 1/ms.
+    pub fn sm(&self) -> f64 {
+        1.0 / self.ms
+    }
+
+    /// The largest relative difference between two margin sets (gm and
+    /// pm: infinite when one side has a crossover the other has not; pm
+    /// relative to 180 degrees).
+    pub fn difference(&self, other: &Margins) -> f64 {
+        let rel = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-300);
+        let opt = |a: Option<f64>, b: Option<f64>, scale: f64| match (a, b) {
+            (Some(x), Some(y)) => (x - y).abs() / scale.max(x.abs().max(y.abs())),
+            (None, None) => 0.0,
+            _ => f64::INFINITY,
+        };
+        rel(self.ms, other.ms)
+            .max(rel(self.mt, other.mt))
+            .max(opt(self.gm, other.gm, 1.0))
+            .max(opt(self.pm, other.pm, 180.0))
+    }
+}
+
+/// S of a design from the shared data: `S(e^{jwh}) = W(e^{jwh}) +
+/// R(e^{jwh}) Q(e^{jwh})` for the pair n -> measured output, with W and R
+/// evaluated exactly from the T realization (2-11) on [`margin_grid`]
+/// once per plant and at any other frequency on demand.
+#[derive(Debug, Clone)]
+pub struct LoopFrequencyData {
+    pub omega: Vec<f64>,
+    w: Vec<C64>,
+    r: Vec<C64>,
+    t: StateSpace,
+    /// The z row of the measured output (which includes n).
+    row: usize,
+    nz: usize,
+    h: f64,
+}
+
+impl LoopFrequencyData {
+    pub fn new(plant: &GeneralizedPlant, qp: &QParameterization) -> Self {
+        let row = (0..plant.nz())
+            .find(|&i| plant.dzw[(i, 1)] == 1.0 && plant.cz.row(i) == plant.cy.row(0))
+            .expect("the rejection configuration has a measured row with n");
+        let h = plant.sample_time;
+        let omega = margin_grid(h);
+        let mut out = Self {
+            omega: Vec::new(),
+            w: Vec::new(),
+            r: Vec::new(),
+            t: qp.t.clone(),
+            row,
+            nz: qp.nz,
+            h,
+        };
+        let (w, r): (Vec<C64>, Vec<C64>) = omega.iter().map(|&om| out.w_r(om)).unzip();
+        out.omega = omega;
+        out.w = w;
+        out.r = r;
+        out
+    }
+
+    /// W and R of S at one frequency: `W = T11[row, n]`,
+    /// `R = T12[row] T21[n]`, from one complex LU of `zI - A_T` with the
+    /// two columns of B_T they need.
+    fn w_r(&self, omega: f64) -> (C64, C64) {
+        let z = C64::from_polar(1.0, omega * self.h);
+        let t = &self.t;
+        let n = t.order();
+        let mut m = t.a.map(|v| C64::new(-v, 0.0));
+        for i in 0..n {
+            m[(i, i)] += z;
+        }
+        let rhs = DMatrix::from_fn(n, 2, |i, j| {
+            C64::new(t.b[(i, if j == 0 { 1 } else { NW })], 0.0)
+        });
+        let Some(x) = m.lu().solve(&rhs) else {
+            let nan = C64::new(f64::NAN, f64::NAN);
+            return (nan, nan);
+        };
+        let dot = |row: usize, col: usize| -> C64 {
+            (0..n).fold(C64::new(0.0, 0.0), |acc, k| {
+                acc + x[(k, col)] * t.c[(row, k)]
+            })
+        };
+        let w = dot(self.row, 0) + t.d[(self.row, 1)];
+        let t12 = dot(self.row, 1) + t.d[(self.row, NW)];
+        let t21 = dot(self.nz, 0) + t.d[(self.nz, 1)];
+        (w, t12 * t21)
+    }
+
+    /// `Q(e^{jwh}) = sum_l q_l e^{-jwhl}` (Horner in e^{-jwh}).
+    fn q_at(&self, q: &[f64], omega: f64) -> C64 {
+        let x = C64::from_polar(1.0, -omega * self.h);
+        q.iter()
+            .rev()
+            .fold(C64::new(0.0, 0.0), |acc, &ql| acc * x + ql)
+    }
+
+    /// The margins of the design with FIR taps q.
+    pub fn margins(&self, q: &[f64]) -> Margins {
+        let s: Vec<C64> = (0..self.omega.len())
+            .map(|k| self.w[k] + self.r[k] * self.q_at(q, self.omega[k]))
+            .collect();
+        let at = |om: f64| {
+            let (w, r) = self.w_r(om);
+            w + r * self.q_at(q, om)
+        };
+        margins_from(&self.omega, &s, &at)
+    }
+}
+
+/// S = 1/(1 + P C) of a plant and a controller directly: P from the plant
+/// input to the measured output, `Cy (zI - A)^-1 (-Bu)` (the plant input
+/// is d - u), C the controller (input y + n, output u).
+pub fn sensitivity(plant: &GeneralizedPlant, controller: &StateSpace, omega: f64) -> C64 {
+    let p_sys = StateSpace::new(
+        plant.a.clone(),
+        -&plant.bu,
+        plant.cy.clone(),
+        DMatrix::zeros(1, 1),
+    )
+    .expect("plant sizes");
+    let z = C64::from_polar(1.0, omega * plant.sample_time);
+    let l = p_sys.eval_siso(z) * controller.eval_siso(z);
+    C64::new(1.0, 0.0) / (C64::new(1.0, 0.0) + l)
+}
+
+/// The margins of the loop of `controller` with the plant, from
+/// [`sensitivity`] on [`margin_grid`].
+pub fn margins_of_loop(plant: &GeneralizedPlant, controller: &StateSpace) -> Margins {
+    let omega = margin_grid(plant.sample_time);
+    let at = |om: f64| sensitivity(plant, controller, om);
+    let s: Vec<C64> = omega.iter().map(|&om| at(om)).collect();
+    margins_from(&omega, &s, &at)
+}
+
+/// Golden-section search for the maximum of f on [a, b], to a bracket of
+/// 1e-7 relative: near a smooth maximum the value is then exact to about
+/// 1e-14 relative, far below the 1e-6 DESIGN.md §6 asks.
+fn maximize(f: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64) -> (f64, f64) {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let mut c = b - g * (b - a);
+    let mut d = a + g * (b - a);
+    let (mut fc, mut fd) = (f(c), f(d));
+    for _ in 0..60 {
+        if (b - a) <= 1e-7 * b.abs().max(1e-300) {
+            break;
+        }
+        if fc > fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - g * (b - a);
+            fc = f(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + g * (b - a);
+            fd = f(d);
+        }
+    }
+    if fc > fd { (c, fc) } else { (d, fd) }
+}
+
+/// A root of f on [a, b] where f(a), f(b) have opposite signs: regula
+/// falsi with the Illinois modification, to 1e-13 relative in the
+/// frequency (or an exact zero).
+fn root(f: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
+    let (mut fa, mut fb) = (f(a), f(b));
+    let mut side = 0i8;
+    for _ in 0..100 {
+        if (b - a).abs() <= 1e-13 * b.abs().max(1e-300) {
+            break;
+        }
+        let c = (a * fb - b * fa) / (fb - fa);
+        let c = if c.is_finite() && c > a.min(b) && c < a.max(b) {
+            c
+        } else {
+            0.5 * (a + b)
+        };
+        let fc = f(c);
+        if fc == 0.0 {
+            return c;
+        }
+        if (fc > 0.0) == (fb > 0.0) {
+            b = c;
+            fb = fc;
+            if side == -1 {
+                fa *= 0.5;
+            }
+            side = -1;
+        } else {
+            a = c;
+            fa = fc;
+            if side == 1 {
+                fb *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    if fa.abs() < fb.abs() { a } else { b }
+}
+
+/// The refined maximum of `|g(S)|` over the grid: the largest local
+/// maxima of the grid values (two at most, within 1 % of the largest), each refined between its neighbours (and
+/// the grid's ends as they are).
+fn peak(omega: &[f64], vals: &[f64], f: &dyn Fn(f64) -> f64) -> (f64, f64) {
+    let n = omega.len();
+    let mut local: Vec<usize> = (0..n)
+        .filter(|&k| (k == 0 || vals[k] >= vals[k - 1]) && (k + 1 == n || vals[k] >= vals[k + 1]))
+        .collect();
+    local.sort_by(|&a, &b| vals[b].total_cmp(&vals[a]));
+    let mut best = (omega[local[0]], vals[local[0]]);
+    let top = vals[local[0]];
+    // a maximum more than 1 % below the grid's largest cannot overtake it
+    // between two grid points
+    for &k in local.iter().take(2).filter(|&&k| vals[k] >= 0.99 * top) {
+        let (lo, hi) = (omega[k.saturating_sub(1)], omega[(k + 1).min(n - 1)]);
+        let (om, v) = if hi > lo {
+            maximize(f, lo, hi)
+        } else {
+            (omega[k], vals[k])
+        };
+        let (om, v) = if v >= vals[k] {
+            (om, v)
+        } else {
+            (omega[k], vals[k])
+        };
+        if v > best.1 {
+            best = (om, v);
+        }
+    }
+    best
+}
+
+/// DESIGN.md §6's margins from S on a sorted grid `omega` (values `s`) and
+/// at any frequency (`at`).
+pub fn margins_from(omega: &[f64], s: &[C64], at: &dyn Fn(f64) -> C64) -> Margins {
+    let abs_s: Vec<f64> = s.iter().map(|v| v.norm()).collect();
+    let abs_t: Vec<f64> = s.iter().map(|v| (C64::new(1.0, 0.0) - v).norm()).collect();
+    let (ms_omega, ms) = peak(omega, &abs_s, &|w| at(w).norm());
+    let (mt_omega, mt) = peak(omega, &abs_t, &|w| (C64::new(1.0, 0.0) - at(w)).norm());
+    // gain crossovers: |L| = 1  <=>  |1 - S| = |S|  <=>  Re S = 1/2
+    let re = |w: f64| at(w).re - 0.5;
+    let im = |w: f64| at(w).im;
+    let mut pm: Option<(f64, f64)> = None;
+    let mut gm: Option<(f64, f64)> = None;
+    let phase_margin = |sv: C64| {
+        let l = (C64::new(1.0, 0.0) - sv) / sv;
+        l.arg().to_degrees().rem_euclid(360.0) - 180.0
+    };
+    let mut take_gm = |w: f64, sv: C64| {
+        // L = (1 - S)/S real and negative: S real outside [0, 1]
+        let l = (C64::new(1.0, 0.0) - sv) / sv;
+        if l.re < 0.0 && l.re.is_finite() {
+            let g = 1.0 / l.re.abs();
+            if gm.is_none_or(|(_, best)| g.ln().abs() < best.ln().abs()) {
+                gm = Some((w, g));
+            }
+        }
+    };
+    let n = omega.len();
+    // the ends of the band, where S is real
+    for k in [0, n - 1] {
+        take_gm(omega[k], C64::new(s[k].re, 0.0));
+    }
+    // crossings between grid points, ranked by their margin estimated by
+    // linear interpolation; the two best of each kind refined (a crossing
+    // far worse than the best cannot overtake it in one grid step)
+    let lerp = |k: usize, t: f64| s[k] + (s[k + 1] - s[k]) * t;
+    let mut gains: Vec<(f64, usize)> = Vec::new();
+    let mut phases: Vec<(f64, usize)> = Vec::new();
+    for k in 0..n - 1 {
+        let (r0, r1) = (s[k].re - 0.5, s[k + 1].re - 0.5);
+        if r0 * r1 < 0.0 {
+            let est = phase_margin(lerp(k, r0 / (r0 - r1)));
+            gains.push((est.abs(), k));
+        }
+        let (i0, i1) = (s[k].im, s[k + 1].im);
+        if i0 * i1 < 0.0 {
+            let sv = lerp(k, i0 / (i0 - i1));
+            let l = (C64::new(1.0, 0.0) - sv.re) / sv.re;
+            if l.re < 0.0 || !l.re.is_finite() {
+                phases.push(((1.0 / l.re.abs()).ln().abs(), k));
+            } else {
+                // a positive crossing: not a phase crossover, unless the
+                // estimate is off near L = 0 or infinity
+                phases.push((f64::INFINITY, k));
+            }
+        }
+    }
+    gains.sort_by(|a, b| a.0.total_cmp(&b.0));
+    phases.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for &(_, k) in gains.iter().take(2) {
+        let w = root(&re, omega[k], omega[k + 1]);
+        let p = phase_margin(at(w));
+        if pm.is_none_or(|(_, best)| p.abs() < best.abs()) {
+            pm = Some((w, p));
+        }
+    }
+    for &(_, k) in phases.iter().filter(|p| p.0.is_finite()).take(2) {
+        let w = root(&im, omega[k], omega[k + 1]);
+        let sv = at(w);
+        take_gm(w, C64::new(sv.re, 0.0));
+    }
+    Margins {
+        ms,
+        ms_omega,
+        mt,
+        mt_omega,
+        gm: gm.map(|g| g.1),
+        gm_omega: gm.map(|g| g.0),
+        pm: pm.map(|p| p.1),
+        pm_omega: pm.map(|p| p.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::controller::Controller;
+    use crate::core::lti::TransferFunction;
+    use crate::core::plant::{MassSpringParameters, Plant, TimeDomain, thesis_tank};
+    use crate::core::qparam::{Stabilizer, StabilizerKind};
+    use proptest::prelude::*;
+
+    /// P = b/(z - a) with the static controller kp (h = 1): L = kp b/(z - a).
+    /// Phase crossover at z = -1, gm = (1 + a)/(kp b); gain crossover where
+    /// |e^{jw} - a| = kp b, pm = 180 + arg L there; |S| peaks at z = -1
+    /// with 1/(1 - kp b/(1 + a)). The definitions, worked by hand.
+    #[test]
+    fn first_order_loop_by_hand() {
+        let (a, b, kp) = (0.5, 1.0, 0.9);
+        let plant = Plant::from_transfer_function(
+            &TransferFunction {
+                num: vec![b],
+                den: vec![1.0, -a],
+            },
+            TimeDomain::Discrete,
+            1.0,
+            "y".into(),
+        )
+        .unwrap();
+        let g = GeneralizedPlant::rejection(&plant);
+        let z0 = DMatrix::zeros(0, 0);
+        let c = StateSpace::new(
+            z0.clone(),
+            DMatrix::zeros(0, 1),
+            DMatrix::zeros(1, 0),
+            DMatrix::from_element(1, 1, kp),
+        )
+        .unwrap();
+        let m = margins_of_loop(&g, &c);
+        let k = kp * b;
+        assert!((m.gm.unwrap() - (1.0 + a) / k).abs() < 1e-9, "{m:?}");
+        assert!((m.gm_omega.unwrap() - std::f64::consts::PI).abs() < 1e-9);
+        // |e^{jw} - a|^2 = 1 - 2 a cos w + a^2 = k^2
+        let w = ((1.0 + a * a - k * k) / (2.0 * a)).acos();
+        assert!((m.pm_omega.unwrap() - w).abs() < 1e-9, "{m:?} vs {w}");
+        let l = C64::new(k, 0.0) / (C64::from_polar(1.0, w) - a);
+        assert!((m.pm.unwrap() - (180.0 + l.arg().to_degrees())).abs() < 1e-7);
+        let ms = 1.0 / (1.0 - k / (1.0 + a));
+        assert!((m.ms - ms).abs() < 1e-9 * ms, "{} vs {ms}", m.ms);
+        // T = L/(1 + L) also peaks at z = -1 here: |k/(-(1+a) + k)|
+        let mt = k / ((1.0 + a) - k);
+        assert!((m.mt - mt).abs() < 1e-9 * mt, "{} vs {mt}", m.mt);
+        // a gain too small for any crossover of |L| = 1: pm infinite
+        let small = StateSpace::new(
+            z0,
+            DMatrix::zeros(0, 1),
+            DMatrix::zeros(1, 0),
+            DMatrix::from_element(1, 1, 0.2),
+        )
+        .unwrap();
+        let m = margins_of_loop(&g, &small);
+        assert_eq!(m.pm, None);
+        assert!((m.gm.unwrap() - (1.0 + a) / 0.2).abs() < 1e-9);
+    }
+
+    proptest! {
+        #![proptest_config(crate::testing::seeded(16))]
+        /// For random FIR Q on both thesis plants, the margins from the
+        /// shared data (W + R Q) equal those of the recovered controller
+        /// with the plant (1/(1 + P C)) to 1e-6.
+        #[test]
+        fn margins_agree_two_ways(
+            tank in any::<bool>(),
+            q in proptest::collection::vec(-1.0f64..1.0, 1..16),
+        ) {
+            let g = if tank {
+                thesis_tank()
+            } else {
+                GeneralizedPlant::rejection(&Plant::mass_spring(&MassSpringParameters::thesis(), 0.05).unwrap())
+            };
+            let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
+            let qp = QParameterization::new(&g, &s);
+            let data = LoopFrequencyData::new(&g, &qp);
+            let c = Controller::recover(&g, &s, &q);
+            let a = data.margins(&q);
+            let b = margins_of_loop(&g, &c.sys);
+            prop_assert!(a.difference(&b) < 1e-6, "{a:?}\n{b:?}");
+        }
+    }
+}
