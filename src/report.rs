@@ -16,7 +16,7 @@ use crate::core::design::{
 use crate::core::lp::SolveStatus;
 use crate::core::margins::{Margins, margins_of_loop};
 use crate::core::qparam::StabilizerKind;
-use crate::core::reduction::{OrderTrial, Reduction};
+use crate::core::reduction::{OrderTrial, ReducibleController, Reduction};
 use crate::plot::responses::ResponsesFigure;
 use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 
@@ -73,6 +73,10 @@ pub struct ReducedDesign {
     /// The reduced controller's loop by time simulation (responses and the
     /// gamma-equivalent from them, beside the Markov one of `reduction`).
     pub simulated: BaselineResult,
+    /// ms of each order tried (`reduction.orders`; None when its loop is
+    /// unstable), and the reduced loop's margins (DESIGN.md §6).
+    pub order_ms: Vec<Option<f64>>,
+    pub margins: Option<Margins>,
 }
 
 /// Reduces a verified design's controller (DESIGN.md §7,
@@ -97,10 +101,26 @@ pub fn reduce_checked(
             point.horizon,
             point.steady_state,
         )?;
+        let sys = &verification.controller.sys;
+        let prepared = ReducibleController::new(sys)?;
+        let mut order_ms = Vec::new();
+        for t in &reduction.orders {
+            let c = if t.order >= sys.order() {
+                sys.clone()
+            } else {
+                prepared.at_order(t.order)?
+            };
+            order_ms.push((t.stable == Some(true)).then(|| margins_of_loop(&prep.plant, &c).ms));
+        }
+        let margins = simulated
+            .stable
+            .then(|| margins_of_loop(&prep.plant, &reduction.controller));
         Ok(ReducedDesign {
             reduction,
             full,
             simulated,
+            order_ms,
+            margins,
         })
     };
     Some(run().map_err(|e| e.to_string()))
@@ -277,12 +297,13 @@ impl DesignOutcome {
             Err(e) => return json!({ "error": e }),
         };
         let red = &d.reduction;
-        let trial = |t: &OrderTrial| {
+        let trial = |(t, ms): (&OrderTrial, &Option<f64>)| {
             json!({
                 "order": t.order,
                 "stable": t.stable,
                 "closed_loop_pole_max": t.pole_max,
                 "gamma_equivalent": t.gamma_equivalent,
+                "ms": ms,
                 "meets": t.meets,
             })
         };
@@ -295,10 +316,11 @@ impl DesignOutcome {
             "unstable_order": red.unstable_order,
             "full_order": red.full_order,
             "full_gamma_equivalent": d.full.gamma_equivalent,
-            "orders": red.orders.iter().map(trial).collect::<Vec<_>>(),
+            "orders": red.orders.iter().zip(&d.order_ms).map(trial).collect::<Vec<_>>(),
             "reduced_order": red.reduced_order,
             "reduced_gamma": red.reduced_gamma,
             "reduced_gamma_simulated": d.simulated.gamma_equivalent,
+            "margins": d.margins.as_ref().map(margins_json),
             "controller": "controller_reduced.json",
             "responses": "reduced/responses.csv",
         })
