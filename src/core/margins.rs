@@ -21,14 +21,15 @@ use super::qparam::QParameterization;
 
 type C64 = Complex<f64>;
 
-/// Grid points per decade-spaced part of [`margin_grid`].
+/// Log-spaced points of [`margin_grid`] (5 decades).
 pub const MARGIN_GRID_LOG: usize = 2000;
 /// Uniformly spaced points of [`margin_grid`].
 pub const MARGIN_GRID_LINEAR: usize = 500;
 
 /// The margins' frequency grid in rad/s on [0, pi/h]: 0, `MARGIN_GRID_LOG`
-/// points log-spaced from 1e-5 pi/h to pi/h and `MARGIN_GRID_LINEAR`
-/// uniformly spaced ones, sorted, duplicates dropped.
+/// points log-spaced from 1e-5 pi/h to pi/h and the multiples of
+/// pi/h / `MARGIN_GRID_LINEAR` between, sorted, duplicates dropped (2500
+/// points).
 pub fn margin_grid(h: f64) -> Vec<f64> {
     let nyq = std::f64::consts::PI / h;
     let mut w = vec![0.0, nyq];
