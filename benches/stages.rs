@@ -151,6 +151,17 @@ fn per_design_stages(c: &mut Criterion) {
             })
         });
         g.finish();
+        // DESIGN.md §6 per design: ms, mt, gm, pm from the shared S data
+        let mut g = c.benchmark_group(format!("margins/{name}"));
+        g.sample_size(10);
+        g.bench_function("32_designs", |b| {
+            b.iter(|| {
+                for r in &results {
+                    black_box(prep.frequency.margins(&r.q));
+                }
+            })
+        });
+        g.finish();
         // DESIGN.md §7 per design: recovery, split, balancing and the
         // closed loops of the orders tried (what `design.reduce` adds)
         let mut g = c.benchmark_group(format!("reduction/{name}"));
