@@ -423,6 +423,24 @@ impl DesignOutcome {
         w.into_inner().ok()
     }
 
+    /// frequency.csv: |S| and |T| = |1 - S| of the design's loop at 500
+    /// log-spaced frequencies from 1e-3 pi/h to pi/h (rad/s), from the
+    /// shared data; None without a controller.
+    pub fn frequency_csv(&self) -> Option<Vec<u8>> {
+        self.verification.as_ref()?;
+        let nyq = std::f64::consts::PI / self.prep.plant.sample_time;
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.write_record(["omega", "S", "T"]).ok()?;
+        for k in 0..500 {
+            let om = nyq * 10f64.powf(-3.0 + 3.0 * k as f64 / 499.0);
+            let sv = self.prep.frequency.s_at(&self.result.q, om);
+            let t = (nalgebra::Complex::new(1.0, 0.0) - sv).norm();
+            w.write_record([fmt_num(om), fmt_num(sv.norm()), fmt_num(t)])
+                .ok()?;
+        }
+        w.into_inner().ok()
+    }
+
     /// The baselines' directory names under `baselines/`: their names as
     /// slugs, made unique by their position.
     pub fn baseline_dirs(&self) -> Vec<String> {
@@ -476,7 +494,12 @@ impl DesignOutcome {
 
     /// responses.svg, drawn from the responses.csv just written (the same
     /// path as `qsweep plot`).
-    pub fn responses_svg(&self, csv: &[u8], reduced: Option<&[u8]>) -> Option<String> {
+    pub fn responses_svg(
+        &self,
+        csv: &[u8],
+        reduced: Option<&[u8]>,
+        frequency: Option<&[u8]>,
+    ) -> Option<String> {
         let names = self.names();
         let binding: Vec<String> = self
             .result
@@ -516,6 +539,13 @@ impl DesignOutcome {
                 .unwrap_or(fig),
             _ => fig,
         };
+        let fig = match frequency {
+            Some(f) => fig
+                .clone()
+                .with_magnitudes(f, "frequency.csv")
+                .unwrap_or(fig),
+            None => fig,
+        };
         Some(fig.render())
     }
 
@@ -552,10 +582,14 @@ impl DesignOutcome {
             files.push(("controller_reduced.json", b));
         }
         let reduced = self.reduced_responses_csv();
+        let frequency = self.frequency_csv();
         if let Some(csv) = self.responses_csv() {
-            let svg = self.responses_svg(&csv, reduced.as_deref());
+            let svg = self.responses_svg(&csv, reduced.as_deref(), frequency.as_deref());
             files.push(("responses.csv", csv));
             files.extend(svg.map(|s| ("responses.svg", s.into_bytes())));
+        }
+        if let Some(f) = frequency {
+            files.push(("frequency.csv", f));
         }
         if let Some(csv) = reduced {
             std::fs::create_dir_all(dir.join("reduced")).map_err(io(&dir.join("reduced")))?;
@@ -571,6 +605,7 @@ impl DesignOutcome {
         for stale in [
             "controller.json",
             "controller_reduced.json",
+            "frequency.csv",
             "responses.csv",
             "responses.svg",
             "reduced/responses.csv",

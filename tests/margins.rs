@@ -84,6 +84,26 @@ fn the_design_reports_its_margins() {
         let (a, b) = (m[k].as_f64().unwrap(), m["direct"][k].as_f64().unwrap());
         assert!((a - b).abs() <= 1e-6 * a.abs().max(1.0), "{k}: {a} vs {b}");
     }
+    // frequency.csv: |S| never above ms (its true maximum), close to it
+    // near the peak; responses.svg draws |S| and |T| from it
+    let f = read_text(&out.join("frequency.csv"));
+    let mut rd = csv::Reader::from_reader(f.as_bytes());
+    let peak = rd
+        .records()
+        .map(|r| r.unwrap()[1].parse::<f64>().unwrap())
+        .fold(0.0, f64::max);
+    assert!(
+        peak <= ms * (1.0 + 1e-12) && peak >= 0.99 * ms,
+        "{peak} vs ms {ms}"
+    );
+    let svg = read_text(&out.join("responses.svg"));
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    let curves: Vec<&str> = doc
+        .descendants()
+        .filter(|n| n.attribute("class") == Some("magnitude"))
+        .filter_map(|n| n.attribute("data-curve"))
+        .collect();
+    assert_eq!(curves, ["S", "T"]);
     let pi = &s["baselines"][0]["margins"];
     assert!(pi["ms"].as_f64().unwrap() > 1.0, "{pi}");
     let text = String::from_utf8_lossy(&o.stdout);

@@ -164,15 +164,18 @@ impl LoopFrequencyData {
             .fold(C64::new(0.0, 0.0), |acc, &ql| acc * x + ql)
     }
 
+    /// S of the design with FIR taps q at one frequency (rad/s).
+    pub fn s_at(&self, q: &[f64], omega: f64) -> C64 {
+        let (w, r) = self.w_r(omega);
+        w + r * self.q_at(q, omega)
+    }
+
     /// The margins of the design with FIR taps q.
     pub fn margins(&self, q: &[f64]) -> Margins {
         let s: Vec<C64> = (0..self.omega.len())
             .map(|k| self.w[k] + self.r[k] * self.q_at(q, self.omega[k]))
             .collect();
-        let at = |om: f64| {
-            let (w, r) = self.w_r(om);
-            w + r * self.q_at(q, om)
-        };
+        let at = |om: f64| self.s_at(q, om);
         margins_from(&self.omega, &s, &at)
     }
 }

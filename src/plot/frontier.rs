@@ -280,6 +280,7 @@ impl FrontierFigure {
                     y_label: &self.value_axis,
                     x_ticks: &xt,
                     y_ticks: &yt,
+                    x_log: false,
                 },
                 Stroke::solid("#444", 1.0),
             );

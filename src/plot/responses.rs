@@ -47,6 +47,18 @@ pub struct ResponsesFigure {
     /// A second controller's responses drawn over the first (the reduced
     /// controller's, `qsweep design`), per pair of [`Self::pairs`].
     pub overlay: Option<Overlay>,
+    /// Magnitudes on the unit circle (|S|, |T|, from frequency.csv), drawn
+    /// in a panel below the responses.
+    pub magnitudes: Option<Magnitudes>,
+}
+
+/// Frequency-response magnitudes against frequency.
+#[derive(Debug, Clone)]
+pub struct Magnitudes {
+    /// rad/s, ascending, positive.
+    pub omega: Vec<f64>,
+    /// (name, |H| per frequency).
+    pub curves: Vec<(String, Vec<f64>)>,
 }
 
 /// Responses of another controller on the same pairs and samples.
@@ -156,7 +168,126 @@ impl ResponsesFigure {
             pairs,
             gamma_name: gamma_name.to_string(),
             overlay: None,
+            magnitudes: None,
         })
+    }
+
+    /// Adds the magnitude panel from a frequency.csv (`omega` in rad/s,
+    /// then one column of magnitudes per curve).
+    pub fn with_magnitudes(mut self, bytes: &[u8], source: &str) -> Result<Self, PlotError> {
+        let err = |m: String| PlotError::Input {
+            file: source.to_string(),
+            message: m,
+        };
+        let mut rd = csv::Reader::from_reader(bytes);
+        let header = super::table::header_of(&mut rd, source)?;
+        if header.first().map(String::as_str) != Some("omega") || header.len() < 2 {
+            return Err(err("expected the columns omega,<curve>,...".into()));
+        }
+        let mut omega = Vec::new();
+        let mut curves: Vec<(String, Vec<f64>)> = header[1..]
+            .iter()
+            .map(|h| (h.clone(), Vec::new()))
+            .collect();
+        for (row, rec) in rd.records().enumerate() {
+            let rec = rec.map_err(|e| err(e.to_string()))?;
+            let num = |c: usize| -> Result<f64, PlotError> {
+                rec.get(c)
+                    .and_then(|v| v.parse::<f64>().ok())
+                    .ok_or_else(|| {
+                        err(format!(
+                            "row {}, column {}: expected a number",
+                            row + 2,
+                            header[c]
+                        ))
+                    })
+            };
+            omega.push(num(0)?);
+            for (k, c) in curves.iter_mut().enumerate() {
+                c.1.push(num(k + 1)?);
+            }
+        }
+        if omega.len() < 2 || omega.iter().any(|w| *w <= 0.0) {
+            return Err(err("expected at least two positive frequencies".into()));
+        }
+        self.magnitudes = Some(Magnitudes { omega, curves });
+        Ok(self)
+    }
+
+    /// The magnitude panel: log frequency, dB.
+    fn magnitude_panel(&self, svg: &mut Svg, m: &Magnitudes, rect: (f64, f64, f64, f64)) {
+        let (x, y, w, h) = rect;
+        let lx: Vec<f64> = m.omega.iter().map(|v| v.log10()).collect();
+        let (x0, x1) = (lx[0], lx[lx.len() - 1]);
+        let db = |v: f64| 20.0 * v.max(1e-12).log10();
+        let all: Vec<f64> = m
+            .curves
+            .iter()
+            .flat_map(|c| c.1.iter().map(|v| db(*v)))
+            .filter(|v| v.is_finite())
+            .collect();
+        let lo = all.iter().copied().fold(f64::INFINITY, f64::min).max(-80.0);
+        let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let (y0, y1, yt) = nice_range(lo, hi.max(lo + 1.0), 5);
+        let xt: Vec<f64> = (x0.ceil() as i64..=x1.floor() as i64)
+            .map(|k| k as f64)
+            .collect();
+        let panel = Panel::new(x, y, w, h, (x0, x1), (y0, y1));
+        svg.open_group("magnitude-panel", &[]);
+        panel.draw_axes(
+            svg,
+            &AxisLabels {
+                title: "magnitude on the unit circle (S = n -> measured output, T = 1 - S)",
+                x_label: "frequency [rad/s]",
+                y_label: "dB",
+                x_ticks: &xt,
+                y_ticks: &yt,
+                x_log: true,
+            },
+            Stroke::solid("#444", 1.0),
+        );
+        svg.raw(&format!(
+            "<clipPath id=\"clipmag\"><rect x=\"{x}\" y=\"{y}\" width=\"{w}\" height=\"{h}\"/></clipPath>\n"
+        ));
+        svg.open_group("plot-area", &[("clip-path", "url(#clipmag)".to_string())]);
+        let zero = panel.at(x0, 0.0).1;
+        svg.line(
+            x,
+            zero,
+            x + w,
+            zero,
+            Stroke::dashed(DESIRED, 1.0, "2 3"),
+            "zero-db",
+        );
+        for (k, (name, vals)) in m.curves.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = lx
+                .iter()
+                .zip(vals)
+                .filter(|(_, v)| v.is_finite())
+                .map(|(a, v)| panel.at(*a, db(*v)))
+                .collect();
+            let color = MAGNITUDE[k % MAGNITUDE.len()];
+            svg.polyline(
+                &pts,
+                Stroke::solid(color, 1.6),
+                "magnitude",
+                &format!("data-curve=\"{name}\""),
+            );
+        }
+        svg.close_group();
+        let entries: Vec<(Stroke, &str)> = m
+            .curves
+            .iter()
+            .enumerate()
+            .map(|(k, (name, _))| {
+                (
+                    Stroke::solid(MAGNITUDE[k % MAGNITUDE.len()], 1.6),
+                    name.as_str(),
+                )
+            })
+            .collect();
+        legend(svg, x + w + 24.0, y + 8.0, &entries);
+        svg.close_group();
     }
 
     /// Draws the responses of another responses.csv (`bytes`, read as
@@ -210,7 +341,14 @@ impl ResponsesFigure {
         let (pw, ph) = (300.0, 165.0);
         let (left, top, gx, gy, right) = (70.0, 62.0, 78.0, 72.0, 235.0);
         let width = left + inputs.len() as f64 * (pw + gx) - gx + right;
-        let height = top + outputs.len() as f64 * (ph + gy) - gy + 50.0;
+        let responses_height = top + outputs.len() as f64 * (ph + gy) - gy;
+        let height = responses_height
+            + 50.0
+            + if self.magnitudes.is_some() {
+                ph + gy
+            } else {
+                0.0
+            };
         let mut svg = Svg::new(width, height);
         svg.text(left, 24.0, &self.title, 14.0, "start", "figure-title", None);
         let t_end = *self.time.last().expect("samples");
@@ -269,6 +407,10 @@ impl ResponsesFigure {
             (Stroke::solid(BINDING, 2.4), "binding pair (frame)"),
         ]);
         legend(&mut svg, lx, top + 8.0, &entries);
+        if let Some(m) = &self.magnitudes {
+            let w = inputs.len() as f64 * (pw + gx) - gx;
+            self.magnitude_panel(&mut svg, m, (left, responses_height + gy, w, ph));
+        }
         svg.finish(&self.title)
     }
 
@@ -331,6 +473,7 @@ impl ResponsesFigure {
                 y_label: p.output(),
                 x_ticks: xt,
                 y_ticks: &yt,
+                x_log: false,
             },
             if p.binding {
                 Stroke::solid(BINDING, 2.4)
@@ -427,6 +570,7 @@ const DESIRED: &str = "#7f8c8d";
 const HORIZON: &str = "#555555";
 const BINDING: &str = "#d35400";
 const OVERLAY: &str = "#27ae60";
+const MAGNITUDE: [&str; 4] = ["#1f5fa8", "#e67e22", "#8e44ad", "#16a085"];
 
 /// A bound sequence as staircases (the value at sample k holds on
 /// [t_k, t_{k+1}), the last one on a half-sample), broken where the bound

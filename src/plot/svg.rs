@@ -324,6 +324,8 @@ pub struct AxisLabels<'a> {
     pub y_label: &'a str,
     pub x_ticks: &'a [f64],
     pub y_ticks: &'a [f64],
+    /// The x data are log10 of the values shown: tick t is labelled 10^t.
+    pub x_log: bool,
 }
 
 impl Panel {
@@ -373,10 +375,15 @@ impl Panel {
                 Stroke::solid("#444", 1.0),
                 "tick",
             );
+            let label = if labels.x_log {
+                tick_label(round_sig(10f64.powf(t), 6))
+            } else {
+                tick_label(t)
+            };
             svg.text(
                 px_,
                 self.y + self.h + 15.0,
-                &tick_label(t),
+                &label,
                 10.0,
                 "middle",
                 "xtick",
