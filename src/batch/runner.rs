@@ -223,8 +223,7 @@ pub struct StageTimes {
     pub warm: AtomicU64,
     /// Thread time per design from grid point to CSV row (warm-start basis
     /// look-up, bound rows, LP, solve, verification, margins, reduction,
-    /// formatting; not
-    /// gamma_limit, which is per bound set).
+    /// formatting; not gamma_limit, which is per bound set).
     pub per_design: Histogram,
 }
 
