@@ -54,11 +54,12 @@ pub enum Command {
         /// Absolute tolerance on gamma and frontier values.
         #[arg(long, default_value_t = 1e-9)]
         atol: f64,
-        /// Leave reduced_order and reduced_gamma out: for tables of two
-        /// solvers, whose optimal Q (and so its reduction) may differ where
-        /// the optimum is not unique.
+        /// Leave the columns of the design's controller out
+        /// (reduced_order, reduced_gamma, ms, mt, gm, pm): for tables of
+        /// two solvers, whose optimal Q (and so its reduction and margins)
+        /// may differ where the optimum is not unique.
         #[arg(long)]
-        ignore_reduction: bool,
+        ignore_controller: bool,
     },
     /// Redraw frontier.svg and gamma.svg of a results directory from its
     /// CSV tables, without solving.

@@ -175,9 +175,9 @@ fn run(cli: Cli) -> anyhow::Result<Exit> {
             new,
             rtol,
             atol,
-            ignore_reduction,
+            ignore_controller,
         } => {
-            let c = compare_with(&baseline, &new, rtol, atol, !ignore_reduction)?;
+            let c = compare_with(&baseline, &new, rtol, atol, !ignore_controller)?;
             say(&c.report(rtol, atol));
             Ok(if c.regressed() {
                 Exit::Failure

@@ -329,11 +329,11 @@ fn check_fast_against_clarabel(fast: &Path, reference: &Path, name: &str) {
         }
     }
     assert_eq!(compared, a.len(), "{name}: every design solved");
-    // the reductions of the two solvers' optimal Q may differ where the
-    // optimum is not unique: left out here
+    // the reductions and margins of the two solvers' optimal Q may differ
+    // where the optimum is not unique: left out here
     let o = qsweep()
         .arg("compare")
-        .arg("--ignore-reduction")
+        .arg("--ignore-controller")
         .arg(reference.join("frontier.csv"))
         .arg(fast.join("frontier.csv"))
         .output()

@@ -182,17 +182,17 @@ pub fn compare(baseline: &Path, new: &Path, rtol: f64, atol: f64) -> Result<Comp
     compare_with(baseline, new, rtol, atol, true)
 }
 
-/// [`compare`], with the reduction's columns (`reduced_order`,
-/// `reduced_gamma`) compared or not: tables of two solvers may differ
-/// there legitimately, since at a degenerate optimum (many Q with the same
-/// gamma, common at high Q order) each returns its own optimal Q, and
-/// their controllers reduce differently.
+/// [`compare`], with the columns of the design's controller
+/// (`reduced_order`, `reduced_gamma`, `ms`, `mt`, `gm`, `pm`) compared or
+/// not: tables of two solvers may differ there legitimately, since at a
+/// degenerate optimum (many Q with the same gamma, common at high Q order)
+/// each returns its own optimal Q, with its own margins and reduction.
 pub fn compare_with(
     baseline: &Path,
     new: &Path,
     rtol: f64,
     atol: f64,
-    reduction: bool,
+    controller: bool,
 ) -> Result<Comparison, RunError> {
     for (flag, x) in [("--rtol", rtol), ("--atol", atol)] {
         if !(x.is_finite() && x >= 0.0) {
@@ -277,16 +277,13 @@ pub fn compare_with(
         }
         // the reduced controller's order is an integer: it must not move
         let ro = col("reduced_order");
-        if reduction && a[ro] != b[ro] {
+        if controller && a[ro] != b[ro] {
             out.findings
                 .push(format!("{at}: reduced_order '{}' -> '{}'", a[ro], b[ro]));
         }
         let mut numbers = vec![gamma, col("gamma_limit")];
-        if reduction {
-            numbers.push(col("reduced_gamma"));
-        }
-        if cur.kind == TableKind::Designs {
-            numbers.extend(["ms", "mt", "gm", "pm"].map(col));
+        if controller {
+            numbers.extend(["reduced_gamma", "ms", "mt", "gm", "pm"].map(col));
         }
         for g in numbers {
             match (num(&a[g]), num(&b[g])) {

@@ -111,8 +111,8 @@ struct Probe {
     feasible: bool,
     gamma: Option<f64>,
     binding: String,
-    /// The design and its solution, kept with `design.reduce` (the
-    /// frontier design's controller is reduced).
+    /// The design and its solution: the frontier design's margins and
+    /// (with `design.reduce`) its reduced controller come from it.
     solved: Option<std::rc::Rc<(DesignPoint, DesignResult)>>,
 }
 
@@ -142,6 +142,8 @@ pub struct FrontierRow {
     pub limit_value: Option<f64>,
     /// The frontier design's controller reduced (`design.reduce`).
     pub reduced: Reduced,
+    /// The frontier design's margins.
+    pub margins: MarginCells,
     /// Candidate index of `value`.
     frontier_index: Option<i64>,
     /// Where gamma_limit is wanted: the frontier value, or the loosest
@@ -583,7 +585,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                             .map(|p| p.label(names))
                             .collect::<Vec<_>>()
                             .join(";"),
-                        solved: grid.reduce.map(|_| std::rc::Rc::new((point, r))),
+                        solved: Some(std::rc::Rc::new((point, r))),
                     },
                     Err(_) => Probe {
                         feasible: false,
@@ -610,6 +612,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         frontier_index: None,
         limit_at: None,
         reduced: Reduced::default(),
+        margins: MarginCells::default(),
     };
     // hints that contradict each other (rounding at gamma ~ 1) are dropped
     let hints = match (hints.feasible_at, hints.infeasible_at) {
@@ -663,8 +666,14 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     }
     row.gamma = at.gamma;
     row.binding = at.binding;
-    if let (Some(tol), Some(solved)) = (grid.reduce, &at.solved) {
-        row.reduced = reduced_cells(prep, &solved.0, &solved.1, tol);
+    if let Some(solved) = &at.solved {
+        let r = &solved.1;
+        if r.status == SolveStatus::Solved && !r.q.is_empty() {
+            row.margins = MarginCells::of(&prep.frequency.margins(&r.q));
+        }
+        if let Some(tol) = grid.reduce {
+            row.reduced = reduced_cells(prep, &solved.0, r, tol);
+        }
     }
     row.gamma_tighter = tighter.and_then(|p| p.gamma);
     row.gamma_looser = looser;
@@ -679,7 +688,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
 }
 
 pub use super::records::FRONTIER_COLUMNS;
-use super::records::{FrontierRecord, Reduced, frontier_header};
+use super::records::{FrontierRecord, MarginCells, Reduced, frontier_header};
 use super::runner::reduced_cells;
 
 /// frontier.csv: the other axes, the frontier value (and its settle
@@ -708,6 +717,7 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
             gamma_limit: r.gamma_limit,
             limit_value: r.limit_value,
             reduced: r.reduced,
+            margins: r.margins,
         };
         w.write_record(rec.to_record()).expect("in memory");
     }

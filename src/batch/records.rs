@@ -30,7 +30,7 @@ pub const DESIGN_COLUMNS: [&str; 13] = [
 
 /// frontier.csv's columns after the axes, the frontier value and (for
 /// settle_time) settle_sample.
-pub const FRONTIER_COLUMNS: [&str; 10] = [
+pub const FRONTIER_COLUMNS: [&str; 14] = [
     "gamma",
     "gamma_tighter",
     "gamma_looser",
@@ -41,6 +41,10 @@ pub const FRONTIER_COLUMNS: [&str; 10] = [
     "limit_value",
     "reduced_order",
     "reduced_gamma",
+    "ms",
+    "mt",
+    "gm",
+    "pm",
 ];
 
 /// frontier.csv's header: the other axes, the pushed axis, `settle_sample`
@@ -76,6 +80,8 @@ pub struct FrontierRecord<'a> {
     /// The frontier design's controller reduced (DESIGN.md §7), with
     /// `design.reduce`.
     pub reduced: Reduced,
+    /// The frontier design's margins (DESIGN.md §6).
+    pub margins: MarginCells,
 }
 
 /// A design's `reduced_order` and `reduced_gamma` cells (DESIGN.md §7):
@@ -176,6 +182,7 @@ impl FrontierRecord<'_> {
         rec.push(opt(self.gamma_limit));
         rec.push(opt(self.limit_value));
         rec.extend(self.reduced.cells());
+        rec.extend(self.margins.cells());
         rec
     }
 }
