@@ -346,7 +346,7 @@ fn gamma_equivalent(
 }
 
 /// A hard row (b = d) is met when the response is on its side of d.
-fn hard_ok(s: f64, r: &SampleBound) -> bool {
+pub(crate) fn hard_ok(s: f64, r: &SampleBound) -> bool {
     let tol = 1e-9 * r.desired.abs().max(1.0);
     match r.side {
         Side::Upper => s <= r.desired + tol,

@@ -131,6 +131,16 @@ impl ReductionCriterion<'_> {
     /// loop) when [`Self::every_pole`] or when the gamma-equivalent meets
     /// the threshold.
     pub fn trial(&self, sys: &StateSpace) -> Result<(OrderTrial, Vec<Vec<f64>>), CoreError> {
+        if !self.every_pole && self.fails_early(sys) {
+            let trial = OrderTrial {
+                order: sys.order(),
+                stable: None,
+                pole_max: None,
+                gamma_equivalent: None,
+                meets: false,
+            };
+            return Ok((trial, Vec::new()));
+        }
         let (responses, _, raw) =
             markov_responses(self.plant, sys, self.bounds, self.horizon, self.mode)?;
         let within = raw.is_some_and(|g| g <= self.threshold());
@@ -149,6 +159,74 @@ impl ReductionCriterion<'_> {
     }
 }
 
+impl ReductionCriterion<'_> {
+    /// Whether the loop of `sys` certainly misses the threshold: a step row
+    /// on 0..=last (the held tail included) with (s - d)/(b - d) above it,
+    /// or a hard row violated (the tolerance of the gamma-equivalent), found
+    /// sample by sample from the closed loop's Markov parameters and
+    /// stopping at the first. Exact for the criterion: such an order's
+    /// gamma-equivalent is above the threshold or infinite. Most orders
+    /// below the reduced one fail early in the transient, which saves
+    /// their Markov parameters after it, their DC gains and eigenvalues.
+    fn fails_early(&self, sys: &StateSpace) -> bool {
+        let c = super::controller::Controller {
+            sys: sys.clone(),
+            sample_time: self.plant.sample_time,
+            q: Vec::new(),
+        };
+        let cl = super::controller::closed_loop_system(self.plant, &c);
+        let last = self.mode.last_sample(self.horizon);
+        let held = matches!(self.mode, SteadyState::Held { .. });
+        let threshold = self.threshold();
+        let mut by_k: Vec<Vec<(usize, super::bounds::SampleBound)>> = vec![Vec::new(); last + 1];
+        for (pi, pb) in self.bounds.iter().enumerate() {
+            for r in &pb.rows {
+                if r.k <= last {
+                    by_k[r.k].push((pi, *r));
+                }
+            }
+            if held {
+                for k in self.horizon + 1..=last {
+                    for r in &pb.at_horizon {
+                        by_k[k].push((pi, *r));
+                    }
+                }
+            }
+        }
+        let mut step = vec![0.0; self.bounds.len()];
+        let mut m = cl.b.clone();
+        for (k, rows) in by_k.iter().enumerate() {
+            for (pi, pb) in self.bounds.iter().enumerate() {
+                let (i, j) = (pb.pair.output, pb.pair.input);
+                step[pi] += if k == 0 {
+                    cl.d[(i, j)]
+                } else {
+                    cl.c.row(i)
+                        .iter()
+                        .zip(m.column(j).iter())
+                        .map(|(a, b)| a * b)
+                        .sum::<f64>()
+                };
+            }
+            if k > 0 {
+                m = &cl.a * &m;
+            }
+            for (pi, r) in rows {
+                let s = step[*pi];
+                let fails = if r.bound == r.desired {
+                    !super::baseline::hard_ok(s, r)
+                } else {
+                    (s - r.desired) / (r.bound - r.desired) > threshold
+                };
+                if fails || !s.is_finite() {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
 /// One order tried.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OrderTrial {
@@ -158,7 +236,8 @@ pub struct OrderTrial {
     pub stable: Option<bool>,
     pub pole_max: Option<f64>,
     /// max over the design's LP rows of (s - d)/(b - d); None (infinite)
-    /// when unstable or a hard row is violated by more than 1e-9.
+    /// when unstable or a hard row is violated by more than 1e-9, or not
+    /// computed (an order found failing early, without `every_pole`).
     pub gamma_equivalent: Option<f64>,
     /// stable and gamma_equivalent <= the criterion's threshold.
     pub meets: bool,
