@@ -186,10 +186,8 @@ impl ReductionCriterion<'_> {
                 }
             }
             if held {
-                for k in self.horizon + 1..=last {
-                    for r in &pb.at_horizon {
-                        by_k[k].push((pi, *r));
-                    }
+                for rows in &mut by_k[self.horizon + 1..=last] {
+                    rows.extend(pb.at_horizon.iter().map(|r| (pi, *r)));
                 }
             }
         }
