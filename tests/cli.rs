@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{check_tank_controller, matrix, qsweep, read_json, sweep};
+use common::{check_tank_controller, design, matrix, qsweep, read_json, sweep};
 
 #[test]
 fn design_writes_the_three_files() {
@@ -38,14 +38,7 @@ fn design_writes_the_three_files() {
 fn exported_controller_reproduces_reported_responses() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("tank");
-    let o = qsweep()
-        .arg("design")
-        .arg(sweep("double_tank"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    design(&sweep("double_tank"), &out);
     check_tank_controller(&out.join("controller.json"), &out.join("responses.csv"));
 }
 
@@ -241,14 +234,7 @@ fn infeasible_lp_is_a_status_not_a_crash() {
 fn design_reports_the_pi_baseline_next_to_the_optimum() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("tank");
-    let o = qsweep()
-        .arg("design")
-        .arg(sweep("double_tank"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = design(&sweep("double_tank"), &out);
     assert!(String::from_utf8_lossy(&o.stdout).contains("baseline PI"));
     let s = read_json(&out.join("summary.json"));
     let b = &s["baselines"][0];

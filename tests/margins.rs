@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{ok, qsweep, read_json, read_text, sweep};
+use common::{design, read_json, read_text, sweep};
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
 use qsweep::core::controller::Controller;
@@ -67,14 +67,7 @@ fn shipped_cells_agree_two_ways() {
 fn the_design_reports_its_margins() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("tank");
-    let o = qsweep()
-        .arg("design")
-        .arg(sweep("double_tank"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    ok(&o);
+    let o = design(&sweep("double_tank"), &out);
     let s = read_json(&out.join("summary.json"));
     let m = &s["margins"];
     assert!(m["two_way_difference"].as_f64().unwrap() < 1e-6);
@@ -112,13 +105,7 @@ fn the_design_reports_its_margins() {
     // error 0.01, limit 4, m = 8): the committed designs.csv holds its
     // margins
     let out = dir.path().join("ms");
-    ok(&qsweep()
-        .arg("design")
-        .arg(sweep("mass_spring"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap());
+    design(&sweep("mass_spring"), &out);
     let s = read_json(&out.join("summary.json"));
     let csv = read_text(&common::root().join("results/mass_spring/designs.csv"));
     let mut rd = csv::Reader::from_reader(csv.as_bytes());

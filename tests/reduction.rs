@@ -6,7 +6,8 @@
 mod common;
 
 use common::{
-    check_tank_controller, derived_sweep, input_error, ok, qsweep, read_json, read_text, sweep,
+    check_tank_controller, derived_sweep, design, input_error, ok, qsweep, read_json, read_text,
+    sweep,
 };
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
@@ -124,14 +125,7 @@ fn the_criterion_holds_on_every_shipped_cell() {
 fn the_design_reports_and_writes_its_reduced_controller() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("design");
-    let o = qsweep()
-        .arg("design")
-        .arg(sweep("double_tank"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    ok(&o);
+    let o = design(&sweep("double_tank"), &out);
     let stdout = String::from_utf8_lossy(&o.stdout);
     let s = read_json(&out.join("summary.json"));
     let red = &s["reduction"];

@@ -49,6 +49,19 @@ pub fn run(args: &[&str], sweep: &Path, out: &Path) -> Output {
     run_command(args, sweep, out).output().unwrap()
 }
 
+/// `qsweep design SWEEP --out OUT`, asserted to succeed; its output.
+pub fn design(sweep: &Path, out: &Path) -> Output {
+    let o = qsweep()
+        .arg("design")
+        .arg(sweep)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    ok(&o);
+    o
+}
+
 /// Asserts a zero exit code, showing stderr otherwise.
 pub fn ok(o: &Output) {
     assert!(
