@@ -16,7 +16,7 @@ use crate::core::design::{
 use crate::core::lp::SolveStatus;
 use crate::core::margins::{Margins, margins_of_loop};
 use crate::core::qparam::StabilizerKind;
-use crate::core::reduction::{OrderTrial, ReducibleController, Reduction};
+use crate::core::reduction::{OrderTrial, Reduction};
 use crate::plot::responses::ResponsesFigure;
 use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 
@@ -102,13 +102,12 @@ pub fn reduce_checked(
             point.steady_state,
         )?;
         let sys = &verification.controller.sys;
-        let prepared = ReducibleController::new(sys)?;
         let mut order_ms = Vec::new();
         for t in &reduction.orders {
             let c = if t.order >= sys.order() {
                 sys.clone()
             } else {
-                prepared.at_order(t.order)?
+                reduction.prepared.at_order(t.order)?
             };
             order_ms.push((t.stable == Some(true)).then(|| margins_of_loop(&prep.plant, &c).ms));
         }
@@ -311,9 +310,9 @@ impl DesignOutcome {
             "method": "balanced residualization of the stable part (DESIGN.md §7)",
             "tolerance": self.spec.reduce_tolerance,
             "threshold": red.threshold,
-            "hankel_singular_values": red.hankel_singular_values,
-            "lyapunov_residual": red.lyapunov_residual,
-            "unstable_order": red.unstable_order,
+            "hankel_singular_values": red.hankel_singular_values(),
+            "lyapunov_residual": red.lyapunov_residual(),
+            "unstable_order": red.unstable_order(),
             "full_order": red.full_order,
             "full_gamma_equivalent": d.full.gamma_equivalent,
             "orders": red.orders.iter().zip(&d.order_ms).map(trial).collect::<Vec<_>>(),
@@ -768,13 +767,15 @@ impl DesignOutcome {
         if r.reduced_order < r.full_order {
             format!(
                 "  controller order {} -> {} {what} (gamma-equivalent {ge}; {} unstable or slow modes kept)\n",
-                r.full_order, r.reduced_order, r.unstable_order
+                r.full_order,
+                r.reduced_order,
+                r.unstable_order()
             )
         } else {
             format!(
                 "  controller order {}: no lower order meets the reduction criterion (tried {} .. {})\n",
                 r.full_order,
-                r.unstable_order,
+                r.unstable_order(),
                 r.full_order.saturating_sub(1)
             )
         }

@@ -15,7 +15,7 @@ use qsweep::core::baseline::evaluate;
 use qsweep::core::controller::Controller;
 use qsweep::core::design::{SolveOptions, Solver, reduction_criterion, solve_design};
 use qsweep::core::lp::SolveStatus;
-use qsweep::core::reduction::{ReducibleController, reduce};
+use qsweep::core::reduction::reduce;
 use qsweep::spec::DesignSpec;
 
 fn shipped(name: &str) -> DesignSpec {
@@ -58,7 +58,7 @@ fn the_criterion_holds_on_every_shipped_cell() {
             assert_eq!(full.stable, Some(true), "{name} design {id}");
             let red = reduce(&c, &criterion).unwrap();
             assert!(red.reduced_order <= c.order());
-            assert!(red.unstable_order <= red.reduced_order);
+            assert!(red.unstable_order() <= red.reduced_order);
             let met = red
                 .reduced_gamma
                 .is_some_and(|g| g <= criterion.threshold());
@@ -85,9 +85,8 @@ fn the_criterion_holds_on_every_shipped_cell() {
                 }
             }
             // one order less fails, by simulation
-            if red.reduced_order > red.unstable_order && red.reduced_order < c.order() {
-                let prepared = ReducibleController::new(&c).unwrap();
-                let below = prepared.at_order(red.reduced_order - 1).unwrap();
+            if red.reduced_order > red.unstable_order() && red.reduced_order < c.order() {
+                let below = red.prepared.at_order(red.reduced_order - 1).unwrap();
                 assert_eq!(below.order(), red.reduced_order - 1);
                 let e = evaluate(
                     &prep.plant,

@@ -9,24 +9,20 @@ use super::RunError;
 /// Axes along which a larger value is looser (gamma and frontiers must not
 /// get worse along them).
 use super::frontier::LOOSENING_AXES as LOOSENING;
+use super::records::CONTROLLER_COLUMNS;
 use super::records::DesignSchema;
 /// Columns after the axes of a frontier table.
 use super::records::FRONTIER_COLUMNS as FRONTIER_TAIL;
 
-/// The columns of each table kind that hold a number or nothing.
-const NUMERIC: [&str; 12] = [
+/// The columns of each table kind that hold a number or nothing (and
+/// every one of [`CONTROLLER_COLUMNS`]).
+const NUMERIC: [&str; 6] = [
     "gamma",
     "gamma_limit",
     "gamma_tighter",
     "gamma_looser",
     "limit_value",
     "settle_sample",
-    "reduced_order",
-    "reduced_gamma",
-    "ms",
-    "mt",
-    "gm",
-    "pm",
 ];
 
 /// Which qsweep table a file is.
@@ -98,7 +94,9 @@ fn read_table(path: &Path) -> Result<Table, RunError> {
             .collect();
         let key = key.map_err(|_| bad("an axis value that is not a number".into()))?;
         for (c, h) in header.iter().enumerate() {
-            let numeric = NUMERIC.contains(&h.as_str()) || Some(c) == value_col;
+            let numeric = NUMERIC.contains(&h.as_str())
+                || CONTROLLER_COLUMNS.contains(&h.as_str())
+                || Some(c) == value_col;
             if numeric && !fields[c].is_empty() && num(&fields[c]).is_none() {
                 return Err(bad(format!(
                     "column {h}: expected a number or an empty cell, got \"{}\"",
@@ -283,7 +281,8 @@ pub fn compare_with(
         }
         let mut numbers = vec![gamma, col("gamma_limit")];
         if controller {
-            numbers.extend(["reduced_gamma", "ms", "mt", "gm", "pm"].map(col));
+            // reduced_order is compared exactly above
+            numbers.extend(CONTROLLER_COLUMNS[1..].iter().map(|c| col(c)));
         }
         for g in numbers {
             match (num(&a[g]), num(&b[g])) {

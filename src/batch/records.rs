@@ -12,40 +12,60 @@ use crate::core::lp::SolveStatus;
 use crate::report::fmt_num;
 
 /// designs.csv's columns after design_id and the axes.
-pub const DESIGN_COLUMNS: [&str; 13] = [
-    "status",
-    "gamma",
-    "feasible",
-    "tail_ok",
-    "binding",
-    "controller_order",
-    "gamma_limit",
-    "reduced_order",
-    "reduced_gamma",
-    "ms",
-    "mt",
-    "gm",
-    "pm",
-];
+pub const DESIGN_COLUMNS: [&str; 13] = concat(
+    [
+        "status",
+        "gamma",
+        "feasible",
+        "tail_ok",
+        "binding",
+        "controller_order",
+        "gamma_limit",
+    ],
+    CONTROLLER_COLUMNS,
+);
+
+/// The last columns of designs.csv and frontier.csv: what depends on the
+/// design's controller (its optimal Q) beyond gamma — the reduction
+/// (DESIGN.md §7) and the margins (§6). All numbers (`inf` for an infinite
+/// one) or empty.
+pub const CONTROLLER_COLUMNS: [&str; 6] =
+    ["reduced_order", "reduced_gamma", "ms", "mt", "gm", "pm"];
+
+/// `a` then `b` (C = A + B, checked at compile time).
+const fn concat<const A: usize, const B: usize, const C: usize>(
+    a: [&'static str; A],
+    b: [&'static str; B],
+) -> [&'static str; C] {
+    assert!(A + B == C);
+    let mut out = [""; C];
+    let mut i = 0;
+    while i < A {
+        out[i] = a[i];
+        i += 1;
+    }
+    while i < C {
+        out[i] = b[i - A];
+        i += 1;
+    }
+    out
+}
 
 /// frontier.csv's columns after the axes, the frontier value and (for
 /// settle_time) settle_sample.
-pub const FRONTIER_COLUMNS: [&str; 14] = [
-    "gamma",
-    "gamma_tighter",
-    "gamma_looser",
-    "binding",
-    "lps",
-    "verdict",
-    "gamma_limit",
-    "limit_value",
-    "reduced_order",
-    "reduced_gamma",
-    "ms",
-    "mt",
-    "gm",
-    "pm",
-];
+pub const FRONTIER_COLUMNS: [&str; 14] = concat(
+    [
+        "gamma",
+        "gamma_tighter",
+        "gamma_looser",
+        "binding",
+        "lps",
+        "verdict",
+        "gamma_limit",
+        "limit_value",
+    ],
+    CONTROLLER_COLUMNS,
+);
 
 /// frontier.csv's header: the other axes, the pushed axis, `settle_sample`
 /// for a settle-time frontier, then [`FRONTIER_COLUMNS`].

@@ -250,7 +250,7 @@ pub fn loop_pole_max(plant: &GeneralizedPlant, sys: &StateSpace) -> f64 {
 }
 
 /// `sys` as the controller of the plant's loop (no FIR taps).
-fn as_controller(plant: &GeneralizedPlant, sys: &StateSpace) -> Controller {
+pub(crate) fn as_controller(plant: &GeneralizedPlant, sys: &StateSpace) -> Controller {
     Controller {
         sys: sys.clone(),
         sample_time: plant.sample_time,

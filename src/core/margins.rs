@@ -10,8 +10,9 @@
 //!
 //! Two sources of S: a design's shared data, `S = W + R Q` for the pair
 //! n -> measured output ([`LoopFrequencyData`], precomputed once per
-//! plant), or any plant and controller, `S = 1/(1 + P C)` (`qsweep design`
-//! computes both and reports the difference).
+//! plant), or any plant and controller, `S = 1/(1 + P C)`
+//! ([`margins_of_loop`]; `qsweep design` computes both and reports the
+//! difference).
 
 use nalgebra::{Complex, DMatrix};
 
@@ -180,27 +181,33 @@ impl LoopFrequencyData {
     }
 }
 
-/// S = 1/(1 + P C) of a plant and a controller directly: P from the plant
-/// input to the measured output, `Cy (zI - A)^-1 (-Bu)` (the plant input
-/// is d - u), C the controller (input y + n, output u).
-pub fn sensitivity(plant: &GeneralizedPlant, controller: &StateSpace, omega: f64) -> C64 {
-    let p_sys = StateSpace::new(
+/// The plant from its input to the measured output,
+/// `P = Cy (zI - A)^-1 (-Bu)` (the plant input is d - u).
+fn measured_path(plant: &GeneralizedPlant) -> StateSpace {
+    StateSpace::new(
         plant.a.clone(),
         -&plant.bu,
         plant.cy.clone(),
         DMatrix::zeros(1, 1),
     )
-    .expect("plant sizes");
-    let z = C64::from_polar(1.0, omega * plant.sample_time);
-    let l = p_sys.eval_siso(z) * controller.eval_siso(z);
+    .expect("plant sizes")
+}
+
+/// `S = 1/(1 + P C)` at one frequency, P from [`measured_path`], C the
+/// controller (input y + n, output u).
+fn sensitivity(p: &StateSpace, controller: &StateSpace, omega: f64, h: f64) -> C64 {
+    let z = C64::from_polar(1.0, omega * h);
+    let l = p.eval_siso(z) * controller.eval_siso(z);
     C64::new(1.0, 0.0) / (C64::new(1.0, 0.0) + l)
 }
 
 /// The margins of the loop of `controller` with the plant, from
-/// [`sensitivity`] on [`margin_grid`].
+/// `S = 1/(1 + P C)` on [`margin_grid`].
 pub fn margins_of_loop(plant: &GeneralizedPlant, controller: &StateSpace) -> Margins {
-    let omega = margin_grid(plant.sample_time);
-    let at = |om: f64| sensitivity(plant, controller, om);
+    let h = plant.sample_time;
+    let omega = margin_grid(h);
+    let p = measured_path(plant);
+    let at = |om: f64| sensitivity(&p, controller, om, h);
     let s: Vec<C64> = omega.iter().map(|&om| at(om)).collect();
     margins_from(&omega, &s, &at)
 }

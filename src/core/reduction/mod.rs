@@ -169,11 +169,7 @@ impl ReductionCriterion<'_> {
     /// below the reduced one fail early in the transient, which saves
     /// their Markov parameters after it, their DC gains and eigenvalues.
     fn fails_early(&self, sys: &StateSpace) -> bool {
-        let c = super::controller::Controller {
-            sys: sys.clone(),
-            sample_time: self.plant.sample_time,
-            q: Vec::new(),
-        };
+        let c = super::baseline::as_controller(self.plant, sys);
         let cl = super::controller::closed_loop_system(self.plant, &c);
         let last = self.mode.last_sample(self.horizon);
         let held = matches!(self.mode, SteadyState::Held { .. });
@@ -244,13 +240,8 @@ pub struct OrderTrial {
 /// The outcome of [`reduce`].
 #[derive(Debug, Clone)]
 pub struct Reduction {
-    /// Of C_s, descending, including the ones zero to machine precision.
-    pub hankel_singular_values: Vec<f64>,
-    /// n_u.
-    pub unstable_order: usize,
     /// The order of the controller reduced.
     pub full_order: usize,
-    pub lyapunov_residual: f64,
     /// `max(1, (1 + tol) gamma)`.
     pub threshold: f64,
     /// Every order tried, ascending from n_u, up to the first that meets
@@ -265,6 +256,26 @@ pub struct Reduction {
     pub controller: StateSpace,
     /// Its loop's step responses `[pair index][k]` (Markov parameters).
     pub responses: Vec<Vec<f64>>,
+    /// The split and balanced controller every order was built from
+    /// ([`ReducibleController::at_order`] gives any other).
+    pub prepared: ReducibleController,
+}
+
+impl Reduction {
+    /// Of C_s, descending, including the ones zero to machine precision.
+    pub fn hankel_singular_values(&self) -> &[f64] {
+        &self.prepared.balanced.hankel_singular_values
+    }
+
+    /// n_u: the modes kept exactly.
+    pub fn unstable_order(&self) -> usize {
+        self.prepared.unstable_order()
+    }
+
+    /// The relative residual of the two Lyapunov equations solved.
+    pub fn lyapunov_residual(&self) -> f64 {
+        self.prepared.balanced.lyapunov_residual
+    }
 }
 
 /// DESIGN.md §7's criterion: for r = n_u, n_u + 1, ... the first order
@@ -298,10 +309,8 @@ pub fn reduce(c: &StateSpace, criterion: &ReductionCriterion) -> Result<Reductio
     };
     let last = orders.last().expect("at least one order is tried");
     Ok(Reduction {
-        hankel_singular_values: prepared.balanced.hankel_singular_values.clone(),
-        unstable_order: prepared.unstable_order(),
+        prepared,
         full_order: c.order(),
-        lyapunov_residual: prepared.balanced.lyapunov_residual,
         threshold: criterion.threshold(),
         reduced_order: controller.order(),
         reduced_gamma: last.gamma_equivalent,
