@@ -241,3 +241,57 @@ fn reduce_is_opt_in_and_its_tolerance_is_checked() {
         .unwrap();
     assert!(input_error(&o).contains("reduce_tolerance"));
 }
+
+/// frontier.csv's `reduced_order`, `reduced_gamma` and margins are those of
+/// the row's frontier design: solved again here at the row's values (the
+/// frontier solves its probes cold, as here), reduced and its margins
+/// computed, for every row with a frontier value of a small tank sweep.
+#[test]
+fn frontier_rows_carry_their_designs_reduction_and_margins() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = common::small_frontier_sweep(dir.path());
+    let out = dir.path().join("out");
+    ok(&common::run(&["--quiet", "--threads", "2"], &path, &out));
+    let spec = DesignSpec::from_file(&path).unwrap();
+    let grid = Grid::new(&spec, 1 << 20).unwrap();
+    let prep = prepare(&spec, &grid).unwrap();
+    let text = read_text(&out.join("frontier.csv"));
+    let mut rd = csv::Reader::from_reader(text.as_bytes());
+    let h: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let mut checked = 0;
+    for r in rd.records() {
+        let r = r.unwrap();
+        if r[col("settle_time")].is_empty() {
+            assert_eq!(&r[col("reduced_order")], "");
+            assert_eq!(&r[col("ms")], "");
+            continue;
+        }
+        let values: Vec<f64> = grid
+            .axes
+            .iter()
+            .map(|a| r[col(&a.name)].parse().unwrap())
+            .collect();
+        let point = grid.point_at(&values);
+        let d = solve_design(&prep, &point, &SolveOptions::new(Solver::Fast)).unwrap();
+        let red =
+            qsweep::core::design::reduce_design(&prep, &point, &d, spec.reduce_tolerance, false)
+                .unwrap()
+                .unwrap();
+        assert_eq!(
+            r[col("reduced_order")].parse::<usize>().unwrap(),
+            red.reduced_order
+        );
+        let g: f64 = r[col("reduced_gamma")].parse().unwrap();
+        let want = red.reduced_gamma.unwrap();
+        assert!(
+            (g - want).abs() <= 1e-12 * want.abs().max(1.0),
+            "{g} vs {want}"
+        );
+        let m = prep.frequency.margins(&d.q);
+        let ms: f64 = r[col("ms")].parse().unwrap();
+        assert!((ms - m.ms).abs() <= 1e-12 * m.ms, "{ms} vs {}", m.ms);
+        checked += 1;
+    }
+    assert!(checked >= 4, "{checked} frontier rows with a value");
+}
