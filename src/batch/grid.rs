@@ -2,7 +2,7 @@
 //! the row-major expansion into design points, the warm-start forest and
 //! the bound sets of gamma_limit.
 
-use crate::core::bounds::BoundSpec;
+use crate::core::bounds::{BoundSpec, FrequencyGrid, PeakBound};
 use crate::core::design::{DesignPoint, PreparedPlant};
 use crate::core::lp::SteadyState;
 use crate::spec::sweep::DesignFields;
@@ -313,6 +313,17 @@ impl DesignFields for PointFields<'_> {
     }
     fn bound(&mut self, index: usize) -> &mut BoundSpec {
         &mut self.point.bounds[index].1
+    }
+    fn peak(&mut self, index: usize) -> Option<&mut PeakBound> {
+        let pair = self.point.bounds[index].0;
+        self.point
+            .peaks
+            .iter_mut()
+            .find(|(p, _)| *p == pair)
+            .map(|(_, pk)| pk)
+    }
+    fn frequency_grid(&mut self) -> &mut FrequencyGrid {
+        &mut self.point.frequency_grid
     }
 }
 

@@ -78,6 +78,83 @@ pub enum BoundSpec {
     },
     /// Explicit per-sample entries (thesis B-struct list).
     Samples(Vec<RawBound>),
+    /// No step-response bound: a pair bounded only in frequency (a
+    /// [`PeakBound`]), whose response is still reported. No rows.
+    Free,
+}
+
+/// A peak bound on a pair (DESIGN.md §6): `|H(e^{jwh})| <= peak` for w in
+/// `band` (rad/s; None: [0, pi/h]). Larger is looser.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeakBound {
+    pub peak: f64,
+    pub band: Option<(f64, f64)>,
+}
+
+impl PeakBound {
+    /// The band in rad/s, [0, pi/h] when not given.
+    pub fn band_or_default(&self, sample_time: f64) -> (f64, f64) {
+        self.band
+            .unwrap_or((0.0, std::f64::consts::PI / sample_time))
+    }
+
+    /// Checks the bound: `peak` positive and finite; the band within
+    /// [0, pi/h] (to 1e-12 relative) with lo <= hi. The issue's field is
+    /// `peak` or `peak_band`.
+    pub fn validate(&self, sample_time: f64) -> Result<(), BoundIssue> {
+        let bad = |field, message: String| BoundIssue {
+            field,
+            message,
+            invalid_spec: false,
+        };
+        if !(self.peak.is_finite() && self.peak > 0.0) {
+            return Err(bad(
+                "peak",
+                format!("expected a positive finite number, got {}", self.peak),
+            ));
+        }
+        if let Some((lo, hi)) = self.band {
+            let nyq = std::f64::consts::PI / sample_time;
+            let slack = 1e-12 * nyq;
+            if !(lo.is_finite() && hi.is_finite()) || lo < -slack || hi > nyq + slack {
+                return Err(bad(
+                    "peak_band",
+                    format!("expected [lo, hi] within [0, pi/h] = [0, {nyq}] rad/s, got [{lo}, {hi}]"),
+                ));
+            }
+            if lo > hi {
+                return Err(bad(
+                    "peak_band",
+                    format!("expected lo <= hi, got [{lo}, {hi}]"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Default of the design field `frequencies` (F, DESIGN.md §6).
+pub const DEFAULT_FREQUENCIES: usize = 1000;
+/// Default of the design field `polygon_sides` (p, DESIGN.md §6).
+pub const DEFAULT_POLYGON_SIDES: usize = 16;
+
+/// The grid of every peak bound's rows (DESIGN.md §6): F log-spaced
+/// frequencies (and 0) and the p-gon's sides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrequencyGrid {
+    /// F >= 2.
+    pub frequencies: usize,
+    /// p >= 3.
+    pub polygon_sides: usize,
+}
+
+impl Default for FrequencyGrid {
+    fn default() -> Self {
+        Self {
+            frequencies: DEFAULT_FREQUENCIES,
+            polygon_sides: DEFAULT_POLYGON_SIDES,
+        }
+    }
 }
 
 /// A numeric field of a bound an axis can set.
@@ -89,6 +166,8 @@ pub enum BoundField {
     Limit,
     SettleTime,
     SteadyError,
+    /// The peak bound's M ([`PeakBound::peak`]).
+    Peak,
 }
 
 impl BoundField {
@@ -101,6 +180,7 @@ impl BoundField {
             "limit" => Self::Limit,
             "settle_time" => Self::SettleTime,
             "steady_error" => Self::SteadyError,
+            "peak" => Self::Peak,
             _ => return None,
         })
     }
@@ -113,6 +193,7 @@ impl BoundField {
             Self::Limit => "limit",
             Self::SettleTime => "settle_time",
             Self::SteadyError => "steady_error",
+            Self::Peak => "peak",
         }
     }
 }
@@ -312,6 +393,7 @@ impl BoundSpec {
                     }
                 }
             }
+            Self::Free => {}
         }
         Ok(())
     }
@@ -387,6 +469,7 @@ impl BoundSpec {
                 }
                 rows.sort_by_key(|r| (r.k, r.side == Side::Lower));
             }
+            Self::Free => desired = None,
         }
         let at_horizon = rows.iter().filter(|r| r.k == horizon).copied().collect();
         PairBounds {

@@ -3,11 +3,13 @@
 //! and its [`Verification`] by time simulation.
 
 use super::CoreError;
-use super::bounds::{BoundIssue, BoundSpec, Pair, PairBounds, Side};
+use super::bounds::{BoundIssue, BoundSpec, FrequencyGrid, Pair, PairBounds, PeakBound, Side};
 use super::controller::{
     ClosedLoopPoles, Controller, closed_loop_dc, closed_loop_poles, simulate_steps,
 };
-use super::lp::{LpProblem, SolveStatus, SteadyState};
+use super::frequency::PeakFrequencyCache;
+use super::lp::peak::PeakRows;
+use super::lp::{LpProblem, LpSolution, SolveStatus, SteadyState};
 use super::margins::LoopFrequencyData;
 use super::plant::{GeneralizedPlant, NW, Plant};
 use super::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
@@ -27,6 +29,9 @@ pub struct PreparedPlant {
     pub markov: MarkovData,
     /// S's W and R on the margins' frequency grid (DESIGN.md §6).
     pub frequency: LoopFrequencyData,
+    /// W and R of every peak-bounded pair on its grid, computed once
+    /// (shared by clones).
+    pub peak_cache: PeakFrequencyCache,
 }
 
 impl PreparedPlant {
@@ -42,7 +47,35 @@ impl PreparedPlant {
             qparam,
             markov,
             frequency,
+            peak_cache: PeakFrequencyCache::default(),
         })
+    }
+
+    /// The rows of a design's peak bounds ([`PeakRows`], DESIGN.md §6):
+    /// each bound's pair located in the design's bound list, its W and R
+    /// from the cache.
+    pub fn peak_rows(&self, point: &DesignPoint) -> Vec<PeakRows> {
+        let h = self.plant.sample_time;
+        point
+            .peaks
+            .iter()
+            .map(|(pair, pk)| PeakRows {
+                pair: point
+                    .bounds
+                    .iter()
+                    .position(|(p, _)| p == pair)
+                    .expect("a peak-bounded pair is in the bound list"),
+                peak: pk.peak,
+                sides: point.frequency_grid.polygon_sides,
+                data: self.peak_cache.get(
+                    &self.qparam,
+                    h,
+                    *pair,
+                    point.frequency_grid,
+                    pk.band_or_default(h),
+                ),
+            })
+            .collect()
     }
 
     /// Markov samples a design needs: 0..=max(last constrained sample,
@@ -59,7 +92,13 @@ pub struct DesignPoint {
     pub horizon: usize,
     pub q_order: usize,
     pub steady_state: SteadyState,
+    /// Step-response bounds per pair ([`BoundSpec::Free`] for a pair with
+    /// a peak bound only).
     pub bounds: Vec<(Pair, BoundSpec)>,
+    /// Peak bounds (DESIGN.md §6), each on a pair of `bounds`.
+    pub peaks: Vec<(Pair, PeakBound)>,
+    /// F and p of the peak rows.
+    pub frequency_grid: FrequencyGrid,
 }
 
 impl DesignPoint {
@@ -106,7 +145,12 @@ pub struct DesignResult {
     pub feasible: bool,
     pub q: Vec<f64>,
     pub iterations: u32,
+    /// Rows of the LP: every step row and every peak row (DESIGN.md §6).
     pub lp_rows: usize,
+    /// Peak rows in the last round of constraint generation, and the LPs
+    /// it solved (0 and 0 without peak bounds).
+    pub peak_rows_used: usize,
+    pub peak_rounds: usize,
     pub lp_variables: usize,
     pub pairs: Vec<PairDual>,
     /// Expanded bounds, in the order of [`DesignPoint::bounds`].
@@ -139,6 +183,39 @@ impl DesignResult {
 pub fn check_bounds(point: &DesignPoint) -> Result<(), (Pair, BoundIssue)> {
     for (pair, spec) in &point.bounds {
         spec.validate(point.horizon).map_err(|e| (*pair, e))?;
+    }
+    Ok(())
+}
+
+/// Checks a design point's peak bounds for sample time h and its
+/// frequency grid (F >= 2, p >= 3; field `frequencies`,
+/// `polygon_sides`); the first problem found, with its pair.
+pub fn check_peaks(point: &DesignPoint, h: f64) -> Result<(), (Pair, BoundIssue)> {
+    for (pair, pk) in &point.peaks {
+        pk.validate(h).map_err(|e| (*pair, e))?;
+        let grid = point.frequency_grid;
+        let bad = |field, message: String| {
+            Err((
+                *pair,
+                BoundIssue {
+                    field,
+                    message,
+                    invalid_spec: false,
+                },
+            ))
+        };
+        if grid.frequencies < 2 {
+            return bad(
+                "frequencies",
+                format!("expected at least 2, got {}", grid.frequencies),
+            );
+        }
+        if grid.polygon_sides < 3 {
+            return bad(
+                "polygon_sides",
+                format!("expected at least 3, got {}", grid.polygon_sides),
+            );
+        }
     }
     Ok(())
 }
@@ -288,6 +365,8 @@ pub fn solve_design(
         q: Vec::new(),
         iterations: 0,
         lp_rows: 0,
+        peak_rows_used: 0,
+        peak_rounds: 0,
         lp_variables: n_var,
         pairs: Vec::new(),
         expanded: Vec::new(),
@@ -310,6 +389,14 @@ pub fn solve_design(
         return Ok(result);
     }
     let h = prep.plant.sample_time;
+    check_peaks(point, h).map_err(|(pair, e)| {
+        CoreError::Spec(format!(
+            "{}: {}: {}",
+            pair.label(&prep.plant.output_names),
+            e.field,
+            e.message
+        ))
+    })?;
     result.expanded = point
         .bounds
         .iter()
@@ -330,42 +417,38 @@ pub fn solve_design(
         point.horizon,
         point.steady_state,
     )?;
-    result.lp_rows = lp.n_rows();
-    let sol = match solver {
-        Solver::Clarabel => lp.solve_to(certified),
-        Solver::Fast => {
-            let warm = if n_var > WARM_COLUMNS {
-                WarmStart::Off
-            } else {
-                warm
+    let peaks = prep.peak_rows(point);
+    let warm = if n_var > WARM_COLUMNS {
+        WarmStart::Off
+    } else {
+        warm
+    };
+    let (lp, sol) = if peaks.is_empty() {
+        result.lp_rows = lp.n_rows();
+        let sol = solve_lp(&lp, solver, warm, certified, &mut result);
+        (lp, sol)
+    } else {
+        // constraint generation (DESIGN.md §6): each round from the
+        // previous round's optimal basis where the fast path keeps one
+        let mut by = Vec::new();
+        let generated = lp.solve_generated(&peaks, |round, basis| {
+            let mut r = RoundResult::default();
+            let start = match (basis, warm) {
+                (Some(b), _) => WarmStart::From(b),
+                (None, WarmStart::Off) if n_var > WARM_COLUMNS => WarmStart::Off,
+                _ => WarmStart::Root,
             };
-            let from = match warm {
-                WarmStart::From(basis) => lp.solve_from_basis(basis, certified),
-                _ => None,
-            };
-            if let Some((sol, basis)) = from {
-                result.solved_by = SolvedBy::Warm;
-                result.basis = Some(basis);
-                sol
-            } else {
-                let sol = match lp.solve_fast_screened(certified) {
-                    Some(sol) => {
-                        result.solved_by = SolvedBy::Fast;
-                        sol
-                    }
-                    None => {
-                        result.solved_by = SolvedBy::Fallback;
-                        lp.solve_to(certified)
-                    }
-                };
-                if warm != WarmStart::Off && sol.status == SolveStatus::Solved {
-                    let mut x = sol.q.clone();
-                    x.extend(sol.gamma);
-                    result.basis = lp.optimal_basis(&x, &sol.duals);
-                }
-                sol
-            }
-        }
+            let sol = solve_lp(round, solver, start, certified, &mut r);
+            by.push(r.solved_by);
+            (sol, r.basis)
+        });
+        result.lp_rows = generated.full_rows;
+        result.peak_rounds = generated.rounds;
+        result.peak_rows_used = generated.lp.n_rows() - lp.n_rows();
+        // the path of the round that answered; warm when every round but
+        // the first was
+        result.solved_by = by.last().copied().unwrap_or_default();
+        (generated.lp, generated.solution)
     };
     result.status = sol.status;
     result.iterations = sol.iterations;
@@ -408,6 +491,72 @@ pub fn solve_design(
             .collect();
     }
     Ok(result)
+}
+
+/// What [`solve_lp`] records besides the answer.
+#[derive(Debug, Default)]
+struct RoundResult {
+    solved_by: SolvedBy,
+    basis: Option<Vec<usize>>,
+}
+
+trait SolveRecord {
+    fn record(&mut self, by: SolvedBy, basis: Option<Vec<usize>>);
+}
+
+impl SolveRecord for DesignResult {
+    fn record(&mut self, by: SolvedBy, basis: Option<Vec<usize>>) {
+        self.solved_by = by;
+        self.basis = basis;
+    }
+}
+
+impl SolveRecord for RoundResult {
+    fn record(&mut self, by: SolvedBy, basis: Option<Vec<usize>>) {
+        self.solved_by = by;
+        self.basis = basis;
+    }
+}
+
+/// One LP by `solver`: clarabel; or the fast path — the simplex method
+/// from `warm`'s basis, else the screened interior point, else clarabel
+/// — with an optimal basis for the neighbours when `warm` is not `Off`.
+fn solve_lp(
+    lp: &LpProblem,
+    solver: Solver,
+    warm: WarmStart<'_>,
+    certified: f64,
+    out: &mut impl SolveRecord,
+) -> LpSolution {
+    match solver {
+        Solver::Clarabel => {
+            out.record(SolvedBy::Clarabel, None);
+            lp.solve_to(certified)
+        }
+        Solver::Fast => {
+            let from = match warm {
+                WarmStart::From(basis) => lp.solve_from_basis(basis, certified),
+                _ => None,
+            };
+            if let Some((sol, basis)) = from {
+                out.record(SolvedBy::Warm, Some(basis));
+                return sol;
+            }
+            let (sol, by) = match lp.solve_fast_screened(certified) {
+                Some(sol) => (sol, SolvedBy::Fast),
+                None => (lp.solve_to(certified), SolvedBy::Fallback),
+            };
+            let basis = (warm != WarmStart::Off && sol.status == SolveStatus::Solved)
+                .then(|| {
+                    let mut x = sol.q.clone();
+                    x.extend(sol.gamma);
+                    lp.optimal_basis(&x, &sol.duals)
+                })
+                .flatten();
+            out.record(by, basis);
+            sol
+        }
+    }
 }
 
 /// One pair's behaviour beyond the horizon.

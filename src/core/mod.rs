@@ -8,6 +8,7 @@ pub mod baseline;
 pub mod bounds;
 pub mod controller;
 pub mod design;
+pub mod frequency;
 pub mod lp;
 pub mod lti;
 pub mod margins;

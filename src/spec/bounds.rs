@@ -91,5 +91,7 @@ pub(crate) fn kind_key(b: &BoundSpec) -> &'static str {
         BoundSpec::Action { .. } => "action",
         BoundSpec::Reject { .. } => "reject",
         BoundSpec::Samples(_) => "samples",
+        // a pair bounded by its peak alone: no step bound to name
+        BoundSpec::Free => "",
     }
 }

@@ -8,7 +8,7 @@ use toml::{Table, Value};
 
 use crate::core::CoreError;
 use crate::core::baseline::GainChoice;
-use crate::core::bounds::{BoundSpec, Pair};
+use crate::core::bounds::{BoundSpec, FrequencyGrid, Pair, PeakBound};
 use crate::core::design::DesignPoint;
 use crate::core::lp::SteadyState;
 use crate::core::lti::StateSpace;
@@ -75,8 +75,17 @@ pub const MAX_SAMPLES: usize = 2000;
 pub struct PairSpec {
     pub label: String,
     pub pair: Pair,
+    /// The step-response bound ([`BoundSpec::Free`] when the pair has a
+    /// peak bound only).
     pub bound: BoundSpec,
+    /// `peak` and `peak_band` (DESIGN.md §6).
+    pub peak: Option<PeakBound>,
 }
+
+/// The most frequencies (F) and polygon sides (p) accepted: the peak rows
+/// are F p per bound.
+pub const MAX_FREQUENCIES: usize = 100_000;
+pub const MAX_POLYGON_SIDES: usize = 1024;
 
 /// A sweep file's base design.
 #[derive(Debug, Clone)]
@@ -98,6 +107,8 @@ pub struct DesignSpec {
     /// `design.reduce_tolerance` (default 0.05): a reduced controller
     /// meets the criterion at gamma-equivalent <= max(1, (1 + tol) gamma).
     pub reduce_tolerance: f64,
+    /// `design.frequencies` and `design.polygon_sides` (DESIGN.md §6).
+    pub frequency_grid: FrequencyGrid,
     /// In canonical channel order: by output (u first), then input (d, n).
     pub bounds: Vec<PairSpec>,
     /// The `[sweep]` table, read into typed axes by
@@ -196,6 +207,14 @@ impl DesignSpec {
         let reduce_tolerance: f64 = dr
             .opt("reduce_tolerance")?
             .unwrap_or(crate::core::reduction::DEFAULT_TOLERANCE);
+        let frequency_grid = FrequencyGrid {
+            frequencies: dr
+                .opt("frequencies")?
+                .unwrap_or(crate::core::bounds::DEFAULT_FREQUENCIES),
+            polygon_sides: dr
+                .opt("polygon_sides")?
+                .unwrap_or(crate::core::bounds::DEFAULT_POLYGON_SIDES),
+        };
         let steady_state = SteadyState::parse(&mode, horizon, tail_samples).ok_or_else(|| {
             dr.err(
                 "steady_state",
@@ -218,12 +237,35 @@ impl DesignSpec {
                 .as_table()
                 .ok_or_else(|| SpecError::new(file, key.clone(), expected("a table", v)))?;
             let mut pr = Reader::new(file, &key, t);
-            let bound = read_bound(&mut pr)?;
+            let peak: Option<f64> = pr.opt("peak")?;
+            let band: Option<Vec<f64>> = pr.opt("peak_band")?;
+            let band = match band {
+                None => None,
+                Some(_) if peak.is_none() => {
+                    return Err(pr.err("peak_band", "a band needs a `peak` on the pair"));
+                }
+                Some(b) if b.len() == 2 => Some((b[0], b[1])),
+                Some(b) => {
+                    return Err(pr.err(
+                        "peak_band",
+                        format!("expected [lo, hi] in rad/s, got {} numbers", b.len()),
+                    ));
+                }
+            };
+            let stepless = ["action", "reject", "samples"]
+                .iter()
+                .all(|k| !t.contains_key(*k));
+            let bound = if peak.is_some() && stepless {
+                BoundSpec::Free
+            } else {
+                read_bound(&mut pr)?
+            };
             pr.finish()?;
             bounds.push(PairSpec {
                 label: label.to_string(),
                 pair,
                 bound,
+                peak: peak.map(|peak| PeakBound { peak, band }),
             });
         }
         if bounds.is_empty() {
@@ -252,6 +294,7 @@ impl DesignSpec {
             tail_samples,
             reduce,
             reduce_tolerance,
+            frequency_grid,
             bounds,
             sweep,
             frontier,
@@ -279,6 +322,12 @@ impl DesignSpec {
                 .iter()
                 .map(|b| (b.pair, b.bound.clone()))
                 .collect(),
+            peaks: self
+                .bounds
+                .iter()
+                .filter_map(|b| Some((b.pair, b.peak?)))
+                .collect(),
+            frequency_grid: self.frequency_grid,
         }
     }
 
@@ -363,6 +412,26 @@ impl DesignSpec {
             {
                 return Err(self.bound_error(b, issue));
             }
+            if let Some(Err(issue)) = b.peak.map(|p| p.validate(self.plant.sample_time)) {
+                return Err(SpecError::new(
+                    &self.file,
+                    format!("bounds.{}.{}", quote_key(&b.label), issue.field),
+                    issue.message,
+                ));
+            }
+        }
+        let grid = self.frequency_grid;
+        for (key, v, lo, hi) in [
+            ("design.frequencies", grid.frequencies, 2, MAX_FREQUENCIES),
+            ("design.polygon_sides", grid.polygon_sides, 3, MAX_POLYGON_SIDES),
+        ] {
+            if v < lo || v > hi {
+                return Err(SpecError::new(
+                    &self.file,
+                    key,
+                    format!("expected an integer from {lo} to {hi}, got {v}"),
+                ));
+            }
         }
         Ok(())
     }
@@ -410,9 +479,7 @@ impl DesignSpec {
             },
             _ => {
                 let (targets, _) = sweep::named_targets(self, key).map_err(err)?;
-                let integer = targets
-                    .iter()
-                    .any(|t| !matches!(t, sweep::Target::Bound { .. }));
+                let integer = targets.iter().any(sweep::Target::is_integer);
                 let v = if integer {
                     match value {
                         // digits that TOML could not hold in an integer
@@ -455,6 +522,12 @@ impl sweep::DesignFields for DesignSpec {
     }
     fn bound(&mut self, index: usize) -> &mut BoundSpec {
         &mut self.bounds[index].bound
+    }
+    fn peak(&mut self, index: usize) -> Option<&mut PeakBound> {
+        self.bounds[index].peak.as_mut()
+    }
+    fn frequency_grid(&mut self) -> &mut FrequencyGrid {
+        &mut self.frequency_grid
     }
 }
 

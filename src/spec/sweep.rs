@@ -7,7 +7,7 @@
 use toml::Value;
 
 use super::{DesignSpec, SpecError, quote_key, type_name};
-use crate::core::bounds::{BoundField, BoundSpec};
+use crate::core::bounds::{BoundField, BoundSpec, FrequencyGrid, PeakBound};
 
 /// What one axis value is written into.
 #[derive(Debug, Clone, PartialEq)]
@@ -15,7 +15,12 @@ pub enum Target {
     QOrder,
     Horizon,
     TailSamples,
-    /// `bounds[index].field = scale * value`.
+    /// `design.frequencies` (F of the peak rows).
+    Frequencies,
+    /// `design.polygon_sides` (p of the peak rows).
+    PolygonSides,
+    /// `bounds[index].field = scale * value` (the field `peak`: the pair's
+    /// peak bound M).
     Bound {
         index: usize,
         field: BoundField,
@@ -28,7 +33,8 @@ pub enum Target {
 pub struct Axis {
     pub name: String,
     pub values: Vec<f64>,
-    /// q_order, horizon, tail_samples: values are non-negative integers.
+    /// q_order, horizon, tail_samples, frequencies, polygon_sides: values
+    /// are non-negative integers.
     pub integer: bool,
     pub targets: Vec<Target>,
     /// Human description of the targets, e.g. `d->u.upper, n->u.upper`.
@@ -36,6 +42,14 @@ pub struct Axis {
 }
 
 impl Target {
+    /// Whether the field holds a non-negative integer.
+    pub fn is_integer(&self) -> bool {
+        matches!(
+            self,
+            Self::QOrder | Self::Horizon | Self::TailSamples | Self::Frequencies | Self::PolygonSides
+        )
+    }
+
     /// Writes `v` into the field this target names (a bound field as
     /// `scale * v`; an integer field as `v`, which the caller has checked
     /// to be a non-negative integer).
@@ -44,6 +58,19 @@ impl Target {
             Self::QOrder => *d.q_order() = v as usize,
             Self::Horizon => *d.horizon() = v as usize,
             Self::TailSamples => *d.tail_samples() = Some(v as usize),
+            Self::Frequencies => d.frequency_grid().frequencies = v as usize,
+            Self::PolygonSides => d.frequency_grid().polygon_sides = v as usize,
+            Self::Bound {
+                index,
+                field: BoundField::Peak,
+                scale,
+            } => {
+                let pk = d.peak(*index);
+                debug_assert!(pk.is_some(), "peak targets are resolved on peak bounds");
+                if let Some(pk) = pk {
+                    pk.peak = scale * v;
+                }
+            }
             Self::Bound {
                 index,
                 field,
@@ -68,6 +95,10 @@ pub trait DesignFields {
     fn tail_samples(&mut self) -> &mut Option<usize>;
     /// Bound `index`, in the design's canonical pair order.
     fn bound(&mut self, index: usize) -> &mut BoundSpec;
+    /// The peak bound on the pair of bound `index`, if it has one.
+    fn peak(&mut self, index: usize) -> Option<&mut PeakBound>;
+    /// F and p of the peak rows.
+    fn frequency_grid(&mut self) -> &mut FrequencyGrid;
 }
 
 impl DesignSpec {
@@ -355,9 +386,7 @@ fn read_axis(
             sets = s;
         }
     }
-    let integer = targets
-        .iter()
-        .any(|t| matches!(t, Target::QOrder | Target::Horizon | Target::TailSamples));
+    let integer = targets.iter().any(Target::is_integer);
     if integer {
         if targets.iter().any(|t| matches!(t, Target::Bound { .. })) {
             return Err(err(
@@ -370,6 +399,33 @@ fn read_axis(
                 return Err(err("", format!("expected non-negative integers, got {x}")));
             }
         }
+    }
+    for t in &targets {
+        let least = match t {
+            Target::Frequencies => 2.0,
+            Target::PolygonSides => 3.0,
+            _ => continue,
+        };
+        if let Some(x) = values.iter().find(|x| **x < least) {
+            return Err(err("", format!("expected at least {least}, got {x}")));
+        }
+        let most = match t {
+            Target::Frequencies => super::MAX_FREQUENCIES,
+            _ => super::MAX_POLYGON_SIDES,
+        };
+        if let Some(x) = values.iter().find(|x| **x > most as f64) {
+            return Err(err("", format!("expected at most {most}, got {x}")));
+        }
+    }
+    if let Some(Target::Bound { scale, .. }) = targets
+        .iter()
+        .find(|t| matches!(t, Target::Bound { field: BoundField::Peak, .. }))
+        && let Some(x) = values.iter().find(|x| !(*scale * **x > 0.0))
+    {
+        return Err(err(
+            "",
+            format!("a peak bound must be positive, got {}", scale * x),
+        ));
     }
     Ok(Axis {
         name: name.to_string(),
@@ -401,6 +457,29 @@ pub fn named_targets(spec: &DesignSpec, name: &str) -> Result<(Vec<Target>, Vec<
         "tail_samples" => {
             targets.push(Target::TailSamples);
             sets.push("design.tail_samples".into());
+        }
+        "frequencies" => {
+            targets.push(Target::Frequencies);
+            sets.push("design.frequencies".into());
+        }
+        "polygon_sides" => {
+            targets.push(Target::PolygonSides);
+            sets.push("design.polygon_sides".into());
+        }
+        "peak" => {
+            for (i, b) in spec.bounds.iter().enumerate() {
+                if b.peak.is_some() {
+                    targets.push(Target::Bound {
+                        index: i,
+                        field: BoundField::Peak,
+                        scale: 1.0,
+                    });
+                    sets.push(format!("{}.peak", b.label));
+                }
+            }
+            if targets.is_empty() {
+                return Err("the design has no peak bound to set".into());
+            }
         }
         "settle_time" | "steady_error" => {
             let f = BoundField::parse(name).expect("known");
@@ -449,7 +528,7 @@ pub fn named_targets(spec: &DesignSpec, name: &str) -> Result<(Vec<Target>, Vec<
         }
         _ => {
             let t = resolve_field(spec, name, 1.0).map_err(|m| {
-                format!("`{name}` names no field ({m}): expected settle_time, steady_error, actuator_limit, q_order, horizon, tail_samples or PAIR.FIELD (e.g. d->u.upper)")
+                format!("`{name}` names no field ({m}): expected settle_time, steady_error, actuator_limit, peak, q_order, horizon, tail_samples, frequencies, polygon_sides or PAIR.FIELD (e.g. d->u.upper)")
             })?;
             targets.push(t);
             sets.push(name.to_string());
@@ -463,6 +542,8 @@ pub(crate) fn resolve_field(spec: &DesignSpec, field: &str, scale: f64) -> Resul
         "q_order" | "design.q_order" => return Ok(Target::QOrder),
         "horizon" | "design.horizon" => return Ok(Target::Horizon),
         "tail_samples" | "design.tail_samples" => return Ok(Target::TailSamples),
+        "frequencies" | "design.frequencies" => return Ok(Target::Frequencies),
+        "polygon_sides" | "design.polygon_sides" => return Ok(Target::PolygonSides),
         _ => {}
     }
     let (label, f) = field
@@ -474,7 +555,11 @@ pub(crate) fn resolve_field(spec: &DesignSpec, field: &str, scale: f64) -> Resul
         .iter()
         .position(|b| b.label == label)
         .ok_or_else(|| format!("no bound on the pair `{label}`"))?;
-    if !spec.bounds[index].bound.has(bf) {
+    if bf == BoundField::Peak {
+        if spec.bounds[index].peak.is_none() {
+            return Err(format!("the pair {label} has no peak bound"));
+        }
+    } else if !spec.bounds[index].bound.has(bf) {
         return Err(format!("the bound on {label} has no field `{}`", bf.name()));
     }
     Ok(Target::Bound {

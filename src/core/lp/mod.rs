@@ -10,6 +10,7 @@
 //! - [`fast`]: the fast path (interior point, simplex from a neighbour's
 //!   basis, the screened tail);
 //! - [`ipm`]: the dense interior-point method on the normal equations;
+//! - [`peak`]: peak bounds' rows (DESIGN.md §6) and constraint generation;
 //! - [`simplex`]: the dense simplex method.
 
 // dense linear algebra over rows and columns reads best with indices
@@ -22,6 +23,7 @@ pub mod certificate;
 pub mod clarabel;
 pub mod fast;
 pub mod ipm;
+pub mod peak;
 pub mod simplex;
 
 /// What the LP enforces beyond the horizon N (docs/conventions.md §5), with the
@@ -94,6 +96,9 @@ pub enum RowKind {
     Sample(usize),
     /// The final value.
     Final,
+    /// A peak bound's row at grid frequency `frequency` and polygon side
+    /// `side` ([`peak`]).
+    Peak { frequency: usize, side: usize },
 }
 
 /// Origin of one LP row: the pair (index into the design's bound list),

@@ -1,0 +1,256 @@
+//! Closed-loop pairs on the unit circle for peak bounds (DESIGN.md §6):
+//! the peak rows' frequency grid, and `W_ij`, `R_ij = T12_i T21_j`
+//! evaluated exactly from the T realization (2-11) at those frequencies.
+
+use std::sync::{Arc, Mutex};
+
+use nalgebra::{Complex, DMatrix};
+
+use super::bounds::{FrequencyGrid, Pair};
+use super::lti::StateSpace;
+use super::plant::NW;
+use super::qparam::QParameterization;
+
+pub type C64 = Complex<f64>;
+
+/// DESIGN.md §6's grid Ω in rad/s for sample time h, F = `frequencies`
+/// and the band [lo, hi]: {0} ∪ {(π/h)·10^(-3 + 3k/(F-1)) : k = 0..F-1}
+/// restricted to [lo, hi], plus lo and hi themselves when not already in
+/// it (equal within 1e-12 relative), ascending.
+pub fn peak_grid(h: f64, frequencies: usize, band: (f64, f64)) -> Vec<f64> {
+    let nyq = std::f64::consts::PI / h;
+    let (lo, hi) = band;
+    let f = frequencies.max(2);
+    let mut w: Vec<f64> = std::iter::once(0.0)
+        .chain((0..f).map(|k| nyq * 10f64.powf(-3.0 + 3.0 * k as f64 / (f - 1) as f64)))
+        .filter(|&om| om >= lo && om <= hi)
+        .collect();
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs());
+    for end in [lo, hi] {
+        if !w.iter().any(|&om| same(om, end)) {
+            w.push(end);
+        }
+    }
+    w.sort_by(f64::total_cmp);
+    w
+}
+
+/// `W_ij(e^{jωh})` and `R_ij(e^{jωh})` of one pair at the frequencies
+/// `omega` (rad/s): `H_ij = W_ij + R_ij Q` at each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairFrequency {
+    pub pair: Pair,
+    pub omega: Vec<f64>,
+    pub w: Vec<C64>,
+    pub r: Vec<C64>,
+    /// `e^{-jωh}` at each ω (Q's delay).
+    pub delay: Vec<C64>,
+    pub sample_time: f64,
+}
+
+impl PairFrequency {
+    /// W and R of `pair` from the T realization (2-11) at every ω: one
+    /// complex LU of `zI - A_T` per frequency, with the columns of B_T of
+    /// input j and of r: `W = C_i x_j + D_ij`, `T12_i = C_i x_r + D_ir`,
+    /// `T21_j = C_e x_j + D_ej` (e the last output of T).
+    pub fn new(qp: &QParameterization, pair: Pair, omega: Vec<f64>, h: f64) -> Self {
+        let t = &qp.t;
+        let (w, r) = omega
+            .iter()
+            .map(|&om| w_r(t, qp.nz, pair, C64::from_polar(1.0, om * h)))
+            .unzip();
+        let delay = omega
+            .iter()
+            .map(|&om| C64::from_polar(1.0, -om * h))
+            .collect();
+        Self {
+            pair,
+            omega,
+            w,
+            r,
+            delay,
+            sample_time: h,
+        }
+    }
+
+    /// `Q(e^{jωh}) = Σ_l q_l e^{-jωhl}` at grid point f (Horner).
+    pub fn q_at(&self, q: &[f64], f: usize) -> C64 {
+        let x = self.delay[f];
+        q.iter()
+            .rev()
+            .fold(C64::new(0.0, 0.0), |acc, &ql| acc * x + ql)
+    }
+
+    /// `H(e^{jωh}) = W + R Q` at grid point f for taps q.
+    pub fn h_at(&self, q: &[f64], f: usize) -> C64 {
+        self.w[f] + self.r[f] * self.q_at(q, f)
+    }
+}
+
+/// W and R of a pair at one point z of the unit circle.
+fn w_r(t: &StateSpace, nz: usize, pair: Pair, z: C64) -> (C64, C64) {
+    let n = t.order();
+    let (i, j) = (pair.output, pair.input);
+    if n == 0 {
+        let d = |r: usize, c: usize| C64::new(t.d[(r, c)], 0.0);
+        return (d(i, j), d(i, NW) * d(nz, j));
+    }
+    let mut m = t.a.map(|v| C64::new(-v, 0.0));
+    for k in 0..n {
+        m[(k, k)] += z;
+    }
+    let rhs = DMatrix::from_fn(n, 2, |k, c| {
+        C64::new(t.b[(k, if c == 0 { j } else { NW })], 0.0)
+    });
+    let Some(x) = m.lu().solve(&rhs) else {
+        let nan = C64::new(f64::NAN, f64::NAN);
+        return (nan, nan);
+    };
+    let dot = |row: usize, col: usize| -> C64 {
+        (0..n).fold(C64::new(0.0, 0.0), |acc, k| {
+            acc + x[(k, col)] * t.c[(row, k)]
+        })
+    };
+    let w = dot(i, 0) + t.d[(i, j)];
+    let t12 = dot(i, 1) + t.d[(i, NW)];
+    let t21 = dot(nz, 0) + t.d[(nz, j)];
+    (w, t12 * t21)
+}
+
+/// What a peak bound's frequency data depends on besides the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct PeakKey {
+    pair: Pair,
+    frequencies: usize,
+    lo: u64,
+    hi: u64,
+}
+
+/// [`PairFrequency`] of every (pair, F, band) asked for, computed once per
+/// plant and shared by every design (and thread) that uses it.
+#[derive(Debug, Clone, Default)]
+pub struct PeakFrequencyCache {
+    entries: Arc<Mutex<Vec<(PeakKey, Arc<PairFrequency>)>>>,
+}
+
+impl PeakFrequencyCache {
+    /// The data of `pair` on [`peak_grid`] for (F, band), from the cache
+    /// or computed (outside the lock) and kept.
+    pub fn get(
+        &self,
+        qp: &QParameterization,
+        h: f64,
+        pair: Pair,
+        grid: FrequencyGrid,
+        band: (f64, f64),
+    ) -> Arc<PairFrequency> {
+        let key = PeakKey {
+            pair,
+            frequencies: grid.frequencies,
+            lo: band.0.to_bits(),
+            hi: band.1.to_bits(),
+        };
+        let lookup = |e: &Vec<(PeakKey, Arc<PairFrequency>)>| {
+            e.iter().find(|(k, _)| *k == key).map(|(_, d)| d.clone())
+        };
+        if let Some(d) = lookup(&self.entries.lock().expect("cache lock")) {
+            return d;
+        }
+        let data = Arc::new(PairFrequency::new(
+            qp,
+            pair,
+            peak_grid(h, grid.frequencies, band),
+            h,
+        ));
+        let mut e = self.entries.lock().expect("cache lock");
+        if let Some(d) = lookup(&e) {
+            return d;
+        }
+        e.push((key, data.clone()));
+        data
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::lti::TransferFunction;
+    use crate::core::plant::{GeneralizedPlant, Plant, TimeDomain};
+    use crate::core::qparam::{Stabilizer, StabilizerKind};
+
+    #[test]
+    fn grid_has_zero_f_points_and_the_band_ends() {
+        let h = 0.05;
+        let nyq = std::f64::consts::PI / h;
+        let g = peak_grid(h, 1000, (0.0, nyq));
+        assert_eq!(g.len(), 1001);
+        assert_eq!(g[0], 0.0);
+        assert!((g[1] - nyq * 1e-3).abs() < 1e-15 * nyq);
+        assert!((g[1000] - nyq).abs() < 1e-12 * nyq);
+        assert!(g.windows(2).all(|w| w[0] < w[1]));
+        // a band: the grid points inside plus both ends
+        let b = peak_grid(h, 100, (1.0, 30.0));
+        assert_eq!(b[0], 1.0);
+        assert_eq!(*b.last().unwrap(), 30.0);
+        let inside = (0..100)
+            .map(|k| nyq * 10f64.powf(-3.0 + 3.0 * k as f64 / 99.0))
+            .filter(|w| (1.0..=30.0).contains(w))
+            .count();
+        assert_eq!(b.len(), inside + 2);
+        // a single frequency
+        assert_eq!(peak_grid(h, 10, (5.0, 5.0)), vec![5.0]);
+    }
+
+    /// W + R Q on the unit circle equals the transform of the pair's
+    /// Markov parameters (a truncated sum, for a stable T whose terms
+    /// decay), two independent routes to the same H.
+    #[test]
+    fn pair_response_equals_the_transform_of_the_markov_parameters() {
+        let tank = TransferFunction {
+            num: vec![0.030, 0.026],
+            den: vec![1.0, -1.65, 0.68],
+        };
+        let plant =
+            Plant::from_transfer_function(&tank, TimeDomain::Discrete, 1.0, "y".into()).unwrap();
+        let g = GeneralizedPlant::rejection(&plant);
+        let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
+        let qp = QParameterization::new(&g, &s);
+        let q = [0.7, -0.2, 0.05, 0.3];
+        let markov = qp.t.markov(4000);
+        for pair in [
+            Pair {
+                output: 0,
+                input: 0,
+            },
+            Pair {
+                output: 1,
+                input: 1,
+            },
+        ] {
+            let data = PairFrequency::new(&qp, pair, vec![0.0, 0.1, 1.0, 3.0], 1.0);
+            for (f, &om) in data.omega.iter().enumerate() {
+                let x = C64::from_polar(1.0, -om);
+                // W: T11_ij; R: T12_i T21_j; with Q, H = W + R Q
+                let mut w = C64::new(0.0, 0.0);
+                let (mut t12, mut t21) = (C64::new(0.0, 0.0), C64::new(0.0, 0.0));
+                let mut xk = C64::new(1.0, 0.0);
+                for m in &markov {
+                    w += xk * m[(pair.output, pair.input)];
+                    t12 += xk * m[(pair.output, NW)];
+                    t21 += xk * m[(qp.nz, pair.input)];
+                    xk *= x;
+                }
+                let qz = q
+                    .iter()
+                    .enumerate()
+                    .fold(C64::new(0.0, 0.0), |a, (l, v)| a + x.powi(l as i32) * *v);
+                let want = w + t12 * t21 * qz;
+                let got = data.h_at(&q, f);
+                assert!(
+                    (got - want).norm() < 1e-9 * want.norm().max(1.0),
+                    "{pair:?} at {om}: {got} vs {want}"
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,272 @@
+//! Peak bounds as LP rows (DESIGN.md §6) and the LP with them solved by
+//! constraint generation.
+//!
+//! A peak bound `|H_ij(e^{jωh})| <= M` on a pair becomes, at every grid
+//! frequency ω_f and for θ_i = 2πi/p (i = 0..p-1), the inner-polygon row
+//!
+//! ```text
+//! Re(e^{-jθ_i} H_ij(e^{jω_f h})) <= M cos(π/p),
+//! H_ij = W_ij + R_ij Σ_l q_l e^{-jω_f h l}
+//! ```
+//!
+//! hard (gamma coefficient 0): the p-gon inscribed in the circle of
+//! radius M, so the rows imply `|H_ij| <= M` at every grid frequency.
+//! With the defaults (F = 1000, p = 16) that is about 16,000 rows per
+//! bound, nearly all inactive: the LP is solved over the step rows first,
+//! and the violated peak rows join round by round
+//! ([`LpProblem::solve_generated`]). Exact: each round's LP is a
+//! relaxation of the full one, so its optimum, once it satisfies every
+//! row, is the full LP's optimum, and its dual certificate (zero on the
+//! rows left out) is one for the full LP too.
+
+// dense linear algebra over rows and columns reads best with indices
+#![allow(clippy::needless_range_loop)]
+
+use std::collections::HashSet;
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+use super::{LpProblem, LpSolution, RowKind, RowMeta, SolveStatus};
+use crate::core::bounds::{SampleBound, Side};
+use crate::core::frequency::{C64, PairFrequency};
+
+/// One peak bound's rows, given implicitly by its frequency data.
+#[derive(Debug, Clone)]
+pub struct PeakRows {
+    /// The pair's index in the design's bound list ([`RowMeta::pair`]).
+    pub pair: usize,
+    /// M.
+    pub peak: f64,
+    /// p >= 3.
+    pub sides: usize,
+    /// W and R of the pair on the bound's grid Ω.
+    pub data: Arc<PairFrequency>,
+}
+
+/// A row of a peak bound: (bound index, frequency index f, side i).
+type PeakRowId = (usize, usize, usize);
+
+/// At most this many rounds of [`LpProblem::solve_generated`] before the
+/// full LP (every peak row) is solved instead.
+pub const MAX_ROUNDS: usize = 60;
+
+impl PeakRows {
+    /// `M cos(π/p)`: the right-hand side of every row before W.
+    pub fn apothem(&self) -> f64 {
+        self.peak * (PI / self.sides as f64).cos()
+    }
+
+    /// p |Ω|: the rows of the bound.
+    pub fn n_rows(&self) -> usize {
+        self.data.omega.len() * self.sides
+    }
+
+    fn rotation(&self, i: usize) -> C64 {
+        C64::from_polar(1.0, -2.0 * PI * i as f64 / self.sides as f64)
+    }
+
+    /// Appends row (f, i) to `lp`: coefficients `Re(e^{-jθ_i} R_f
+    /// e^{-jω_f h l})` for l = 0..m, gamma's 0, right-hand side
+    /// `M cos(π/p) - Re(e^{-jθ_i} W_f)`.
+    pub(crate) fn push_row(&self, lp: &mut LpProblem, f: usize, i: usize) {
+        let n = lp.n_var;
+        let rot = self.rotation(i);
+        let x = self.data.delay[f];
+        let start = lp.a.len();
+        lp.a.resize(start + n, 0.0);
+        let mut c = rot * self.data.r[f];
+        for l in 0..n - 1 {
+            lp.a[start + l] = c.re;
+            c *= x;
+        }
+        let b = self.apothem() - (rot * self.data.w[f]).re;
+        lp.b.push(b);
+        lp.meta.push(RowMeta {
+            pair: self.pair,
+            kind: RowKind::Peak {
+                frequency: f,
+                side: i,
+            },
+            bound: SampleBound {
+                k: 0,
+                side: Side::Upper,
+                bound: self.apothem(),
+                desired: self.apothem(),
+            },
+        });
+    }
+
+    /// The side whose row H violates most at f, with its excess
+    /// `Re(e^{-jθ_i} H) - M cos(π/p)` (the side nearest to arg H), and the
+    /// next nearest side.
+    fn worst_sides(&self, h: C64) -> (usize, usize, f64) {
+        let p = self.sides as f64;
+        let step = 2.0 * PI / p;
+        let t = h.arg().rem_euclid(2.0 * PI) / step;
+        let i = (t.round() as usize) % self.sides;
+        let j = if t >= t.round() {
+            (i + 1) % self.sides
+        } else {
+            (i + self.sides - 1) % self.sides
+        };
+        (i, j, (self.rotation(i) * h).re - self.apothem())
+    }
+
+    /// The largest `|H_ij|` over the grid for taps q, and where (rad/s).
+    pub fn max_magnitude(&self, q: &[f64]) -> (f64, f64) {
+        (0..self.data.omega.len())
+            .map(|f| (self.data.h_at(q, f).norm(), self.data.omega[f]))
+            .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+    }
+
+    /// The largest row excess over every row of the bound for taps q
+    /// (negative when every row holds with room).
+    pub fn max_excess(&self, q: &[f64]) -> f64 {
+        (0..self.data.omega.len())
+            .map(|f| self.worst_sides(self.data.h_at(q, f)).2)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+/// The answer of [`LpProblem::solve_generated`].
+#[derive(Debug, Clone)]
+pub struct GeneratedSolution {
+    /// The last round's LP: the step rows, then the peak rows generated,
+    /// in the order they joined (the solution's duals are its rows').
+    pub lp: LpProblem,
+    pub solution: LpSolution,
+    /// LPs solved.
+    pub rounds: usize,
+    /// Rows of the full LP (step rows and every peak row).
+    pub full_rows: usize,
+}
+
+impl LpProblem {
+    /// Solves this LP (the step rows) with the peak rows of `peaks` by
+    /// constraint generation: solve, evaluate every peak row at the
+    /// answer (H = W + R Q at every grid frequency, the side nearest to
+    /// arg H), add the violated ones, repeat. Per bound and round the rows
+    /// added are the worst side and its neighbour at every local maximum
+    /// of the excess over frequency, and the worst side at the other
+    /// violated frequencies, the largest excess first, up to 2 (m + 2)
+    /// rows. A row counts as violated above `1e-12 max(|b|, 1, |R| |x|inf)`
+    /// (what [`LpProblem::certify`] allows a hard row).
+    ///
+    /// A relaxation that is unbounded gets every 64th frequency's rows
+    /// (all sides: they bound Q at those frequencies), then every 16th,
+    /// 4th, every one; one that is infeasible makes the full LP
+    /// infeasible. After [`MAX_ROUNDS`] rounds the full LP is solved.
+    ///
+    /// `inner` solves one round's LP, given the previous round's optimal
+    /// basis when it returned one (rows only join at the end, so it stays
+    /// a basis, dual feasible: a start for the dual simplex method).
+    pub fn solve_generated<F>(&self, peaks: &[PeakRows], mut inner: F) -> GeneratedSolution
+    where
+        F: FnMut(&LpProblem, Option<&[usize]>) -> (LpSolution, Option<Vec<usize>>),
+    {
+        let full_rows = self.n_rows() + peaks.iter().map(PeakRows::n_rows).sum::<usize>();
+        let mut lp = self.clone();
+        let mut have: HashSet<PeakRowId> = HashSet::new();
+        let mut basis: Option<Vec<usize>> = None;
+        let mut stride = 64usize;
+        let add = |lp: &mut LpProblem, have: &mut HashSet<PeakRowId>, id: PeakRowId| {
+            if have.insert(id) {
+                peaks[id.0].push_row(lp, id.1, id.2);
+                true
+            } else {
+                false
+            }
+        };
+        for round in 1..=MAX_ROUNDS {
+            let (sol, b) = inner(&lp, basis.as_deref());
+            basis = b;
+            match sol.status {
+                SolveStatus::Solved => {}
+                SolveStatus::Unbounded if stride > 0 && !peaks.is_empty() => {
+                    for (k, pk) in peaks.iter().enumerate() {
+                        let nf = pk.data.omega.len();
+                        for f in (0..nf).filter(|f| f % stride.max(1) == 0 || *f == nf - 1) {
+                            for i in 0..pk.sides {
+                                add(&mut lp, &mut have, (k, f, i));
+                            }
+                        }
+                    }
+                    stride = if stride == 1 { 0 } else { stride / 4 };
+                    basis = None;
+                    continue;
+                }
+                _ => {
+                    return GeneratedSolution {
+                        lp,
+                        solution: sol,
+                        rounds: round,
+                        full_rows,
+                    };
+                }
+            }
+            let mut x = sol.q.clone();
+            x.extend(sol.gamma);
+            let xnorm = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let cap = 2 * lp.n_var;
+            let mut added = false;
+            for (k, pk) in peaks.iter().enumerate() {
+                let nf = pk.data.omega.len();
+                let ex: Vec<(usize, usize, f64)> = (0..nf)
+                    .map(|f| pk.worst_sides(pk.data.h_at(&sol.q, f)))
+                    .collect();
+                let tol = |f: usize| {
+                    let b = pk.apothem() + pk.data.w[f].norm();
+                    1e-12 * b.max(1.0).max(pk.data.r[f].norm() * xnorm)
+                };
+                let violated: Vec<usize> = (0..nf).filter(|&f| ex[f].2 > tol(f)).collect();
+                let peak_at = |f: usize| {
+                    (f == 0 || ex[f].2 >= ex[f - 1].2) && (f + 1 == nf || ex[f].2 >= ex[f + 1].2)
+                };
+                let mut order = violated.clone();
+                // local maxima first, then by excess
+                order.sort_by(|&a, &b| {
+                    peak_at(b)
+                        .cmp(&peak_at(a))
+                        .then(ex[b].2.total_cmp(&ex[a].2))
+                });
+                let mut n_added = 0;
+                for f in order {
+                    if n_added >= cap {
+                        break;
+                    }
+                    let (i, j, _) = ex[f];
+                    if add(&mut lp, &mut have, (k, f, i)) {
+                        n_added += 1;
+                    }
+                    if peak_at(f) && add(&mut lp, &mut have, (k, f, j)) {
+                        n_added += 1;
+                    }
+                }
+                added |= n_added > 0;
+            }
+            if !added {
+                return GeneratedSolution {
+                    lp,
+                    solution: sol,
+                    rounds: round,
+                    full_rows,
+                };
+            }
+        }
+        // the rounds ran out: every row
+        for (k, pk) in peaks.iter().enumerate() {
+            for f in 0..pk.data.omega.len() {
+                for i in 0..pk.sides {
+                    add(&mut lp, &mut have, (k, f, i));
+                }
+            }
+        }
+        let (sol, _) = inner(&lp, None);
+        GeneratedSolution {
+            lp,
+            solution: sol,
+            rounds: MAX_ROUNDS + 1,
+            full_rows,
+        }
+    }
+}
