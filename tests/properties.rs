@@ -11,7 +11,7 @@ use std::sync::atomic::AtomicBool;
 use qsweep::batch::frontier::{self, FrontierSpec};
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
-use qsweep::core::bounds::{BoundSpec, Pair, Settling};
+use qsweep::core::bounds::{BoundSpec, FrequencyGrid, Pair, Settling};
 use qsweep::core::design::{
     DesignPoint, PreparedPlant, SolveOptions, Solver, reduce_design, reduction_criterion,
     solve_design,
@@ -111,6 +111,8 @@ fn point_with(m: usize, mode: SteadyState, settle: f64, err: f64, act: f64) -> D
                 rej(0.0),
             ),
         ],
+        peaks: Vec::new(),
+        frequency_grid: FrequencyGrid::default(),
     }
 }
 

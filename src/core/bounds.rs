@@ -119,7 +119,9 @@ impl PeakBound {
             if !(lo.is_finite() && hi.is_finite()) || lo < -slack || hi > nyq + slack {
                 return Err(bad(
                     "peak_band",
-                    format!("expected [lo, hi] within [0, pi/h] = [0, {nyq}] rad/s, got [{lo}, {hi}]"),
+                    format!(
+                        "expected [lo, hi] within [0, pi/h] = [0, {nyq}] rad/s, got [{lo}, {hi}]"
+                    ),
                 ));
             }
             if lo > hi {

@@ -147,6 +147,9 @@ pub struct DesignResult {
     pub iterations: u32,
     /// Rows of the LP: every step row and every peak row (DESIGN.md §6).
     pub lp_rows: usize,
+    /// The design's peak bounds as LP rows (DESIGN.md §6), in the order of
+    /// [`DesignPoint::peaks`].
+    pub peak_rows: Vec<PeakRows>,
     /// Peak rows in the last round of constraint generation, and the LPs
     /// it solved (0 and 0 without peak bounds).
     pub peak_rows_used: usize,
@@ -365,6 +368,7 @@ pub fn solve_design(
         q: Vec::new(),
         iterations: 0,
         lp_rows: 0,
+        peak_rows: Vec::new(),
         peak_rows_used: 0,
         peak_rounds: 0,
         lp_variables: n_var,
@@ -448,6 +452,7 @@ pub fn solve_design(
         // the path of the round that answered; warm when every round but
         // the first was
         result.solved_by = by.last().copied().unwrap_or_default();
+        result.peak_rows = peaks;
         (generated.lp, generated.solution)
     };
     result.status = sol.status;
@@ -637,7 +642,8 @@ pub fn verify_tail(
 }
 
 /// DESIGN.md §7's criterion for a solved design: its own LP rows (the
-/// expanded bounds, the mode's final and held rows), its gamma and the
+/// expanded bounds, the mode's final and held rows, the peak rows), its
+/// gamma and the
 /// tolerance. None without a gamma.
 pub fn reduction_criterion<'a>(
     prep: &'a PreparedPlant,
@@ -650,6 +656,7 @@ pub fn reduction_criterion<'a>(
         bounds: &result.expanded,
         horizon: point.horizon,
         mode: point.steady_state,
+        peaks: &result.peak_rows,
         gamma: result.gamma?,
         tolerance,
         every_pole: false,

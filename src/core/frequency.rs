@@ -7,8 +7,9 @@ use std::sync::{Arc, Mutex};
 use nalgebra::{Complex, DMatrix};
 
 use super::bounds::{FrequencyGrid, Pair};
+use super::controller::{Controller, closed_loop_system};
 use super::lti::StateSpace;
-use super::plant::NW;
+use super::plant::{GeneralizedPlant, NW};
 use super::qparam::QParameterization;
 
 pub type C64 = Complex<f64>;
@@ -117,6 +118,121 @@ fn w_r(t: &StateSpace, nz: usize, pair: Pair, z: C64) -> (C64, C64) {
     (w, t12 * t21)
 }
 
+/// `H_ij(e^{jωh})` of the loop of the generalized plant and any
+/// controller u = C y (state space, input y, output u) at each ω: the
+/// closed loop w -> z ([`closed_loop_system`], states [x; x_c]) evaluated
+/// by [`HessenbergResponse`] — independent of T and Q (the route of a
+/// reduced controller, and a check of `W + R Q`). The loop must have no
+/// pole on the unit circle (NaN there).
+pub fn loop_response(
+    plant: &GeneralizedPlant,
+    controller: &StateSpace,
+    pair: Pair,
+    omega: &[f64],
+) -> Vec<C64> {
+    let c = Controller {
+        sys: controller.clone(),
+        sample_time: plant.sample_time,
+        q: Vec::new(),
+    };
+    let cl = closed_loop_system(plant, &c);
+    let eval = HessenbergResponse::new(&cl, pair.output, pair.input);
+    let h = plant.sample_time;
+    omega
+        .iter()
+        .map(|&om| eval.at(C64::from_polar(1.0, om * h)))
+        .collect()
+}
+
+/// One entry `G_ij(z) = c' (zI - A)^-1 b + d` of a state space, for many z:
+/// A reduced once to upper Hessenberg form `H = U' A U` (O(n^3)), then
+/// each z costs one O(n^2) elimination of `zI - H` (partial pivoting
+/// between the two rows that hold each column's subdiagonal).
+#[derive(Debug, Clone)]
+pub struct HessenbergResponse {
+    h: DMatrix<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+    d: f64,
+}
+
+impl HessenbergResponse {
+    /// Entry (output i, input j) of `sys`.
+    pub fn new(sys: &StateSpace, i: usize, j: usize) -> Self {
+        let n = sys.order();
+        if n == 0 {
+            return Self {
+                h: DMatrix::zeros(0, 0),
+                b: Vec::new(),
+                c: Vec::new(),
+                d: sys.d[(i, j)],
+            };
+        }
+        let (u, h) = nalgebra::linalg::Hessenberg::new(sys.a.clone()).unpack();
+        let b = u.transpose() * sys.b.column(j);
+        let c = sys.c.row(i) * &u;
+        Self {
+            h,
+            b: b.iter().copied().collect(),
+            c: c.iter().copied().collect(),
+            d: sys.d[(i, j)],
+        }
+    }
+
+    /// `G_ij(z)`; NaN when `zI - A` is singular.
+    pub fn at(&self, z: C64) -> C64 {
+        let n = self.b.len();
+        if n == 0 {
+            return C64::new(self.d, 0.0);
+        }
+        // M = zI - H (upper Hessenberg), rhs x = b
+        let mut m: Vec<C64> = (0..n * n)
+            .map(|k| {
+                let (r, c) = (k / n, k % n);
+                let v = C64::new(-self.h[(r, c)], 0.0);
+                if r == c { v + z } else { v }
+            })
+            .collect();
+        let mut x: Vec<C64> = self.b.iter().map(|v| C64::new(*v, 0.0)).collect();
+        for k in 0..n - 1 {
+            // rows k and k+1 hold column k's nonzeros at and below the diagonal
+            if m[(k + 1) * n + k].norm_sqr() > m[k * n + k].norm_sqr() {
+                for c in k..n {
+                    m.swap(k * n + c, (k + 1) * n + c);
+                }
+                x.swap(k, k + 1);
+            }
+            let piv = m[k * n + k];
+            if piv == C64::new(0.0, 0.0) {
+                return C64::new(f64::NAN, f64::NAN);
+            }
+            let f = m[(k + 1) * n + k] / piv;
+            if f != C64::new(0.0, 0.0) {
+                for c in k..n {
+                    let v = m[k * n + c];
+                    m[(k + 1) * n + c] -= f * v;
+                }
+                let v = x[k];
+                x[k + 1] -= f * v;
+            }
+        }
+        for k in (0..n).rev() {
+            let mut acc = x[k];
+            for c in k + 1..n {
+                acc -= m[k * n + c] * x[c];
+            }
+            let piv = m[k * n + k];
+            if piv == C64::new(0.0, 0.0) {
+                return C64::new(f64::NAN, f64::NAN);
+            }
+            x[k] = acc / piv;
+        }
+        x.iter()
+            .zip(&self.c)
+            .fold(C64::new(self.d, 0.0), |acc, (xk, ck)| acc + xk * *ck)
+    }
+}
+
 /// What a peak bound's frequency data depends on besides the plant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct PeakKey {
@@ -126,11 +242,13 @@ struct PeakKey {
     hi: u64,
 }
 
+type CacheEntry = (PeakKey, Arc<PairFrequency>);
+
 /// [`PairFrequency`] of every (pair, F, band) asked for, computed once per
 /// plant and shared by every design (and thread) that uses it.
 #[derive(Debug, Clone, Default)]
 pub struct PeakFrequencyCache {
-    entries: Arc<Mutex<Vec<(PeakKey, Arc<PairFrequency>)>>>,
+    entries: Arc<Mutex<Vec<CacheEntry>>>,
 }
 
 impl PeakFrequencyCache {
@@ -150,9 +268,8 @@ impl PeakFrequencyCache {
             lo: band.0.to_bits(),
             hi: band.1.to_bits(),
         };
-        let lookup = |e: &Vec<(PeakKey, Arc<PairFrequency>)>| {
-            e.iter().find(|(k, _)| *k == key).map(|(_, d)| d.clone())
-        };
+        let lookup =
+            |e: &Vec<CacheEntry>| e.iter().find(|(k, _)| *k == key).map(|(_, d)| d.clone());
         if let Some(d) = lookup(&self.entries.lock().expect("cache lock")) {
             return d;
         }
@@ -199,6 +316,73 @@ mod tests {
         assert_eq!(b.len(), inside + 2);
         // a single frequency
         assert_eq!(peak_grid(h, 10, (5.0, 5.0)), vec![5.0]);
+    }
+
+    /// `W + R Q` from T (2-11) equals the loop of the plant closed by the
+    /// recovered controller (2-14), its own closed loop evaluated through
+    /// a Hessenberg form: two routes (the mass-spring's plant has a pole
+    /// at z = 1, the closed loop none).
+    #[test]
+    fn w_plus_r_q_equals_the_loop_of_the_recovered_controller() {
+        let plant =
+            Plant::mass_spring(&crate::core::plant::MassSpringParameters::thesis(), 0.05).unwrap();
+        let g = GeneralizedPlant::rejection(&plant);
+        let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
+        let qp = QParameterization::new(&g, &s);
+        let q = [0.3, -0.1, 0.2, 0.05, -0.02];
+        let c = Controller::recover(&g, &s, &q);
+        let omega: Vec<f64> = peak_grid(0.05, 50, (0.0, std::f64::consts::PI / 0.05));
+        for output in 0..g.nz() {
+            for input in 0..NW {
+                let pair = Pair { output, input };
+                let data = PairFrequency::new(&qp, pair, omega.clone(), 0.05);
+                let direct = loop_response(&g, &c.sys, pair, &omega);
+                for f in 0..omega.len() {
+                    let a = data.h_at(&q, f);
+                    assert!(
+                        (a - direct[f]).norm() < 1e-9 * a.norm().max(1.0),
+                        "{pair:?} at {}: {a} vs {}",
+                        omega[f],
+                        direct[f]
+                    );
+                }
+            }
+        }
+    }
+
+    /// The Hessenberg route equals a dense complex solve on a random
+    /// system, at points on and off the unit circle.
+    #[test]
+    fn hessenberg_response_equals_a_dense_solve() {
+        let n = 7;
+        let a = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3) % 11) as f64 / 11.0 - 0.4);
+        let b = DMatrix::from_fn(n, 2, |i, j| (i + 2 * j) as f64 / 5.0 - 0.3);
+        let c = DMatrix::from_fn(3, n, |i, j| ((i + j) % 4) as f64 - 1.5);
+        let d = DMatrix::from_fn(3, 2, |i, j| (i * 2 + j) as f64);
+        let sys = StateSpace::new(a.clone(), b.clone(), c.clone(), d.clone()).unwrap();
+        for (i, j) in [(0, 0), (2, 1), (1, 0)] {
+            let e = HessenbergResponse::new(&sys, i, j);
+            for z in [
+                C64::from_polar(1.0, 0.3),
+                C64::new(-1.0, 0.0),
+                C64::new(0.2, 1.7),
+            ] {
+                let mut m = a.map(|v| C64::new(-v, 0.0));
+                for k in 0..n {
+                    m[(k, k)] += z;
+                }
+                let rhs = DMatrix::from_fn(n, 1, |k, _| C64::new(b[(k, j)], 0.0));
+                let x = m.lu().solve(&rhs).unwrap();
+                let want = (0..n).fold(C64::new(d[(i, j)], 0.0), |acc, k| {
+                    acc + x[(k, 0)] * c[(i, k)]
+                });
+                let got = e.at(z);
+                assert!(
+                    (got - want).norm() < 1e-12 * want.norm().max(1.0),
+                    "{got} vs {want}"
+                );
+            }
+        }
     }
 
     /// W + R Q on the unit circle equals the transform of the pair's

@@ -423,7 +423,12 @@ impl DesignSpec {
         let grid = self.frequency_grid;
         for (key, v, lo, hi) in [
             ("design.frequencies", grid.frequencies, 2, MAX_FREQUENCIES),
-            ("design.polygon_sides", grid.polygon_sides, 3, MAX_POLYGON_SIDES),
+            (
+                "design.polygon_sides",
+                grid.polygon_sides,
+                3,
+                MAX_POLYGON_SIDES,
+            ),
         ] {
             if v < lo || v > hi {
                 return Err(SpecError::new(

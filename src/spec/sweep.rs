@@ -46,7 +46,11 @@ impl Target {
     pub fn is_integer(&self) -> bool {
         matches!(
             self,
-            Self::QOrder | Self::Horizon | Self::TailSamples | Self::Frequencies | Self::PolygonSides
+            Self::QOrder
+                | Self::Horizon
+                | Self::TailSamples
+                | Self::Frequencies
+                | Self::PolygonSides
         )
     }
 
@@ -417,10 +421,17 @@ fn read_axis(
             return Err(err("", format!("expected at most {most}, got {x}")));
         }
     }
-    if let Some(Target::Bound { scale, .. }) = targets
+    if let Some(Target::Bound { scale, .. }) = targets.iter().find(|t| {
+        matches!(
+            t,
+            Target::Bound {
+                field: BoundField::Peak,
+                ..
+            }
+        )
+    }) && let Some(x) = values
         .iter()
-        .find(|t| matches!(t, Target::Bound { field: BoundField::Peak, .. }))
-        && let Some(x) = values.iter().find(|x| !(*scale * **x > 0.0))
+        .find(|x| (*scale * **x).is_nan() || *scale * **x <= 0.0)
     {
         return Err(err(
             "",

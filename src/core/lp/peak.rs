@@ -112,6 +112,12 @@ impl PeakRows {
         (i, j, (self.rotation(i) * h).re - self.apothem())
     }
 
+    /// The largest row excess of a value H of the pair:
+    /// `max_i Re(e^{-jθ_i} H) - M cos(π/p)`.
+    pub fn excess(&self, h: C64) -> f64 {
+        self.worst_sides(h).2
+    }
+
     /// The largest `|H_ij|` over the grid for taps q, and where (rad/s).
     pub fn max_magnitude(&self, q: &[f64]) -> (f64, f64) {
         (0..self.data.omega.len())

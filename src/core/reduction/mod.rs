@@ -22,7 +22,9 @@ use nalgebra::DMatrix;
 use super::CoreError;
 use super::baseline::{loop_pole_max, markov_responses};
 use super::bounds::PairBounds;
+use super::frequency::{C64, HessenbergResponse};
 use super::lp::SteadyState;
+use super::lp::peak::PeakRows;
 use super::lti::StateSpace;
 use super::plant::GeneralizedPlant;
 use balanced::{Balanced, balance, residualize};
@@ -109,6 +111,9 @@ pub struct ReductionCriterion<'a> {
     pub horizon: usize,
     /// The steady-state mode: its final-value rows and held tail count.
     pub mode: SteadyState,
+    /// The design's peak rows (DESIGN.md §6): hard, so a row violated by
+    /// more than 1e-9 makes the gamma-equivalent infinite.
+    pub peaks: &'a [PeakRows],
     /// The design's gamma.
     pub gamma: f64,
     /// `reduce_tolerance`.
@@ -143,6 +148,10 @@ impl ReductionCriterion<'_> {
         }
         let (responses, _, raw) =
             markov_responses(self.plant, sys, self.bounds, self.horizon, self.mode)?;
+        let raw = match raw {
+            Some(g) if (self.every_pole || g <= self.threshold()) && !self.peaks_hold(sys) => None,
+            r => r,
+        };
         let within = raw.is_some_and(|g| g <= self.threshold());
         let pole_max = (self.every_pole || within).then(|| loop_pole_max(self.plant, sys));
         let stable = pole_max.map(|p| p < 1.0 - 1e-10);
@@ -160,6 +169,31 @@ impl ReductionCriterion<'_> {
 }
 
 impl ReductionCriterion<'_> {
+    /// Whether the loop of `sys` meets every peak row at the grid
+    /// frequencies to 1e-9 (relative to max(1, M)): H of the closed loop
+    /// of the plant and `sys` (as [`loop_response`](super::frequency::loop_response)),
+    /// the row of the side nearest to arg H, stopping at the first
+    /// violation.
+    fn peaks_hold(&self, sys: &StateSpace) -> bool {
+        if self.peaks.is_empty() {
+            return true;
+        }
+        let c = super::baseline::as_controller(self.plant, sys);
+        let cl = super::controller::closed_loop_system(self.plant, &c);
+        let h = self.plant.sample_time;
+        self.peaks.iter().all(|pk| {
+            let pair = self.bounds[pk.pair].pair;
+            let eval = HessenbergResponse::new(&cl, pair.output, pair.input);
+            let tol = 1e-9 * pk.peak.max(1.0);
+            // coarse to fine: a violation is a bump over many grid points,
+            // found after a few evaluations
+            coarse_to_fine(pk.data.omega.len()).all(|f| {
+                let v = eval.at(C64::from_polar(1.0, pk.data.omega[f] * h));
+                v.is_finite() && pk.excess(v) <= tol
+            })
+        })
+    }
+
     /// Whether the loop of `sys` certainly misses the threshold: a step row
     /// on 0..=last (the held tail included) with (s - d)/(b - d) above it,
     /// or a hard row violated (the tolerance of the gamma-equivalent), found
@@ -219,6 +253,20 @@ impl ReductionCriterion<'_> {
         }
         false
     }
+}
+
+/// 0..n in the order every 64th, then the rest of every 16th, of every
+/// 4th, and the others: each index once.
+fn coarse_to_fine(n: usize) -> impl Iterator<Item = usize> {
+    [64usize, 16, 4, 1]
+        .into_iter()
+        .enumerate()
+        .flat_map(move |(level, stride)| {
+            (0..n).step_by(stride).filter(move |f| {
+                // not visited at a coarser level
+                [64usize, 16, 4][..level].iter().all(|s| f % s != 0)
+            })
+        })
 }
 
 /// One order tried.
@@ -328,6 +376,16 @@ mod tests {
     use crate::core::qparam::{Stabilizer, StabilizerKind};
     use nalgebra::Complex;
     use proptest::prelude::*;
+
+    #[test]
+    fn coarse_to_fine_visits_every_index_once() {
+        for n in [0, 1, 5, 64, 65, 1001] {
+            let mut v: Vec<usize> = coarse_to_fine(n).collect();
+            assert_eq!(v[..n.min(1)], [0][..n.min(1)]);
+            v.sort();
+            assert_eq!(v, (0..n).collect::<Vec<_>>());
+        }
+    }
 
     fn mass_spring() -> GeneralizedPlant {
         GeneralizedPlant::rejection(
