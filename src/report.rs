@@ -13,6 +13,7 @@ use crate::core::design::{
     DesignPoint, DesignResult, PreparedPlant, SolveOptions, SolvedBy, Solver, Verification,
     constrained_bounds, reduce_design, reduction_criterion, solve_design, verify,
 };
+use crate::core::frequency::PairFrequency;
 use crate::core::lp::SolveStatus;
 use crate::core::margins::{Margins, margins_of_loop};
 use crate::core::qparam::StabilizerKind;
@@ -255,12 +256,16 @@ impl DesignOutcome {
                     SolvedBy::Clarabel => "clarabel",
                     SolvedBy::Fast => "fast",
                     SolvedBy::Fallback => "fast, fell back to clarabel",
+                    SolvedBy::Warm if !r.peak_rows.is_empty() => "fast, each round of the constraint generation from the previous round's basis",
                     SolvedBy::Warm => "fast, simplex from a neighbour's basis",
                 },
                 "rows": r.lp_rows,
+                "peak_rows_generated": (!r.peak_rows.is_empty()).then_some(r.peak_rows_used),
+                "peak_rounds": (!r.peak_rows.is_empty()).then_some(r.peak_rounds),
                 "variables": r.lp_variables,
                 "iterations": r.iterations,
             },
+            "peaks": self.peaks_json(),
             "invalid_spec": r.invalid.as_ref().map(|(p, i)| format!("{}: {}: {}", p.label(&names), i.field, i.message)),
             "notes": r.notes,
             "pairs": pairs,
@@ -282,6 +287,45 @@ impl DesignOutcome {
                 "gamma_equivalent_markov": b.gamma_equivalent_markov,
             })).collect::<Vec<_>>(),
         })
+    }
+
+    /// summary.json's `peaks`: per peak bound (DESIGN.md §6) its grid and
+    /// rows, and at the design's Q the largest |H| on the LP's grid and
+    /// on a grid 16 times denser (where |H| may exceed M between grid
+    /// points by the grid's gap). Empty without peak bounds.
+    fn peaks_json(&self) -> Value {
+        let names = self.names();
+        let h = self.prep.plant.sample_time;
+        let q = &self.result.q;
+        let rows: Vec<Value> = self
+            .result
+            .peak_rows
+            .iter()
+            .zip(&self.point.peaks)
+            .map(|(pk, (pair, bound))| {
+                let (lo, hi) = bound.band_or_default(h);
+                let check = (!q.is_empty()).then(|| {
+                    let dense = PairFrequency::new(&self.prep.qparam, *pair, pk.dense_grid(16), h);
+                    pk.check(q, &dense)
+                });
+                json!({
+                    "pair": pair.label(&names),
+                    "peak": pk.peak,
+                    "band": [lo, hi],
+                    "frequencies": pk.data.omega.len(),
+                    "polygon_sides": pk.sides,
+                    "rows": pk.n_rows(),
+                    "binding": self.result.pairs.get(pk.pair).map(|d| d.binding),
+                    "grid_max": check.as_ref().map(|c| c.grid_max),
+                    "grid_max_omega": check.as_ref().map(|c| c.grid_omega),
+                    "row_excess": check.as_ref().map(|c| c.row_excess),
+                    "dense_max": check.as_ref().map(|c| c.dense_max),
+                    "dense_max_omega": check.as_ref().map(|c| c.dense_omega),
+                    "dense_excess": check.as_ref().map(|c| (c.dense_max / pk.peak - 1.0).max(0.0)),
+                })
+            })
+            .collect();
+        Value::Array(rows)
     }
 
     /// summary.json's `reduction`: null without a controller, `{"error"}`
@@ -424,18 +468,39 @@ impl DesignOutcome {
 
     /// frequency.csv: |S| and |T| = |1 - S| of the design's loop at 500
     /// log-spaced frequencies from 1e-3 pi/h to pi/h (rad/s), from the
-    /// shared data; None without a controller.
+    /// shared data, then per peak bound |H| of its pair (column `PAIR`)
+    /// and its bound M within its band (column `peak:PAIR`, `nan`
+    /// outside); None without a controller.
     pub fn frequency_csv(&self) -> Option<Vec<u8>> {
         self.verification.as_ref()?;
-        let nyq = std::f64::consts::PI / self.prep.plant.sample_time;
+        let h = self.prep.plant.sample_time;
+        let nyq = std::f64::consts::PI / h;
+        let omega: Vec<f64> = (0..500)
+            .map(|k| nyq * 10f64.powf(-3.0 + 3.0 * k as f64 / 499.0))
+            .collect();
+        let names = self.names();
+        let mut header = vec!["omega".to_string(), "S".into(), "T".into()];
+        let mut peaks = Vec::new();
+        for (pair, bound) in &self.point.peaks {
+            let label = pair.label(&names);
+            header.push(label.clone());
+            header.push(format!("peak:{label}"));
+            let data = PairFrequency::new(&self.prep.qparam, *pair, omega.clone(), h);
+            peaks.push((data, *bound));
+        }
         let mut w = csv::Writer::from_writer(Vec::new());
-        w.write_record(["omega", "S", "T"]).ok()?;
-        for k in 0..500 {
-            let om = nyq * 10f64.powf(-3.0 + 3.0 * k as f64 / 499.0);
+        w.write_record(&header).ok()?;
+        for (k, &om) in omega.iter().enumerate() {
             let sv = self.prep.frequency.s_at(&self.result.q, om);
             let t = (nalgebra::Complex::new(1.0, 0.0) - sv).norm();
-            w.write_record([fmt_num(om), fmt_num(sv.norm()), fmt_num(t)])
-                .ok()?;
+            let mut rec = vec![fmt_num(om), fmt_num(sv.norm()), fmt_num(t)];
+            for (data, bound) in &peaks {
+                rec.push(fmt_num(data.h_at(&self.result.q, k).norm()));
+                let (lo, hi) = bound.band_or_default(h);
+                let inside = om >= lo * (1.0 - 1e-12) && om <= hi * (1.0 + 1e-12);
+                rec.push(if inside { fmt_num(bound.peak) } else { "nan".into() });
+            }
+            w.write_record(&rec).ok()?;
         }
         w.into_inner().ok()
     }

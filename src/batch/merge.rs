@@ -387,6 +387,7 @@ mod tests {
             sweep_hash: content_hash(b"sweep"),
             name: "s".into(),
             solver: Some(solver.into()),
+            gamma_limit: None,
             complete: true,
             grid: Some(GridManifest {
                 axes: Vec::new(),

@@ -369,6 +369,7 @@ fn run_locked(
             sweep_hash: hash.clone(),
             name: req.spec.name.clone(),
             solver: Some(o.solver.name().into()),
+            gamma_limit: super::records::gamma_limit_label(&req.spec),
             complete: false,
             grid: None,
             frontier: None,

@@ -508,6 +508,19 @@ pub struct FrontierManifest {
     pub frontier_hash: Option<String>,
 }
 
+/// run.json's and summary.json's label of gamma_limit in a design with
+/// peak bounds (DESIGN.md §6).
+pub const GAMMA_LIMIT_UPPER_BOUND: &str = "upper bound of the limit: gamma at m* with peak bounds, which involve every tap, so no finite Q order is exact (DESIGN.md §6)";
+
+/// The label of gamma_limit for a sweep (None: gamma_limit is the exact
+/// limit over every stable Q).
+pub fn gamma_limit_label(spec: &crate::spec::DesignSpec) -> Option<String> {
+    spec.bounds
+        .iter()
+        .any(|b| b.peak.is_some())
+        .then(|| GAMMA_LIMIT_UPPER_BOUND.to_string())
+}
+
 /// run.json (or run.part-K-of-N.json): what a run directory holds, of
 /// which sweep, made by which tool and solver, and whether it is complete.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -525,6 +538,11 @@ pub struct RunManifest {
     /// frontier, the pictures).
     #[serde(default)]
     pub complete: bool,
+    /// What gamma_limit is, when it is not the exact limit: with peak
+    /// bounds, an upper bound of it ([`GAMMA_LIMIT_UPPER_BOUND`]; absent
+    /// otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma_limit: Option<String>,
     #[serde(flatten)]
     pub grid: Option<GridManifest>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -624,6 +642,7 @@ mod tests {
             sweep_hash: content_hash(b"x"),
             name: "s".into(),
             solver: Some("fast".into()),
+            gamma_limit: None,
             complete: false,
             grid: None,
             frontier: None,

@@ -569,6 +569,7 @@ pub fn run_sweep(
             sweep_hash: hash.clone(),
             name: spec.name.clone(),
             solver: Some(cfg.solver.name().into()),
+            gamma_limit: super::records::gamma_limit_label(spec),
             complete,
             grid: Some(GridManifest {
                 axes: grid
@@ -1021,6 +1022,7 @@ mod tests {
             sweep_hash: hash.clone(),
             name: "s".into(),
             solver: Some("fast".into()),
+            gamma_limit: None,
             complete: false,
             grid: None,
             frontier: None,

@@ -59,6 +59,9 @@ pub struct Magnitudes {
     pub omega: Vec<f64>,
     /// (name, |H| per frequency).
     pub curves: Vec<(String, Vec<f64>)>,
+    /// Peak bounds (DESIGN.md §6): (the curve bounded, M per frequency,
+    /// NaN outside its band), from the columns `peak:PAIR`.
+    pub bounds: Vec<(String, Vec<f64>)>,
 }
 
 /// Responses of another controller on the same pairs and samples.
@@ -210,7 +213,17 @@ impl ResponsesFigure {
         if omega.len() < 2 || omega.iter().any(|w| *w <= 0.0) {
             return Err(err("expected at least two positive frequencies".into()));
         }
-        self.magnitudes = Some(Magnitudes { omega, curves });
+        let (bounds, curves): (Vec<_>, Vec<_>) =
+            curves.into_iter().partition(|(n, _)| n.starts_with("peak:"));
+        let bounds = bounds
+            .into_iter()
+            .map(|(n, v)| (n["peak:".len()..].to_string(), v))
+            .collect();
+        self.magnitudes = Some(Magnitudes {
+            omega,
+            curves,
+            bounds,
+        });
         Ok(self)
     }
 
@@ -223,7 +236,8 @@ impl ResponsesFigure {
         let all: Vec<f64> = m
             .curves
             .iter()
-            .flat_map(|c| c.1.iter().map(|v| db(*v)))
+            .chain(&m.bounds)
+            .flat_map(|c| c.1.iter().filter(|v| v.is_finite()).map(|v| db(*v)))
             .filter(|v| v.is_finite())
             .collect();
         let lo = all.iter().copied().fold(f64::INFINITY, f64::min).max(-80.0);
@@ -237,7 +251,7 @@ impl ResponsesFigure {
         panel.draw_axes(
             svg,
             &AxisLabels {
-                title: "magnitude on the unit circle (S = n -> measured output, T = 1 - S)",
+                title: "magnitude on the unit circle (S = n -> measured output, T = 1 - S; dashed: peak bounds)",
                 x_label: "frequency [rad/s]",
                 y_label: "dB",
                 x_ticks: &xt,
@@ -274,7 +288,30 @@ impl ResponsesFigure {
                 &format!("data-curve=\"{name}\""),
             );
         }
+        let color_of = |name: &str| {
+            let k = m.curves.iter().position(|c| c.0 == name).unwrap_or(0);
+            MAGNITUDE[k % MAGNITUDE.len()]
+        };
+        for (name, vals) in &m.bounds {
+            let pts: Vec<(f64, f64)> = lx
+                .iter()
+                .zip(vals)
+                .filter(|(_, v)| v.is_finite())
+                .map(|(a, v)| panel.at(*a, db(*v)))
+                .collect();
+            svg.polyline(
+                &pts,
+                Stroke::dashed(color_of(name), 1.4, "6 3"),
+                "peak-bound",
+                &format!("data-curve=\"{name}\""),
+            );
+        }
         svg.close_group();
+        let bound_names: Vec<String> = m
+            .bounds
+            .iter()
+            .map(|(n, _)| format!("peak bound on {n}"))
+            .collect();
         let entries: Vec<(Stroke, &str)> = m
             .curves
             .iter()
@@ -285,6 +322,9 @@ impl ResponsesFigure {
                     name.as_str(),
                 )
             })
+            .chain(m.bounds.iter().zip(&bound_names).map(|((n, _), label)| {
+                (Stroke::dashed(color_of(n), 1.4, "6 3"), label.as_str())
+            }))
             .collect();
         legend(svg, x + w + 24.0, y + 8.0, &entries);
         svg.close_group();

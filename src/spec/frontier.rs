@@ -6,10 +6,16 @@ use toml::Value;
 
 use super::{DesignSpec, SpecError};
 
-/// The loosening axes: a larger value is looser for all four, so gamma
+/// The loosening axes: a larger value is looser for all five, so gamma
 /// and feasibility are monotone along each (what brackets the frontier's
 /// searches and what `compare` checks). A frontier may push any of them.
-pub const LOOSENING_AXES: [&str; 4] = ["settle_time", "steady_error", "actuator_limit", "q_order"];
+pub const LOOSENING_AXES: [&str; 5] = [
+    "settle_time",
+    "steady_error",
+    "actuator_limit",
+    "q_order",
+    "peak",
+];
 
 /// A `[frontier]` table.
 #[derive(Debug, Clone, PartialEq)]

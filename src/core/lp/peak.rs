@@ -134,6 +134,60 @@ impl PeakRows {
     }
 }
 
+/// A peak bound checked at a design's answer (`qsweep design`'s report):
+/// |H| on the LP's grid and on a grid `subdivisions` times denser.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PeakCheck {
+    /// max |H| over the LP's grid, and where (rad/s).
+    pub grid_max: f64,
+    pub grid_omega: f64,
+    /// max over every row of `Re(e^{-jθ_i} H) - M cos(π/p)` (<= 0 up to
+    /// rounding at the LP's answer).
+    pub row_excess: f64,
+    /// max |H| on the dense grid (the band, grid intervals subdivided),
+    /// and where: it may exceed M between grid points by the grid's gap.
+    pub dense_max: f64,
+    pub dense_omega: f64,
+}
+
+impl PeakRows {
+    /// [`PeakCheck`] for taps q; `dense` is W and R of the pair on the
+    /// dense grid ([`PeakRows::dense_grid`]).
+    pub fn check(&self, q: &[f64], dense: &PairFrequency) -> PeakCheck {
+        let (grid_max, grid_omega) = self.max_magnitude(q);
+        let (dense_max, dense_omega) = (0..dense.omega.len())
+            .map(|f| (dense.h_at(q, f).norm(), dense.omega[f]))
+            .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });
+        PeakCheck {
+            grid_max,
+            grid_omega,
+            row_excess: self.max_excess(q),
+            dense_max: dense_max.max(grid_max),
+            dense_omega: if dense_max > grid_max {
+                dense_omega
+            } else {
+                grid_omega
+            },
+        }
+    }
+
+    /// The LP grid's intervals each cut into `subdivisions` equal parts
+    /// (the grid points included).
+    pub fn dense_grid(&self, subdivisions: usize) -> Vec<f64> {
+        let w = &self.data.omega;
+        let mut out = Vec::with_capacity(w.len() * subdivisions);
+        for k in 0..w.len() {
+            out.push(w[k]);
+            if k + 1 < w.len() {
+                for s in 1..subdivisions {
+                    out.push(w[k] + (w[k + 1] - w[k]) * s as f64 / subdivisions as f64);
+                }
+            }
+        }
+        out
+    }
+}
+
 /// The answer of [`LpProblem::solve_generated`].
 #[derive(Debug, Clone)]
 pub struct GeneratedSolution {
