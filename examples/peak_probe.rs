@@ -3,8 +3,9 @@
 //! (the same design, `peaks` emptied), and at m* (gamma_limit's LP): time
 //! per design (medians), the constraint-generation rounds and the peak
 //! rows the last round kept.
-//! `cargo run --release --example peak_probe [SWEEP] [every]` (default
-//! sweeps/mass_spring_robust.toml, every design).
+//! `cargo run --release --example peak_probe [SWEEP] [every] [nolimit]`
+//! (default sweeps/mass_spring_robust.toml, every design; `nolimit`
+//! skips the m* LPs).
 
 use std::time::Instant;
 
@@ -45,7 +46,7 @@ fn main() {
         rounds.push(r.peak_rounds as f64);
         rows.push(r.peak_rows_used as f64);
         *by.entry(format!("{:?}", r.solved_by)).or_insert(0) += 1;
-        if id % (4 * every) == 0 {
+        if id % (4 * every) == 0 && std::env::args().nth(3).as_deref() != Some("nolimit") {
             let t = Instant::now();
             let l = solve_design(&prep, &point.at_limit_order(), &opts.with_dual_bound()).unwrap();
             limit.push(t.elapsed().as_secs_f64());
@@ -64,6 +65,9 @@ fn main() {
         median(&mut rows),
         rows.iter().cloned().fold(0.0, f64::max),
     );
+    if limit.is_empty() {
+        return;
+    }
     println!(
         "{} m* LPs: median {:.2} ms, rounds median {}, max {}",
         limit.len(),

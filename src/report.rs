@@ -498,7 +498,11 @@ impl DesignOutcome {
                 rec.push(fmt_num(data.h_at(&self.result.q, k).norm()));
                 let (lo, hi) = bound.band_or_default(h);
                 let inside = om >= lo * (1.0 - 1e-12) && om <= hi * (1.0 + 1e-12);
-                rec.push(if inside { fmt_num(bound.peak) } else { "nan".into() });
+                rec.push(if inside {
+                    fmt_num(bound.peak)
+                } else {
+                    "nan".into()
+                });
             }
             w.write_record(&rec).ok()?;
         }

@@ -213,8 +213,9 @@ impl ResponsesFigure {
         if omega.len() < 2 || omega.iter().any(|w| *w <= 0.0) {
             return Err(err("expected at least two positive frequencies".into()));
         }
-        let (bounds, curves): (Vec<_>, Vec<_>) =
-            curves.into_iter().partition(|(n, _)| n.starts_with("peak:"));
+        let (bounds, curves): (Vec<_>, Vec<_>) = curves
+            .into_iter()
+            .partition(|(n, _)| n.starts_with("peak:"));
         let bounds = bounds
             .into_iter()
             .map(|(n, v)| (n["peak:".len()..].to_string(), v))
@@ -312,20 +313,20 @@ impl ResponsesFigure {
             .iter()
             .map(|(n, _)| format!("peak bound on {n}"))
             .collect();
-        let entries: Vec<(Stroke, &str)> = m
-            .curves
-            .iter()
-            .enumerate()
-            .map(|(k, (name, _))| {
-                (
-                    Stroke::solid(MAGNITUDE[k % MAGNITUDE.len()], 1.6),
-                    name.as_str(),
-                )
-            })
-            .chain(m.bounds.iter().zip(&bound_names).map(|((n, _), label)| {
-                (Stroke::dashed(color_of(n), 1.4, "6 3"), label.as_str())
-            }))
-            .collect();
+        let entries: Vec<(Stroke, &str)> =
+            m.curves
+                .iter()
+                .enumerate()
+                .map(|(k, (name, _))| {
+                    (
+                        Stroke::solid(MAGNITUDE[k % MAGNITUDE.len()], 1.6),
+                        name.as_str(),
+                    )
+                })
+                .chain(m.bounds.iter().zip(&bound_names).map(|((n, _), label)| {
+                    (Stroke::dashed(color_of(n), 1.4, "6 3"), label.as_str())
+                }))
+                .collect();
         legend(svg, x + w + 24.0, y + 8.0, &entries);
         svg.close_group();
     }

@@ -278,6 +278,9 @@ impl LpProblem {
                     let b = pk.apothem() + pk.data.w[f].norm();
                     1e-12 * b.max(1.0).max(pk.data.r[f].norm() * xnorm)
                 };
+                if !(0..nf).any(|f| ex[f].2 > tol(f)) {
+                    continue;
+                }
                 let violated: Vec<usize> = (0..nf).filter(|&f| ex[f].2 > tol(f)).collect();
                 let peak_at = |f: usize| {
                     (f == 0 || ex[f].2 >= ex[f - 1].2) && (f + 1 == nf || ex[f].2 >= ex[f + 1].2)
