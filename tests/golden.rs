@@ -12,7 +12,7 @@ use common::{qsweep, read_json, root};
 fn base_designs_match_their_goldens() {
     let root = root();
     let dir = tempfile::tempdir().unwrap();
-    for name in ["mass_spring", "double_tank"] {
+    for name in ["mass_spring", "double_tank", "mass_spring_robust"] {
         let out = dir.path().join(name);
         let o = qsweep()
             .arg("design")

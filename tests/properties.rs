@@ -5,6 +5,8 @@
 use nalgebra::Complex;
 mod common;
 
+use common::{num_den, plant, pole};
+
 use proptest::prelude::*;
 use std::sync::atomic::AtomicBool;
 
@@ -17,44 +19,11 @@ use qsweep::core::design::{
     solve_design,
 };
 use qsweep::core::lp::{SolveStatus, SteadyState};
-use qsweep::core::lti::TransferFunction;
-use qsweep::core::plant::{Plant, TimeDomain};
+use qsweep::core::plant::Plant;
 use qsweep::core::qparam::StabilizerKind;
-use qsweep::core::riccati::poly_from_roots;
 use qsweep::spec::DesignSpec;
 
 const N: usize = 12;
-
-/// num and den of the random plant: poles (re, im), im != 0 giving the
-/// pair re ± im i; a zero only when the denominator has degree >= 2
-/// (strictly proper).
-fn num_den(poles: &[(f64, f64)], zero: f64, gain: f64) -> (Vec<f64>, Vec<f64>) {
-    let mut roots = Vec::new();
-    for (re, im) in poles {
-        roots.push(Complex::new(*re, *im));
-        if *im != 0.0 {
-            roots.push(Complex::new(*re, -*im));
-        }
-    }
-    let den = poly_from_roots(&roots);
-    let num = if den.len() > 2 {
-        vec![gain, -gain * zero]
-    } else {
-        vec![gain]
-    };
-    (num, den)
-}
-
-fn plant(poles: &[(f64, f64)], zero: f64, gain: f64) -> Plant {
-    let (num, den) = num_den(poles, zero, gain);
-    Plant::from_transfer_function(
-        &TransferFunction { num, den },
-        TimeDomain::Discrete,
-        1.0,
-        "y".into(),
-    )
-    .unwrap()
-}
 
 fn point(m: usize, mode: SteadyState) -> DesignPoint {
     point_with(m, mode, 6.0, 0.05, 3.0)
@@ -131,13 +100,6 @@ fn mode_of(pick: usize) -> SteadyState {
             tail_samples: 3 * N,
         },
     }
-}
-
-fn pole() -> impl Strategy<Value = (f64, f64)> {
-    prop_oneof![
-        (-1.3f64..1.3).prop_map(|r| (r, 0.0)),
-        (-0.9f64..0.9, 0.05f64..0.8).prop_map(|(r, i)| (r, i)),
-    ]
 }
 
 proptest! {

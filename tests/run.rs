@@ -155,10 +155,10 @@ fn shipped_run(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-const SHIPPED: [&str; 2] = ["mass_spring", "double_tank"];
+const SHIPPED: [&str; 3] = ["mass_spring", "double_tank", "mass_spring_robust"];
 
 fn sample_time(name: &str) -> f64 {
-    if name == "mass_spring" { 0.05 } else { 1.0 }
+    if name == "double_tank" { 1.0 } else { 0.05 }
 }
 
 #[test]
@@ -187,7 +187,13 @@ fn shipped_grids_agree_with_clarabel_on_every_cell() {
 fn shipped_runs_draw_both_pictures() {
     // their content is tested in tests/plots.rs
     for name in SHIPPED {
-        for (svg, class, count) in [("frontier.svg", "panel", 4), ("gamma.svg", "heatmap", 1)] {
+        // a frontier panel per value of the first axis but the pushed one
+        // (steady_error's 4 values; the robust sweep's 8 peak bounds)
+        let panels = if name == "mass_spring_robust" { 8 } else { 4 };
+        for (svg, class, count) in [
+            ("frontier.svg", "panel", panels),
+            ("gamma.svg", "heatmap", 1),
+        ] {
             let text = String::from_utf8(read(&shipped_run(name).join(svg))).unwrap();
             let doc = roxmltree::Document::parse(&text).expect("well-formed SVG");
             let n = doc
@@ -257,11 +263,11 @@ fn shipped_run_json_reports_a_complete_run_and_its_lp_counts() {
             f["lp_ratio"].as_f64().unwrap(),
             f["lps"].as_f64().unwrap() / f["grid_lps"].as_f64().unwrap()
         );
-        let most = if name == "mass_spring" { 0.15 } else { 0.17 };
+        let most = if name == "double_tank" { 0.17 } else { 0.15 };
         assert!(f["lp_ratio"].as_f64().unwrap() <= most, "{name}: {f}");
         // against a full grid at the frontier's resolution (every settle
         // sample: the mass-spring lists every one, the tank every other)
-        let candidates = if name == "mass_spring" { 14 } else { 39 };
+        let candidates = if name == "double_tank" { 39 } else { 14 };
         assert_eq!(
             f["resolved_grid_lps"].as_u64().unwrap(),
             f["combinations"].as_u64().unwrap() * candidates

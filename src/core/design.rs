@@ -74,6 +74,7 @@ impl PreparedPlant {
                     point.frequency_grid,
                     pk.band_or_default(h),
                 ),
+                outer: false,
             })
             .collect()
     }

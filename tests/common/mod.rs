@@ -223,3 +223,45 @@ pub fn check_tank_controller(controller: &Path, responses: &Path) {
         }
     }
 }
+
+/// num and den of the random plant: poles (re, im), im != 0 giving the
+/// pair re ± im i; a zero only when the denominator has degree >= 2
+/// (strictly proper).
+pub fn num_den(poles: &[(f64, f64)], zero: f64, gain: f64) -> (Vec<f64>, Vec<f64>) {
+    let mut roots = Vec::new();
+    for (re, im) in poles {
+        roots.push(nalgebra::Complex::new(*re, *im));
+        if *im != 0.0 {
+            roots.push(nalgebra::Complex::new(*re, -*im));
+        }
+    }
+    let den = qsweep::core::riccati::poly_from_roots(&roots);
+    let num = if den.len() > 2 {
+        vec![gain, -gain * zero]
+    } else {
+        vec![gain]
+    };
+    (num, den)
+}
+
+/// The discrete plant (h = 1) of [`num_den`], output `y`.
+pub fn plant(poles: &[(f64, f64)], zero: f64, gain: f64) -> qsweep::core::plant::Plant {
+    let (num, den) = num_den(poles, zero, gain);
+    qsweep::core::plant::Plant::from_transfer_function(
+        &qsweep::core::lti::TransferFunction { num, den },
+        qsweep::core::plant::TimeDomain::Discrete,
+        1.0,
+        "y".into(),
+    )
+    .unwrap()
+}
+
+/// A random pole of [`plant`]: real in (-1.3, 1.3) (stable or not), or a
+/// complex pair inside the unit circle.
+pub fn pole() -> impl proptest::strategy::Strategy<Value = (f64, f64)> {
+    use proptest::strategy::Strategy;
+    proptest::prop_oneof![
+        (-1.3f64..1.3).prop_map(|r| (r, 0.0)),
+        (-0.9f64..0.9, 0.05f64..0.8).prop_map(|(r, i)| (r, i)),
+    ]
+}

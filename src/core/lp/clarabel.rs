@@ -6,9 +6,11 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT,
+    SolverStatus, SupportedConeT,
 };
 
+use super::peak::PeakRows;
 use super::{CERTIFIED, LpProblem, LpSolution, SolveStatus};
 
 impl LpProblem {
@@ -159,6 +161,84 @@ impl LpProblem {
             .finish(&sol.x, &unscaled_z, certified)
             .unwrap_or_else(|| (sol.x.clone(), unscaled_z, f64::INFINITY));
         (LpSolution::solved(x, duals, sol.iterations), w)
+    }
+}
+
+impl LpProblem {
+    /// The step rows of this LP with each peak bound as exact second-order
+    /// cones instead of polygon rows: `|H(e^{jω_f h})| <= M` at every grid
+    /// frequency, i.e. `(M, Re H, Im H)` in the cone of dimension 3 with
+    /// `H = W + R Q` affine in q (DESIGN.md §6's rows are an inner
+    /// approximation of it). clarabel at 1e-10, no certificate or polish
+    /// (an SOCP has no vertex): the reference of the polygon's gap,
+    /// `gamma(inner p-gon) >= gamma_soc >= gamma(outer p-gon)`.
+    pub fn solve_with_peak_cones(&self, peaks: &[PeakRows]) -> LpSolution {
+        let n = self.n_var;
+        let m = self.n_rows();
+        // rows of [A; cone rows] as (dense row, b)
+        let mut rows: Vec<(Vec<f64>, f64)> =
+            (0..m).map(|i| (self.row(i).to_vec(), self.b[i])).collect();
+        let mut cones: Vec<SupportedConeT<f64>> = vec![NonnegativeConeT(m)];
+        for pk in peaks {
+            let d = &pk.data;
+            for f in 0..d.omega.len() {
+                // s = b - A x: s0 = M, s1 = Re H, s2 = Im H
+                let mut re = vec![0.0; n];
+                let mut im = vec![0.0; n];
+                let mut c = d.r[f];
+                for l in 0..n - 1 {
+                    re[l] = -c.re;
+                    im[l] = -c.im;
+                    c *= d.delay[f];
+                }
+                rows.push((vec![0.0; n], pk.peak));
+                rows.push((re, d.w[f].re));
+                rows.push((im, d.w[f].im));
+                cones.push(SecondOrderConeT(3));
+            }
+        }
+        let total = rows.len();
+        let mut colptr = vec![0];
+        let (mut rowval, mut nzval) = (Vec::new(), Vec::new());
+        for j in 0..n {
+            for (i, (r, _)) in rows.iter().enumerate() {
+                if r[j] != 0.0 {
+                    rowval.push(i);
+                    nzval.push(r[j]);
+                }
+            }
+            colptr.push(rowval.len());
+        }
+        let a = CscMatrix::new(total, n, colptr, rowval, nzval);
+        let b: Vec<f64> = rows.iter().map(|(_, b)| *b).collect();
+        let p = CscMatrix::<f64>::zeros((n, n));
+        let mut c = vec![0.0; n];
+        c[n - 1] = 1.0;
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(400)
+            .tol_gap_abs(1e-10)
+            .tol_gap_rel(1e-10)
+            .tol_feas(1e-10)
+            .build()
+            .expect("valid clarabel settings");
+        let Ok(mut solver) = DefaultSolver::new(&p, &c, &a, &b, &cones, settings) else {
+            return LpSolution::unsolved(SolveStatus::Numerical);
+        };
+        solver.solve();
+        let sol = &solver.solution;
+        match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                LpSolution::solved(sol.x.clone(), sol.z[..m].to_vec(), sol.iterations)
+            }
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                LpSolution::unsolved(SolveStatus::Infeasible)
+            }
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                LpSolution::unsolved(SolveStatus::Unbounded)
+            }
+            _ => LpSolution::unsolved(SolveStatus::Numerical),
+        }
     }
 }
 

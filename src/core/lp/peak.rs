@@ -41,6 +41,10 @@ pub struct PeakRows {
     pub sides: usize,
     /// W and R of the pair on the bound's grid Ω.
     pub data: Arc<PairFrequency>,
+    /// The circumscribed p-gon instead (rows `<= M`: a relaxation of
+    /// |H| <= M, for the sandwich test against the exact cones); false in
+    /// every design.
+    pub outer: bool,
 }
 
 /// A row of a peak bound: (bound index, frequency index f, side i).
@@ -51,9 +55,22 @@ type PeakRowId = (usize, usize, usize);
 pub const MAX_ROUNDS: usize = 60;
 
 impl PeakRows {
-    /// `M cos(π/p)`: the right-hand side of every row before W.
+    /// `M cos(π/p)`: the right-hand side of every row before W (M for
+    /// the [`PeakRows::outer`] p-gon).
     pub fn apothem(&self) -> f64 {
-        self.peak * (PI / self.sides as f64).cos()
+        if self.outer {
+            self.peak
+        } else {
+            self.peak * (PI / self.sides as f64).cos()
+        }
+    }
+
+    /// The same bound with the circumscribed p-gon's rows.
+    pub fn outer(&self) -> Self {
+        Self {
+            outer: true,
+            ..self.clone()
+        }
     }
 
     /// p |Ω|: the rows of the bound.
@@ -202,6 +219,20 @@ pub struct GeneratedSolution {
 }
 
 impl LpProblem {
+    /// This LP with every row of every peak bound appended (the full LP
+    /// that [`LpProblem::solve_generated`] solves without forming).
+    pub fn with_every_peak_row(&self, peaks: &[PeakRows]) -> LpProblem {
+        let mut lp = self.clone();
+        for pk in peaks {
+            for f in 0..pk.data.omega.len() {
+                for i in 0..pk.sides {
+                    pk.push_row(&mut lp, f, i);
+                }
+            }
+        }
+        lp
+    }
+
     /// Solves this LP (the step rows) with the peak rows of `peaks` by
     /// constraint generation: solve, evaluate every peak row at the
     /// answer (H = W + R Q at every grid frequency, the side nearest to
@@ -317,13 +348,7 @@ impl LpProblem {
             }
         }
         // the rounds ran out: every row
-        for (k, pk) in peaks.iter().enumerate() {
-            for f in 0..pk.data.omega.len() {
-                for i in 0..pk.sides {
-                    add(&mut lp, &mut have, (k, f, i));
-                }
-            }
-        }
+        let lp = self.with_every_peak_row(peaks);
         let (sol, _) = inner(&lp, None);
         GeneratedSolution {
             lp,
