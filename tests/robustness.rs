@@ -61,7 +61,7 @@ fn sandwich(prep: &PreparedPlant, point: &DesignPoint, what: &str) -> Option<(f6
     let lp = step_lp(prep, point, &inner);
     let soc = lp.solve_with_peak_cones(&inner.peak_rows);
     let outer_rows: Vec<_> = inner.peak_rows.iter().map(|p| p.outer()).collect();
-    let outer = lp.solve_generated(&outer_rows, |l, _| (l.solve(), None));
+    let outer = lp.solve_generated(&outer_rows, None, |l, _| (l.solve(), None));
     let (gi, gs, go) = (
         inner.gamma.unwrap(),
         soc.gamma.expect("the SOCP is solved where the inner LP is"),
@@ -199,9 +199,9 @@ fn shipped_cells_sandwich_the_cones_and_generation_is_exact() {
 }
 
 /// On every 5th cell of the robustness sweep: the margins from the shared
-/// S respect the peak bound on S up to the gap between grid points (ms
-/// >= the grid's max |S|, and at most 1 % above M), and the grid's |S|
-/// is within M.
+/// S respect the peak bound on S up to the gap between grid points: ms is
+/// at least the grid's max |S| and at most 1 % above M, and the grid's
+/// |S| is within M.
 #[test]
 fn shipped_margins_respect_the_peak_bound() {
     let spec = DesignSpec::from_file(&sweep("mass_spring_robust")).unwrap();
@@ -474,4 +474,67 @@ fn a_peak_only_pair_is_designed_and_drawn() {
         .map(|d| d.attribute("data-curve").unwrap().to_string())
         .collect();
     assert_eq!(bounds, ["d->y1", "n->y1"]);
+}
+
+/// Fast path against clarabel on every cell of the robustness sweep, each
+/// design solved as the run solves it (from its warm-start parent's
+/// basis): the same status and feasibility, gamma within 1e-7 relative,
+/// and both answers meeting every peak row; and gamma_limit (the m* LPs,
+/// dual bounds) of every 7th bound set within 1e-7 and never above the
+/// design's gamma.
+#[test]
+fn shipped_robust_cells_agree_with_clarabel() {
+    use qsweep::core::design::WarmStart;
+    let spec = DesignSpec::from_file(&sweep("mass_spring_robust")).unwrap();
+    let grid = Grid::new(&spec, 1 << 20).unwrap();
+    let prep = prepare(&spec, &grid).unwrap();
+    use rayon::prelude::*;
+    let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> = Default::default();
+    let mut fast = Vec::new();
+    for id in 0..grid.count {
+        let point = grid.point(id);
+        let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
+        let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
+        let mut r =
+            solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
+        bases.insert(id, r.basis.take());
+        fast.push(r);
+    }
+    // clarabel, cell by cell in parallel
+    let checked: Vec<bool> = (0..grid.count)
+        .into_par_iter()
+        .map(|id| {
+            let point = grid.point(id);
+            let fast = &fast[id as usize];
+            let reference = solve_design(&prep, &point, &SolveOptions::reference()).unwrap();
+            assert_eq!(fast.status, reference.status, "design {id}");
+            assert_eq!(fast.feasible, reference.feasible, "design {id}");
+            let (g, h) = (fast.gamma.unwrap(), reference.gamma.unwrap());
+            assert!(
+                (g - h).abs() <= 1e-7 * h.abs().max(1.0),
+                "design {id}: fast {g} vs clarabel {h}"
+            );
+            check_rows(fast, &format!("design {id} fast"));
+            check_rows(&reference, &format!("design {id} clarabel"));
+            let first_of_bound_set = id == 0 || grid.limit_key(id) != grid.limit_key(id - 1);
+            if !(first_of_bound_set && id % 21 == 0) {
+                return false;
+            }
+            let lim = |s: Solver| {
+                qsweep::core::design::limit_gamma(&prep, point.clone(), s).expect("an m* optimum")
+            };
+            let (a, b) = (lim(Solver::Fast), lim(Solver::Clarabel));
+            assert!(
+                (a - b).abs() <= 1e-7 * b.abs().max(1.0),
+                "design {id}: gamma_limit fast {a} vs clarabel {b}"
+            );
+            assert!(
+                a <= g && b <= g,
+                "design {id}: gamma_limit {a} {b} above gamma {g}"
+            );
+            true
+        })
+        .collect();
+    let limits = checked.iter().filter(|c| **c).count();
+    assert!(limits >= 15, "{limits} m* LPs compared");
 }

@@ -178,7 +178,10 @@ fn shipped_frontiers_agree_with_their_grids() {
 #[test]
 fn shipped_grids_agree_with_clarabel_on_every_cell() {
     let dir = tempfile::tempdir().unwrap();
-    for name in SHIPPED {
+    // the robustness sweep's cells are compared in tests/robustness.rs
+    // (every design LP; a whole clarabel run of its m* LPs with peak rows
+    // takes minutes)
+    for name in ["mass_spring", "double_tank"] {
         check_fast_against_clarabel(&shipped_run(name), &dir.path().join(name), name);
     }
 }

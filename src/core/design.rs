@@ -436,17 +436,24 @@ pub fn solve_design(
         // constraint generation (DESIGN.md §6): each round from the
         // previous round's optimal basis where the fast path keeps one
         let mut by = Vec::new();
-        let generated = lp.solve_generated(&peaks, |round, basis| {
+        let start = match warm {
+            WarmStart::From(b) => Some(b),
+            _ => None,
+        };
+        let generated = lp.solve_generated(&peaks, start, |round, basis| {
             let mut r = RoundResult::default();
-            let start = match (basis, warm) {
+            let from = match (basis, warm) {
                 (Some(b), _) => WarmStart::From(b),
                 (None, WarmStart::Off) if n_var > WARM_COLUMNS => WarmStart::Off,
                 _ => WarmStart::Root,
             };
-            let sol = solve_lp(round, solver, start, certified, &mut r);
+            let sol = solve_lp(round, solver, from, certified, &mut r);
             by.push(r.solved_by);
             (sol, r.basis)
         });
+        if warm != WarmStart::Off {
+            result.basis = generated.basis.clone();
+        }
         result.lp_rows = generated.full_rows;
         result.peak_rounds = generated.rounds;
         result.peak_rows_used = generated.lp.n_rows() - lp.n_rows();
@@ -462,12 +469,29 @@ pub fn solve_design(
     result.feasible =
         sol.status == SolveStatus::Solved && sol.gamma.is_some_and(|g| g <= 1.0 + FEASIBILITY_TOL);
     if dual_bound && sol.status == SolveStatus::Solved {
-        let mut x = sol.q.clone();
-        x.extend(sol.gamma);
-        result.gamma_lower = lp
-            .certify(&x, &sol.duals)
-            .zip(sol.gamma)
-            .map(|((_, lower), g)| lower.min(g));
+        let bound = |sol: &LpSolution| {
+            let mut x = sol.q.clone();
+            x.extend(sol.gamma);
+            lp.certify(&x, &sol.duals)
+                .zip(sol.gamma)
+                .map(|((_, lower), g)| lower.min(g))
+        };
+        result.gamma_lower = bound(&sol);
+        // a polished vertex's basis duals may certify it more loosely than
+        // `certified`: then a bound from answers certified by their duals
+        let wide = match (result.gamma_lower, sol.gamma) {
+            (Some(lo), Some(g)) => (g - lo) > certified * lo.abs().max(1.0),
+            _ => true,
+        };
+        if wide {
+            let again = lp.solve_bound(certified);
+            if again.status == SolveStatus::Solved
+                && let Some(lo) = bound(&again)
+                && result.gamma_lower.is_none_or(|l| lo > l)
+            {
+                result.gamma_lower = Some(lo.min(sol.gamma.unwrap_or(lo)));
+            }
+        }
     }
     result.q = sol.q;
     if sol.status == SolveStatus::Solved {

@@ -24,16 +24,20 @@ impl LpProblem {
         z: &[f64],
         certified: f64,
     ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
-        self.finish_with(x, z, certified, true)
+        self.finish_with(x, z, certified, true, true)
     }
 
-    /// [`LpProblem::finish`], with or without the polish.
+    /// [`LpProblem::finish`], with or without the polish; a polished
+    /// vertex counts as exact (width 0) when `trust_vertex`, else with the
+    /// width of its (corrected) basis duals' certificate (for a dual bound
+    /// that must be as tight as the answer: [`LpProblem::solve_bound`]).
     pub(crate) fn finish_with(
         &self,
         x: &[f64],
         z: &[f64],
         certified: f64,
         polish: bool,
+        trust_vertex: bool,
     ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
         let n = self.n_var;
         let width_of = |z: &[f64]| {
@@ -53,7 +57,25 @@ impl LpProblem {
             return Some(c.clone());
         }
         if let Some((xv, zv)) = polish.then(|| self.polish(x, z)).flatten() {
-            return Some((xv, zv, 0.0));
+            // the vertex counts as exact (primal feasible to 1e-12, basis
+            // duals non-negative); its basis duals, though, certify it only
+            // up to the basis' conditioning (at m* with peak rows, 60
+            // columns, |A'z + c| |x|1 reached 1e-4 of gamma), and they give
+            // gamma_limit's dual bound: corrected to stationarity when that
+            // narrows their certificate
+            let at_vertex = |z: &[f64]| {
+                self.certify(&xv, z)
+                    .map(|(xf, lower)| certificate_width(xf[n - 1], lower))
+            };
+            let w = at_vertex(&zv).unwrap_or(f64::INFINITY);
+            let (z, w) = match self
+                .correct_duals(&zv)
+                .and_then(|zc| Some((at_vertex(&zc)?, zc)))
+            {
+                Some((wc, zc)) if w > certified && wc < w => (zc, wc),
+                _ => (zv, w),
+            };
+            return Some((xv, z, if trust_vertex { 0.0 } else { w }));
         }
         match (as_given, corrected) {
             (Some(g), Some(c)) if c.2 < g.2 => Some(c),

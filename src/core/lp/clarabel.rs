@@ -38,11 +38,23 @@ impl LpProblem {
     /// `certified` (relative): 1e-8 for designs; looser where a few digits
     /// suffice and the LP is large (gamma_limit at m*).
     pub fn solve_to(&self, certified: f64) -> LpSolution {
+        self.solve_attempts(certified, true)
+    }
+
+    /// [`LpProblem::solve_to`] where a polished vertex must be certified
+    /// by its own duals like any answer (not taken as exact): for a dual
+    /// bound as tight as `certified` (gamma_limit), when the first answer's
+    /// is not.
+    pub fn solve_bound(&self, certified: f64) -> LpSolution {
+        self.solve_attempts(certified, false)
+    }
+
+    fn solve_attempts(&self, certified: f64, trust_vertex: bool) -> LpSolution {
         let mut iterations = 0;
         let mut last = LpSolution::unsolved(SolveStatus::Numerical);
         let mut best: Option<(LpSolution, f64)> = None;
         for attempt in ATTEMPTS {
-            let (sol, width) = self.solve_with(attempt, certified);
+            let (sol, width) = self.solve_with(attempt, certified, trust_vertex);
             iterations += sol.iterations;
             match sol.status {
                 SolveStatus::Infeasible | SolveStatus::Unbounded => {
@@ -75,7 +87,12 @@ impl LpProblem {
 
     /// One clarabel attempt; a solved answer comes with the relative width
     /// of its certificate (0 for a polished vertex).
-    pub(crate) fn solve_with(&self, attempt: Attempt, certified: f64) -> (LpSolution, f64) {
+    pub(crate) fn solve_with(
+        &self,
+        attempt: Attempt,
+        certified: f64,
+        trust_vertex: bool,
+    ) -> (LpSolution, f64) {
         let tol = attempt.tol;
         let n = self.n_var;
         let m = self.n_rows();
@@ -158,7 +175,7 @@ impl LpProblem {
         // (x, z): certified near the dual bound, else an exact vertex, else
         // the feasible point with the width of its certificate
         let (x, duals, w) = self
-            .finish(&sol.x, &unscaled_z, certified)
+            .finish_with(&sol.x, &unscaled_z, certified, true, trust_vertex)
             .unwrap_or_else(|| (sol.x.clone(), unscaled_z, f64::INFINITY));
         (LpSolution::solved(x, duals, sol.iterations), w)
     }

@@ -51,7 +51,7 @@ impl LpProblem {
             iterations += p.iterations;
             state = Some(p.state.clone());
             let found = self
-                .finish_with(&p.x, &p.z, certified, polish)
+                .finish_with(&p.x, &p.z, certified, polish, true)
                 .filter(|(_, _, w)| *w <= certified)
                 .map(|(x, z, _)| (x, z));
             if let Some((x, z)) = found {

@@ -216,6 +216,31 @@ pub struct GeneratedSolution {
     pub rounds: usize,
     /// Rows of the full LP (step rows and every peak row).
     pub full_rows: usize,
+    /// The last round's optimal basis, when `inner` returned one, as rows
+    /// of the full LP ([`full_row_index`]): a start for a neighbouring
+    /// design's generation.
+    pub basis: Option<Vec<usize>>,
+}
+
+/// The index of peak row `id` = (bound k, frequency f, side i) in the full
+/// LP: the step rows first (`n_step`), then every row of each bound in
+/// (k, f, i) order. Shape-independent: a basis written in these indices
+/// starts another design with the same bounds' grids.
+pub fn full_row_index(peaks: &[PeakRows], n_step: usize, id: PeakRowId) -> usize {
+    let before: usize = peaks[..id.0].iter().map(PeakRows::n_rows).sum();
+    n_step + before + id.1 * peaks[id.0].sides + id.2
+}
+
+/// The inverse of [`full_row_index`] for a peak row; None out of range.
+fn peak_row_of(peaks: &[PeakRows], n_step: usize, index: usize) -> Option<PeakRowId> {
+    let mut g = index.checked_sub(n_step)?;
+    for (k, pk) in peaks.iter().enumerate() {
+        if g < pk.n_rows() {
+            return Some((k, g / pk.sides, g % pk.sides));
+        }
+        g -= pk.n_rows();
+    }
+    None
 }
 
 impl LpProblem {
@@ -243,15 +268,25 @@ impl LpProblem {
     /// rows. A row counts as violated above `1e-12 max(|b|, 1, |R| |x|inf)`
     /// (what [`LpProblem::certify`] allows a hard row).
     ///
-    /// A relaxation that is unbounded gets every 64th frequency's rows
-    /// (all sides: they bound Q at those frequencies), then every 16th,
-    /// 4th, every one; one that is infeasible makes the full LP
-    /// infeasible. After [`MAX_ROUNDS`] rounds the full LP is solved.
+    /// A relaxation that is unbounded (or fails numerically, or hits the
+    /// iteration limit) gets every 64th frequency's rows (all sides: they
+    /// bound Q at those frequencies), then every 16th, 4th, every one; one
+    /// that is infeasible makes the full LP infeasible. After
+    /// [`MAX_ROUNDS`] rounds the full LP is solved.
     ///
     /// `inner` solves one round's LP, given the previous round's optimal
     /// basis when it returned one (rows only join at the end, so it stays
     /// a basis, dual feasible: a start for the dual simplex method).
-    pub fn solve_generated<F>(&self, peaks: &[PeakRows], mut inner: F) -> GeneratedSolution
+    /// `start`, a neighbouring design's final basis in full-LP rows
+    /// ([`GeneratedSolution::basis`]), makes the first round's LP the step
+    /// rows and that basis's peak rows, started from it (a basis that does
+    /// not fit this LP is ignored: the first round is then cold).
+    pub fn solve_generated<F>(
+        &self,
+        peaks: &[PeakRows],
+        start: Option<&[usize]>,
+        mut inner: F,
+    ) -> GeneratedSolution
     where
         F: FnMut(&LpProblem, Option<&[usize]>) -> (LpSolution, Option<Vec<usize>>),
     {
@@ -260,25 +295,75 @@ impl LpProblem {
         let mut have: HashSet<PeakRowId> = HashSet::new();
         let mut basis: Option<Vec<usize>> = None;
         let mut stride = 64usize;
-        let add = |lp: &mut LpProblem, have: &mut HashSet<PeakRowId>, id: PeakRowId| {
+        let n_step = self.n_rows();
+        // the peak rows in the order they join: row n_step + j is order[j]
+        let mut order: Vec<PeakRowId> = Vec::new();
+        let add = |lp: &mut LpProblem,
+                   have: &mut HashSet<PeakRowId>,
+                   order: &mut Vec<PeakRowId>,
+                   id: PeakRowId| {
             if have.insert(id) {
                 peaks[id.0].push_row(lp, id.1, id.2);
+                order.push(id);
                 true
             } else {
                 false
             }
+        };
+        if let Some(b) = start {
+            let ids: Option<Vec<Option<PeakRowId>>> = b
+                .iter()
+                .map(|&r| {
+                    if r < n_step {
+                        Some(None)
+                    } else {
+                        peak_row_of(peaks, n_step, r).map(Some)
+                    }
+                })
+                .collect();
+            if let Some(ids) = ids {
+                let mut local = Vec::with_capacity(b.len());
+                for (&r, id) in b.iter().zip(&ids) {
+                    match id {
+                        None => local.push(r),
+                        Some(id) => {
+                            add(&mut lp, &mut have, &mut order, *id);
+                            let j = order.iter().position(|o| o == id).expect("added");
+                            local.push(n_step + j);
+                        }
+                    }
+                }
+                basis = Some(local);
+            }
+        }
+        let to_full = |b: &[usize], order: &[PeakRowId]| -> Vec<usize> {
+            b.iter()
+                .map(|&r| {
+                    if r < n_step {
+                        r
+                    } else {
+                        full_row_index(peaks, n_step, order[r - n_step])
+                    }
+                })
+                .collect()
         };
         for round in 1..=MAX_ROUNDS {
             let (sol, b) = inner(&lp, basis.as_deref());
             basis = b;
             match sol.status {
                 SolveStatus::Solved => {}
-                SolveStatus::Unbounded if stride > 0 && !peaks.is_empty() => {
+                // an unbounded relaxation may have a bounded full LP; one
+                // that fails numerically (seen with clarabel on a round of
+                // the robustness sweep whose full LP it solves) gets more
+                // rows too
+                SolveStatus::Unbounded | SolveStatus::Numerical | SolveStatus::MaxIterations
+                    if stride > 0 && !peaks.is_empty() =>
+                {
                     for (k, pk) in peaks.iter().enumerate() {
                         let nf = pk.data.omega.len();
                         for f in (0..nf).filter(|f| f % stride.max(1) == 0 || *f == nf - 1) {
                             for i in 0..pk.sides {
-                                add(&mut lp, &mut have, (k, f, i));
+                                add(&mut lp, &mut have, &mut order, (k, f, i));
                             }
                         }
                     }
@@ -292,6 +377,7 @@ impl LpProblem {
                         solution: sol,
                         rounds: round,
                         full_rows,
+                        basis: None,
                     };
                 }
             }
@@ -316,45 +402,49 @@ impl LpProblem {
                 let peak_at = |f: usize| {
                     (f == 0 || ex[f].2 >= ex[f - 1].2) && (f + 1 == nf || ex[f].2 >= ex[f + 1].2)
                 };
-                let mut order = violated.clone();
+                let mut by_excess = violated;
                 // local maxima first, then by excess
-                order.sort_by(|&a, &b| {
+                by_excess.sort_by(|&a, &b| {
                     peak_at(b)
                         .cmp(&peak_at(a))
                         .then(ex[b].2.total_cmp(&ex[a].2))
                 });
                 let mut n_added = 0;
-                for f in order {
+                for f in by_excess {
                     if n_added >= cap {
                         break;
                     }
                     let (i, j, _) = ex[f];
-                    if add(&mut lp, &mut have, (k, f, i)) {
+                    if add(&mut lp, &mut have, &mut order, (k, f, i)) {
                         n_added += 1;
                     }
-                    if peak_at(f) && add(&mut lp, &mut have, (k, f, j)) {
+                    if peak_at(f) && add(&mut lp, &mut have, &mut order, (k, f, j)) {
                         n_added += 1;
                     }
                 }
                 added |= n_added > 0;
             }
             if !added {
+                let basis = basis.as_deref().map(|b| to_full(b, &order));
                 return GeneratedSolution {
                     lp,
                     solution: sol,
                     rounds: round,
                     full_rows,
+                    basis,
                 };
             }
         }
         // the rounds ran out: every row
         let lp = self.with_every_peak_row(peaks);
-        let (sol, _) = inner(&lp, None);
+        let (sol, basis) = inner(&lp, None);
         GeneratedSolution {
             lp,
             solution: sol,
             rounds: MAX_ROUNDS + 1,
             full_rows,
+            // the full LP's rows are the full-LP indices
+            basis,
         }
     }
 }
