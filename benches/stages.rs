@@ -238,6 +238,61 @@ fn per_design_stages(c: &mut Criterion) {
     }
 }
 
+/// DESIGN.md §6: the robustness sweep's design LPs (32 spread over its
+/// grid) with their peak bound and the same designs without it (`peaks`
+/// emptied), cold and from the warm-start parent's basis, fast path: the
+/// issue's "a design LP with one default peak bound at most 3x the same
+/// design without it".
+fn peak_bounds(c: &mut Criterion) {
+    let (_, grid, prep) = sweep("mass_spring_robust");
+    let ids = spread(&grid, 32);
+    let with: Vec<_> = ids.iter().map(|id| grid.point(*id)).collect();
+    let without: Vec<_> = with
+        .iter()
+        .map(|p| {
+            let mut p = p.clone();
+            p.peaks.clear();
+            p
+        })
+        .collect();
+    let fast = SolveOptions::new(Solver::Fast);
+    let mut g = c.benchmark_group("peak/mass_spring_robust");
+    g.sample_size(10);
+    for (label, points) in [("with_peak", &with), ("without_peak", &without)] {
+        g.bench_function(format!("cold_32_designs/{label}"), |b| {
+            b.iter(|| {
+                for p in points.iter() {
+                    black_box(solve_design(&prep, p, &fast).unwrap());
+                }
+            })
+        });
+        // the parents' bases, found as the run finds them (with or without
+        // the peak bound: each its own)
+        let parents: Vec<Option<Vec<usize>>> = ids
+            .iter()
+            .map(|id| {
+                let parent = grid.warm_parent(*id)?;
+                let mut p = grid.point(parent);
+                if label == "without_peak" {
+                    p.peaks.clear();
+                }
+                solve_design(&prep, &p, &fast.warm(WarmStart::Root))
+                    .ok()?
+                    .basis
+            })
+            .collect();
+        g.bench_function(format!("warm_from_parent_32_designs/{label}"), |b| {
+            b.iter(|| {
+                for (p, basis) in points.iter().zip(&parents) {
+                    let warm = warm_start(Solver::Fast, basis.as_deref());
+                    black_box(solve_design(&prep, p, &fast.warm(warm)).unwrap());
+                }
+            })
+        });
+    }
+    g.finish();
+}
+
 /// The interior point's normal equations A'WA (`ipm::weighted_gram`) at
 /// the sizes of the tank's m* LP (1043 x 152), the mass-spring's (708 x 62)
 /// and a small design LP (300 x 12).
@@ -253,5 +308,11 @@ fn normal_equations(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, shared_stages, per_design_stages, normal_equations);
+criterion_group!(
+    benches,
+    shared_stages,
+    per_design_stages,
+    peak_bounds,
+    normal_equations
+);
 criterion_main!(benches);

@@ -96,8 +96,10 @@ pub enum Command {
         /// The sweep file (TOML).
         sweep: PathBuf,
         /// Override a field: sweep-axis names (settle_time, steady_error,
-        /// actuator_limit, q_order), design fields (horizon, stabilizer,
-        /// steady_state, tail_samples) or PAIR.FIELD (e.g. d->u.upper).
+        /// actuator_limit, peak, q_order), design fields (horizon,
+        /// stabilizer, steady_state, tail_samples, frequencies,
+        /// polygon_sides, reduce, reduce_tolerance) or PAIR.FIELD (e.g.
+        /// d->u.upper, n->y1.peak).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
         /// Output directory.
