@@ -8,10 +8,11 @@ use nalgebra::DMatrix;
 use serde_json::{Value, json};
 use thiserror::Error;
 
+use crate::batch::records::GAMMA_LIMIT_UPPER_BOUND;
 use crate::core::baseline::{BaselineResult, evaluate, pid, state_feedback, state_feedback_gains};
 use crate::core::design::{
     DesignPoint, DesignResult, PreparedPlant, SolveOptions, SolvedBy, Solver, Verification,
-    constrained_bounds, reduce_design, reduction_criterion, solve_design, verify,
+    constrained_bounds, limit_gamma, reduce_design, reduction_criterion, solve_design, verify,
 };
 use crate::core::frequency::PairFrequency;
 use crate::core::lp::SolveStatus;
@@ -63,6 +64,10 @@ pub struct DesignOutcome {
     /// The recovered controller reduced (DESIGN.md §7), when the design
     /// has one; an error message when a step of the reduction failed.
     pub reduction: Option<Result<ReducedDesign, String>>,
+    /// gamma at the mode's m* with the design's bounds (the dual bound,
+    /// [`limit_gamma`]): the limit over every stable Q, or with peak
+    /// bounds an upper bound of it. None when the design is not solved.
+    pub gamma_limit: Option<f64>,
 }
 
 /// A design's controller reduction with its independent checks.
@@ -178,6 +183,9 @@ impl DesignOutcome {
             )
         });
 
+        let gamma_limit = (result.status == SolveStatus::Solved)
+            .then(|| limit_gamma(&prep, point.clone(), solver))
+            .flatten();
         Ok(Self {
             spec,
             point,
@@ -188,7 +196,21 @@ impl DesignOutcome {
             baseline_margins,
             margins,
             reduction,
+            gamma_limit,
         })
+    }
+
+    /// What gamma_limit is: the exact limit, or with peak bounds an upper
+    /// bound of it ([`GAMMA_LIMIT_UPPER_BOUND`]).
+    fn gamma_limit_kind(&self) -> String {
+        if self.point.peaks.is_empty() {
+            format!(
+                "the limit over every stable Q: gamma at m* = {} (docs/conventions.md §6)",
+                self.point.steady_state.limit_order(self.point.horizon)
+            )
+        } else {
+            GAMMA_LIMIT_UPPER_BOUND.to_string()
+        }
     }
 
     fn labels(&self) -> Vec<String> {
@@ -242,6 +264,8 @@ impl DesignOutcome {
             "status": r.status.as_str(),
             "gamma": r.gamma,
             "feasible": r.feasible,
+            "gamma_limit": self.gamma_limit,
+            "gamma_limit_is": self.gamma_limit_kind(),
             "binding": binding,
             "controller_order": self.verification.as_ref().map(|v| v.controller.order()),
             "plant_order": self.prep.plant.order(),
@@ -738,6 +762,17 @@ impl DesignOutcome {
         );
         if let Some((p, i)) = &r.invalid {
             s += &format!("  invalid spec: {}: {}\n", p.label(&names), i.message);
+        }
+        if let Some(g) = self.gamma_limit {
+            let m = self.point.steady_state.limit_order(self.point.horizon);
+            s += &format!(
+                "  gamma_limit = {g:.6} (m* = {m}: {})\n",
+                if self.point.peaks.is_empty() {
+                    "no controller of any order does better"
+                } else {
+                    "with peak bounds an upper bound of the limit"
+                }
+            );
         }
         if !r.pairs.is_empty() {
             let b: Vec<String> = r.binding().iter().map(|p| p.label(&names)).collect();

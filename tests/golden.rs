@@ -55,6 +55,22 @@ fn base_designs_match_their_goldens() {
             (g1 - g0).abs() <= 1e-7 * g0.abs(),
             "{name}: gamma {g1} vs golden {g0}"
         );
+        // gamma_limit (the m* LP's dual bound) like gamma, and what it is
+        let (l1, l0) = (
+            new["gamma_limit"].as_f64().unwrap(),
+            old["gamma_limit"].as_f64().unwrap(),
+        );
+        assert!(
+            (l1 - l0).abs() <= 1e-7 * l0.abs(),
+            "{name}: gamma_limit {l1} vs golden {l0}"
+        );
+        assert!(l1 <= g1, "{name}: gamma_limit {l1} above gamma {g1}");
+        assert_eq!(new["gamma_limit_is"], old["gamma_limit_is"], "{name}");
+        let upper = new["gamma_limit_is"]
+            .as_str()
+            .unwrap()
+            .starts_with("upper bound");
+        assert_eq!(upper, name == "mass_spring_robust", "{name}");
         // final values and responses are not compared: on a degenerate
         // optimum (the tank's gamma is the same for m = 15..49) q, and with
         // it the response, is not unique; gamma is.

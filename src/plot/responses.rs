@@ -252,7 +252,11 @@ impl ResponsesFigure {
         panel.draw_axes(
             svg,
             &AxisLabels {
-                title: "magnitude on the unit circle (S = n -> measured output, T = 1 - S; dashed: peak bounds)",
+                title: if m.bounds.is_empty() {
+                    "magnitude on the unit circle (S = n -> measured output, T = 1 - S)"
+                } else {
+                    "magnitude on the unit circle (S = n -> measured output, T = 1 - S; dashed: peak bounds)"
+                },
                 x_label: "frequency [rad/s]",
                 y_label: "dB",
                 x_ticks: &xt,
