@@ -440,7 +440,31 @@ pub fn solve_design(
             WarmStart::From(b) => Some(b),
             _ => None,
         };
-        let generated = lp.solve_generated(&peaks, start, |round, basis| {
+        // a wide LP (above WARM_COLUMNS, e.g. gamma_limit's m*: rounds of
+        // cold interior points) starts with the peak rows that the same
+        // bounds at Q order WARM_COLUMNS - 2 needed (on the fast path,
+        // rounds of the dual simplex): the active frequencies move little
+        // with the order. Measured on every 7th robustness cell's m* LP
+        // (examples/peak_probe, two alternating runs): rounds median 7 ->
+        // 4, time 219 and 210 ms -> 190 and 127 ms
+        let rows = if n_var > WARM_COLUMNS && start.is_none() {
+            LpProblem::assemble(
+                &prep.markov,
+                &result.expanded,
+                WARM_COLUMNS - 2,
+                point.horizon,
+                point.steady_state,
+            )?
+            .solve_generated(&peaks, None, |round, basis| {
+                let mut r = RoundResult::default();
+                let from = basis.map_or(WarmStart::Root, WarmStart::From);
+                (solve_lp(round, solver, from, certified, &mut r), r.basis)
+            })
+            .rows
+        } else {
+            Vec::new()
+        };
+        let generated = lp.solve_generated_with(&peaks, start, &rows, |round, basis| {
             let mut r = RoundResult::default();
             let from = match (basis, warm) {
                 (Some(b), _) => WarmStart::From(b),

@@ -220,6 +220,8 @@ pub struct GeneratedSolution {
     /// of the full LP ([`full_row_index`]): a start for a neighbouring
     /// design's generation.
     pub basis: Option<Vec<usize>>,
+    /// The last round's peak rows as rows of the full LP, in its order.
+    pub rows: Vec<usize>,
 }
 
 /// The index of peak row `id` = (bound k, frequency f, side i) in the full
@@ -285,6 +287,22 @@ impl LpProblem {
         &self,
         peaks: &[PeakRows],
         start: Option<&[usize]>,
+        inner: F,
+    ) -> GeneratedSolution
+    where
+        F: FnMut(&LpProblem, Option<&[usize]>) -> (LpSolution, Option<Vec<usize>>),
+    {
+        self.solve_generated_with(peaks, start, &[], inner)
+    }
+
+    /// [`LpProblem::solve_generated`] with the peak rows `rows` (full-LP
+    /// indices, e.g. another Q order's [`GeneratedSolution::rows`]) in the
+    /// first round's LP already.
+    pub fn solve_generated_with<F>(
+        &self,
+        peaks: &[PeakRows],
+        start: Option<&[usize]>,
+        rows: &[usize],
         mut inner: F,
     ) -> GeneratedSolution
     where
@@ -310,6 +328,9 @@ impl LpProblem {
                 false
             }
         };
+        for id in rows.iter().filter_map(|&r| peak_row_of(peaks, n_step, r)) {
+            add(&mut lp, &mut have, &mut order, id);
+        }
         if let Some(b) = start {
             let ids: Option<Vec<Option<PeakRowId>>> = b
                 .iter()
@@ -372,12 +393,17 @@ impl LpProblem {
                     continue;
                 }
                 _ => {
+                    let rows = order
+                        .iter()
+                        .map(|id| full_row_index(peaks, n_step, *id))
+                        .collect();
                     return GeneratedSolution {
                         lp,
                         solution: sol,
                         rounds: round,
                         full_rows,
                         basis: None,
+                        rows,
                     };
                 }
             }
@@ -426,12 +452,17 @@ impl LpProblem {
             }
             if !added {
                 let basis = basis.as_deref().map(|b| to_full(b, &order));
+                let rows = order
+                    .iter()
+                    .map(|id| full_row_index(peaks, n_step, *id))
+                    .collect();
                 return GeneratedSolution {
                     lp,
                     solution: sol,
                     rounds: round,
                     full_rows,
                     basis,
+                    rows,
                 };
             }
         }
@@ -445,6 +476,7 @@ impl LpProblem {
             full_rows,
             // the full LP's rows are the full-LP indices
             basis,
+            rows: (n_step..full_rows).collect(),
         }
     }
 }
