@@ -151,8 +151,27 @@ impl Grid {
             spec.bounds.len(),
             self.samples_needed() - 1
         );
+        let peaks: Vec<&str> = spec
+            .bounds
+            .iter()
+            .filter(|b| b.peak.is_some())
+            .map(|b| b.label.as_str())
+            .collect();
+        if !peaks.is_empty() {
+            let g = spec.frequency_grid;
+            s += &format!(
+                "  peak bounds on {}: up to {} frequencies x {} polygon sides each, W and R computed once, rows generated as violated\n",
+                peaks.join(", "),
+                g.frequencies + 1,
+                g.polygon_sides
+            );
+        }
         s += "  per design: bound rows, one LP (--solver; from a neighbour's basis where it can), the tail check\n";
-        s += "  per distinct bound set: one LP at the Q order m* (gamma_limit)\n";
+        s += if peaks.is_empty() {
+            "  per distinct bound set: one LP at the Q order m* (gamma_limit)\n"
+        } else {
+            "  per distinct bound set: one LP at the Q order m* (gamma_limit: with peak bounds an upper bound of the limit)\n"
+        };
         s
     }
 
