@@ -88,8 +88,11 @@ impl PairFrequency {
     }
 }
 
-/// W and R of a pair at one point z of the unit circle.
-fn w_r(t: &StateSpace, nz: usize, pair: Pair, z: C64) -> (C64, C64) {
+/// W and R of a pair at one point z of the unit circle: `W = T11_ij`,
+/// `R = T12_i T21_j` from one complex LU of `zI - A_T` with the two
+/// columns of B_T they need (input j's and r's). NaN where `zI - A_T` is
+/// singular.
+pub(crate) fn w_r(t: &StateSpace, nz: usize, pair: Pair, z: C64) -> (C64, C64) {
     let n = t.order();
     let (i, j) = (pair.output, pair.input);
     if n == 0 {

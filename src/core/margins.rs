@@ -17,7 +17,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use super::lti::StateSpace;
-use super::plant::{GeneralizedPlant, NW};
+use super::plant::GeneralizedPlant;
 use super::qparam::QParameterization;
 
 type C64 = Complex<f64>;
@@ -128,33 +128,14 @@ impl LoopFrequencyData {
         out
     }
 
-    /// W and R of S at one frequency: `W = T11[row, n]`,
-    /// `R = T12[row] T21[n]`, from one complex LU of `zI - A_T` with the
-    /// two columns of B_T they need.
+    /// W and R of S at one frequency ([`frequency::w_r`](super::frequency)
+    /// for the pair n -> measured output).
     fn w_r(&self, omega: f64) -> (C64, C64) {
-        let z = C64::from_polar(1.0, omega * self.h);
-        let t = &self.t;
-        let n = t.order();
-        let mut m = t.a.map(|v| C64::new(-v, 0.0));
-        for i in 0..n {
-            m[(i, i)] += z;
-        }
-        let rhs = DMatrix::from_fn(n, 2, |i, j| {
-            C64::new(t.b[(i, if j == 0 { 1 } else { NW })], 0.0)
-        });
-        let Some(x) = m.lu().solve(&rhs) else {
-            let nan = C64::new(f64::NAN, f64::NAN);
-            return (nan, nan);
+        let pair = super::bounds::Pair {
+            output: self.row,
+            input: 1,
         };
-        let dot = |row: usize, col: usize| -> C64 {
-            (0..n).fold(C64::new(0.0, 0.0), |acc, k| {
-                acc + x[(k, col)] * t.c[(row, k)]
-            })
-        };
-        let w = dot(self.row, 0) + t.d[(self.row, 1)];
-        let t12 = dot(self.row, 1) + t.d[(self.row, NW)];
-        let t21 = dot(self.nz, 0) + t.d[(self.nz, 1)];
-        (w, t12 * t21)
+        super::frequency::w_r(&self.t, self.nz, pair, C64::from_polar(1.0, omega * self.h))
     }
 
     /// `Q(e^{jwh}) = sum_l q_l e^{-jwhl}` (Horner in e^{-jwh}).

@@ -368,6 +368,21 @@ impl LpProblem {
                 })
                 .collect()
         };
+        let done = |lp: LpProblem,
+                    solution: LpSolution,
+                    rounds: usize,
+                    basis: Option<Vec<usize>>,
+                    order: &[PeakRowId]| GeneratedSolution {
+            lp,
+            solution,
+            rounds,
+            full_rows,
+            basis,
+            rows: order
+                .iter()
+                .map(|id| full_row_index(peaks, n_step, *id))
+                .collect(),
+        };
         for round in 1..=MAX_ROUNDS {
             let (sol, b) = inner(&lp, basis.as_deref());
             basis = b;
@@ -392,20 +407,7 @@ impl LpProblem {
                     basis = None;
                     continue;
                 }
-                _ => {
-                    let rows = order
-                        .iter()
-                        .map(|id| full_row_index(peaks, n_step, *id))
-                        .collect();
-                    return GeneratedSolution {
-                        lp,
-                        solution: sol,
-                        rounds: round,
-                        full_rows,
-                        basis: None,
-                        rows,
-                    };
-                }
+                _ => return done(lp, sol, round, None, &order),
             }
             let mut x = sol.q.clone();
             x.extend(sol.gamma);
@@ -452,18 +454,7 @@ impl LpProblem {
             }
             if !added {
                 let basis = basis.as_deref().map(|b| to_full(b, &order));
-                let rows = order
-                    .iter()
-                    .map(|id| full_row_index(peaks, n_step, *id))
-                    .collect();
-                return GeneratedSolution {
-                    lp,
-                    solution: sol,
-                    rounds: round,
-                    full_rows,
-                    basis,
-                    rows,
-                };
+                return done(lp, sol, round, basis, &order);
             }
         }
         // the rounds ran out: every row
