@@ -430,23 +430,35 @@ pub fn solve_design(
     };
     let (lp, sol) = if peaks.is_empty() {
         result.lp_rows = lp.n_rows();
-        let sol = solve_lp(&lp, solver, warm, certified, &mut result);
-        (lp, sol)
+        let a = solve_lp(&lp, solver, warm, certified);
+        result.solved_by = a.solved_by;
+        result.basis = a.basis;
+        (lp, a.solution)
     } else {
         // constraint generation (DESIGN.md §6): each round from the
         // previous round's optimal basis where the fast path keeps one
-        let mut by = Vec::new();
+        // (up to WARM_COLUMNS; above, rounds of cold interior points)
+        let mut last_by = SolvedBy::default();
+        let mut round = |l: &LpProblem, basis: Option<&[usize]>| {
+            let from = match basis {
+                Some(b) => WarmStart::From(b),
+                None if l.n_var > WARM_COLUMNS => WarmStart::Off,
+                None => WarmStart::Root,
+            };
+            let a = solve_lp(l, solver, from, certified);
+            last_by = a.solved_by;
+            (a.solution, a.basis)
+        };
         let start = match warm {
             WarmStart::From(b) => Some(b),
             _ => None,
         };
-        // a wide LP (above WARM_COLUMNS, e.g. gamma_limit's m*: rounds of
-        // cold interior points) starts with the peak rows that the same
-        // bounds at Q order WARM_COLUMNS - 2 needed (on the fast path,
-        // rounds of the dual simplex): the active frequencies move little
-        // with the order. Measured on every 7th robustness cell's m* LP
-        // (examples/peak_probe, two alternating runs): rounds median 7 ->
-        // 4, time 219 and 210 ms -> 190 and 127 ms
+        // a wide LP (above WARM_COLUMNS, e.g. gamma_limit's m*) starts with
+        // the peak rows that the same bounds at Q order WARM_COLUMNS - 2
+        // needed (on the fast path, rounds of the dual simplex): the active
+        // frequencies move little with the order. Measured on every 7th
+        // robustness cell's m* LP (examples/peak_probe, two alternating
+        // runs): rounds median 7 -> 4, time 219 and 210 ms -> 190 and 127 ms
         let rows = if n_var > WARM_COLUMNS && start.is_none() {
             LpProblem::assemble(
                 &prep.markov,
@@ -455,35 +467,20 @@ pub fn solve_design(
                 point.horizon,
                 point.steady_state,
             )?
-            .solve_generated(&peaks, None, |round, basis| {
-                let mut r = RoundResult::default();
-                let from = basis.map_or(WarmStart::Root, WarmStart::From);
-                (solve_lp(round, solver, from, certified, &mut r), r.basis)
-            })
+            .solve_generated(&peaks, None, &mut round)
             .rows
         } else {
             Vec::new()
         };
-        let generated = lp.solve_generated_with(&peaks, start, &rows, |round, basis| {
-            let mut r = RoundResult::default();
-            let from = match (basis, warm) {
-                (Some(b), _) => WarmStart::From(b),
-                (None, WarmStart::Off) if n_var > WARM_COLUMNS => WarmStart::Off,
-                _ => WarmStart::Root,
-            };
-            let sol = solve_lp(round, solver, from, certified, &mut r);
-            by.push(r.solved_by);
-            (sol, r.basis)
-        });
+        let generated = lp.solve_generated_with(&peaks, start, &rows, &mut round);
         if warm != WarmStart::Off {
             result.basis = generated.basis.clone();
         }
         result.lp_rows = generated.full_rows;
         result.peak_rounds = generated.rounds;
         result.peak_rows_used = generated.lp.n_rows() - lp.n_rows();
-        // the path of the round that answered; warm when every round but
-        // the first was
-        result.solved_by = by.last().copied().unwrap_or_default();
+        // the path of the round that answered
+        result.solved_by = last_by;
         result.peak_rows = peaks;
         (generated.lp, generated.solution)
     };
@@ -547,54 +544,32 @@ pub fn solve_design(
     Ok(result)
 }
 
-/// What [`solve_lp`] records besides the answer.
-#[derive(Debug, Default)]
-struct RoundResult {
+/// One LP's answer from [`solve_lp`]: the solution, who answered, and an
+/// optimal basis when one was wanted and found.
+struct LpAnswer {
+    solution: LpSolution,
     solved_by: SolvedBy,
     basis: Option<Vec<usize>>,
-}
-
-trait SolveRecord {
-    fn record(&mut self, by: SolvedBy, basis: Option<Vec<usize>>);
-}
-
-impl SolveRecord for DesignResult {
-    fn record(&mut self, by: SolvedBy, basis: Option<Vec<usize>>) {
-        self.solved_by = by;
-        self.basis = basis;
-    }
-}
-
-impl SolveRecord for RoundResult {
-    fn record(&mut self, by: SolvedBy, basis: Option<Vec<usize>>) {
-        self.solved_by = by;
-        self.basis = basis;
-    }
 }
 
 /// One LP by `solver`: clarabel; or the fast path — the simplex method
 /// from `warm`'s basis, else the screened interior point, else clarabel
 /// — with an optimal basis for the neighbours when `warm` is not `Off`.
-fn solve_lp(
-    lp: &LpProblem,
-    solver: Solver,
-    warm: WarmStart<'_>,
-    certified: f64,
-    out: &mut impl SolveRecord,
-) -> LpSolution {
+fn solve_lp(lp: &LpProblem, solver: Solver, warm: WarmStart<'_>, certified: f64) -> LpAnswer {
+    let answer = |solution, solved_by, basis| LpAnswer {
+        solution,
+        solved_by,
+        basis,
+    };
     match solver {
-        Solver::Clarabel => {
-            out.record(SolvedBy::Clarabel, None);
-            lp.solve_to(certified)
-        }
+        Solver::Clarabel => answer(lp.solve_to(certified), SolvedBy::Clarabel, None),
         Solver::Fast => {
             let from = match warm {
                 WarmStart::From(basis) => lp.solve_from_basis(basis, certified),
                 _ => None,
             };
             if let Some((sol, basis)) = from {
-                out.record(SolvedBy::Warm, Some(basis));
-                return sol;
+                return answer(sol, SolvedBy::Warm, Some(basis));
             }
             let (sol, by) = match lp.solve_fast_screened(certified) {
                 Some(sol) => (sol, SolvedBy::Fast),
@@ -607,8 +582,7 @@ fn solve_lp(
                     lp.optimal_basis(&x, &sol.duals)
                 })
                 .flatten();
-            out.record(by, basis);
-            sol
+            answer(sol, by, basis)
         }
     }
 }

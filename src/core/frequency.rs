@@ -7,7 +7,7 @@ use std::sync::{Arc, Mutex};
 use nalgebra::{Complex, DMatrix};
 
 use super::bounds::{FrequencyGrid, Pair};
-use super::controller::{Controller, closed_loop_system};
+use super::controller::closed_loop_system;
 use super::lti::StateSpace;
 use super::plant::{GeneralizedPlant, NW};
 use super::qparam::QParameterization;
@@ -133,12 +133,7 @@ pub fn loop_response(
     pair: Pair,
     omega: &[f64],
 ) -> Vec<C64> {
-    let c = Controller {
-        sys: controller.clone(),
-        sample_time: plant.sample_time,
-        q: Vec::new(),
-    };
-    let cl = closed_loop_system(plant, &c);
+    let cl = closed_loop_system(plant, &super::baseline::as_controller(plant, controller));
     let eval = HessenbergResponse::new(&cl, pair.output, pair.input);
     let h = plant.sample_time;
     omega
@@ -333,7 +328,7 @@ mod tests {
         let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
         let qp = QParameterization::new(&g, &s);
         let q = [0.3, -0.1, 0.2, 0.05, -0.02];
-        let c = Controller::recover(&g, &s, &q);
+        let c = crate::core::controller::Controller::recover(&g, &s, &q);
         let omega: Vec<f64> = peak_grid(0.05, 50, (0.0, std::f64::consts::PI / 0.05));
         for output in 0..g.nz() {
             for input in 0..NW {

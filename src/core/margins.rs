@@ -16,6 +16,8 @@
 
 use nalgebra::{Complex, DMatrix};
 
+use super::bounds::Pair;
+use super::frequency::{PairFrequency, w_r};
 use super::lti::StateSpace;
 use super::plant::GeneralizedPlant;
 use super::qparam::QParameterization;
@@ -92,17 +94,13 @@ impl Margins {
 /// S of a design from the shared data: `S(e^{jwh}) = W(e^{jwh}) +
 /// R(e^{jwh}) Q(e^{jwh})` for the pair n -> measured output, with W and R
 /// evaluated exactly from the T realization (2-11) on [`margin_grid`]
-/// once per plant and at any other frequency on demand.
+/// once per plant ([`PairFrequency`]) and at any other frequency on demand.
 #[derive(Debug, Clone)]
 pub struct LoopFrequencyData {
-    pub omega: Vec<f64>,
-    w: Vec<C64>,
-    r: Vec<C64>,
+    /// W and R of S on [`margin_grid`].
+    pub grid: PairFrequency,
     t: StateSpace,
-    /// The z row of the measured output (which includes n).
-    row: usize,
     nz: usize,
-    h: f64,
 }
 
 impl LoopFrequencyData {
@@ -111,54 +109,40 @@ impl LoopFrequencyData {
             .find(|&i| plant.dzw[(i, 1)] == 1.0 && plant.cz.row(i) == plant.cy.row(0))
             .expect("the rejection configuration has a measured row with n");
         let h = plant.sample_time;
-        let omega = margin_grid(h);
-        let mut out = Self {
-            omega: Vec::new(),
-            w: Vec::new(),
-            r: Vec::new(),
-            t: qp.t.clone(),
-            row,
-            nz: qp.nz,
-            h,
-        };
-        let (w, r): (Vec<C64>, Vec<C64>) = omega.iter().map(|&om| out.w_r(om)).unzip();
-        out.omega = omega;
-        out.w = w;
-        out.r = r;
-        out
-    }
-
-    /// W and R of S at one frequency ([`frequency::w_r`](super::frequency)
-    /// for the pair n -> measured output).
-    fn w_r(&self, omega: f64) -> (C64, C64) {
-        let pair = super::bounds::Pair {
-            output: self.row,
+        let pair = Pair {
+            output: row,
             input: 1,
         };
-        super::frequency::w_r(&self.t, self.nz, pair, C64::from_polar(1.0, omega * self.h))
-    }
-
-    /// `Q(e^{jwh}) = sum_l q_l e^{-jwhl}` (Horner in e^{-jwh}).
-    fn q_at(&self, q: &[f64], omega: f64) -> C64 {
-        let x = C64::from_polar(1.0, -omega * self.h);
-        q.iter()
-            .rev()
-            .fold(C64::new(0.0, 0.0), |acc, &ql| acc * x + ql)
+        Self {
+            grid: PairFrequency::new(qp, pair, margin_grid(h), h),
+            t: qp.t.clone(),
+            nz: qp.nz,
+        }
     }
 
     /// S of the design with FIR taps q at one frequency (rad/s).
     pub fn s_at(&self, q: &[f64], omega: f64) -> C64 {
-        let (w, r) = self.w_r(omega);
-        w + r * self.q_at(q, omega)
+        let h = self.grid.sample_time;
+        let (w, r) = w_r(
+            &self.t,
+            self.nz,
+            self.grid.pair,
+            C64::from_polar(1.0, omega * h),
+        );
+        let x = C64::from_polar(1.0, -omega * h);
+        w + r * q
+            .iter()
+            .rev()
+            .fold(C64::new(0.0, 0.0), |acc, &ql| acc * x + ql)
     }
 
     /// The margins of the design with FIR taps q.
     pub fn margins(&self, q: &[f64]) -> Margins {
-        let s: Vec<C64> = (0..self.omega.len())
-            .map(|k| self.w[k] + self.r[k] * self.q_at(q, self.omega[k]))
+        let s: Vec<C64> = (0..self.grid.omega.len())
+            .map(|k| self.grid.h_at(q, k))
             .collect();
         let at = |om: f64| self.s_at(q, om);
-        margins_from(&self.omega, &s, &at)
+        margins_from(&self.grid.omega, &s, &at)
     }
 }
 

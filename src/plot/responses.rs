@@ -278,16 +278,18 @@ impl ResponsesFigure {
             Stroke::dashed(DESIRED, 1.0, "2 3"),
             "zero-db",
         );
-        for (k, (name, vals)) in m.curves.iter().enumerate() {
-            let pts: Vec<(f64, f64)> = lx
-                .iter()
+        // a curve's finite points in dB (a bound is NaN outside its band)
+        let points = |vals: &[f64]| -> Vec<(f64, f64)> {
+            lx.iter()
                 .zip(vals)
                 .filter(|(_, v)| v.is_finite())
                 .map(|(a, v)| panel.at(*a, db(*v)))
-                .collect();
+                .collect()
+        };
+        for (k, (name, vals)) in m.curves.iter().enumerate() {
             let color = MAGNITUDE[k % MAGNITUDE.len()];
             svg.polyline(
-                &pts,
+                &points(vals),
                 Stroke::solid(color, 1.6),
                 "magnitude",
                 &format!("data-curve=\"{name}\""),
@@ -298,14 +300,8 @@ impl ResponsesFigure {
             MAGNITUDE[k % MAGNITUDE.len()]
         };
         for (name, vals) in &m.bounds {
-            let pts: Vec<(f64, f64)> = lx
-                .iter()
-                .zip(vals)
-                .filter(|(_, v)| v.is_finite())
-                .map(|(a, v)| panel.at(*a, db(*v)))
-                .collect();
             svg.polyline(
-                &pts,
+                &points(vals),
                 Stroke::dashed(color_of(name), 1.4, "6 3"),
                 "peak-bound",
                 &format!("data-curve=\"{name}\""),
