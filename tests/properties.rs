@@ -249,7 +249,8 @@ proptest! {
         };
         let stop = AtomicBool::new(false);
         let (rows, _) = frontier::compute(
-            &prep, &grid, &fs, &spec.output_names(), 1, Solver::Clarabel, &stop,
+            &prep, &grid, &fs, &spec.output_names(), 1, Solver::Clarabel,
+            &qsweep::batch::limits::LimitTable::new(false), &stop,
         )
         .unwrap();
         // the other axes in grid order: steady_error, actuator_limit, q_order

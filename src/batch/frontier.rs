@@ -7,9 +7,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use super::grid::{Grid, Target};
+use super::limits::LimitTable;
 use crate::core::bounds::settle_sample;
 use crate::core::design::{
-    DesignPoint, DesignResult, PreparedPlant, SolveOptions, Solver, limit_gamma, solve_design,
+    DesignPoint, DesignResult, PreparedPlant, SolveOptions, Solver, solve_design,
 };
 use crate::core::lp::SolveStatus;
 use crate::spec::{DesignSpec, SpecError};
@@ -155,6 +156,7 @@ pub struct FrontierRow {
 /// The frontier of every combination of the other axes, in the grid's
 /// row-major order (the pushed axis left out), computed in parallel, with
 /// the limit frontier; returns the rows and the limit search's LPs.
+#[allow(clippy::too_many_arguments)]
 pub fn compute(
     prep: &PreparedPlant,
     grid: &Grid,
@@ -162,6 +164,7 @@ pub fn compute(
     names: &[String],
     threads: usize,
     solver: Solver,
+    limits: &LimitTable,
     stop: &AtomicBool,
 ) -> Option<(Vec<FrontierRow>, u64)> {
     let others: Vec<usize> = (0..grid.axes.len()).filter(|k| *k != fs.axis).collect();
@@ -265,7 +268,9 @@ pub fn compute(
         }
     }
     let mut rows: Vec<FrontierRow> = done.into_iter().map(|r| r.expect("searched")).collect();
-    let limit_lps = limit_frontier(prep, grid, fs, &others, &mut rows, &pool, solver, stop);
+    let limit_lps = limit_frontier(
+        prep, grid, fs, &others, &mut rows, &pool, solver, limits, stop,
+    );
     if stop.load(Ordering::SeqCst) {
         return None;
     }
@@ -313,6 +318,7 @@ fn limit_frontier(
     rows: &mut [FrontierRow],
     pool: &rayon::ThreadPool,
     solver: Solver,
+    limits: &LimitTable,
     stop: &AtomicBool,
 ) -> u64 {
     let is_q = |k: usize| {
@@ -343,20 +349,21 @@ fn limit_frontier(
             }
         }
     }
-    let solved: Vec<Option<f64>> = pool.install(|| {
+    let solved: Vec<(Option<f64>, bool)> = pool.install(|| {
         wanted
             .par_iter()
             .map(|(_, i)| {
                 let r = &rows[*i];
                 let v = r.limit_at.expect("wanted");
                 if stop.load(Ordering::Relaxed) {
-                    return None;
+                    return (None, false);
                 }
-                limit_gamma(prep, point_with(grid, fs, others, &r.others, v), solver)
+                limits.gamma_limit(prep, point_with(grid, fs, others, &r.others, v), solver)
             })
             .collect()
     });
-    let row_lps = wanted.len() as u64;
+    let row_lps = solved.iter().filter(|s| s.1).count() as u64;
+    let solved: Vec<Option<f64>> = solved.into_iter().map(|s| s.0).collect();
     let known: std::collections::HashMap<LimitKey, Option<f64>> =
         wanted.into_iter().map(|(k, _)| k).zip(solved).collect();
     for r in rows.iter_mut() {
@@ -391,7 +398,7 @@ fn limit_frontier(
             .map(|(key, values, upper)| {
                 let known_at = |v: f64| known.get(&(key.clone(), v.to_bits())).copied();
                 limit_search(
-                    prep, grid, fs, others, values, *upper, solver, &known_at, stop,
+                    prep, grid, fs, others, values, *upper, solver, limits, &known_at, stop,
                 )
             })
             .collect()
@@ -480,6 +487,7 @@ fn limit_search(
     other_values: &[f64],
     upper: Option<i64>,
     solver: Solver,
+    limits: &LimitTable,
     known: &dyn Fn(f64) -> Option<Option<f64>>,
     stop: &AtomicBool,
 ) -> (Option<f64>, u64) {
@@ -492,8 +500,10 @@ fn limit_search(
                 if stop.load(Ordering::Relaxed) {
                     return None;
                 }
-                lps += 1;
-                limit_gamma(prep, point_with(grid, fs, others, other_values, v), solver)
+                let (g, solved) =
+                    limits.gamma_limit(prep, point_with(grid, fs, others, other_values, v), solver);
+                lps += solved as u64;
+                g
             })
             .is_some_and(|g| g <= 1.0)
     };
@@ -739,7 +749,9 @@ pub struct FrontierSummary {
     /// frontier's answer is exact to.
     pub resolved_grid_lps: u64,
     /// LPs at m* solved: every row's gamma_limit (each distinct bound set
-    /// once) and the limit frontier's search (`limit_value`).
+    /// once) and the limit frontier's search (`limit_value`), but not those
+    /// the run's grid had already solved (read back from its
+    /// [`LimitTable`]).
     pub limit_lps: u64,
     pub counts: Vec<(Verdict, usize)>,
     pub wall_seconds: f64,
@@ -757,15 +769,23 @@ pub fn run_frontier(
     prep: &PreparedPlant,
     fs: &FrontierSpec,
     cfg: &super::runner::RunConfig,
+    limits: &LimitTable,
     stop: &AtomicBool,
 ) -> Result<Option<FrontierSummary>, super::RunError> {
     let started = std::time::Instant::now();
     let (out_dir, solver) = (cfg.out_dir.as_path(), cfg.solver);
     let csv = out_dir.join("frontier.csv");
     let threads = super::runner::resolve_threads(cfg.threads);
-    let Some((rows, limit_lps)) =
-        compute(prep, grid, fs, &spec.output_names(), threads, solver, stop)
-    else {
+    let Some((rows, limit_lps)) = compute(
+        prep,
+        grid,
+        fs,
+        &spec.output_names(),
+        threads,
+        solver,
+        limits,
+        stop,
+    ) else {
         return Ok(None);
     };
     std::fs::create_dir_all(out_dir).map_err(|source| super::RunError::Io {
@@ -900,6 +920,7 @@ mod tests {
             &spec.output_names(),
             1,
             Solver::Fast,
+            &LimitTable::new(false),
             &stop,
         );
         assert!(r.is_none());

@@ -4,6 +4,7 @@
 pub mod compare;
 pub mod frontier;
 pub mod grid;
+pub mod limits;
 pub mod lock;
 pub mod merge;
 pub mod pipeline;

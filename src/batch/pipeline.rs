@@ -18,6 +18,7 @@ use std::sync::atomic::AtomicBool;
 
 use super::frontier::{FrontierSpec, FrontierSummary, run_frontier};
 use super::grid::Grid;
+use super::limits::LimitTable;
 use super::lock::RunDirLock;
 use super::records::{FrontierManifest, RunManifest, content_hash, tool_version};
 use super::runner::{
@@ -336,6 +337,8 @@ fn run_locked(
         removed,
     };
     let prep = prepare(&req.spec, &req.grid)?;
+    // the grid's m* LPs, read back by the frontier that follows it
+    let limits = LimitTable::new(req.frontier.is_some() && o.shard.is_none());
     if !o.frontier_only {
         progress.phase(Phase::Grid);
         let summary = run_sweep(
@@ -344,6 +347,7 @@ fn run_locked(
             &req.grid,
             &prep,
             &cfg,
+            &limits,
             progress,
             stop,
         )?;
@@ -384,7 +388,7 @@ fn run_locked(
         progress.phase(Phase::Frontier);
         // deterministic: under --resume it is computed again and replaces
         // an older one (the overwrite rules were applied above)
-        let Some(f) = run_frontier(&req.spec, &req.grid, &prep, fs, &cfg, stop)? else {
+        let Some(f) = run_frontier(&req.spec, &req.grid, &prep, fs, &cfg, &limits, stop)? else {
             outcome.interrupted = true;
             return Ok(outcome);
         };

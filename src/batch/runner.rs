@@ -10,6 +10,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::grid::Grid;
+use super::limits::LimitTable;
 use super::records::{
     AxisRecord, DesignRow, DesignSchema, Fnv64, GridManifest, MarginCells, Reduced, RunManifest,
     ShardRecord, StageSeconds, tool_version,
@@ -503,12 +504,14 @@ pub fn prepare(spec: &DesignSpec, grid: &Grid) -> Result<PreparedPlant, RunError
 
 /// Runs the sweep. `stop` is polled between batches (Ctrl-C, SIGTERM): the
 /// rows finished by then are on disk and `--resume` continues from them.
+#[allow(clippy::too_many_arguments)]
 pub fn run_sweep(
     spec: &DesignSpec,
     spec_bytes: &[u8],
     grid: &Grid,
     prep: &PreparedPlant,
     cfg: &RunConfig,
+    limits: &LimitTable,
     progress: &dyn Progress,
     stop: &AtomicBool,
 ) -> Result<RunSummary, RunError> {
@@ -682,7 +685,7 @@ pub fn run_sweep(
                 .map(|job| match job {
                     Job::Limit(k, id) => {
                         let t = Instant::now();
-                        let g = gamma_limit(prep, grid, *id, cfg.solver);
+                        let (g, _) = limits.gamma_limit(prep, grid.point(*id), cfg.solver);
                         StageTimes::add(&times.gamma_limit, t);
                         JobDone::Limit((*k).clone(), g)
                     }

@@ -110,6 +110,36 @@ impl DesignPoint {
         self.q_order = self.steady_state.limit_order(self.horizon);
         self
     }
+
+    /// Names the LP this point assembles at sample time h: two points with
+    /// the same fingerprint have the same LP, hence the same answer. A
+    /// settle time enters the LP only through its settle sample
+    /// `floor(t_s / h + 1e-9)` (DESIGN.md §2), so it is replaced by that
+    /// sample first (0.3 and 0.30000000000000004 s at h = 0.05 are one
+    /// LP); every other field counts bit for bit (its shortest round-trip
+    /// decimal, `Debug`). 128 bits of two independent SipHash runs over
+    /// that text: a collision among 10^6 points has probability about
+    /// 10^-27.
+    pub fn lp_fingerprint(&self, sample_time: f64) -> u128 {
+        use std::hash::{DefaultHasher, Hasher};
+        let mut p = self.clone();
+        for (_, b) in p.bounds.iter_mut() {
+            if let BoundSpec::Reject {
+                settling: Some(s), ..
+            } = b
+            {
+                s.settle_time = super::bounds::settle_sample(s.settle_time, sample_time) as f64;
+            }
+        }
+        let text = format!("{p:?}");
+        let hash = |salt: u8| {
+            let mut h = DefaultHasher::new();
+            h.write_u8(salt);
+            h.write(text.as_bytes());
+            h.finish()
+        };
+        ((hash(1) as u128) << 64) | hash(2) as u128
+    }
 }
 
 /// gamma_limit: gamma at m* ([`DesignPoint::at_limit_order`]) with the
