@@ -88,12 +88,44 @@ impl DenseLp<'_> {
         // q_0..q_min(k,m)) plus the gamma column: each row's q entries end
         // at ext[i], which halves the work at gamma_limit's m*
         let ext = band_ends(a, k);
+        // a sample's two sides share their q entries (negated): one dot
+        // product and one update serve both rows of a group
+        let groups = twin_groups(a, k, &ext);
         let row = |i: usize| &a[i * k..(i + 1) * k];
         // row i of S A times v
         let dot = |i: usize, v: &[f64]| -> f64 {
             let r = row(i);
             let e = ext[i];
             scale[i] * (r[..e].iter().zip(&v[..e]).map(|(p, q)| p * q).sum::<f64>() + r[g] * v[g])
+        };
+        // out = (S A) v, group by group
+        let mul = |v: &[f64], out: &mut [f64]| {
+            for grp in &groups {
+                let (i, r) = (grp.first, row(grp.first));
+                let e = ext[i];
+                let qd = r[..e].iter().zip(&v[..e]).map(|(p, q)| p * q).sum::<f64>();
+                out[i] = scale[i] * (qd + r[g] * v[g]);
+                if let Some(j) = grp.second {
+                    out[j] = scale[j] * (-qd + a[j * k + g] * v[g]);
+                }
+            }
+        };
+        // out += (S A)' y, group by group
+        let mul_t = |y: &[f64], out: &mut [f64]| {
+            for grp in &groups {
+                let (i, r) = (grp.first, row(grp.first));
+                let (mut c, mut cg) = (scale[i] * y[i], r[g] * scale[i] * y[i]);
+                if let Some(j) = grp.second {
+                    c -= scale[j] * y[j];
+                    cg += a[j * k + g] * scale[j] * y[j];
+                }
+                if c != 0.0 {
+                    for (d, v) in out[..ext[i]].iter_mut().zip(r) {
+                        *d += v * c;
+                    }
+                }
+                out[g] += cg;
+            }
         };
         // start: q = 0, gamma just feasible where it can be; s, z positive
         let (mut x, mut s, mut z) = match start {
@@ -119,20 +151,13 @@ impl DenseLp<'_> {
         let mut ax = vec![0.0; m];
         for it in 0..max_iter {
             iterations = it + 1;
+            mul(&x, &mut ax);
             for i in 0..m {
-                ax[i] = dot(i, &x);
                 rp[i] = ax[i] + s[i] - b[i];
             }
             rd.iter_mut().for_each(|v| *v = 0.0);
             rd[g] = 1.0;
-            for (i, zi) in z.iter().enumerate() {
-                let r = row(i);
-                let zs = zi * scale[i];
-                for (d, v) in rd[..ext[i]].iter_mut().zip(r) {
-                    *d += v * zs;
-                }
-                rd[g] += r[g] * zs;
-            }
+            mul_t(&z, &mut rd);
             let mu = s.iter().zip(&z).map(|(s, z)| s * z).sum::<f64>() / m as f64;
             let pobj = x[g];
             let dobj = -b.iter().zip(&z).map(|(b, z)| b * z).sum::<f64>();
@@ -151,28 +176,36 @@ impl DenseLp<'_> {
             if !(mu.is_finite() && pobj.is_finite()) {
                 return None;
             }
-            let nm = weighted_gram(a, k, &ext, |i| z[i] / s[i] * scale[i] * scale[i]);
+            let nm = grouped_gram(a, k, &ext, &groups, |i| z[i] / s[i] * scale[i] * scale[i]);
             let chol = nm.cholesky()?;
             // solve for one right-hand side r_c
             let newton = |rc: &[f64]| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-                // rhs = -r_d - A' S^-1 (Z r_p - r_c)
-                let mut rhs = DVector::from_iterator(k, rd.iter().map(|v| -v));
-                for i in 0..m {
-                    let t = (z[i] * rp[i] - rc[i]) / s[i] * scale[i];
-                    let r = row(i);
-                    for (d, v) in rhs.as_mut_slice()[..ext[i]].iter_mut().zip(r) {
-                        *d -= v * t;
-                    }
-                    rhs[g] -= r[g] * t;
+                // rhs = -r_d - (S A)' S^-1 (Z r_p - r_c)
+                let t: Vec<f64> = (0..m).map(|i| -(z[i] * rp[i] - rc[i]) / s[i]).collect();
+                let mut rhs: Vec<f64> = rd.iter().map(|v| -v).collect();
+                mul_t(&t, &mut rhs);
+                let mut dx = chol.solve(&DVector::from_column_slice(&rhs));
+                let mut adx = vec![0.0; m];
+                mul(dx.as_slice(), &mut adx);
+                // iterative refinement against A'WA applied as products
+                // (the factor of a matrix whose weights span 1e-30..1e30 is
+                // accurate to far less than the products are: without it
+                // the dual residual stalls at 1e-6..1e-5 as mu -> 0)
+                for _ in 0..REFINE_STEPS {
+                    let wadx: Vec<f64> = (0..m).map(|i| z[i] / s[i] * adx[i]).collect();
+                    let mut res: Vec<f64> = rhs.iter().map(|v| -v).collect();
+                    mul_t(&wadx, &mut res);
+                    // res = N dx - rhs; dx -= N^-1 res
+                    let corr = chol.solve(&DVector::from_vec(res));
+                    dx -= corr;
+                    mul(dx.as_slice(), &mut adx);
                 }
-                let dx = chol.solve(&rhs);
                 let dxs = dx.as_slice();
                 let mut ds = vec![0.0; m];
                 let mut dz = vec![0.0; m];
                 for i in 0..m {
-                    let adx = dot(i, dxs);
-                    ds[i] = -rp[i] - adx;
-                    dz[i] = (z[i] * rp[i] - rc[i] + z[i] * adx) / s[i];
+                    ds[i] = -rp[i] - adx[i];
+                    dz[i] = (z[i] * rp[i] - rc[i] + z[i] * adx[i]) / s[i];
                 }
                 (dxs.to_vec(), ds, dz)
             };
@@ -246,9 +279,47 @@ pub fn band_ends(a: &[f64], k: usize) -> Vec<usize> {
 /// 317/250, 146/237 us.
 const GRAM_ROWS: usize = 4;
 
-/// `upper += sum over the R rows of w_i a_i a_i'` on the upper triangle
-/// (row-major k x k), over the widest band of the R rows and the gamma
-/// column.
+/// Iterative refinement steps of each Newton solve ([`DenseLp::interior_point_from`]).
+const REFINE_STEPS: usize = 1;
+
+/// One row of A, or two whose q entries are negatives of each other (a
+/// sample's upper and lower bound: `sigma r` and `-sigma r`, bit for bit,
+/// DESIGN.md §2's two sides): `first`'s q entries serve both, `second`'s
+/// only its gamma coefficient differs. At m* every two-sided bound's rows
+/// come in such pairs, which halves the normal equations' and the
+/// products' work on them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RowGroup {
+    pub first: usize,
+    /// The twin row (q entries `-a_first`), if any.
+    pub second: Option<usize>,
+}
+
+/// The rows of a row-major m x k matrix (last column gamma's, q entries
+/// ending at `ext[i]`) grouped into twins ([`RowGroup`]): row i + 1 joins
+/// row i when its q entries are exactly row i's negated. Every row is in
+/// exactly one group, in row order.
+pub fn twin_groups(a: &[f64], k: usize, ext: &[usize]) -> Vec<RowGroup> {
+    let m = ext.len();
+    let q = |i: usize| &a[i * k..i * k + ext[i]];
+    let mut groups = Vec::with_capacity(m);
+    let mut i = 0;
+    while i < m {
+        let twin =
+            i + 1 < m && ext[i + 1] == ext[i] && q(i).iter().zip(q(i + 1)).all(|(x, y)| *x == -*y);
+        groups.push(RowGroup {
+            first: i,
+            second: twin.then_some(i + 1),
+        });
+        i += 1 + twin as usize;
+    }
+    groups
+}
+
+/// `upper += sum over the R groups of wq_j a_j a_j'` on the q block of the
+/// upper triangle (row-major k x k) and `a_j cross_j` on the gamma column,
+/// over the widest band of the R groups (a_j: the q entries of group j's
+/// first row).
 #[inline(always)]
 fn accumulate<const R: usize>(
     upper: &mut [f64],
@@ -256,14 +327,16 @@ fn accumulate<const R: usize>(
     k: usize,
     ext: &[usize],
     rows: &[usize; R],
-    w: &impl Fn(usize) -> f64,
+    wq: &[f64; R],
+    cross: &[f64; R],
 ) {
     let g = k - 1;
     let r: [&[f64]; R] = std::array::from_fn(|j| &a[rows[j] * k..(rows[j] + 1) * k]);
-    let wi: [f64; R] = std::array::from_fn(|j| w(rows[j]));
     let e = rows.iter().map(|&i| ext[i]).max().unwrap_or(0);
     for p in 0..e {
-        let wp: [f64; R] = std::array::from_fn(|j| wi[j] * r[j][p]);
+        let wp: [f64; R] = std::array::from_fn(|j| wq[j] * r[j][p]);
+        let cp = (0..R).map(|j| cross[j] * r[j][p]).sum::<f64>();
+        upper[p * k + g] += cp;
         if wp.iter().all(|v| *v == 0.0) {
             continue;
         }
@@ -275,31 +348,66 @@ fn accumulate<const R: usize>(
             }
             *d += acc;
         }
-        upper[p * k + g] += (0..R).map(|j| wp[j] * r[j][g]).sum::<f64>();
     }
-    upper[g * k + g] += (0..R).map(|j| wi[j] * r[j][g] * r[j][g]).sum::<f64>();
 }
 
 /// `A' W A` for a row-major m x k matrix A (last column gamma's, row i's q
 /// entries ending at `ext[i]`, see [`band_ends`]) and row weights w(i):
-/// the upper triangle accumulated [`GRAM_ROWS`] rows at a time over their
-/// widest band (m k^2 / 2 multiply-adds at most), mirrored, plus 1e-15 of the mean diagonal on the
-/// diagonal so that Cholesky succeeds on a column no weighted row involves.
+/// [`grouped_gram`] over the rows' [`twin_groups`].
 pub fn weighted_gram(a: &[f64], k: usize, ext: &[usize], w: impl Fn(usize) -> f64) -> DMatrix<f64> {
+    grouped_gram(a, k, ext, &twin_groups(a, k, ext), w)
+}
+
+/// `A' W A` from the rows' groups: a group (rows i, j with q entries a and
+/// -a, gamma coefficients g_i, g_j) adds `(w_i + w_j) a a'` to the q block,
+/// `a (w_i g_i - w_j g_j)` to the gamma column and `w_i g_i^2 + w_j g_j^2`
+/// to its diagonal — one rank-one update for two rows. The upper triangle
+/// is accumulated [`GRAM_ROWS`] groups at a time over their widest band
+/// (m k^2 / 2 multiply-adds at most for m groups), mirrored, plus 1e-15 of
+/// the mean diagonal on the diagonal so that Cholesky succeeds on a column
+/// no weighted row involves.
+pub fn grouped_gram(
+    a: &[f64],
+    k: usize,
+    ext: &[usize],
+    groups: &[RowGroup],
+    w: impl Fn(usize) -> f64,
+) -> DMatrix<f64> {
+    let g = k - 1;
     let mut upper = vec![0.0; k * k];
-    // rows GRAM_ROWS at a time (each entry of the triangle read and
+    let mut gg = 0.0;
+    // (first row, q weight, gamma cross weight) of the weighted groups
+    let mut weighted: Vec<(usize, f64, f64)> = Vec::with_capacity(groups.len());
+    for grp in groups {
+        let (i, wi) = (grp.first, w(grp.first));
+        let gi = a[i * k + g];
+        let (mut wq, mut cross) = (wi, wi * gi);
+        gg += wi * gi * gi;
+        if let Some(j) = grp.second {
+            let (wj, gj) = (w(j), a[j * k + g]);
+            wq += wj;
+            cross -= wj * gj;
+            gg += wj * gj * gj;
+        }
+        if wq != 0.0 || cross != 0.0 {
+            weighted.push((i, wq, cross));
+        }
+    }
+    // groups GRAM_ROWS at a time (each entry of the triangle read and
     // written once per GRAM_ROWS rows, not per row: the one-row update is
     // memory-bound), over the widest band among them (the others' entries
     // there are zeros), then the rest one by one
-    let rows: Vec<usize> = (0..ext.len()).filter(|&i| w(i) != 0.0).collect();
-    let mut groups = rows.chunks_exact(GRAM_ROWS);
-    for group in groups.by_ref() {
-        let group: &[usize; GRAM_ROWS] = group.try_into().expect("chunk size");
-        accumulate(&mut upper, a, k, ext, group, &w);
+    let mut chunks = weighted.chunks_exact(GRAM_ROWS);
+    for c in chunks.by_ref() {
+        let rows: [usize; GRAM_ROWS] = std::array::from_fn(|j| c[j].0);
+        let wq: [f64; GRAM_ROWS] = std::array::from_fn(|j| c[j].1);
+        let cross: [f64; GRAM_ROWS] = std::array::from_fn(|j| c[j].2);
+        accumulate(&mut upper, a, k, ext, &rows, &wq, &cross);
     }
-    for &i in groups.remainder() {
-        accumulate(&mut upper, a, k, ext, &[i], &w);
+    for &(i, wq, cross) in chunks.remainder() {
+        accumulate(&mut upper, a, k, ext, &[i], &[wq], &[cross]);
     }
+    upper[g * k + g] += gg;
     let mut nm = DMatrix::<f64>::from_fn(k, k, |p, q| {
         if p <= q {
             upper[p * k + q]
@@ -369,5 +477,53 @@ mod gram_tests {
             assert!(diff <= 1e-12 * scale, "{m} x {k}: {diff} vs {scale}");
             assert_eq!(g, g.transpose());
         }
+    }
+
+    /// Rows in twins (a sample's two sides: q entries negated, their own
+    /// gamma coefficients), some single: the groups are found, and their
+    /// one-update-per-group Gram equals the plain sum over rows.
+    #[test]
+    fn twin_rows_are_grouped_and_their_gram_is_the_plain_sum() {
+        let (m0, k) = (301, 44);
+        let (base, _) = banded(m0, k);
+        let mut a = Vec::new();
+        let mut want_groups = 0;
+        for i in 0..m0 {
+            let r = &base[i * k..(i + 1) * k];
+            a.extend_from_slice(r);
+            want_groups += 1;
+            if i % 5 != 2 {
+                // the other side: -q, a different (negative) gamma entry
+                a.extend(r[..k - 1].iter().map(|v| -v));
+                a.push(r[k - 1] * 0.7 - 0.05);
+            }
+        }
+        let m = a.len() / k;
+        let ext = band_ends(&a, k);
+        let groups = twin_groups(&a, k, &ext);
+        assert_eq!(groups.len(), want_groups);
+        let covered: usize = groups.iter().map(|g| 1 + g.second.is_some() as usize).sum();
+        assert_eq!(covered, m);
+        let w = |i: usize| {
+            if i % 17 == 4 {
+                0.0
+            } else {
+                0.25 + (i % 7) as f64
+            }
+        };
+        let got = weighted_gram(&a, k, &ext, w);
+        let mut want = DMatrix::<f64>::zeros(k, k);
+        for i in 0..m {
+            let r = DVector::from_column_slice(&a[i * k..(i + 1) * k]);
+            want += w(i) * &r * r.transpose();
+        }
+        let scale = want.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        let diff = (&want - &got).iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        assert!(diff <= 1e-12 * scale, "{diff} vs {scale}");
+        // rows that merely look alike are not twins
+        let mut b = a.clone();
+        b[k] += 1e-3;
+        let ext_b = band_ends(&b, k);
+        assert!(twin_groups(&b, k, &ext_b)[0].second.is_none());
     }
 }
