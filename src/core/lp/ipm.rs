@@ -19,9 +19,12 @@
 //! certifies it, or polishes it into an exact vertex, exactly like a
 //! clarabel answer, and leaves every other case to clarabel.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 use super::DenseLp;
+pub use super::gram::{
+    PackedGroups, RowGroup, dot as dot4, grouped_gram, twin_groups, weighted_gram,
+};
 
 /// The outcome of [`DenseLp::interior_point`].
 #[derive(Debug, Clone)]
@@ -91,6 +94,7 @@ impl DenseLp<'_> {
         // a sample's two sides share their q entries (negated): one dot
         // product and one update serve both rows of a group
         let groups = twin_groups(a, k, &ext);
+        let mut packed = PackedGroups::new(a, k, &ext, &groups);
         let row = |i: usize| &a[i * k..(i + 1) * k];
         // row i of S A times v
         let dot = |i: usize, v: &[f64]| -> f64 {
@@ -103,7 +107,7 @@ impl DenseLp<'_> {
             for grp in &groups {
                 let (i, r) = (grp.first, row(grp.first));
                 let e = ext[i];
-                let qd = r[..e].iter().zip(&v[..e]).map(|(p, q)| p * q).sum::<f64>();
+                let qd = dot4(&r[..e], &v[..e]);
                 out[i] = scale[i] * (qd + r[g] * v[g]);
                 if let Some(j) = grp.second {
                     out[j] = scale[j] * (-qd + a[j * k + g] * v[g]);
@@ -176,7 +180,7 @@ impl DenseLp<'_> {
             if !(mu.is_finite() && pobj.is_finite()) {
                 return None;
             }
-            let nm = grouped_gram(a, k, &ext, &groups, |i| z[i] / s[i] * scale[i] * scale[i]);
+            let nm = packed.gram(a, k, &groups, |i| z[i] / s[i] * scale[i] * scale[i]);
             let chol = nm.cholesky()?;
             // solve for one right-hand side r_c
             let newton = |rc: &[f64]| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
@@ -196,8 +200,7 @@ impl DenseLp<'_> {
                     let mut res: Vec<f64> = rhs.iter().map(|v| -v).collect();
                     mul_t(&wadx, &mut res);
                     // res = N dx - rhs; dx -= N^-1 res
-                    let corr = chol.solve(&DVector::from_vec(res));
-                    dx -= corr;
+                    dx -= chol.solve(&DVector::from_vec(res));
                     mul(dx.as_slice(), &mut adx);
                 }
                 let dxs = dx.as_slice();
@@ -271,156 +274,8 @@ pub fn band_ends(a: &[f64], k: usize) -> Vec<usize> {
         .collect()
 }
 
-/// Rows per pass of [`weighted_gram`]'s update. Measured
-/// (`cargo test --release --lib gram_timing -- --ignored --nocapture`,
-/// medians of 31, two runs each): a 1043 x 152 band (the tank's m* LP)
-/// 1209/1416 us one row at a time, 744/721 us four at a time, 1334/732 us
-/// eight, 723/754 us six; 708 x 62 (the mass-spring's) 251/264, 150/150,
-/// 317/250, 146/237 us.
-const GRAM_ROWS: usize = 4;
-
 /// Iterative refinement steps of each Newton solve ([`DenseLp::interior_point_from`]).
 const REFINE_STEPS: usize = 1;
-
-/// One row of A, or two whose q entries are negatives of each other (a
-/// sample's upper and lower bound: `sigma r` and `-sigma r`, bit for bit,
-/// DESIGN.md §2's two sides): `first`'s q entries serve both, `second`'s
-/// only its gamma coefficient differs. At m* every two-sided bound's rows
-/// come in such pairs, which halves the normal equations' and the
-/// products' work on them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct RowGroup {
-    pub first: usize,
-    /// The twin row (q entries `-a_first`), if any.
-    pub second: Option<usize>,
-}
-
-/// The rows of a row-major m x k matrix (last column gamma's, q entries
-/// ending at `ext[i]`) grouped into twins ([`RowGroup`]): row i + 1 joins
-/// row i when its q entries are exactly row i's negated. Every row is in
-/// exactly one group, in row order.
-pub fn twin_groups(a: &[f64], k: usize, ext: &[usize]) -> Vec<RowGroup> {
-    let m = ext.len();
-    let q = |i: usize| &a[i * k..i * k + ext[i]];
-    let mut groups = Vec::with_capacity(m);
-    let mut i = 0;
-    while i < m {
-        let twin =
-            i + 1 < m && ext[i + 1] == ext[i] && q(i).iter().zip(q(i + 1)).all(|(x, y)| *x == -*y);
-        groups.push(RowGroup {
-            first: i,
-            second: twin.then_some(i + 1),
-        });
-        i += 1 + twin as usize;
-    }
-    groups
-}
-
-/// `upper += sum over the R groups of wq_j a_j a_j'` on the q block of the
-/// upper triangle (row-major k x k) and `a_j cross_j` on the gamma column,
-/// over the widest band of the R groups (a_j: the q entries of group j's
-/// first row).
-#[inline(always)]
-fn accumulate<const R: usize>(
-    upper: &mut [f64],
-    a: &[f64],
-    k: usize,
-    ext: &[usize],
-    rows: &[usize; R],
-    wq: &[f64; R],
-    cross: &[f64; R],
-) {
-    let g = k - 1;
-    let r: [&[f64]; R] = std::array::from_fn(|j| &a[rows[j] * k..(rows[j] + 1) * k]);
-    let e = rows.iter().map(|&i| ext[i]).max().unwrap_or(0);
-    for p in 0..e {
-        let wp: [f64; R] = std::array::from_fn(|j| wq[j] * r[j][p]);
-        let cp = (0..R).map(|j| cross[j] * r[j][p]).sum::<f64>();
-        upper[p * k + g] += cp;
-        if wp.iter().all(|v| *v == 0.0) {
-            continue;
-        }
-        let tails: [&[f64]; R] = std::array::from_fn(|j| &r[j][p..e]);
-        for (c, d) in upper[p * k + p..p * k + e].iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for j in 0..R {
-                acc += wp[j] * tails[j][c];
-            }
-            *d += acc;
-        }
-    }
-}
-
-/// `A' W A` for a row-major m x k matrix A (last column gamma's, row i's q
-/// entries ending at `ext[i]`, see [`band_ends`]) and row weights w(i):
-/// [`grouped_gram`] over the rows' [`twin_groups`].
-pub fn weighted_gram(a: &[f64], k: usize, ext: &[usize], w: impl Fn(usize) -> f64) -> DMatrix<f64> {
-    grouped_gram(a, k, ext, &twin_groups(a, k, ext), w)
-}
-
-/// `A' W A` from the rows' groups: a group (rows i, j with q entries a and
-/// -a, gamma coefficients g_i, g_j) adds `(w_i + w_j) a a'` to the q block,
-/// `a (w_i g_i - w_j g_j)` to the gamma column and `w_i g_i^2 + w_j g_j^2`
-/// to its diagonal — one rank-one update for two rows. The upper triangle
-/// is accumulated [`GRAM_ROWS`] groups at a time over their widest band
-/// (m k^2 / 2 multiply-adds at most for m groups), mirrored, plus 1e-15 of
-/// the mean diagonal on the diagonal so that Cholesky succeeds on a column
-/// no weighted row involves.
-pub fn grouped_gram(
-    a: &[f64],
-    k: usize,
-    ext: &[usize],
-    groups: &[RowGroup],
-    w: impl Fn(usize) -> f64,
-) -> DMatrix<f64> {
-    let g = k - 1;
-    let mut upper = vec![0.0; k * k];
-    let mut gg = 0.0;
-    // (first row, q weight, gamma cross weight) of the weighted groups
-    let mut weighted: Vec<(usize, f64, f64)> = Vec::with_capacity(groups.len());
-    for grp in groups {
-        let (i, wi) = (grp.first, w(grp.first));
-        let gi = a[i * k + g];
-        let (mut wq, mut cross) = (wi, wi * gi);
-        gg += wi * gi * gi;
-        if let Some(j) = grp.second {
-            let (wj, gj) = (w(j), a[j * k + g]);
-            wq += wj;
-            cross -= wj * gj;
-            gg += wj * gj * gj;
-        }
-        if wq != 0.0 || cross != 0.0 {
-            weighted.push((i, wq, cross));
-        }
-    }
-    // groups GRAM_ROWS at a time (each entry of the triangle read and
-    // written once per GRAM_ROWS rows, not per row: the one-row update is
-    // memory-bound), over the widest band among them (the others' entries
-    // there are zeros), then the rest one by one
-    let mut chunks = weighted.chunks_exact(GRAM_ROWS);
-    for c in chunks.by_ref() {
-        let rows: [usize; GRAM_ROWS] = std::array::from_fn(|j| c[j].0);
-        let wq: [f64; GRAM_ROWS] = std::array::from_fn(|j| c[j].1);
-        let cross: [f64; GRAM_ROWS] = std::array::from_fn(|j| c[j].2);
-        accumulate(&mut upper, a, k, ext, &rows, &wq, &cross);
-    }
-    for &(i, wq, cross) in chunks.remainder() {
-        accumulate(&mut upper, a, k, ext, &[i], &[wq], &[cross]);
-    }
-    upper[g * k + g] += gg;
-    let mut nm = DMatrix::<f64>::from_fn(k, k, |p, q| {
-        if p <= q {
-            upper[p * k + q]
-        } else {
-            upper[q * k + p]
-        }
-    });
-    let tr = (0..k).map(|p| nm[(p, p)]).sum::<f64>().max(1e-300);
-    for p in 0..k {
-        nm[(p, p)] += 1e-15 * tr / k as f64;
-    }
-    nm
-}
 
 /// A banded m x k matrix like an m* LP's (row i reaches column i / 7, the
 /// last column, gamma's, negative) with its [`band_ends`]: pseudo-random,
@@ -449,6 +304,7 @@ pub fn banded_example(m: usize, k: usize) -> (Vec<f64>, Vec<usize>) {
 #[cfg(test)]
 mod gram_tests {
     use super::*;
+    use nalgebra::{DMatrix, DVector};
 
     fn banded(m: usize, k: usize) -> (Vec<f64>, Vec<usize>) {
         banded_example(m, k)

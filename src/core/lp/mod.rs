@@ -22,6 +22,7 @@ pub mod assemble;
 pub mod certificate;
 pub mod clarabel;
 pub mod fast;
+pub mod gram;
 pub mod ipm;
 pub mod peak;
 pub mod simplex;
