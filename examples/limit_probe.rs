@@ -4,7 +4,10 @@
 //! `cargo run --release --example limit_probe [mass_spring|double_tank]`.
 //! Measured (mass_spring, one thread): 1e-6 1.74 s (2 fallbacks), 1e-7
 //! 1.95 s (11), 1e-8 3.00 s (24): the runs certify at 1e-8 (`CERTIFIED`),
-//! and the fallbacks to clarabel are what the tighter width costs.
+//! and the fallbacks to clarabel are what the tighter width costs. With the
+//! twin rows, the refinement step and the tiled normal equations (least of
+//! three to five runs): 1e-8 2.17 s (15 fallbacks); double_tank 1e-8
+//! 3.56 s (6.06 s before).
 
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;

@@ -300,22 +300,8 @@ mod tests {
     /// plain one bit for bit: results do not depend on the machine.
     #[test]
     fn the_tiles_are_the_same_bits_with_and_without_avx2() {
-        let (m, k) = (203, 37);
-        let mut state = 99u64;
-        let mut rnd = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let mut a = vec![0.0; m * k];
-        for i in 0..m {
-            for j in 0..(i % (k - 1)) + 1 {
-                a[i * k + j] = rnd();
-            }
-            a[i * k + k - 1] = -0.5;
-        }
-        let ext = super::super::ipm::band_ends(&a, k);
+        let k = 37;
+        let (a, ext) = super::super::ipm::banded_example(203, k);
         let groups = twin_groups(&a, k, &ext);
         let mut p = PackedGroups::new(&a, k, &ext, &groups);
         p.gram(&a, k, &groups, |i| 1.0 + (i % 5) as f64 * 1e3);
@@ -323,7 +309,11 @@ mod tests {
         let mut plain = fast.clone();
         p.tiles(&mut fast);
         p.tiles_body(&mut plain);
-        assert!(fast.iter().zip(&plain).all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert!(
+            fast.iter()
+                .zip(&plain)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
         assert!(fast.iter().any(|v| *v != 0.0));
     }
 
