@@ -201,7 +201,12 @@ impl DenseLp<'_> {
                 // (the factor of a matrix whose weights span 1e-30..1e30 is
                 // accurate to far less than the products are: without it
                 // the dual residual stalls at 1e-6..1e-5 as mu -> 0)
-                for _ in 0..REFINE_STEPS {
+                let refine = if mu < REFINE_BELOW * pobj.abs().max(1.0) {
+                    REFINE_STEPS
+                } else {
+                    0
+                };
+                for _ in 0..refine {
                     let wadx: Vec<f64> = (0..m).map(|i| z[i] / s[i] * adx[i]).collect();
                     let mut res: Vec<f64> = rhs.iter().map(|v| -v).collect();
                     mul_t(&wadx, &mut res);
@@ -282,6 +287,11 @@ pub fn band_ends(a: &[f64], k: usize) -> Vec<usize> {
 
 /// Iterative refinement steps of each Newton solve ([`DenseLp::interior_point_from`]).
 const REFINE_STEPS: usize = 1;
+
+/// The refinement runs once the mean complementarity is below this,
+/// relative to |gamma|: before, the steps are far from the optimum and a
+/// factor's accuracy does not limit them.
+const REFINE_BELOW: f64 = 1e-7;
 
 /// A banded m x k matrix like an m* LP's (row i reaches column i / 7, the
 /// last column, gamma's, negative) with its [`band_ends`]: pseudo-random,
