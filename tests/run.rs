@@ -268,6 +268,16 @@ fn shipped_run_json_reports_a_complete_run_and_its_lp_counts() {
         );
         let most = if name == "double_tank" { 0.17 } else { 0.15 };
         assert!(f["lp_ratio"].as_f64().unwrap() <= most, "{name}: {f}");
+        // the frontier reads the grid's m* answers (batch::limits): where
+        // the grid lists every settle sample the frontier can ask for, it
+        // solves no m* LP of its own; the tank's grid lists every other
+        // sample, so some remain (133 when the frontier solved all its own)
+        let limit_lps = f["limit_lps"].as_u64().unwrap();
+        if name == "double_tank" {
+            assert!(limit_lps > 0 && limit_lps < 133, "{name}: {f}");
+        } else {
+            assert_eq!(limit_lps, 0, "{name}: {f}");
+        }
         // against a full grid at the frontier's resolution (every settle
         // sample: the mass-spring lists every one, the tank every other)
         let candidates = if name == "double_tank" { 39 } else { 14 };

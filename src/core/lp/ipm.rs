@@ -15,11 +15,13 @@
 //! rows (a sample's two sides are one group: g is about m / 2 at m*), less
 //! since a sample-k row's q entries end at min(k, m) (at m = m* the rows
 //! are a lower-triangular band: about half); the Cholesky factorization
-//! k^3 / 6. Each Newton solve takes one step of iterative refinement
-//! against A'WA applied as products (`N dx - rhs` from A and A', then
-//! `dx -= N^-1 (N dx - rhs)`): the factor of a matrix whose weights span
-//! 1e-30..1e30 is less accurate than the products, and without the step
-//! the dual residual of the m* LPs stalled at 1e-6..1e-5.
+//! k^3 / 6. Once the mean complementarity is below 1e-7 |gamma|
+//! (`REFINE_BELOW`), each Newton solve takes one step of iterative
+//! refinement against A'WA applied as products (`N dx - rhs` from A and
+//! A', then `dx -= N^-1 (N dx - rhs)`): the factor of a matrix whose
+//! weights span 1e-30..1e30 is less accurate than the products, and
+//! without the step the dual residual of the m* LPs stalled at
+//! 1e-6..1e-5.
 //!
 //! The answer is only a starting point: [`super::LpProblem::solve_fast`]
 //! certifies it, or polishes it into an exact vertex, exactly like a
