@@ -8,7 +8,7 @@
 //! and -a (gamma coefficients g_i, g_j) adds `(w_i + w_j) a a'` to the q
 //! block, `a (w_i g_i - w_j g_j)` to the gamma column and
 //! `w_i g_i^2 + w_j g_j^2` to its diagonal: one rank-one update for two
-//! rows. The q block is computed in 4 x 4 tiles of the upper triangle,
+//! rows. The q block is computed in 4 x 8 tiles of the upper triangle,
 //! each accumulated in registers over the groups that reach it (sorted by
 //! band end, longest first, those are a prefix): `n_u k^2 / 2`
 //! multiply-adds at most for n_u groups, each tile entry written once.
@@ -252,21 +252,11 @@ fn panel(v: &[f64], n: usize, c: usize) -> &[f64] {
 
 /// `A' W A` for a row-major m x k matrix A (last column gamma's, row i's q
 /// entries ending at `ext[i]`, see [`super::ipm::band_ends`]) and row
-/// weights w(i): [`grouped_gram`] over the rows' [`twin_groups`].
+/// weights w(i): [`PackedGroups::gram`] over the rows' [`twin_groups`],
+/// packed for this one call (the interior point packs once per LP).
 pub fn weighted_gram(a: &[f64], k: usize, ext: &[usize], w: impl Fn(usize) -> f64) -> DMatrix<f64> {
-    grouped_gram(a, k, ext, &twin_groups(a, k, ext), w)
-}
-
-/// `A' W A` from the rows' groups ([`PackedGroups::gram`], packing them
-/// first).
-pub fn grouped_gram(
-    a: &[f64],
-    k: usize,
-    ext: &[usize],
-    groups: &[RowGroup],
-    w: impl Fn(usize) -> f64,
-) -> DMatrix<f64> {
-    PackedGroups::new(a, k, ext, groups).gram(a, k, groups, w)
+    let groups = twin_groups(a, k, ext);
+    PackedGroups::new(a, k, ext, &groups).gram(a, k, &groups, w)
 }
 
 /// `sum a_i b_i` over the shorter of the two, in four interleaved partial

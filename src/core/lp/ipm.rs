@@ -30,9 +30,8 @@
 use nalgebra::DVector;
 
 use super::DenseLp;
-pub use super::gram::{
-    PackedGroups, RowGroup, dot as dot4, grouped_gram, twin_groups, weighted_gram,
-};
+pub use super::gram::weighted_gram;
+use super::gram::{PackedGroups, dot as dot4, twin_groups};
 
 /// The outcome of [`DenseLp::interior_point`].
 #[derive(Debug, Clone)]
