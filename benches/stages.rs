@@ -204,7 +204,7 @@ fn per_design_stages(c: &mut Criterion) {
             })
         });
         g.finish();
-        let names = spec.output_names();
+        let names = spec.channel_names();
         let times = StageTimes::default();
         let mut g = c.benchmark_group(format!("design_end_to_end/{name}"));
         g.sample_size(10);

@@ -17,6 +17,7 @@ use crate::core::design::{
 use crate::core::frequency::PairFrequency;
 use crate::core::lp::SolveStatus;
 use crate::core::margins::{Margins, margins_of_loop};
+use crate::core::plant::ChannelNames;
 use crate::core::qparam::StabilizerKind;
 use crate::core::reduction::{OrderTrial, Reduction};
 use crate::plot::responses::ResponsesFigure;
@@ -217,8 +218,8 @@ impl DesignOutcome {
         self.spec.bounds.iter().map(|b| b.label.clone()).collect()
     }
 
-    fn names(&self) -> Vec<String> {
-        self.spec.output_names()
+    fn names(&self) -> ChannelNames {
+        self.spec.channel_names()
     }
 
     /// summary.json.
@@ -423,17 +424,48 @@ impl DesignOutcome {
     pub fn controller_json(&self) -> Option<Value> {
         let v = self.verification.as_ref()?;
         let c = &v.controller;
-        let meas = &self.spec.plant.output_names[self.spec.plant.measured];
+        let plant = &self.spec.plant;
+        let names = self.names();
+        let (nu, ny) = (plant.actuators(), plant.measured.len());
+        let (input, output, q) = if nu == 1 && ny == 1 {
+            let meas = &plant.output_names[plant.measured[0]];
+            (
+                json!(format!(
+                    "{meas} + n (the measured output, including sensor noise)"
+                )),
+                json!("u (the plant input is d - u: u is the compensating action)"),
+                json!(c.q),
+            )
+        } else {
+            // several channels: one entry per controller input and output,
+            // and Q's taps as nu x ny matrices (DESIGN.md §8)
+            let inputs: Vec<String> = plant
+                .measured
+                .iter()
+                .zip(&names.inputs[nu..])
+                .map(|(&m, n)| format!("{} + {n}", plant.output_names[m]))
+                .collect();
+            let outputs: Vec<String> = names.outputs[..nu]
+                .iter()
+                .zip(&names.inputs[..nu])
+                .map(|(u, d)| format!("{u} (actuator input {d} - {u})"))
+                .collect();
+            let taps: Vec<Vec<Vec<f64>>> =
+                c.q.chunks(nu * ny)
+                    .map(|t| t.chunks(ny).map(|r| r.to_vec()).collect())
+                    .collect();
+            (json!(inputs), json!(outputs), json!(taps))
+        };
         Some(json!({
             "sample_time": c.sample_time,
             "order": c.order(),
-            "input": format!("{meas} + n (the measured output, including sensor noise)"),
-            "output": "u (the plant input is d - u: u is the compensating action)",
+            "input": input,
+            "output": output,
             "a": rows(&c.sys.a),
             "b": rows(&c.sys.b),
             "c": rows(&c.sys.c),
             "d": rows(&c.sys.d),
-            "q": c.q,
+            "q": q,
             "stabilizer": {
                 "kind": self.spec.stabilizer.name(),
                 "l": rows(&self.prep.stabilizer.l),

@@ -80,7 +80,7 @@ fn mass_spring_thesis_point_binds_n_u_and_the_d_to_y_pairs() {
     // thesis 3.2.3: n->u, d->y1 and d->y2 reach their bounds
     let s = with(load("mass_spring"), &[("steady_state", "horizon")]);
     let (r, _) = solve(&s);
-    let names = s.output_names();
+    let names = s.channel_names();
     let b: Vec<String> = r.binding().iter().map(|p| p.label(&names)).collect();
     for want in ["n->u", "d->y1", "d->y2"] {
         assert!(b.iter().any(|x| x == want), "{want} not in {b:?}");

@@ -13,6 +13,7 @@ use crate::core::design::{
     DesignPoint, DesignResult, PreparedPlant, SolveOptions, Solver, solve_design,
 };
 use crate::core::lp::SolveStatus;
+use crate::core::plant::ChannelNames;
 use crate::spec::{DesignSpec, SpecError};
 
 pub use crate::spec::frontier::LOOSENING_AXES;
@@ -161,7 +162,7 @@ pub fn compute(
     prep: &PreparedPlant,
     grid: &Grid,
     fs: &FrontierSpec,
-    names: &[String],
+    names: &ChannelNames,
     threads: usize,
     solver: Solver,
     limits: &LimitTable,
@@ -549,7 +550,7 @@ struct SearchContext<'a> {
     prep: &'a PreparedPlant,
     grid: &'a Grid,
     fs: &'a FrontierSpec,
-    names: &'a [String],
+    names: &'a ChannelNames,
     /// The other axes (grid indices).
     others: &'a [usize],
     solver: Solver,
@@ -780,7 +781,7 @@ pub fn run_frontier(
         prep,
         grid,
         fs,
-        &spec.output_names(),
+        &spec.channel_names(),
         threads,
         solver,
         limits,
@@ -856,7 +857,7 @@ mod tests {
     #[test]
     fn hints_change_the_lps_solved_not_the_row() {
         let (spec, grid, prep, fs) = tank();
-        let names = spec.output_names();
+        let names = spec.channel_names();
         let others: Vec<usize> = (0..grid.axes.len()).filter(|k| *k != fs.axis).collect();
         let stop = AtomicBool::new(false);
         let ctx = SearchContext {
@@ -917,7 +918,7 @@ mod tests {
             &prep,
             &grid,
             &fs,
-            &spec.output_names(),
+            &spec.channel_names(),
             1,
             Solver::Fast,
             &LimitTable::new(false),

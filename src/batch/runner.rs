@@ -21,6 +21,7 @@ use crate::core::design::{
     limit_gamma, reduce_design, solve_design, verify, verify_tail,
 };
 use crate::core::lp::SolveStatus;
+use crate::core::plant::ChannelNames;
 use crate::report::fmt_num;
 use crate::spec::{DesignSpec, core_error};
 
@@ -308,7 +309,7 @@ pub struct Evaluated {
 pub fn evaluate(
     prep: &PreparedPlant,
     grid: &Grid,
-    names: &[String],
+    names: &ChannelNames,
     id: u64,
     times: &StageTimes,
     solver: Solver,
@@ -517,7 +518,7 @@ pub fn run_sweep(
 ) -> Result<RunSummary, RunError> {
     let started = Instant::now();
     let hash = content_hash(spec_bytes);
-    let names = spec.output_names();
+    let names = spec.channel_names();
     let shard = cfg.shard.unwrap_or(Shard { index: 1, count: 1 });
     let total = shard.len(grid);
     let (csv_path, json_path) = output_paths(&cfg.out_dir, cfg.shard);

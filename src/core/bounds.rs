@@ -1,10 +1,11 @@
 //! Step-response bounds as users write them (docs/conventions.md §4) and their
 //! expansion into per-sample bound rows.
 
-use super::plant::INPUT_NAMES;
+use super::plant::ChannelNames;
 
 /// An (output, input) pair of the closed loop w -> z: output index into z
-/// (0 is u), input index into w (0 is d, 1 is n).
+/// (the actuators u1..u_nu first), input index into w (d1..d_nu, then
+/// n1..n_ny).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Pair {
     pub output: usize,
@@ -12,28 +13,42 @@ pub struct Pair {
 }
 
 impl Pair {
-    /// `"d->y2"` given the names of z.
-    pub fn label(&self, output_names: &[String]) -> String {
-        format!("{}->{}", INPUT_NAMES[self.input], output_names[self.output])
+    /// `"d->y2"` given the channel names.
+    pub fn label(&self, names: &ChannelNames) -> String {
+        format!(
+            "{}->{}",
+            names.inputs[self.input], names.outputs[self.output]
+        )
     }
 
-    /// Parses `"d->u"`, `"n->y1"` against the names of z.
-    pub fn parse(label: &str, output_names: &[String]) -> Result<Self, String> {
+    /// Parses `"d->u"`, `"n->y1"`, `"d2->y1"` against the channel names.
+    pub fn parse(label: &str, names: &ChannelNames) -> Result<Self, String> {
         let (i, o) = label.split_once("->").ok_or_else(|| {
-            format!("expected a pair written INPUT->OUTPUT such as \"d->u\", got \"{label}\"")
+            format!(
+                "expected a pair written INPUT->OUTPUT such as \"{}->{}\", got \"{label}\"",
+                names.inputs[0], names.outputs[0]
+            )
         })?;
-        let input = INPUT_NAMES
+        let input = names
+            .inputs
             .iter()
-            .position(|n| *n == i.trim())
-            .ok_or_else(|| format!("unknown input `{}` (expected d or n)", i.trim()))?;
-        let output = output_names
+            .position(|n| n == i.trim())
+            .ok_or_else(|| {
+                format!(
+                    "unknown input `{}` (expected one of {})",
+                    i.trim(),
+                    names.inputs.join(", ")
+                )
+            })?;
+        let output = names
+            .outputs
             .iter()
             .position(|n| n == o.trim())
             .ok_or_else(|| {
                 format!(
                     "unknown output `{}` (expected one of {})",
                     o.trim(),
-                    output_names.join(", ")
+                    names.outputs.join(", ")
                 )
             })?;
         Ok(Self { output, input })
@@ -493,8 +508,8 @@ pub fn settle_sample(settle_time: f64, sample_time: f64) -> usize {
 mod tests {
     use super::*;
 
-    fn names() -> Vec<String> {
-        vec!["u".into(), "y2".into(), "y1".into()]
+    fn names() -> ChannelNames {
+        ChannelNames::rejection(1, 1, &["y2".into(), "y1".into()])
     }
 
     #[test]
@@ -515,6 +530,27 @@ mod tests {
         );
         assert!(Pair::parse("d->y3", &names()).unwrap_err().contains("y3"));
         assert!(Pair::parse("du", &names()).is_err());
+    }
+
+    /// Two actuators and two measurements: numbered names, and the
+    /// single-channel names are no longer valid.
+    #[test]
+    fn numbered_pair_names() {
+        let names = ChannelNames::rejection(2, 2, &["y1".into(), "y2".into()]);
+        assert_eq!(names.inputs, vec!["d1", "d2", "n1", "n2"]);
+        assert_eq!(names.outputs, vec!["u1", "u2", "y1", "y2"]);
+        let p = Pair::parse("n2->u1", &names).unwrap();
+        assert_eq!(
+            p,
+            Pair {
+                output: 0,
+                input: 3
+            }
+        );
+        assert_eq!(p.label(&names), "n2->u1");
+        assert!(Pair::parse("d->u", &names).unwrap_err().contains("d1, d2"));
+        assert!(Pair::parse("d3->y1", &names).is_err());
+        assert!(Pair::parse("d1->u3", &names).is_err());
     }
 
     #[test]

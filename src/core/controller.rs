@@ -4,65 +4,89 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::lti::{StateSpace, eigenvalues, spectral_radius};
-use super::plant::{GeneralizedPlant, NW};
+use super::plant::GeneralizedPlant;
 use super::qparam::Stabilizer;
 
-/// The controller `u = C(z) y` (input the measured output including n,
-/// output u; the plant receives d - u), order n + m.
+/// The controller `u = C(z) y` (input the measured outputs including
+/// their noises, output u; the plant receives d - u), order n + ny·m.
 #[derive(Debug, Clone)]
 pub struct Controller {
     pub sys: StateSpace,
     pub sample_time: f64,
-    /// The FIR taps q_0 .. q_m it was built from.
+    /// The FIR taps Q_0 .. Q_m it was built from, each nu×ny row-major
+    /// (the LP's column order; one number per tap for one actuator and
+    /// one measurement).
     pub q: Vec<f64>,
 }
 
 impl Controller {
-    /// (2-14) with the FIR Q as a shift register
-    /// (x_Q = [e(k-1) .. e(k-m)], A_Q the down-shift, B_Q = e_1,
-    /// C_Q = [q_1 .. q_m], D_Q = q_0):
+    /// (2-14) with the FIR Q as a block shift register (DESIGN.md §8:
+    /// x_Q = [e(k-1) .. e(k-m)], ny states per tap, A_Q the block
+    /// down-shift, B_Q = [I; 0; ..], C_Q = [Q_1 .. Q_m], D_Q = Q_0):
     ///
     /// ```text
-    /// A_k = [A - Bu L - K Cy - Bu q0 Cy,  Bu CQ ;  -BQ Cy,  AQ]
-    /// B_k = [K + Bu q0 ;  BQ]
-    /// C_k = [-L - q0 Cy,  CQ],   D_k = q0
+    /// A_k = [A - Bu L - K Cy - Bu Q0 Cy,  Bu CQ ;  -BQ Cy,  AQ]
+    /// B_k = [K + Bu Q0 ;  BQ]
+    /// C_k = [-L - Q0 Cy,  CQ],   D_k = Q0
     /// ```
-    /// States: the observer's x_hat (n), then x_Q (m).
+    /// States: the observer's x_hat (n), then x_Q (ny·m). `q` has
+    /// nu·ny·(m + 1) entries.
     pub fn recover(p: &GeneralizedPlant, s: &Stabilizer, q: &[f64]) -> Self {
         let n = p.order();
-        let m = q.len() - 1;
-        let q0 = q[0];
-        let nk = n + m;
+        let (nu, ny) = (p.nu, p.ny);
+        let nq = nu * ny;
+        let m = q.len() / nq - 1;
+        let tap = |l: usize| DMatrix::from_row_slice(nu, ny, &q[l * nq..(l + 1) * nq]);
+        let q0 = tap(0);
+        let nk = n + ny * m;
         let mut ak = DMatrix::zeros(nk, nk);
-        let top = &p.a - &p.bu * &s.l - &s.k * &p.cy - &p.bu * &p.cy * q0;
+        let top = if nq == 1 {
+            // one entry: the thesis's scalar product, bit for bit as before
+            &p.a - &p.bu * &s.l - &s.k * &p.cy - &p.bu * &p.cy * q[0]
+        } else {
+            &p.a - &p.bu * &s.l - &s.k * &p.cy - &p.bu * &q0 * &p.cy
+        };
         ak.view_mut((0, 0), (n, n)).copy_from(&top);
-        for j in 0..m {
-            for i in 0..n {
-                ak[(i, n + j)] = p.bu[(i, 0)] * q[j + 1];
+        for l in 0..m {
+            let block = if nq == 1 {
+                &p.bu * q[l + 1]
+            } else {
+                &p.bu * tap(l + 1)
+            };
+            ak.view_mut((0, n + l * ny), (n, ny)).copy_from(&block);
+        }
+        // -BQ Cy: only the first Q block sees e
+        if m > 0 {
+            ak.view_mut((n, 0), (ny, n)).copy_from(&(-&p.cy));
+        }
+        for i in ny..ny * m {
+            ak[(n + i, n + i - ny)] = 1.0;
+        }
+        let mut bk = DMatrix::zeros(nk, ny);
+        let kb = if nq == 1 {
+            &s.k + &p.bu * q[0]
+        } else {
+            &s.k + &p.bu * &q0
+        };
+        bk.view_mut((0, 0), (n, ny)).copy_from(&kb);
+        if m > 0 {
+            for b in 0..ny {
+                bk[(n + b, b)] = 1.0;
             }
         }
-        // -BQ Cy: only the first Q state sees e
-        if m > 0 {
-            for j in 0..n {
-                ak[(n, j)] = -p.cy[(0, j)];
-            }
+        let mut ck = DMatrix::zeros(nu, nk);
+        let cl = if nq == 1 {
+            -&s.l - &p.cy * q[0]
+        } else {
+            -&s.l - &q0 * &p.cy
+        };
+        ck.view_mut((0, 0), (nu, n)).copy_from(&cl);
+        for l in 0..m {
+            ck.view_mut((0, n + l * ny), (nu, ny))
+                .copy_from(&tap(l + 1));
         }
-        for i in 1..m {
-            ak[(n + i, n + i - 1)] = 1.0;
-        }
-        let mut bk = DMatrix::zeros(nk, 1);
-        bk.view_mut((0, 0), (n, 1)).copy_from(&(&s.k + &p.bu * q0));
-        if m > 0 {
-            bk[(n, 0)] = 1.0;
-        }
-        let mut ck = DMatrix::zeros(1, nk);
-        ck.view_mut((0, 0), (1, n)).copy_from(&(-&s.l - &p.cy * q0));
-        for j in 0..m {
-            ck[(0, n + j)] = q[j + 1];
-        }
-        let dk = DMatrix::from_element(1, 1, q0);
         Self {
-            sys: StateSpace::new(ak, bk, ck, dk).expect("sizes of (2-14) fit by construction"),
+            sys: StateSpace::new(ak, bk, ck, q0).expect("sizes of (2-14) fit by construction"),
             sample_time: p.sample_time,
             q: q.to_vec(),
         }
@@ -70,6 +94,11 @@ impl Controller {
 
     pub fn order(&self) -> usize {
         self.sys.order()
+    }
+
+    /// The Q order m (taps - 1), given the entries per tap.
+    pub fn q_order(&self, q_entries: usize) -> usize {
+        (self.q.len() / q_entries.max(1)).saturating_sub(1)
     }
 }
 
@@ -84,9 +113,10 @@ pub fn simulate_steps(
 ) -> Vec<Vec<DVector<f64>>> {
     let n = p.order();
     let k = &c.sys;
-    (0..NW)
+    let nw = p.nw();
+    (0..nw)
         .map(|j| {
-            let mut w = DVector::zeros(NW);
+            let mut w = DVector::zeros(nw);
             w[j] = 1.0;
             let mut x = DVector::zeros(n);
             let mut xc = DVector::zeros(k.order());
@@ -124,7 +154,7 @@ pub fn closed_loop_matrix(p: &GeneralizedPlant, c: &Controller) -> DMatrix<f64> 
 ///
 /// In the coordinates `(e = x - x_hat, x_Q, x)` the closed-loop matrix is
 /// block lower triangular with diagonal blocks `A - K Cy`, `A_Q`
-/// (nilpotent: m poles exactly at 0) and `A - Bu L`. Computing the
+/// (nilpotent: ny·m poles exactly at 0) and `A - Bu L`. Computing the
 /// eigenvalues of the full matrix would smear the m-fold pole at 0 into a
 /// circle of radius ~eps^(1/m); the blocks give them exactly.
 #[derive(Debug, Clone, PartialEq)]
@@ -134,7 +164,7 @@ pub struct ClosedLoopPoles {
     /// `max |off-triangular block entry| / max(1, ||A_cl||)`: ~1e-16 when
     /// the controller has the structure of (2-14).
     pub structure_residual: f64,
-    /// Whether the x_Q block is the exact shift (nilpotent).
+    /// Whether the x_Q block is the exact (block) shift (nilpotent).
     pub q_block_nilpotent: bool,
 }
 
@@ -176,7 +206,7 @@ pub fn closed_loop_poles(p: &GeneralizedPlant, c: &Controller) -> ClosedLoopPole
     }
     let aq = t.view((n, n), (m, m)).into_owned();
     let nilpotent =
-        (0..m).all(|i| (0..m).all(|j| aq[(i, j)] == if i == j + 1 { 1.0 } else { 0.0 }));
+        (0..m).all(|i| (0..m).all(|j| aq[(i, j)] == if i == j + p.ny { 1.0 } else { 0.0 }));
     let structure_residual = off / scale;
     let max_modulus = if structure_residual < 1e-9 {
         let e = spectral_radius(&t.view((0, 0), (n, n)).into_owned());
@@ -204,10 +234,11 @@ pub fn closed_loop_system(p: &GeneralizedPlant, c: &Controller) -> StateSpace {
     let n = p.order();
     let k = &c.sys;
     let nk = k.order();
-    let mut bcl = DMatrix::zeros(n + nk, NW);
-    bcl.view_mut((0, 0), (n, NW))
+    let nw = p.nw();
+    let mut bcl = DMatrix::zeros(n + nk, nw);
+    bcl.view_mut((0, 0), (n, nw))
         .copy_from(&(&p.bw + &p.bu * &k.d * &p.dyw));
-    bcl.view_mut((n, 0), (nk, NW)).copy_from(&(&k.b * &p.dyw));
+    bcl.view_mut((n, 0), (nk, nw)).copy_from(&(&k.b * &p.dyw));
     let mut ccl = DMatrix::zeros(p.nz(), n + nk);
     ccl.view_mut((0, 0), (p.nz(), n))
         .copy_from(&(&p.cz + &p.dzu * &k.d * &p.cy));
@@ -256,7 +287,7 @@ mod tests {
             prop_assert_eq!(c.order(), 4 + q.len() - 1);
             let sim = simulate_steps(&g, &c, len);
             for i in 0..g.nz() {
-                for j in 0..NW {
+                for j in 0..g.nw() {
                     let pm = md.pair(i, j);
                     for k in 0..len {
                         let pred = pm.step_response(&q, k);

@@ -11,7 +11,7 @@ use super::frequency::PeakFrequencyCache;
 use super::lp::peak::PeakRows;
 use super::lp::{LpProblem, LpSolution, SolveStatus, SteadyState};
 use super::margins::LoopFrequencyData;
-use super::plant::{GeneralizedPlant, NW, Plant};
+use super::plant::{GeneralizedPlant, Plant};
 use super::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
 use super::reduction::{Reduction, ReductionCriterion, reduce};
 
@@ -391,7 +391,7 @@ pub fn solve_design(
         warm,
         dual_bound,
     } = *opts;
-    let n_var = point.q_order + 2;
+    let n_var = prep.plant.q_entries() * (point.q_order + 1) + 1;
     let mut result = DesignResult {
         status: SolveStatus::InvalidSpec,
         gamma: None,
@@ -415,7 +415,7 @@ pub fn solve_design(
         if !e.1.invalid_spec {
             return Err(CoreError::Spec(format!(
                 "{}: {}: {}",
-                e.0.label(&prep.plant.output_names),
+                e.0.label(&prep.plant.names),
                 e.1.field,
                 e.1.message
             )));
@@ -427,7 +427,7 @@ pub fn solve_design(
     check_peaks(point, h).map_err(|(pair, e)| {
         CoreError::Spec(format!(
             "{}: {}: {}",
-            pair.label(&prep.plant.output_names),
+            pair.label(&prep.plant.names),
             e.field,
             e.message
         ))
@@ -439,10 +439,9 @@ pub fn solve_design(
         .collect();
     for pb in &result.expanded {
         for note in &pb.notes {
-            result.notes.push(format!(
-                "{}: {note}",
-                pb.pair.label(&prep.plant.output_names)
-            ));
+            result
+                .notes
+                .push(format!("{}: {note}", pb.pair.label(&prep.plant.names)));
         }
     }
     let lp = LpProblem::assemble(
@@ -669,7 +668,7 @@ pub fn within_at_horizon(pb: &PairBounds, s: f64) -> bool {
 /// (2-11: T11 + T12 Q T21, whose Markov data the LP was built from) on
 /// N+1 ..= 3N, the final values `W(1) + R(1) Q(1)`; `tail_ok` and the
 /// tolerance ([`within_at_horizon`]) are [`verify`]'s, the controller
-/// order is the recovered controller's (plant order + m, 2-14). The two
+/// order is the recovered controller's (plant order + ny·m, 2-14). The two
 /// agree on every cell of the shipped grids (tests/warm_start.rs); the
 /// simulation itself (and the poles) stay with `qsweep design`.
 /// O(pairs N m) per design. None when the design is unsolved, or when the
@@ -691,7 +690,8 @@ pub fn verify_tail(
             && within_at_horizon(pb, final_value)
             && (n + 1..=3 * n.max(1)).all(|k| within_at_horizon(pb, pm.step_response(q, k)))
     });
-    Some((ok, prep.plant.order() + q.len() - 1))
+    let nq = prep.plant.q_entries();
+    Some((ok, prep.plant.order() + prep.plant.ny * (q.len() / nq - 1)))
 }
 
 /// DESIGN.md §7's criterion for a solved design: its own LP rows (the
@@ -756,7 +756,7 @@ pub fn verify(
     let mut max_err: f64 = 0.0;
     #[allow(clippy::needless_range_loop)] // k, i, j index three structures at once
     for i in 0..g.nz() {
-        for j in 0..NW {
+        for j in 0..g.nw() {
             let pm = prep.markov.pair(i, j);
             for k in 0..=last.min(prep.markov.len - 1) {
                 max_err = max_err.max((sim[j][k][i] - pm.step_response(q, k)).abs());

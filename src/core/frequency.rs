@@ -9,7 +9,7 @@ use nalgebra::{Complex, DMatrix};
 use super::bounds::{FrequencyGrid, Pair};
 use super::controller::closed_loop_system;
 use super::lti::StateSpace;
-use super::plant::{GeneralizedPlant, NW};
+use super::plant::GeneralizedPlant;
 use super::qparam::QParameterization;
 
 pub type C64 = Complex<f64>;
@@ -58,7 +58,7 @@ impl PairFrequency {
         let t = &qp.t;
         let (w, r) = omega
             .iter()
-            .map(|&om| w_r(t, qp.nz, pair, C64::from_polar(1.0, om * h)))
+            .map(|&om| w_r(t, qp.nz, qp.nw, pair, C64::from_polar(1.0, om * h)))
             .unzip();
         let delay = omega
             .iter()
@@ -92,19 +92,19 @@ impl PairFrequency {
 /// `R = T12_i T21_j` from one complex LU of `zI - A_T` with the two
 /// columns of B_T they need (input j's and r's). NaN where `zI - A_T` is
 /// singular.
-pub(crate) fn w_r(t: &StateSpace, nz: usize, pair: Pair, z: C64) -> (C64, C64) {
+pub(crate) fn w_r(t: &StateSpace, nz: usize, nw: usize, pair: Pair, z: C64) -> (C64, C64) {
     let n = t.order();
     let (i, j) = (pair.output, pair.input);
     if n == 0 {
         let d = |r: usize, c: usize| C64::new(t.d[(r, c)], 0.0);
-        return (d(i, j), d(i, NW) * d(nz, j));
+        return (d(i, j), d(i, nw) * d(nz, j));
     }
     let mut m = t.a.map(|v| C64::new(-v, 0.0));
     for k in 0..n {
         m[(k, k)] += z;
     }
     let rhs = DMatrix::from_fn(n, 2, |k, c| {
-        C64::new(t.b[(k, if c == 0 { j } else { NW })], 0.0)
+        C64::new(t.b[(k, if c == 0 { j } else { nw })], 0.0)
     });
     let Some(x) = m.lu().solve(&rhs) else {
         let nan = C64::new(f64::NAN, f64::NAN);
@@ -116,7 +116,7 @@ pub(crate) fn w_r(t: &StateSpace, nz: usize, pair: Pair, z: C64) -> (C64, C64) {
         })
     };
     let w = dot(i, 0) + t.d[(i, j)];
-    let t12 = dot(i, 1) + t.d[(i, NW)];
+    let t12 = dot(i, 1) + t.d[(i, nw)];
     let t21 = dot(nz, 0) + t.d[(nz, j)];
     (w, t12 * t21)
 }
@@ -331,7 +331,7 @@ mod tests {
         let c = crate::core::controller::Controller::recover(&g, &s, &q);
         let omega: Vec<f64> = peak_grid(0.05, 50, (0.0, std::f64::consts::PI / 0.05));
         for output in 0..g.nz() {
-            for input in 0..NW {
+            for input in 0..g.nw() {
                 let pair = Pair { output, input };
                 let data = PairFrequency::new(&qp, pair, omega.clone(), 0.05);
                 let direct = loop_response(&g, &c.sys, pair, &omega);
@@ -418,7 +418,7 @@ mod tests {
                 let mut xk = C64::new(1.0, 0.0);
                 for m in &markov {
                     w += xk * m[(pair.output, pair.input)];
-                    t12 += xk * m[(pair.output, NW)];
+                    t12 += xk * m[(pair.output, qp.nw)];
                     t21 += xk * m[(qp.nz, pair.input)];
                     xk *= x;
                 }

@@ -101,6 +101,7 @@ pub struct LoopFrequencyData {
     pub grid: PairFrequency,
     t: StateSpace,
     nz: usize,
+    nw: usize,
 }
 
 impl LoopFrequencyData {
@@ -117,6 +118,7 @@ impl LoopFrequencyData {
             grid: PairFrequency::new(qp, pair, margin_grid(h), h),
             t: qp.t.clone(),
             nz: qp.nz,
+            nw: qp.nw,
         }
     }
 
@@ -126,6 +128,7 @@ impl LoopFrequencyData {
         let (w, r) = w_r(
             &self.t,
             self.nz,
+            self.nw,
             self.grid.pair,
             C64::from_polar(1.0, omega * h),
         );

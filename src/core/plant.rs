@@ -6,17 +6,18 @@ use nalgebra::DMatrix;
 use super::CoreError;
 use super::lti::{StateSpace, TransferFunction, zoh};
 
-/// A discrete single-input plant `x+ = A x + B v, y = C x + D v` with named
-/// outputs, one of them measured. v is the plant input (= d - u in the
-/// rejection configuration).
+/// A discrete plant `x+ = A x + B v, y = C x + D v` with nu actuator
+/// inputs and named outputs, ny of them measured (DESIGN.md §2, §8). v is
+/// the plant input (= d - u in the rejection configuration).
 ///
-/// Dimensions: A n×n, B n×1, C p×n, D p×1; `output_names.len() == p`.
+/// Dimensions: A n×n, B n×nu, C p×n, D p×nu; `output_names.len() == p`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plant {
     pub sys: StateSpace,
     pub output_names: Vec<String>,
-    /// Index into `output_names` of the measured output.
-    pub measured: usize,
+    /// Indices into `output_names` of the measured outputs, in the order
+    /// of the noises n1..n_ny (distinct, at least one).
+    pub measured: Vec<usize>,
     /// Sample time h in seconds.
     pub sample_time: f64,
 }
@@ -37,28 +38,37 @@ impl Plant {
         domain: TimeDomain,
         sample_time: f64,
         output_names: Vec<String>,
-        measured: usize,
+        measured: Vec<usize>,
     ) -> Result<Self, CoreError> {
         if !(sample_time.is_finite() && sample_time > 0.0) {
             return Err(CoreError::Dimension(format!(
                 "sample time must be positive, got {sample_time}"
             )));
         }
-        if sys.b.ncols() != 1 {
-            return Err(CoreError::Dimension(format!(
-                "the plant must have one actuator input, got {}",
-                sys.b.ncols()
-            )));
+        if sys.b.ncols() == 0 {
+            return Err(CoreError::Dimension(
+                "the plant must have at least one actuator input".into(),
+            ));
         }
-        if output_names.len() != sys.c.nrows() || measured >= output_names.len() {
+        if output_names.len() != sys.c.nrows()
+            || measured.is_empty()
+            || measured.iter().any(|&m| m >= output_names.len())
+        {
             return Err(CoreError::Dimension("output names do not fit C".into()));
         }
-        if sys.d[(measured, 0)] != 0.0 {
-            return Err(CoreError::Spec(format!(
-                "the measured output `{}` has a direct feedthrough D = {}: the measured path must be strictly proper",
-                output_names[measured],
-                sys.d[(measured, 0)]
-            )));
+        for (k, &m) in measured.iter().enumerate() {
+            if measured[..k].contains(&m) {
+                return Err(CoreError::Spec(format!(
+                    "the output `{}` is measured twice",
+                    output_names[m]
+                )));
+            }
+            if let Some(d) = sys.d.row(m).iter().find(|v| **v != 0.0) {
+                return Err(CoreError::Spec(format!(
+                    "the measured output `{}` has a direct feedthrough D = {d}: the measured path must be strictly proper",
+                    output_names[m],
+                )));
+            }
         }
         let sys = match domain {
             TimeDomain::Continuous => zoh(&sys, sample_time)?,
@@ -88,7 +98,7 @@ impl Plant {
         output_name: String,
     ) -> Result<Self, CoreError> {
         let sys = tf.to_state_space()?;
-        Self::from_state_space(sys, domain, sample_time, vec![output_name], 0)
+        Self::from_state_space(sys, domain, sample_time, vec![output_name], vec![0])
     }
 
     /// The two-mass spring system of thesis section 3.2 (3-5, 3-6), in
@@ -126,8 +136,129 @@ impl Plant {
             TimeDomain::Continuous,
             sample_time,
             vec!["y2".into(), "y1".into()],
-            1,
+            vec![1],
         )
+    }
+
+    /// The quadruple-tank process (Johansson, IEEE TCST 8(3), 2000),
+    /// linearized at the levels h1..h4 (DESIGN.md §8): states the level
+    /// deviations x1..x4 (cm), inputs the pump voltages v1, v2, outputs
+    /// y1 = kc x1 and y2 = kc x2, both measured (in that order), with
+    /// `T_i = (A_i / a_i) sqrt(2 h_i / g)`:
+    ///
+    /// ```text
+    /// dx/dt = [[-1/T1, 0, A3/(A1 T3), 0], [0, -1/T2, 0, A4/(A2 T4)],
+    ///          [0, 0, -1/T3, 0], [0, 0, 0, -1/T4]] x
+    ///       + [[γ1 k1/A1, 0], [0, γ2 k2/A2], [0, (1-γ2) k2/A3], [(1-γ1) k1/A4, 0]] v
+    /// ```
+    ///
+    /// discretized by ZOH at `sample_time`.
+    pub fn quadruple_tank(
+        p: &QuadrupleTankParameters,
+        sample_time: f64,
+    ) -> Result<Self, CoreError> {
+        let t = |area: f64, outlet: f64, h: f64| area / outlet * (2.0 * h / p.g).sqrt();
+        let t1 = t(p.area[0], p.outlet[0], p.level[0]);
+        let t2 = t(p.area[1], p.outlet[1], p.level[1]);
+        let t3 = t(p.area[2], p.outlet[2], p.level[2]);
+        let t4 = t(p.area[3], p.outlet[3], p.level[3]);
+        let [a1, a2, a3, a4] = p.area;
+        let a = DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                -1.0 / t1,
+                0.0,
+                a3 / (a1 * t3),
+                0.0,
+                0.0,
+                -1.0 / t2,
+                0.0,
+                a4 / (a2 * t4),
+                0.0,
+                0.0,
+                -1.0 / t3,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                -1.0 / t4,
+            ],
+        );
+        let (g1, g2) = (p.flow_split[0], p.flow_split[1]);
+        let (k1, k2) = (p.pump_gain[0], p.pump_gain[1]);
+        let b = DMatrix::from_row_slice(
+            4,
+            2,
+            &[
+                g1 * k1 / a1,
+                0.0,
+                0.0,
+                g2 * k2 / a2,
+                0.0,
+                (1.0 - g2) * k2 / a3,
+                (1.0 - g1) * k1 / a4,
+                0.0,
+            ],
+        );
+        let c = DMatrix::from_row_slice(2, 4, &[p.kc, 0.0, 0.0, 0.0, 0.0, p.kc, 0.0, 0.0]);
+        let sys = StateSpace::new(a, b, c, DMatrix::zeros(2, 2))?;
+        Self::from_state_space(
+            sys,
+            TimeDomain::Continuous,
+            sample_time,
+            vec!["y1".into(), "y2".into()],
+            vec![0, 1],
+        )
+    }
+
+    /// Number of actuators nu.
+    pub fn actuators(&self) -> usize {
+        self.sys.b.ncols()
+    }
+}
+
+/// Parameters of the quadruple-tank process (Johansson 2000; DESIGN.md §8):
+/// tank areas A1..A4 (cm²), outlet areas a1..a4 (cm²), the level sensors'
+/// gain kc (V/cm), g (cm/s²), the operating levels h1..h4 (cm), the pump
+/// gains k1, k2 (cm³/Vs) and the flow splits γ1, γ2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuadrupleTankParameters {
+    pub area: [f64; 4],
+    pub outlet: [f64; 4],
+    pub kc: f64,
+    pub g: f64,
+    pub level: [f64; 4],
+    pub pump_gain: [f64; 2],
+    pub flow_split: [f64; 2],
+}
+
+impl QuadrupleTankParameters {
+    /// The paper's minimum-phase operating point P-: h = (12.4, 12.7, 1.8,
+    /// 1.4) cm, (k1, k2) = (3.33, 3.35), (γ1, γ2) = (0.70, 0.60).
+    pub fn minimum_phase() -> Self {
+        Self {
+            area: [28.0, 32.0, 28.0, 32.0],
+            outlet: [0.071, 0.057, 0.071, 0.057],
+            kc: 0.5,
+            g: 981.0,
+            level: [12.4, 12.7, 1.8, 1.4],
+            pump_gain: [3.33, 3.35],
+            flow_split: [0.70, 0.60],
+        }
+    }
+
+    /// The paper's non-minimum-phase operating point P+: h = (12.6, 13.0,
+    /// 4.8, 4.9) cm, (k1, k2) = (3.14, 3.29), (γ1, γ2) = (0.43, 0.34).
+    // 3.14 cm³/Vs is the paper's pump gain, not an approximation of π
+    #[allow(clippy::approx_constant)]
+    pub fn non_minimum_phase() -> Self {
+        Self {
+            level: [12.6, 13.0, 4.8, 4.9],
+            pump_gain: [3.14, 3.29],
+            flow_split: [0.43, 0.34],
+            ..Self::minimum_phase()
+        }
     }
 }
 
@@ -161,25 +292,54 @@ impl MassSpringParameters {
     }
 }
 
-/// Number of exogenous inputs w = [d, n].
-pub const NW: usize = 2;
-/// Names of the exogenous inputs, in channel order.
-pub const INPUT_NAMES: [&str; NW] = ["d", "n"];
+/// Names of the closed loop's channels: the exogenous inputs w and the
+/// performance outputs z (DESIGN.md §2, §8). With one actuator the names
+/// are `u` and `d`, with one measured output `n`; with several, u1..u_nu,
+/// d1..d_nu and n1..n_ny.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChannelNames {
+    /// w = [d1..d_nu, n1..n_ny].
+    pub inputs: Vec<String>,
+    /// z = [u1..u_nu, every plant output in declared order].
+    pub outputs: Vec<String>,
+}
 
-/// The generalized plant of the rejection configuration (docs/conventions.md §1, §2):
+impl ChannelNames {
+    /// The rejection configuration's names for nu actuators, ny measured
+    /// outputs and the plant's outputs.
+    pub fn rejection(nu: usize, ny: usize, plant_outputs: &[String]) -> Self {
+        let numbered = |base: &str, count: usize| -> Vec<String> {
+            if count == 1 {
+                vec![base.to_string()]
+            } else {
+                (1..=count).map(|k| format!("{base}{k}")).collect()
+            }
+        };
+        let mut inputs = numbered("d", nu);
+        inputs.extend(numbered("n", ny));
+        let mut outputs = numbered("u", nu);
+        outputs.extend(plant_outputs.iter().cloned());
+        Self { inputs, outputs }
+    }
+}
+
+/// The generalized plant of the rejection configuration (DESIGN.md §1, §2,
+/// §8):
 ///
 /// ```text
-/// x+ = A x + Bw w + Bu u,   w = [d, n]
-/// z  = Cz x + Dzw w + Dzu u, z = [u; y_1 (+n if measured); ...]
+/// x+ = A x + Bw w + Bu u,   w = [d1..d_nu, n1..n_ny]
+/// z  = Cz x + Dzw w + Dzu u, z = [u1..u_nu; y_1 (+n_k if measured k-th); ...]
 /// y  = Cy x + Dyw w          (Dyu = 0)
 /// ```
 ///
 /// built minimally from the plant's own realization: `Bw = [B 0]`,
-/// `Bu = -B` (plant input d - u), `Cz = [0; C]`, `Dzu = [1; -D]`,
-/// `Dzw` carries D in the d column and the 1 of n in the measured row,
-/// `Cy = C_meas`, `Dyw = [0 1]`.
+/// `Bu = -B` (plant input d - u), `Cz = [0; C]`, `Dzu = [I; -D]`,
+/// `Dzw` carries D in the d columns and a 1 at (row of the k-th measured
+/// output, column nu + k), `Cy = C_meas` (rows in `measured` order),
+/// `Dyw = [0 I]`.
 ///
-/// Dimensions: n states, nz = 1 + p performance outputs, 2 exogenous inputs.
+/// Dimensions: n states, nu actuators, ny measurements, nz = nu + p
+/// performance outputs, nw = nu + ny exogenous inputs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GeneralizedPlant {
     pub a: DMatrix<f64>,
@@ -190,36 +350,48 @@ pub struct GeneralizedPlant {
     pub dzu: DMatrix<f64>,
     pub cy: DMatrix<f64>,
     pub dyw: DMatrix<f64>,
-    /// Names of z: "u" then the plant outputs in declared order.
-    pub output_names: Vec<String>,
+    /// Actuators nu.
+    pub nu: usize,
+    /// Measured outputs ny.
+    pub ny: usize,
+    /// Names of w and z.
+    pub names: ChannelNames,
     pub sample_time: f64,
 }
 
 impl GeneralizedPlant {
-    /// The rejection configuration of `plant` (docs/conventions.md §2).
+    /// The rejection configuration of `plant` (DESIGN.md §2, §8).
     pub fn rejection(plant: &Plant) -> Self {
         let s = &plant.sys;
         let n = s.order();
         let p = s.c.nrows();
-        let nz = 1 + p;
-        let mut bw = DMatrix::zeros(n, NW);
-        bw.set_column(0, &s.b.column(0));
+        let nu = s.b.ncols();
+        let ny = plant.measured.len();
+        let nz = nu + p;
+        let nw = nu + ny;
+        let mut bw = DMatrix::zeros(n, nw);
+        bw.view_mut((0, 0), (n, nu)).copy_from(&s.b);
         let bu = -&s.b;
         let mut cz = DMatrix::zeros(nz, n);
-        cz.view_mut((1, 0), (p, n)).copy_from(&s.c);
-        let mut dzw = DMatrix::zeros(nz, NW);
-        let mut dzu = DMatrix::zeros(nz, 1);
-        dzu[(0, 0)] = 1.0;
-        for i in 0..p {
-            dzw[(1 + i, 0)] = s.d[(i, 0)];
-            dzu[(1 + i, 0)] = -s.d[(i, 0)];
+        cz.view_mut((nu, 0), (p, n)).copy_from(&s.c);
+        let mut dzw = DMatrix::zeros(nz, nw);
+        let mut dzu = DMatrix::zeros(nz, nu);
+        for a in 0..nu {
+            dzu[(a, a)] = 1.0;
         }
-        dzw[(1 + plant.measured, 1)] = 1.0;
-        let cy = s.c.rows(plant.measured, 1).into_owned();
-        let mut dyw = DMatrix::zeros(1, NW);
-        dyw[(0, 1)] = 1.0;
-        let mut output_names = vec!["u".to_string()];
-        output_names.extend(plant.output_names.iter().cloned());
+        for i in 0..p {
+            for a in 0..nu {
+                dzw[(nu + i, a)] = s.d[(i, a)];
+                dzu[(nu + i, a)] = -s.d[(i, a)];
+            }
+        }
+        let mut cy = DMatrix::zeros(ny, n);
+        let mut dyw = DMatrix::zeros(ny, nw);
+        for (k, &m) in plant.measured.iter().enumerate() {
+            dzw[(nu + m, nu + k)] = 1.0;
+            cy.set_row(k, &s.c.row(m));
+            dyw[(k, nu + k)] = 1.0;
+        }
         Self {
             a: s.a.clone(),
             bw,
@@ -229,7 +401,9 @@ impl GeneralizedPlant {
             dzu,
             cy,
             dyw,
-            output_names,
+            nu,
+            ny,
+            names: ChannelNames::rejection(nu, ny, &plant.output_names),
             sample_time: plant.sample_time,
         }
     }
@@ -242,6 +416,23 @@ impl GeneralizedPlant {
     /// Number of performance outputs nz.
     pub fn nz(&self) -> usize {
         self.cz.nrows()
+    }
+
+    /// Number of exogenous inputs nw = nu + ny.
+    pub fn nw(&self) -> usize {
+        self.bw.ncols()
+    }
+
+    /// Entries of each Q tap, nu·ny.
+    pub fn q_entries(&self) -> usize {
+        self.nu * self.ny
+    }
+
+    /// Whether the plant has one actuator and one measurement (the
+    /// thesis's case, where loop-at-a-time margins and the classical
+    /// baselines are defined).
+    pub fn is_siso(&self) -> bool {
+        self.nu == 1 && self.ny == 1
     }
 }
 
@@ -270,7 +461,7 @@ mod tests {
         assert!((p.km / p.m1 - 1.292576).abs() < 1e-6);
         let plant = Plant::mass_spring(&p, 0.05).unwrap();
         assert_eq!(plant.output_names, vec!["y2", "y1"]);
-        assert_eq!(plant.measured, 1);
+        assert_eq!(plant.measured, vec![1]);
         assert_eq!(plant.sys.order(), 4);
     }
 
@@ -283,7 +474,8 @@ mod tests {
         let plant =
             Plant::from_transfer_function(&tf, TimeDomain::Discrete, 1.0, "y".into()).unwrap();
         let g = GeneralizedPlant::rejection(&plant);
-        assert_eq!(g.output_names, vec!["u", "y"]);
+        assert_eq!(g.names.outputs, vec!["u", "y"]);
+        assert_eq!(g.names.inputs, vec!["d", "n"]);
         assert_eq!(g.bu, -&plant.sys.b);
         assert_eq!(g.bw.column(0), plant.sys.b.column(0));
         assert_eq!(g.dzw, DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 0.0, 1.0]));

@@ -6,18 +6,20 @@ use nalgebra::{Complex, DMatrix};
 
 use super::CoreError;
 use super::lti::{StateSpace, convolve, cumulative, is_schur, spectral_radius};
-use super::plant::{GeneralizedPlant, NW};
+use super::plant::GeneralizedPlant;
 use super::riccati::{ackermann, dlqr};
 
 /// How the stabilizing state feedback L and observer gain K are chosen.
 #[derive(Debug, Clone, PartialEq)]
 pub enum StabilizerKind {
-    /// `L = dlqr(A, Bu, I, 1)`, `K = dlqr(A', Cy', I, 1)'` (the default).
+    /// `L = dlqr(A, Bu, I_n, I_nu)`, `K = dlqr(A', Cy', I_n, I_ny)'` (the
+    /// default).
     Dlqr,
     /// `L = K = 0`: only for Schur-stable A (the thesis `senslp` path).
     None,
     /// Pole placement by Ackermann's formula: eig(A - Bu L) = `state`,
-    /// eig(A - K Cy) = `observer` (n poles each, complex in conjugate pairs).
+    /// eig(A - K Cy) = `observer` (n poles each, complex in conjugate pairs);
+    /// one actuator and one measurement only.
     Place {
         state: Vec<Complex<f64>>,
         observer: Vec<Complex<f64>>,
@@ -35,7 +37,8 @@ impl StabilizerKind {
     }
 }
 
-/// A stabilizer: L (1×n) with A - Bu L Schur and K (n×1) with A - K Cy Schur.
+/// A stabilizer: L (nu×n) with A - Bu L Schur and K (n×ny) with A - K Cy
+/// Schur.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stabilizer {
     pub kind: StabilizerKind,
@@ -55,7 +58,8 @@ impl Stabilizer {
         let (l, k) = match &kind {
             StabilizerKind::Dlqr => {
                 let q = DMatrix::identity(n, n);
-                let r = DMatrix::identity(1, 1);
+                let r = DMatrix::identity(plant.nu, plant.nu);
+                let r_obs = DMatrix::identity(plant.ny, plant.ny);
                 let l = dlqr(a, &plant.bu, &q, &r).map_err(|e| match e {
                     CoreError::NotStabilizable(m) => CoreError::NotStabilizable(format!(
                         "(A, B) is not stabilizable: {}",
@@ -67,16 +71,18 @@ impl Stabilizer {
                     e => e,
                 })?;
                 let kt =
-                    dlqr(&a.transpose(), &plant.cy.transpose(), &q, &r).map_err(|e| match e {
-                        CoreError::NotStabilizable(m) => CoreError::NotStabilizable(format!(
-                            "(A, C) is not detectable from the measured output: {}",
-                            m.replace(
-                                "is not reached by the second matrix (PBH test)",
-                                "is not seen by the measured output"
-                            )
-                        )),
-                        e => e,
-                    })?;
+                    dlqr(&a.transpose(), &plant.cy.transpose(), &q, &r_obs).map_err(
+                        |e| match e {
+                            CoreError::NotStabilizable(m) => CoreError::NotStabilizable(format!(
+                                "(A, C) is not detectable from the measured output: {}",
+                                m.replace(
+                                    "is not reached by the second matrix (PBH test)",
+                                    "is not seen by the measured output"
+                                )
+                            )),
+                            e => e,
+                        },
+                    )?;
                 (l, kt.transpose())
             }
             StabilizerKind::None => {
@@ -86,9 +92,15 @@ impl Stabilizer {
                         spectral_radius(a)
                     )));
                 }
-                (DMatrix::zeros(1, n), DMatrix::zeros(n, 1))
+                (DMatrix::zeros(plant.nu, n), DMatrix::zeros(n, plant.ny))
             }
             StabilizerKind::Place { state, observer } => {
+                if !plant.is_siso() {
+                    return Err(CoreError::Spec(format!(
+                        "pole placement is for one actuator and one measured output; this plant has {} and {}: use dlqr",
+                        plant.nu, plant.ny
+                    )));
+                }
                 for p in state.iter().chain(observer) {
                     if p.norm() >= 1.0 {
                         return Err(CoreError::Spec(format!(
@@ -136,7 +148,8 @@ impl Stabilizer {
 }
 
 /// The realization (2-11) of `[[T11, T12], [T21, 0]]`, with states
-/// `[x; x - x_hat]` (2n), inputs `[w; r]` (NW + 1), outputs `[z; e]` (nz + 1):
+/// `[x; x - x_hat]` (2n), inputs `[w; r]` (nw + nu), outputs `[z; e]`
+/// (nz + ny):
 ///
 /// ```text
 /// A_T = [A - Bu L, Bu L; 0, A - K Cy]
@@ -147,68 +160,96 @@ impl Stabilizer {
 #[derive(Debug, Clone)]
 pub struct QParameterization {
     pub t: StateSpace,
+    /// Performance outputs nz (T's outputs are z, then e).
     pub nz: usize,
+    /// Exogenous inputs nw (T's inputs are w, then r).
+    pub nw: usize,
+    /// Actuators nu (Q's outputs, T12's columns).
+    pub nu: usize,
+    /// Measurements ny (Q's inputs, T21's rows).
+    pub ny: usize,
 }
 
 impl QParameterization {
     pub fn new(p: &GeneralizedPlant, s: &Stabilizer) -> Self {
         let n = p.order();
         let nz = p.nz();
+        let (nw, nu, ny) = (p.nw(), p.nu, p.ny);
         let mut at = DMatrix::zeros(2 * n, 2 * n);
         at.view_mut((0, 0), (n, n)).copy_from(&s.state_loop(p));
         at.view_mut((0, n), (n, n)).copy_from(&(&p.bu * &s.l));
         at.view_mut((n, n), (n, n)).copy_from(&s.observer_loop(p));
-        let mut bt = DMatrix::zeros(2 * n, NW + 1);
-        bt.view_mut((0, 0), (n, NW)).copy_from(&p.bw);
-        bt.view_mut((0, NW), (n, 1)).copy_from(&p.bu);
-        bt.view_mut((n, 0), (n, NW))
+        let mut bt = DMatrix::zeros(2 * n, nw + nu);
+        bt.view_mut((0, 0), (n, nw)).copy_from(&p.bw);
+        bt.view_mut((0, nw), (n, nu)).copy_from(&p.bu);
+        bt.view_mut((n, 0), (n, nw))
             .copy_from(&(&p.bw - &s.k * &p.dyw));
-        let mut ct = DMatrix::zeros(nz + 1, 2 * n);
+        let mut ct = DMatrix::zeros(nz + ny, 2 * n);
         ct.view_mut((0, 0), (nz, n))
             .copy_from(&(&p.cz - &p.dzu * &s.l));
         ct.view_mut((0, n), (nz, n)).copy_from(&(&p.dzu * &s.l));
-        ct.view_mut((nz, n), (1, n)).copy_from(&p.cy);
-        let mut dt = DMatrix::zeros(nz + 1, NW + 1);
-        dt.view_mut((0, 0), (nz, NW)).copy_from(&p.dzw);
-        dt.view_mut((0, NW), (nz, 1)).copy_from(&p.dzu);
-        dt.view_mut((nz, 0), (1, NW)).copy_from(&p.dyw);
+        ct.view_mut((nz, n), (ny, n)).copy_from(&p.cy);
+        let mut dt = DMatrix::zeros(nz + ny, nw + nu);
+        dt.view_mut((0, 0), (nz, nw)).copy_from(&p.dzw);
+        dt.view_mut((0, nw), (nz, nu)).copy_from(&p.dzu);
+        dt.view_mut((nz, 0), (ny, nw)).copy_from(&p.dyw);
         let t = StateSpace::new(at, bt, ct, dt).expect("sizes of (2-11) fit by construction");
-        Self { t, nz }
+        Self { t, nz, nw, nu, ny }
+    }
+
+    /// Entries of each Q tap, nu·ny.
+    pub fn q_entries(&self) -> usize {
+        self.nu * self.ny
     }
 }
 
-/// Step-response data of one (output i, input j) pair: `H_ij = R_ij Q + W_ij`
-/// with `R_ij = T12_i T21_j`, `W_ij = T11_ij`.
+/// Step-response data of one (output i, input j) pair:
+/// `H_ij = W_ij + Σ_{a,b} R_ij^ab Q[a,b]` with `R_ij^ab = T12[i,a] T21[b,j]`
+/// and `W_ij = T11_ij` (DESIGN.md §1, §8). The entries (a, b) of a Q tap
+/// are indexed `e = a·ny + b` (row-major, the LP's column order); one
+/// actuator and one measurement have the single entry e = 0.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairMarkov {
-    /// `stepR(k) = sum_{t<=k} r_t`, k = 0..len.
-    pub step_r: Vec<f64>,
+    /// `step_r[e][k] = sum_{t<=k} r^e_t`, k = 0..len, per entry e of Q.
+    pub step_r: Vec<Vec<f64>>,
     /// `stepW(k) = sum_{t<=k} w_t`, k = 0..len.
     pub step_w: Vec<f64>,
-    /// `R_ij(1)`: the DC gain of R.
-    pub r_dc: f64,
+    /// `R_ij^e(1)`: the DC gains of R, per entry e.
+    pub r_dc: Vec<f64>,
     /// `W_ij(1)`: the DC gain of W.
     pub w_dc: f64,
 }
 
 impl PairMarkov {
+    /// Entries per Q tap (nu·ny).
+    pub fn q_entries(&self) -> usize {
+        self.step_r.len()
+    }
+
     /// The closed loop's step response at sample k for the FIR taps q
-    /// (2-11, T11 + T12 Q T21): `stepW(k) + sum_{l <= min(k, m)}
-    /// stepR(k - l) q_l`, what the LP row at sample k constrains.
-    /// k < len.
+    /// (2-11, T11 + T12 Q T21; q row-major per tap, taps in order, as the
+    /// LP's columns): `stepW(k) + Σ_{l <= min(k, m)} Σ_e
+    /// stepR^e(k - l) q[l·nq + e]`, what the LP row at sample k
+    /// constrains. k < len.
     pub fn step_response(&self, q: &[f64], k: usize) -> f64 {
-        let taps = k.min(q.len().saturating_sub(1));
-        (0..=taps)
-            .take(q.len())
-            .map(|l| self.step_r[k - l] * q[l])
+        let nq = self.q_entries();
+        let taps = q.len() / nq;
+        (0..=k.min(taps.saturating_sub(1)))
+            .take(taps)
+            .flat_map(|l| (0..nq).map(move |e| (l, e)))
+            .map(|(l, e)| self.step_r[e][k - l] * q[l * nq + e])
             .sum::<f64>()
             + self.step_w[k]
     }
 
     /// The closed loop's final value for the FIR taps q:
-    /// `W(1) + R(1) Q(1)`.
+    /// `W(1) + Σ_e R^e(1) Q_e(1)`.
     pub fn final_value(&self, q: &[f64]) -> f64 {
-        self.w_dc + self.r_dc * q.iter().sum::<f64>()
+        let nq = self.q_entries();
+        self.w_dc
+            + (0..nq)
+                .map(|e| self.r_dc[e] * q.iter().skip(e).step_by(nq).sum::<f64>())
+                .sum::<f64>()
     }
 }
 
@@ -219,39 +260,52 @@ pub struct MarkovData {
     /// Samples 0..len are available.
     pub len: usize,
     pub nz: usize,
-    /// Indexed `i * NW + j`.
+    /// Exogenous inputs nw.
+    pub nw: usize,
+    /// Indexed `i * nw + j`.
     pub pairs: Vec<PairMarkov>,
 }
 
 impl MarkovData {
     /// Markov parameters of T11, T12, T21 from the realization (2-11),
-    /// R_ij by convolution (series connection), DC values from
-    /// `T(1) = C_T (I - A_T)^-1 B_T + D_T` (A_T is Schur, so I - A_T is
-    /// invertible).
+    /// `R_ij^ab` by convolution of T12[i,a] with T21[b,j] (series
+    /// connection), DC values from `T(1) = C_T (I - A_T)^-1 B_T + D_T`
+    /// (A_T is Schur, so I - A_T is invertible).
     pub fn new(qp: &QParameterization, len: usize) -> Result<Self, CoreError> {
-        let nz = qp.nz;
+        let (nz, nw, nu, ny) = (qp.nz, qp.nw, qp.nu, qp.ny);
         let h = qp.t.markov(len);
         let dc = qp.t.dc_gain()?;
-        let mut pairs = Vec::with_capacity(nz * NW);
+        let mut pairs = Vec::with_capacity(nz * nw);
         for i in 0..nz {
-            let t12: Vec<f64> = h.iter().map(|m| m[(i, NW)]).collect();
-            for j in 0..NW {
-                let t21: Vec<f64> = h.iter().map(|m| m[(nz, j)]).collect();
+            let t12: Vec<Vec<f64>> = (0..nu)
+                .map(|a| h.iter().map(|m| m[(i, nw + a)]).collect())
+                .collect();
+            for j in 0..nw {
+                let t21: Vec<Vec<f64>> = (0..ny)
+                    .map(|b| h.iter().map(|m| m[(nz + b, j)]).collect())
+                    .collect();
                 let w: Vec<f64> = h.iter().map(|m| m[(i, j)]).collect();
-                let r = convolve(&t12, &t21, len);
+                let mut step_r = Vec::with_capacity(nu * ny);
+                let mut r_dc = Vec::with_capacity(nu * ny);
+                for a in 0..nu {
+                    for b in 0..ny {
+                        step_r.push(cumulative(&convolve(&t12[a], &t21[b], len)));
+                        r_dc.push(dc[(i, nw + a)] * dc[(nz + b, j)]);
+                    }
+                }
                 pairs.push(PairMarkov {
-                    step_r: cumulative(&r),
+                    step_r,
                     step_w: cumulative(&w),
-                    r_dc: dc[(i, NW)] * dc[(nz, j)],
+                    r_dc,
                     w_dc: dc[(i, j)],
                 });
             }
         }
-        Ok(Self { len, nz, pairs })
+        Ok(Self { len, nz, nw, pairs })
     }
 
     pub fn pair(&self, output: usize, input: usize) -> &PairMarkov {
-        &self.pairs[output * NW + input]
+        &self.pairs[output * self.nw + input]
     }
 }
 
@@ -284,12 +338,12 @@ mod tests {
         let ud = md.pair(0, 0);
         let yn = md.pair(1, 1);
         for k in 0..30 {
-            assert!((ud.step_r[k] - sp[k]).abs() < 1e-12);
+            assert!((ud.step_r[0][k] - sp[k]).abs() < 1e-12);
             assert_eq!(ud.step_w[k], 0.0);
-            assert!((yn.step_r[k] + sp[k]).abs() < 1e-12);
+            assert!((yn.step_r[0][k] + sp[k]).abs() < 1e-12);
             assert!((yn.step_w[k] - 1.0).abs() < 1e-15);
         }
-        assert!((ud.r_dc - 0.056 / 0.03).abs() < 1e-12);
+        assert!((ud.r_dc[0] - 0.056 / 0.03).abs() < 1e-12);
     }
 
     #[test]
@@ -313,7 +367,7 @@ mod tests {
         let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
         let md = MarkovData::new(&QParameterization::new(&g, &s), 400).unwrap();
         for p in &md.pairs {
-            assert!((p.step_r[399] - p.r_dc).abs() < 1e-9 * (1.0 + p.r_dc.abs()));
+            assert!((p.step_r[0][399] - p.r_dc[0]).abs() < 1e-9 * (1.0 + p.r_dc[0].abs()));
             assert!((p.step_w[399] - p.w_dc).abs() < 1e-9 * (1.0 + p.w_dc.abs()));
         }
     }
@@ -329,8 +383,8 @@ mod tests {
             DMatrix::zeros(1, 1),
         )
         .unwrap();
-        let p =
-            Plant::from_state_space(sys, TimeDomain::Discrete, 1.0, vec!["y".into()], 0).unwrap();
+        let p = Plant::from_state_space(sys, TimeDomain::Discrete, 1.0, vec!["y".into()], vec![0])
+            .unwrap();
         let g = GeneralizedPlant::rejection(&p);
         let e = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap_err();
         assert!(e.to_string().contains("not detectable"), "{e}");

@@ -12,7 +12,7 @@ use crate::core::bounds::{BoundSpec, FrequencyGrid, Pair, PeakBound};
 use crate::core::design::DesignPoint;
 use crate::core::lp::SteadyState;
 use crate::core::lti::StateSpace;
-use crate::core::plant::Plant;
+use crate::core::plant::{ChannelNames, Plant};
 use crate::core::qparam::StabilizerKind;
 
 mod baseline;
@@ -222,14 +222,15 @@ impl DesignSpec {
             )
         })?;
         dr.finish()?;
-        let mut z_names = vec!["u".to_string()];
-        z_names.extend(plant.output_names.iter().cloned());
+        let names =
+            ChannelNames::rejection(plant.actuators(), plant.measured.len(), &plant.output_names);
+        let siso = plant.actuators() == 1 && plant.measured.len() == 1;
         let br = top.table("bounds")?;
         let mut bounds = Vec::new();
         for (label, v) in br.table.iter() {
             let key = br.path_of(label);
             let pair =
-                Pair::parse(label, &z_names).map_err(|m| SpecError::new(file, key.clone(), m))?;
+                Pair::parse(label, &names).map_err(|m| SpecError::new(file, key.clone(), m))?;
             if bounds.iter().any(|b: &PairSpec| b.pair == pair) {
                 return Err(SpecError::new(file, key, "the pair is bounded twice"));
             }
@@ -238,6 +239,12 @@ impl DesignSpec {
                 .ok_or_else(|| SpecError::new(file, key.clone(), expected("a table", v)))?;
             let mut pr = Reader::new(file, &key, t);
             let peak: Option<f64> = pr.opt("peak")?;
+            if peak.is_some() && !siso {
+                return Err(pr.err(
+                    "peak",
+                    "peak bounds are for one actuator and one measured output (not yet for several)",
+                ));
+            }
             let band: Option<Vec<f64>> = pr.opt("peak_band")?;
             let band = match band {
                 None => None,
@@ -304,11 +311,15 @@ impl DesignSpec {
         Ok(spec)
     }
 
-    /// Names of z: "u" then the plant outputs.
-    pub fn output_names(&self) -> Vec<String> {
-        let mut v = vec!["u".to_string()];
-        v.extend(self.plant.output_names.iter().cloned());
-        v
+    /// Names of w and z (DESIGN.md §8): `d`, `n`, `u` (or numbered when
+    /// there are several actuators or measurements), then the plant
+    /// outputs.
+    pub fn channel_names(&self) -> ChannelNames {
+        ChannelNames::rejection(
+            self.plant.actuators(),
+            self.plant.measured.len(),
+            &self.plant.output_names,
+        )
     }
 
     /// The design point the numerics solve.
@@ -698,8 +709,8 @@ steady_state = "final"
 "n->u" = { action = { desired = 0.0, lower = -2.0 } }
 "#;
         let s = DesignSpec::from_str(text, "ss.toml").unwrap();
-        assert_eq!(s.output_names(), vec!["u", "pos", "vel"]);
-        assert_eq!(s.plant.measured, 0);
+        assert_eq!(s.channel_names().outputs, vec!["u", "pos", "vel"]);
+        assert_eq!(s.plant.measured, vec![0]);
         assert_eq!(s.plant.sys.d[(1, 0)], 0.25);
         match &s.stabilizer {
             StabilizerKind::Place { state, observer } => {

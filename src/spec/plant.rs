@@ -8,7 +8,7 @@ use toml::Value;
 use super::SpecError;
 use super::reader::{FromValue, Reader, expected, quote_key, value_f64};
 use crate::core::lti::{StateSpace, TransferFunction};
-use crate::core::plant::{MassSpringParameters, Plant, TimeDomain};
+use crate::core::plant::{MassSpringParameters, Plant, QuadrupleTankParameters, TimeDomain};
 use crate::core::qparam::StabilizerKind;
 
 pub(crate) fn read_plant(r: &mut Reader) -> Result<Plant, SpecError> {
@@ -30,32 +30,16 @@ pub(crate) fn read_plant(r: &mut Reader) -> Result<Plant, SpecError> {
     }
     let plant = if has("model") {
         let model: String = r.req("model")?;
-        if model != "mass_spring" {
-            return Err(r.err(
-                "model",
-                format!("unknown model \"{model}\" (known: mass_spring)"),
-            ));
-        }
-        let mut pr = r.table("parameters")?;
-        let mut get = |k: &str| -> Result<f64, SpecError> {
-            let v: f64 = pr.req(k)?;
-            if v <= 0.0 {
-                return Err(pr.err(k, format!("expected a positive value, got {v}")));
+        match model.as_str() {
+            "mass_spring" => read_mass_spring(r, sample_time)?,
+            "quadruple_tank" => read_quadruple_tank(r, sample_time)?,
+            _ => {
+                return Err(r.err(
+                    "model",
+                    format!("unknown model \"{model}\" (known: mass_spring, quadruple_tank)"),
+                ));
             }
-            Ok(v)
-        };
-        let p = MassSpringParameters {
-            m1: get("m1")?,
-            m2: get("m2")?,
-            d1: get("d1")?,
-            d2: get("d2")?,
-            k: get("k")?,
-            km: get("km")?,
-            ky1: get("ky1")?,
-            ky2: get("ky2")?,
-        };
-        pr.finish()?;
-        Plant::mass_spring(&p, sample_time).map_err(|e| r.err("model", e.to_string()))?
+        }
     } else {
         let time: String = r.req("time")?;
         let domain = match time.as_str() {
@@ -99,16 +83,154 @@ pub(crate) fn read_plant(r: &mut Reader) -> Result<Plant, SpecError> {
     Ok(plant)
 }
 
-pub(crate) fn check_output_name(r: &Reader, key: &str, name: &str) -> Result<(), SpecError> {
-    if name.is_empty()
-        || name == "u"
-        || name == "d"
-        || name == "n"
-        || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+fn read_mass_spring(r: &mut Reader, sample_time: f64) -> Result<Plant, SpecError> {
+    let mut pr = r.table("parameters")?;
+    let mut get = |k: &str| -> Result<f64, SpecError> {
+        let v: f64 = pr.req(k)?;
+        if v <= 0.0 {
+            return Err(pr.err(k, format!("expected a positive value, got {v}")));
+        }
+        Ok(v)
+    };
+    let p = MassSpringParameters {
+        m1: get("m1")?,
+        m2: get("m2")?,
+        d1: get("d1")?,
+        d2: get("d2")?,
+        k: get("k")?,
+        km: get("km")?,
+        ky1: get("ky1")?,
+        ky2: get("ky2")?,
+    };
+    pr.finish()?;
+    Plant::mass_spring(&p, sample_time).map_err(|e| r.err("model", e.to_string()))
+}
+
+/// `model = "quadruple_tank"` (DESIGN.md §8): `parameters` optional, each
+/// key defaulting to the paper's P- value; `measured` optional (both
+/// levels by default), a name or a list of y1, y2.
+fn read_quadruple_tank(r: &mut Reader, sample_time: f64) -> Result<Plant, SpecError> {
+    let mut p = QuadrupleTankParameters::minimum_phase();
+    let empty = toml::Table::new();
+    let mut pr = match r.raw("parameters") {
+        None => Reader::new(r.file, &r.path_of("parameters"), &empty),
+        Some(Value::Table(t)) => Reader::new(r.file, &r.path_of("parameters"), t),
+        Some(v) => return Err(r.err("parameters", expected("a table", v))),
+    };
     {
+        let mut get = |k: &str, slot: &mut f64, unit_interval: bool| -> Result<(), SpecError> {
+            if let Some(v) = pr.opt::<f64>(k)? {
+                let ok = if unit_interval {
+                    (0.0..=1.0).contains(&v)
+                } else {
+                    v > 0.0 && v.is_finite()
+                };
+                if !ok {
+                    return Err(pr.err(
+                        k,
+                        if unit_interval {
+                            format!("expected a flow split in [0, 1], got {v}")
+                        } else {
+                            format!("expected a positive value, got {v}")
+                        },
+                    ));
+                }
+                *slot = v;
+            }
+            Ok(())
+        };
+        for (i, k) in ["A1", "A2", "A3", "A4"].iter().enumerate() {
+            get(k, &mut p.area[i], false)?;
+        }
+        for (i, k) in ["a1", "a2", "a3", "a4"].iter().enumerate() {
+            get(k, &mut p.outlet[i], false)?;
+        }
+        get("kc", &mut p.kc, false)?;
+        get("g", &mut p.g, false)?;
+        for (i, k) in ["h1", "h2", "h3", "h4"].iter().enumerate() {
+            get(k, &mut p.level[i], false)?;
+        }
+        get("k1", &mut p.pump_gain[0], false)?;
+        get("k2", &mut p.pump_gain[1], false)?;
+        get("gamma1", &mut p.flow_split[0], true)?;
+        get("gamma2", &mut p.flow_split[1], true)?;
+    }
+    pr.finish()?;
+    let mut plant =
+        Plant::quadruple_tank(&p, sample_time).map_err(|e| r.err("model", e.to_string()))?;
+    if let Some(m) = read_measured(r, &plant.output_names)? {
+        plant = Plant::from_state_space(
+            plant.sys,
+            TimeDomain::Discrete,
+            sample_time,
+            plant.output_names,
+            m,
+        )
+        .map_err(|e| r.err("measured", e.to_string()))?;
+    }
+    Ok(plant)
+}
+
+/// `measured`: one output name, or a list of distinct output names (the
+/// order of the noises n1..n_ny). None when absent.
+fn read_measured(r: &mut Reader, names: &[String]) -> Result<Option<Vec<usize>>, SpecError> {
+    let list: Vec<String> = match r.raw("measured") {
+        None => return Ok(None),
+        Some(Value::String(s)) => vec![s.clone()],
+        Some(Value::Array(a)) => {
+            let mut v = Vec::new();
+            for (i, x) in a.iter().enumerate() {
+                match x {
+                    Value::String(s) => v.push(s.clone()),
+                    other => {
+                        return Err(r.err(
+                            "measured",
+                            format!("entry {i}: {}", expected("an output name", other)),
+                        ));
+                    }
+                }
+            }
+            v
+        }
+        Some(v) => {
+            return Err(r.err(
+                "measured",
+                expected("an output name or a list of output names", v),
+            ));
+        }
+    };
+    if list.is_empty() {
+        return Err(r.err("measured", "expected at least one measured output"));
+    }
+    let mut out = Vec::new();
+    for m in &list {
+        let i = names.iter().position(|x| x == m).ok_or_else(|| {
+            r.err(
+                "measured",
+                format!(
+                    "unknown output \"{m}\" (expected one of {})",
+                    names.join(", ")
+                ),
+            )
+        })?;
+        if out.contains(&i) {
+            return Err(r.err("measured", format!("the output \"{m}\" is listed twice")));
+        }
+        out.push(i);
+    }
+    Ok(Some(out))
+}
+
+pub(crate) fn check_output_name(r: &Reader, key: &str, name: &str) -> Result<(), SpecError> {
+    // u, d, n and u1, d2, n3, ..: the channel names (DESIGN.md §8)
+    let channel =
+        name.starts_with(['u', 'd', 'n']) && name[1..].chars().all(|c| c.is_ascii_digit());
+    if name.is_empty() || channel || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
         return Err(r.err(
             key,
-            format!("output name \"{name}\" must be letters, digits or `_`, and not u, d or n"),
+            format!(
+                "output name \"{name}\" must be letters, digits or `_`, and not u, d or n (nor those followed by digits)"
+            ),
         ));
     }
     Ok(())
@@ -135,16 +257,8 @@ pub(crate) fn read_state_space(
             ));
         }
     }
-    let b: Vec<f64> = r.req("b")?;
-    if b.len() != n {
-        return Err(r.err(
-            "b",
-            format!(
-                "expected {n} entries (the order of plant.a), got {}",
-                b.len()
-            ),
-        ));
-    }
+    let b = read_input_matrix(r, n)?;
+    let nu = b.ncols();
     let outputs = match r.raw("outputs") {
         None => {
             return Err(r.err(
@@ -180,29 +294,20 @@ pub(crate) fn read_state_space(
         }
         names.push(name.clone());
     }
-    let measured: String = match r.opt::<String>("measured")? {
+    let measured = match read_measured(r, &names)? {
         Some(m) => m,
-        None if names.len() == 1 => names[0].clone(),
+        None if names.len() == 1 => vec![0],
         None => {
             return Err(r.err(
                 "measured",
                 format!(
-                    "missing: name the measured output (one of {})",
+                    "missing: name the measured output or outputs (of {})",
                     names.join(", ")
                 ),
             ));
         }
     };
-    let mi = names.iter().position(|x| *x == measured).ok_or_else(|| {
-        r.err(
-            "measured",
-            format!(
-                "unknown output \"{measured}\" (expected one of {})",
-                names.join(", ")
-            ),
-        )
-    })?;
-    let mut d = DMatrix::zeros(names.len(), 1);
+    let mut d = DMatrix::zeros(names.len(), nu);
     if let Some(v) = r.raw("feedthrough") {
         let key = r.path_of("feedthrough");
         let t = v.as_table().ok_or_else(|| {
@@ -217,21 +322,79 @@ pub(crate) fn read_state_space(
             let i = names.iter().position(|o| o == name).ok_or_else(|| {
                 SpecError::new(r.file, k.clone(), format!("unknown output \"{name}\""))
             })?;
-            let val = f64::from_value(x).map_err(|m| SpecError::new(r.file, k.clone(), m))?;
-            if i == mi && val != 0.0 {
+            // one actuator: a number; several: a list of nu numbers
+            let row: Vec<f64> = if nu == 1 {
+                vec![f64::from_value(x).map_err(|m| SpecError::new(r.file, k.clone(), m))?]
+            } else {
+                let row =
+                    Vec::<f64>::from_value(x).map_err(|m| SpecError::new(r.file, k.clone(), m))?;
+                if row.len() != nu {
+                    return Err(SpecError::new(
+                        r.file,
+                        k,
+                        format!(
+                            "expected {nu} entries (one per actuator), got {}",
+                            row.len()
+                        ),
+                    ));
+                }
+                row
+            };
+            if measured.contains(&i)
+                && let Some(val) = row.iter().find(|v| **v != 0.0)
+            {
                 return Err(SpecError::new(
                     r.file,
                     k,
                     format!("the measured path must be strictly proper (D = 0), got {val}"),
                 ));
             }
-            d[(i, 0)] = val;
+            for (a, val) in row.iter().enumerate() {
+                d[(i, a)] = *val;
+            }
         }
     }
     let am = DMatrix::from_fn(n, n, |i, j| a[i][j]);
-    let bm = DMatrix::from_column_slice(n, 1, &b);
-    let sys = StateSpace::new(am, bm, c, d).map_err(|e| r.err("a", e.to_string()))?;
-    Plant::from_state_space(sys, domain, h, names, mi).map_err(|e| r.err("a", e.to_string()))
+    let sys = StateSpace::new(am, b, c, d).map_err(|e| r.err("a", e.to_string()))?;
+    Plant::from_state_space(sys, domain, h, names, measured).map_err(|e| r.err("a", e.to_string()))
+}
+
+/// `b`: a list of n numbers (one actuator), or n rows of nu numbers each
+/// (DESIGN.md §8).
+fn read_input_matrix(r: &mut Reader, n: usize) -> Result<DMatrix<f64>, SpecError> {
+    let v = r.raw("b").ok_or_else(|| r.err("b", "missing (required)"))?;
+    let shape = format!(
+        "expected {n} entries (the order of plant.a), or {n} rows of one entry per actuator"
+    );
+    let arr = v
+        .as_array()
+        .ok_or_else(|| r.err("b", expected("an array of numbers or of rows", v)))?;
+    if arr.iter().all(|x| x.is_array()) && !arr.is_empty() {
+        let rows = Vec::<Vec<f64>>::from_value(v).map_err(|m| r.err("b", m))?;
+        if rows.len() != n {
+            return Err(r.err("b", format!("{shape}, got {} rows", rows.len())));
+        }
+        let nu = rows[0].len();
+        if nu == 0 {
+            return Err(r.err("b", format!("{shape}, got empty rows")));
+        }
+        if let Some((i, row)) = rows.iter().enumerate().find(|(_, row)| row.len() != nu) {
+            return Err(r.err(
+                "b",
+                format!(
+                    "expected every row to have {nu} entries (one per actuator): row {i} has {}",
+                    row.len()
+                ),
+            ));
+        }
+        Ok(DMatrix::from_fn(n, nu, |i, j| rows[i][j]))
+    } else {
+        let b = Vec::<f64>::from_value(v).map_err(|m| r.err("b", m))?;
+        if b.len() != n {
+            return Err(r.err("b", format!("{shape}, got {} entries", b.len())));
+        }
+        Ok(DMatrix::from_column_slice(n, 1, &b))
+    }
 }
 
 pub(crate) fn read_poles(r: &Reader, key: &str, v: &Value) -> Result<Vec<Complex<f64>>, SpecError> {

@@ -12,7 +12,10 @@ use crate::core::qparam::MarkovData;
 
 impl LpProblem {
     /// Assembles the LP for Q order m from the Markov data and the pairs'
-    /// bounds on 0..=N, plus the steady-state rows of `mode`.
+    /// bounds on 0..=N, plus the steady-state rows of `mode`: nq·(m+1) + 1
+    /// columns, x = [Q_0 row-major, .., Q_m row-major, gamma] (DESIGN.md
+    /// §8; nq = nu·ny entries per tap, 1 for one actuator and one
+    /// measurement).
     ///
     /// Errors when the Markov data is shorter than the last constrained
     /// sample.
@@ -31,7 +34,8 @@ impl LpProblem {
                 last + 1
             )));
         }
-        let n_var = q_order + 2;
+        let nq = md.pairs.first().map_or(1, |p| p.q_entries());
+        let n_var = nq * (q_order + 1) + 1;
         let mut lp = Self {
             n_var,
             a: Vec::new(),
@@ -48,7 +52,13 @@ impl LpProblem {
                 for sb in &pb.at_horizon {
                     let sigma = sign(sb.side);
                     let row_start = lp.a.len();
-                    lp.a.resize(row_start + n_var, sigma * pm.r_dc);
+                    lp.a.resize(row_start + n_var, 0.0);
+                    for (c, v) in lp.a[row_start..row_start + n_var - 1]
+                        .iter_mut()
+                        .enumerate()
+                    {
+                        *v = sigma * pm.r_dc[c % nq];
+                    }
                     lp.a[row_start + n_var - 1] = -sigma * (sb.bound - sb.desired);
                     lp.b.push(sigma * (sb.desired - pm.w_dc));
                     lp.meta.push(RowMeta {
@@ -74,16 +84,19 @@ impl LpProblem {
         &mut self,
         pair: usize,
         sb: SampleBound,
-        step_r: &[f64],
+        step_r: &[Vec<f64>],
         step_w: &[f64],
         m: usize,
     ) {
         let sigma = sign(sb.side);
         let k = sb.k;
+        let nq = step_r.len();
         let row_start = self.a.len();
         self.a.resize(row_start + self.n_var, 0.0);
         for l in 0..=k.min(m) {
-            self.a[row_start + l] = sigma * step_r[k - l];
+            for (e, r) in step_r.iter().enumerate() {
+                self.a[row_start + l * nq + e] = sigma * r[k - l];
+            }
         }
         self.a[row_start + self.n_var - 1] = -sigma * (sb.bound - sb.desired);
         self.b.push(sigma * (sb.desired - step_w[k]));

@@ -111,7 +111,9 @@ pub struct RowMeta {
     pub bound: SampleBound,
 }
 
-/// `minimize gamma  s.t.  A x <= b`, x = [q_0 .. q_m, gamma] (m + 2 variables).
+/// `minimize gamma  s.t.  A x <= b`, x = [q_0 .. q_m, gamma] (m + 2
+/// variables; with nu actuators and ny measurements each q_l is the tap
+/// Q_l's nq = nu·ny entries row-major, nq (m + 1) + 1 variables).
 ///
 /// Row for a bound b with desired d at sample k, sign σ = +1 (upper) or
 /// −1 (lower) (2-19..2-21):
@@ -314,14 +316,15 @@ mod tests {
         .unwrap();
         let step_r: Vec<f64> = r.step(5).iter().map(|m| m[(0, 0)]).collect();
         let pm = PairMarkov {
-            step_r,
+            step_r: vec![step_r],
             step_w: vec![0.0; 5],
-            r_dc: 2.0,
+            r_dc: vec![2.0],
             w_dc: 0.0,
         };
         let md = MarkovData {
             len: 5,
             nz: 1,
+            nw: 2,
             pairs: vec![pm.clone(), pm],
         };
         // Y(1..4) in [1,2], [3,4], [1,2], [0,1]; desired the midpoints
