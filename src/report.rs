@@ -547,9 +547,8 @@ impl DesignOutcome {
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(&header).ok()?;
         for (k, &om) in omega.iter().enumerate() {
-            let sv = self.prep.frequency.s_at(&self.result.q, om);
-            let t = (nalgebra::Complex::new(1.0, 0.0) - sv).norm();
-            let mut rec = vec![fmt_num(om), fmt_num(sv.norm()), fmt_num(t)];
+            let (s, t) = self.prep.frequency.norms_at(&self.result.q, om);
+            let mut rec = vec![fmt_num(om), fmt_num(s), fmt_num(t)];
             for (data, bound) in &peaks {
                 rec.push(fmt_num(data.h_at(&self.result.q, k).norm()));
                 let (lo, hi) = bound.band_or_default(h);
@@ -836,10 +835,16 @@ impl DesignOutcome {
             );
         }
         if let Some(v) = &self.verification {
+            let ny = self.prep.plant.ny;
             s += &format!(
-                "  controller order {} (n = {} + m = {}); closed loop |z|max = {:.6} ({})\n",
+                "  controller order {} (n = {} + {}m = {}); closed loop |z|max = {:.6} ({})\n",
                 v.controller.order(),
                 self.prep.plant.order(),
+                if ny == 1 {
+                    String::new()
+                } else {
+                    format!("ny {ny} x ")
+                },
                 self.point.q_order,
                 v.poles.max_modulus,
                 if v.poles.max_modulus < 1.0 {
@@ -934,8 +939,20 @@ pub fn slug(name: &str) -> String {
 }
 
 /// summary.json's margins: ms, mt, gm, pm (null: infinite), sm and the
-/// frequencies (rad/s) of the peaks and crossovers.
+/// frequencies (rad/s) of the peaks and crossovers. With several
+/// actuators or measurements ms and mt are singular-value peaks and gm,
+/// pm are not defined: absent, with `"loop_at_a_time": false`.
 fn margins_json(m: &Margins) -> Value {
+    if !m.loop_at_a_time {
+        return json!({
+            "ms": m.ms,
+            "mt": m.mt,
+            "sm": m.sm(),
+            "ms_omega": m.ms_omega,
+            "mt_omega": m.mt_omega,
+            "loop_at_a_time": false,
+        });
+    }
     json!({
         "ms": m.ms,
         "mt": m.mt,
@@ -953,6 +970,16 @@ fn margins_json(m: &Margins) -> Value {
 /// at 0.208 rad/s".
 pub fn margins_text(m: &Margins) -> String {
     let at = |w: Option<f64>| w.map(|w| format!(" at {w:.4} rad/s")).unwrap_or_default();
+    if !m.loop_at_a_time {
+        return format!(
+            "ms {:.4}{} (sm {:.4}), mt {:.4}{} (largest singular values of S_o, T_o; no loop-at-a-time gm, pm)",
+            m.ms,
+            at(Some(m.ms_omega)),
+            m.sm(),
+            m.mt,
+            at(Some(m.mt_omega)),
+        );
+    }
     format!(
         "ms {:.4}{} (sm {:.4}), mt {:.4}, gm {}{}, pm {}{}",
         m.ms,

@@ -144,12 +144,16 @@ impl Reduced {
 pub struct MarginCells {
     /// (ms, mt, gm, pm), gm and pm None when infinite.
     pub values: Option<(f64, f64, Option<f64>, Option<f64>)>,
+    /// gm and pm are not defined (several actuators or measurements,
+    /// DESIGN.md §8): their cells are empty.
+    pub no_loop_margins: bool,
 }
 
 impl MarginCells {
     pub fn of(m: &crate::core::margins::Margins) -> Self {
         Self {
             values: Some((m.ms, m.mt, m.gm, m.pm)),
+            no_loop_margins: !m.loop_at_a_time,
         }
     }
 
@@ -157,6 +161,9 @@ impl MarginCells {
         let inf = |x: Option<f64>| x.map(fmt_num).unwrap_or_else(|| "inf".into());
         match self.values {
             None => Default::default(),
+            Some((ms, mt, _, _)) if self.no_loop_margins => {
+                [fmt_num(ms), fmt_num(mt), String::new(), String::new()]
+            }
             Some((ms, mt, gm, pm)) => [fmt_num(ms), fmt_num(mt), inf(gm), inf(pm)],
         }
     }
@@ -164,6 +171,13 @@ impl MarginCells {
     fn parse(cells: [&str; 4]) -> Option<Self> {
         if cells.iter().all(|c| c.is_empty()) {
             return Some(Self::default());
+        }
+        if cells[2].is_empty() && cells[3].is_empty() {
+            let num = |s: &str| s.parse::<f64>().ok().filter(|v| v.is_finite());
+            return Some(Self {
+                values: Some((num(cells[0])?, num(cells[1])?, None, None)),
+                no_loop_margins: true,
+            });
         }
         let num = |s: &str| s.parse::<f64>().ok().filter(|v| v.is_finite());
         let inf = |s: &str| -> Option<Option<f64>> {
@@ -180,6 +194,7 @@ impl MarginCells {
                 inf(cells[2])?,
                 inf(cells[3])?,
             )),
+            no_loop_margins: false,
         })
     }
 }
@@ -599,8 +614,25 @@ mod tests {
             },
             margins: MarginCells {
                 values: Some((1.5, 1.25, None, Some(45.5))),
+                no_loop_margins: false,
             },
         }
+    }
+
+    /// Several actuators or measurements: gm and pm cells empty (not
+    /// "inf"), and read back as such.
+    #[test]
+    fn output_margins_read_back_without_gm_pm() {
+        let s = DesignSchema::for_axes(&["settle_time".into(), "q_order".into()]);
+        let mut r = row();
+        r.margins = MarginCells {
+            values: Some((2.5, 1.75, None, None)),
+            no_loop_margins: true,
+        };
+        let line = String::from_utf8(r.to_line()).unwrap();
+        assert!(line.trim_end().ends_with(",2.5,1.75,,"), "{line}");
+        let back = s.parse_line(line.trim_end()).unwrap();
+        assert_eq!(back.margins, r.margins);
     }
 
     #[test]

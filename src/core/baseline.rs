@@ -270,10 +270,14 @@ pub fn markov_responses(
     horizon: usize,
     mode: SteadyState,
 ) -> Result<(Vec<Vec<f64>>, Vec<Option<f64>>, Option<f64>), CoreError> {
-    if sys.b.ncols() != 1 || sys.c.nrows() != 1 {
-        return Err(CoreError::Dimension(
-            "a controller here has one input (y) and one output (u)".into(),
-        ));
+    if sys.b.ncols() != plant.ny || sys.c.nrows() != plant.nu {
+        return Err(CoreError::Dimension(format!(
+            "a controller here has {} inputs (the measured outputs) and {} outputs (the actuators), got {} and {}",
+            plant.ny,
+            plant.nu,
+            sys.b.ncols(),
+            sys.c.nrows()
+        )));
     }
     let c = as_controller(plant, sys);
     let last = mode.last_sample(horizon);

@@ -19,6 +19,7 @@ use nalgebra::{Complex, DMatrix};
 use super::bounds::Pair;
 use super::frequency::{PairFrequency, w_r};
 use super::lti::StateSpace;
+use super::output_margins::{OutputSensitivity, measured_rows, output_margins_of_loop};
 use super::plant::GeneralizedPlant;
 use super::qparam::QParameterization;
 
@@ -66,6 +67,10 @@ pub struct Margins {
     /// `(arg L mod 360) - 180` of the smallest magnitude.
     pub pm: Option<f64>,
     pub pm_omega: Option<f64>,
+    /// Whether gm and pm are defined: one actuator and one measurement. With
+    /// several (DESIGN.md §8) ms and mt are the peaks of the largest
+    /// singular value of S_o and T_o, and gm, pm are empty, not infinite.
+    pub loop_at_a_time: bool,
 }
 
 impl Margins {
@@ -102,14 +107,32 @@ pub struct LoopFrequencyData {
     t: StateSpace,
     nz: usize,
     nw: usize,
+    /// With several actuators or measurements: S_o's parts (DESIGN.md §8),
+    /// which [`Self::margins`] uses instead of `grid`.
+    output: Option<OutputSensitivity>,
 }
 
 impl LoopFrequencyData {
     pub fn new(plant: &GeneralizedPlant, qp: &QParameterization) -> Self {
+        let h = plant.sample_time;
+        if !plant.is_siso() {
+            let output = OutputSensitivity::new(plant, qp);
+            // S_o's (1, 1) entry's W alone stands in `grid` (unused)
+            let pair = Pair {
+                output: measured_rows(plant)[0],
+                input: plant.nu,
+            };
+            return Self {
+                grid: PairFrequency::new(qp, pair, vec![0.0], h),
+                t: qp.t.clone(),
+                nz: qp.nz,
+                nw: qp.nw,
+                output: Some(output),
+            };
+        }
         let row = (0..plant.nz())
             .find(|&i| plant.dzw[(i, 1)] == 1.0 && plant.cz.row(i) == plant.cy.row(0))
             .expect("the rejection configuration has a measured row with n");
-        let h = plant.sample_time;
         let pair = Pair {
             output: row,
             input: 1,
@@ -119,6 +142,20 @@ impl LoopFrequencyData {
             t: qp.t.clone(),
             nz: qp.nz,
             nw: qp.nw,
+            output: None,
+        }
+    }
+
+    /// `(|S|, |T|)` at one frequency (rad/s) for FIR taps q; with several
+    /// actuators or measurements the largest singular values of S_o and
+    /// T_o (DESIGN.md §8).
+    pub fn norms_at(&self, q: &[f64], omega: f64) -> (f64, f64) {
+        match &self.output {
+            Some(o) => o.norms_at(q, omega),
+            None => {
+                let sv = self.s_at(q, omega);
+                (sv.norm(), (C64::new(1.0, 0.0) - sv).norm())
+            }
         }
     }
 
@@ -141,6 +178,9 @@ impl LoopFrequencyData {
 
     /// The margins of the design with FIR taps q.
     pub fn margins(&self, q: &[f64]) -> Margins {
+        if let Some(o) = &self.output {
+            return o.margins(q);
+        }
         let s: Vec<C64> = (0..self.grid.omega.len())
             .map(|k| self.grid.h_at(q, k))
             .collect();
@@ -170,8 +210,13 @@ fn sensitivity(p: &StateSpace, controller: &StateSpace, omega: f64, h: f64) -> C
 }
 
 /// The margins of the loop of `controller` with the plant, from
-/// `S = 1/(1 + P C)` on [`margin_grid`].
+/// `S = 1/(1 + P C)` on [`margin_grid`] (with several actuators or
+/// measurements from `S_o = (I + P C)^-1`,
+/// [`output_margins_of_loop`]).
 pub fn margins_of_loop(plant: &GeneralizedPlant, controller: &StateSpace) -> Margins {
+    if !plant.is_siso() {
+        return output_margins_of_loop(plant, controller);
+    }
     let h = plant.sample_time;
     let omega = margin_grid(h);
     let p = measured_path(plant);
@@ -251,7 +296,7 @@ fn root(f: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
 /// The refined maximum of `|g(S)|` over the grid: the largest local
 /// maxima of the grid values (two at most, within 1 % of the largest), each refined between its neighbours (and
 /// the grid's ends as they are).
-fn peak(omega: &[f64], vals: &[f64], f: &dyn Fn(f64) -> f64) -> (f64, f64) {
+pub(crate) fn peak(omega: &[f64], vals: &[f64], f: &dyn Fn(f64) -> f64) -> (f64, f64) {
     let n = omega.len();
     let mut local: Vec<usize> = (0..n)
         .filter(|&k| (k == 0 || vals[k] >= vals[k - 1]) && (k + 1 == n || vals[k] >= vals[k + 1]))
@@ -359,6 +404,7 @@ pub fn margins_from(omega: &[f64], s: &[C64], at: &dyn Fn(f64) -> C64) -> Margin
         gm_omega: gm.map(|g| g.0),
         pm: pm.map(|p| p.1),
         pm_omega: pm.map(|p| p.0),
+        loop_at_a_time: true,
     }
 }
 

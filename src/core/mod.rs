@@ -12,6 +12,7 @@ pub mod frequency;
 pub mod lp;
 pub mod lti;
 pub mod margins;
+pub mod output_margins;
 pub mod plant;
 pub mod qparam;
 pub mod reduction;

@@ -4,7 +4,7 @@ use nalgebra::DMatrix;
 use toml::Value;
 
 use super::plant::read_poles;
-use super::reader::{Reader, expected};
+use super::reader::{FromValue, Reader, expected};
 use super::{BaselineKind, BaselineSpec, SpecError};
 use crate::core::baseline::{GainChoice, poles_to_z};
 use crate::core::lti::StateSpace;
@@ -25,10 +25,15 @@ pub(crate) fn read_gain_choice(r: &mut Reader, key: &str, h: f64) -> Result<Gain
     }
 }
 
+/// `[[baseline]]` for a plant with `nu` actuators and `ny` measured
+/// outputs: `pi`, `pid` and `state_feedback` need one of each (loop-at-a-
+/// time designs); `ss` is a controller of ny inputs and nu outputs (b n×ny,
+/// c nu×n, d nu×ny; plain lists and a number for one of each).
 pub(crate) fn read_baselines(
     file: &str,
     v: &Value,
     h: f64,
+    (nu, ny): (usize, usize),
 ) -> Result<Vec<BaselineSpec>, SpecError> {
     let arr = v
         .as_array()
@@ -42,6 +47,14 @@ pub(crate) fn read_baselines(
         let mut r = Reader::new(file, &path, t);
         let name: String = r.req("name")?;
         let kind: String = r.req("kind")?;
+        if (nu, ny) != (1, 1) && matches!(kind.as_str(), "pi" | "pid" | "state_feedback") {
+            return Err(r.err(
+                "kind",
+                format!(
+                    "kind \"{kind}\" is for one actuator and one measured output; this plant has {nu} and {ny}: use kind = \"ss\""
+                ),
+            ));
+        }
         let kind = match kind.as_str() {
             "pi" | "pid" => BaselineKind::Pid {
                 kp: r.req("kp")?,
@@ -59,23 +72,12 @@ pub(crate) fn read_baselines(
                 if a.iter().any(|row| row.len() != n) {
                     return Err(r.err("a", "expected a square matrix"));
                 }
-                let b: Vec<f64> = r.req("b")?;
-                let c: Vec<f64> = r.req("c")?;
-                let d: f64 = r.req("d")?;
-                if b.len() != n || c.len() != n {
-                    return Err(r.err(
-                        "b",
-                        format!("expected b and c of {n} entries (the order of a)"),
-                    ));
-                }
-                StateSpace::new(
-                    DMatrix::from_fn(n, n, |i, j| a[i][j]),
-                    DMatrix::from_column_slice(n, 1, &b),
-                    DMatrix::from_row_slice(1, n, &c),
-                    DMatrix::from_element(1, 1, d),
-                )
-                .map(BaselineKind::StateSpace)
-                .map_err(|e| r.err("a", e.to_string()))?
+                let b = read_matrix(&mut r, "b", n, ny, "entries (the order of a)")?;
+                let c = read_matrix(&mut r, "c", nu, n, "entries (the order of a)")?;
+                let d = read_matrix(&mut r, "d", nu, ny, "entries")?;
+                StateSpace::new(DMatrix::from_fn(n, n, |i, j| a[i][j]), b, c, d)
+                    .map(BaselineKind::StateSpace)
+                    .map_err(|e| r.err("a", e.to_string()))?
             }
             k => {
                 return Err(r.err(
@@ -88,4 +90,48 @@ pub(crate) fn read_baselines(
         out.push(BaselineSpec { name, kind });
     }
     Ok(out)
+}
+
+/// A `rows`×`cols` matrix written as rows of numbers; a plain list when
+/// one of the sizes is 1 (a column for `cols == 1`, a row for `rows ==
+/// 1`), a number when both are.
+fn read_matrix(
+    r: &mut Reader,
+    key: &str,
+    rows: usize,
+    cols: usize,
+    what: &str,
+) -> Result<DMatrix<f64>, SpecError> {
+    let v = r.raw(key).ok_or_else(|| r.err(key, "missing (required)"))?;
+    let shape = || {
+        if rows == 1 && cols == 1 {
+            "a number".to_string()
+        } else if rows == 1 || cols == 1 {
+            format!("{} {what}", rows.max(cols))
+        } else {
+            format!("{rows} rows of {cols} numbers")
+        }
+    };
+    if rows == 1
+        && cols == 1
+        && let Some(x) = super::reader::value_f64(v)
+    {
+        return Ok(DMatrix::from_element(1, 1, x));
+    }
+    if let Ok(flat) = Vec::<f64>::from_value(v)
+        && (rows == 1 || cols == 1)
+        && flat.len() == rows * cols
+    {
+        return Ok(if cols == 1 {
+            DMatrix::from_column_slice(rows, 1, &flat)
+        } else {
+            DMatrix::from_row_slice(1, cols, &flat)
+        });
+    }
+    match Vec::<Vec<f64>>::from_value(v) {
+        Ok(m) if m.len() == rows && m.iter().all(|row| row.len() == cols) => {
+            Ok(DMatrix::from_fn(rows, cols, |i, j| m[i][j]))
+        }
+        _ => Err(r.err(key, format!("expected {}", shape()))),
+    }
 }

@@ -287,7 +287,12 @@ impl DesignSpec {
         let frontier = top.opt_table("frontier")?;
         let baselines = match top.raw("baseline") {
             None => Vec::new(),
-            Some(v) => read_baselines(file, v, plant.sample_time)?,
+            Some(v) => read_baselines(
+                file,
+                v,
+                plant.sample_time,
+                (plant.actuators(), plant.measured.len()),
+            )?,
         };
         top.finish()?;
         let spec = Self {
