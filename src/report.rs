@@ -184,7 +184,7 @@ impl DesignOutcome {
             )
         });
 
-        let gamma_limit = (result.status == SolveStatus::Solved)
+        let gamma_limit = (result.status == SolveStatus::Solved && spec.gamma_limit)
             .then(|| limit_gamma(&prep, point.clone(), solver))
             .flatten();
         Ok(Self {
@@ -804,6 +804,8 @@ impl DesignOutcome {
                     "with peak bounds an upper bound of the limit"
                 }
             );
+        } else if !self.spec.gamma_limit {
+            s += "  gamma_limit: not computed (design.gamma_limit = false)\n";
         }
         if !r.pairs.is_empty() {
             let b: Vec<String> = r.binding().iter().map(|p| p.label(&names)).collect();

@@ -25,6 +25,9 @@ pub struct LimitTable {
     /// Whether answers are kept (a grid without a frontier asks each of
     /// its bound sets once: nothing to keep).
     keep: bool,
+    /// false: no m* LP is solved, every answer is None (`design.gamma_limit
+    /// = false`).
+    enabled: bool,
     /// LPs solved and answers read back.
     solves: AtomicU64,
     reads: AtomicU64,
@@ -37,6 +40,7 @@ impl LimitTable {
         Self {
             solved: Mutex::new(HashMap::new()),
             keep,
+            enabled: true,
             solves: AtomicU64::new(0),
             reads: AtomicU64::new(0),
         }
@@ -51,6 +55,9 @@ impl LimitTable {
         point: DesignPoint,
         solver: Solver,
     ) -> (Option<f64>, bool) {
+        if !self.enabled {
+            return (None, false);
+        }
         let point = point.at_limit_order();
         let key = point.lp_fingerprint(prep.plant.sample_time);
         if self.keep
@@ -71,6 +78,15 @@ impl LimitTable {
     }
 
     /// m* LPs solved through this table.
+    /// A table that solves no m* LP: every gamma_limit is None
+    /// (`design.gamma_limit = false`).
+    pub fn disabled() -> Self {
+        Self {
+            enabled: false,
+            ..Self::new(false)
+        }
+    }
+
     pub fn solves(&self) -> u64 {
         self.solves.load(Ordering::Relaxed)
     }

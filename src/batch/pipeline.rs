@@ -338,7 +338,11 @@ fn run_locked(
     };
     let prep = prepare(&req.spec, &req.grid)?;
     // the grid's m* LPs, read back by the frontier that follows it
-    let limits = LimitTable::new(req.frontier.is_some() && o.shard.is_none());
+    let limits = if req.spec.gamma_limit {
+        LimitTable::new(req.frontier.is_some() && o.shard.is_none())
+    } else {
+        LimitTable::disabled()
+    };
     if !o.frontier_only {
         progress.phase(Phase::Grid);
         let summary = run_sweep(

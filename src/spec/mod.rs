@@ -107,6 +107,11 @@ pub struct DesignSpec {
     /// `design.reduce_tolerance` (default 0.05): a reduced controller
     /// meets the criterion at gamma-equivalent <= max(1, (1 + tol) gamma).
     pub reduce_tolerance: f64,
+    /// `design.gamma_limit` (default true): every row's gamma_limit (the
+    /// m* LP, DESIGN.md §2) and the limit frontier are computed; false
+    /// leaves them empty (their LPs have nu·ny·(m* + 1) + 1 columns, the
+    /// cost of a MIMO sweep, DESIGN.md §8).
+    pub gamma_limit: bool,
     /// `design.frequencies` and `design.polygon_sides` (DESIGN.md §6).
     pub frequency_grid: FrequencyGrid,
     /// In canonical channel order: by output (u first), then input (d, n).
@@ -204,6 +209,7 @@ impl DesignSpec {
         let mode: String = dr.opt("steady_state")?.unwrap_or_else(|| "held".into());
         let tail_samples: Option<usize> = dr.opt("tail_samples")?;
         let reduce: bool = dr.opt("reduce")?.unwrap_or(false);
+        let gamma_limit: bool = dr.opt("gamma_limit")?.unwrap_or(true);
         let reduce_tolerance: f64 = dr
             .opt("reduce_tolerance")?
             .unwrap_or(crate::core::reduction::DEFAULT_TOLERANCE);
@@ -306,6 +312,7 @@ impl DesignSpec {
             tail_samples,
             reduce,
             reduce_tolerance,
+            gamma_limit,
             frequency_grid,
             bounds,
             sweep,
@@ -492,6 +499,7 @@ impl DesignSpec {
                     })?;
             }
             "reduce" => self.reduce = bool::from_value(value).map_err(err)?,
+            "gamma_limit" => self.gamma_limit = bool::from_value(value).map_err(err)?,
             "reduce_tolerance" => self.reduce_tolerance = f64::from_value(value).map_err(err)?,
             "stabilizer" => match value.as_str() {
                 Some("dlqr") => self.stabilizer = StabilizerKind::Dlqr,

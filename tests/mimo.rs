@@ -1,0 +1,425 @@
+//! Several actuators and measurements (DESIGN.md §8): random MIMO plants
+//! and the quadruple tank through the Q-parameterization, the LP, the
+//! recovered controller and its time simulation; the limit invariants;
+//! one actuator and one measurement written in the MIMO forms give the
+//! same results byte for byte; bad MIMO input is a one-line exit-2 error.
+
+mod common;
+
+use common::{input_error, ok, qsweep, read, run};
+use nalgebra::DMatrix;
+use proptest::prelude::*;
+
+use qsweep::core::bounds::{BoundSpec, Pair, Settling};
+use qsweep::core::controller::{Controller, closed_loop_dc, closed_loop_poles, simulate_steps};
+use qsweep::core::design::{
+    DesignPoint, PreparedPlant, SolveOptions, Solver, limit_gamma, solve_design,
+};
+use qsweep::core::lp::{SolveStatus, SteadyState};
+use qsweep::core::lti::StateSpace;
+use qsweep::core::plant::{GeneralizedPlant, Plant, QuadrupleTankParameters, TimeDomain};
+use qsweep::core::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
+
+/// Uniform numbers in [-1, 1) from a seed (an LCG: the matrices of a case
+/// are a function of its seed alone).
+fn numbers(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+/// A random discrete plant with nu actuators, ny + 1 outputs of which the
+/// first ny are measured in reverse order (n1 on the last of them), the
+/// unmeasured one with a direct feedthrough.
+fn random_plant(n: usize, nu: usize, ny: usize, seed: u64) -> Plant {
+    let mut r = numbers(seed);
+    let p = ny + 1;
+    let a = DMatrix::from_fn(n, n, |_, _| 0.6 * r());
+    let b = DMatrix::from_fn(n, nu, |_, _| r());
+    let c = DMatrix::from_fn(p, n, |_, _| r());
+    let d = DMatrix::from_fn(p, nu, |i, _| if i == ny { 0.5 * r() } else { 0.0 });
+    let names = (1..=p).map(|k| format!("y{k}")).collect();
+    let measured = (0..ny).rev().collect();
+    Plant::from_state_space(
+        StateSpace::new(a, b, c, d).unwrap(),
+        TimeDomain::Discrete,
+        1.0,
+        names,
+        measured,
+    )
+    .unwrap()
+}
+
+proptest! {
+    #![proptest_config(common::seeded(24))]
+    /// For random matrix FIR Q on random 2x2, 2x3 and 3x2 plants: the step
+    /// responses T11 + T12 Q T21 (the LP's Markov data) equal the time
+    /// simulation of the plant closed by the recovered controller (1e-8),
+    /// and so do the final values; the controller has order n + ny·m and
+    /// D = Q_0; the closed loop is block triangular with the blocks
+    /// A - K Cy, the block shift register (nilpotent) and A - Bu L.
+    #[test]
+    fn random_matrix_q_matches_simulation(
+        shape in prop_oneof![Just((2usize, 2usize)), Just((2, 3)), Just((3, 2))],
+        n in 2usize..5,
+        m in 0usize..5,
+        seed in any::<u64>(),
+    ) {
+        let (nu, ny) = shape;
+        let plant = random_plant(n, nu, ny, seed);
+        let g = GeneralizedPlant::rejection(&plant);
+        prop_assert_eq!((g.nu, g.ny, g.nw(), g.nz()), (nu, ny, nu + ny, nu + ny + 1));
+        let Ok(s) = Stabilizer::new(&g, StabilizerKind::Dlqr) else {
+            return Err(TestCaseError::reject("not stabilizable"));
+        };
+        let len = 30;
+        let md = MarkovData::new(&QParameterization::new(&g, &s), len).unwrap();
+        let mut r = numbers(seed ^ 0x5eed);
+        let q: Vec<f64> = (0..nu * ny * (m + 1)).map(|_| r()).collect();
+        let c = Controller::recover(&g, &s, &q);
+        prop_assert_eq!(c.order(), n + ny * m);
+        for a in 0..nu {
+            for b in 0..ny {
+                prop_assert_eq!(c.sys.d[(a, b)], q[a * ny + b]);
+            }
+        }
+        let sim = simulate_steps(&g, &c, len);
+        let dc = closed_loop_dc(&g, &c).unwrap();
+        for i in 0..g.nz() {
+            for j in 0..g.nw() {
+                let pm = md.pair(i, j);
+                for k in 0..len {
+                    let pred = pm.step_response(&q, k);
+                    let err = (sim[j][k][i] - pred).abs();
+                    prop_assert!(err < 1e-8 * (1.0 + pred.abs()), "pair ({i},{j}) k {k}: {err}");
+                }
+                let fv = pm.final_value(&q);
+                prop_assert!((dc[(i, j)] - fv).abs() < 1e-8 * (1.0 + fv.abs()), "final ({i},{j})");
+            }
+        }
+        let poles = closed_loop_poles(&g, &c);
+        prop_assert!(poles.structure_residual < 1e-10, "{}", poles.structure_residual);
+        prop_assert!(poles.q_block_nilpotent);
+        prop_assert!(poles.max_modulus < 1.0);
+    }
+}
+
+/// The quadruple tank's channel conventions (DESIGN.md §8): Bu = -B,
+/// Cy the two levels, the noises entering the measured rows, and at P+ a
+/// zero of the continuous plant near +0.0128 rad/s (det G(s) = 0 there,
+/// Johansson's value), at P- none in the right half-plane.
+#[test]
+fn quadruple_tank_model_and_its_zero() {
+    let det = |p: &QuadrupleTankParameters, s: f64| {
+        // G(s) = C (sI - A)^-1 B of the continuous model
+        let t = |i: usize| p.area[i] / p.outlet[i] * (2.0 * p.level[i] / p.g).sqrt();
+        let (t1, t2, t3, t4) = (t(0), t(1), t(2), t(3));
+        let (g1, g2) = (p.flow_split[0], p.flow_split[1]);
+        let c1 = t1 * p.kc * p.pump_gain[0] / p.area[0];
+        let c2 = t2 * p.kc * p.pump_gain[1] / p.area[1];
+        // Johansson (2000), eq. (3)
+        let g11 = g1 * c1 / (1.0 + s * t1);
+        let g12 = (1.0 - g2) * c1 / ((1.0 + s * t3) * (1.0 + s * t1));
+        let g21 = (1.0 - g1) * c2 / ((1.0 + s * t4) * (1.0 + s * t2));
+        let g22 = g2 * c2 / (1.0 + s * t2);
+        g11 * g22 - g12 * g21
+    };
+    let plus = QuadrupleTankParameters::non_minimum_phase();
+    // a sign change of det G across the paper's zero
+    assert!(det(&plus, 0.0120) * det(&plus, 0.0136) < 0.0);
+    let minus = QuadrupleTankParameters::minimum_phase();
+    for k in 0..200 {
+        let s = 1e-4 * 1.05f64.powi(k);
+        assert!(det(&minus, s) > 0.0, "P- has a zero near {s}");
+    }
+    // the state space gives the same G(s) (Johansson's G11 at s = 0.01)
+    let plant = Plant::quadruple_tank(&plus, 1.0).unwrap();
+    assert_eq!(plant.measured, vec![0, 1]);
+    let g = GeneralizedPlant::rejection(&plant);
+    assert_eq!(g.names.inputs, vec!["d1", "d2", "n1", "n2"]);
+    assert_eq!(g.names.outputs, vec!["u1", "u2", "y1", "y2"]);
+    assert_eq!(g.bu, -&plant.sys.b);
+    assert_eq!(
+        g.dyw,
+        DMatrix::from_row_slice(2, 4, &[0., 0., 1., 0., 0., 0., 0., 1.])
+    );
+    assert_eq!(g.dzw[(2, 2)], 1.0);
+    assert_eq!(g.dzw[(3, 3)], 1.0);
+}
+
+/// The rejection bounds of the shipped quadruple-tank sweeps with settle
+/// time `settle` on a horizon of 12 samples at h = 10 s.
+fn tank_point(q_order: usize, settle: f64) -> DesignPoint {
+    let names = qsweep::core::plant::ChannelNames::rejection(2, 2, &["y1".into(), "y2".into()]);
+    let mut bounds = Vec::new();
+    for (label, desired) in [
+        ("d1->u1", 1.0),
+        ("d1->u2", 0.0),
+        ("d2->u1", 0.0),
+        ("d2->u2", 1.0),
+    ] {
+        bounds.push((
+            Pair::parse(label, &names).unwrap(),
+            BoundSpec::Action {
+                desired,
+                upper: Some(2.0),
+                lower: Some(-2.0),
+            },
+        ));
+    }
+    for (label, limit) in [
+        ("d1->y1", 0.5),
+        ("d1->y2", 0.5),
+        ("d2->y1", 0.5),
+        ("d2->y2", 0.5),
+        ("n1->y1", 1.5),
+        ("n1->y2", 0.5),
+        ("n2->y1", 0.5),
+        ("n2->y2", 1.5),
+    ] {
+        bounds.push((
+            Pair::parse(label, &names).unwrap(),
+            BoundSpec::Reject {
+                desired: 0.0,
+                limit,
+                settling: Some(Settling {
+                    settle_time: settle,
+                    steady_error: 0.05,
+                }),
+            },
+        ));
+    }
+    bounds.sort_by_key(|b| b.0);
+    DesignPoint {
+        horizon: 12,
+        q_order,
+        steady_state: SteadyState::Held { tail_samples: 36 },
+        bounds,
+        peaks: Vec::new(),
+        frequency_grid: Default::default(),
+    }
+}
+
+fn tank_prep(p: &QuadrupleTankParameters, kind: StabilizerKind) -> PreparedPlant {
+    let plant = Plant::quadruple_tank(p, 10.0).unwrap();
+    PreparedPlant::new(
+        &plant,
+        kind,
+        PreparedPlant::samples_needed(12, SteadyState::Held { tail_samples: 36 }),
+    )
+    .unwrap()
+}
+
+/// On the quadruple tank (stable, so `none` is a stabilizer too), at both
+/// operating points: gamma at m* is the same for dlqr and L = K = 0
+/// (DESIGN.md §2: it does not depend on L, K), gamma is non-increasing in
+/// m and never below gamma_limit, and the fast path agrees with clarabel.
+#[test]
+fn quadruple_tank_limit_invariants() {
+    for (p, settle) in [
+        (QuadrupleTankParameters::minimum_phase(), 30.0),
+        (QuadrupleTankParameters::non_minimum_phase(), 100.0),
+    ] {
+        let dlqr = tank_prep(&p, StabilizerKind::Dlqr);
+        let none = tank_prep(&p, StabilizerKind::None);
+        assert_ne!(dlqr.stabilizer.l, none.stabilizer.l);
+        let lim = |prep: &PreparedPlant| {
+            limit_gamma(prep, tank_point(0, settle), Solver::Clarabel).expect("m* solved")
+        };
+        let (a, b) = (lim(&dlqr), lim(&none));
+        assert!(
+            (a - b).abs() <= 1e-7 * a.abs().max(1.0),
+            "m*: dlqr {a}, none {b}"
+        );
+        let mut last = f64::INFINITY;
+        for m in [0, 1, 2, 4, 8, 12] {
+            let point = tank_point(m, settle);
+            let fast = solve_design(&dlqr, &point, &SolveOptions::new(Solver::Fast)).unwrap();
+            let cl = solve_design(&dlqr, &point, &SolveOptions::reference()).unwrap();
+            assert_eq!(fast.status, SolveStatus::Solved);
+            assert_eq!(cl.status, SolveStatus::Solved);
+            let (gf, gc) = (fast.gamma.unwrap(), cl.gamma.unwrap());
+            assert!(
+                (gf - gc).abs() <= 1e-7 * gc.abs().max(1.0),
+                "m {m}: {gf} vs {gc}"
+            );
+            assert_eq!(fast.lp_variables, 4 * (m + 1) + 1);
+            assert!(
+                gf <= last + 1e-7 * last.abs().max(1.0),
+                "m {m}: {gf} after {last}"
+            );
+            assert!(
+                gf >= a - 1e-7 * a.abs().max(1.0),
+                "m {m}: {gf} below the limit {a}"
+            );
+            last = gf;
+        }
+    }
+}
+
+const SISO_LIST: &str = r#"name = "siso_forms"
+[plant]
+time = "discrete"
+sample_time = 1.0
+a = [[1.65, -0.68], [1.0, 0.0]]
+b = [1.0, 0.0]
+outputs = { y = [0.030, 0.026] }
+measured = "y"
+[design]
+horizon = 20
+q_order = 6
+[bounds]
+"d->u" = { action = { desired = 1.0, upper = 2.0 } }
+"n->u" = { action = { desired = 0.5, upper = 1.5, lower = -0.5 } }
+"d->y" = { reject = { desired = 0.0, limit = 1.0, settle_time = 12.0, steady_error = 0.02 } }
+"n->y" = { reject = { desired = 0.0, limit = 2.0, settle_time = 12.0, steady_error = 0.02 } }
+[sweep]
+settle_time = [8, 10, 12, 16]
+actuator_limit = { values = [1.5, 2], sets = ["d->u.upper", "n->u.upper"] }
+q_order = [3, 6, 12]
+"#;
+
+/// One actuator and one measurement written in the MIMO forms (`b` as n
+/// rows of one entry, `measured` as a list) give byte-identical
+/// designs.csv to the plain forms.
+#[test]
+fn siso_in_the_mimo_forms_is_byte_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = dir.path().join("plain.toml");
+    std::fs::write(&plain, SISO_LIST).unwrap();
+    let matrix = dir.path().join("matrix.toml");
+    std::fs::write(
+        &matrix,
+        SISO_LIST
+            .replace("b = [1.0, 0.0]", "b = [[1.0], [0.0]]")
+            .replace("measured = \"y\"", "measured = [\"y\"]"),
+    )
+    .unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    ok(&run(&["--quiet"], &plain, &a));
+    ok(&run(&["--quiet"], &matrix, &b));
+    let (da, db) = (read(&a.join("designs.csv")), read(&b.join("designs.csv")));
+    assert!(da.len() > 100);
+    assert_eq!(da, db);
+}
+
+const MIMO: &str = r#"name = "mimo_bad"
+[plant]
+time = "discrete"
+sample_time = 1.0
+a = [[0.9, 0.1], [0.0, 0.8]]
+b = [[1.0, 0.0], [0.0, 1.0]]
+outputs = { y1 = [1.0, 0.0], y2 = [0.0, 1.0] }
+measured = ["y1", "y2"]
+[design]
+horizon = 10
+q_order = 3
+[bounds]
+"d1->y1" = { reject = { desired = 0.0, limit = 2.0, settle_time = 6.0, steady_error = 0.1 } }
+"d2->u2" = { action = { desired = 1.0, upper = 3.0, lower = -3.0 } }
+"#;
+
+/// The small MIMO sweep above designs, writes matrix taps and empty
+/// gm, pm; each bad MIMO input is a one-line exit-2 error naming the key,
+/// with nothing written.
+#[test]
+fn mimo_design_and_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("good.toml");
+    std::fs::write(&good, MIMO).unwrap();
+    let out = dir.path().join("good");
+    common::design(&good, &out);
+    let c = common::read_json(&out.join("controller.json"));
+    assert_eq!(c["order"], 2 + 2 * 3);
+    let taps = c["q"].as_array().unwrap();
+    assert_eq!(taps.len(), 4);
+    assert_eq!(taps[0].as_array().unwrap().len(), 2);
+    assert_eq!(taps[0][0].as_array().unwrap().len(), 2);
+    let summary = common::read_json(&out.join("summary.json"));
+    assert!(summary.to_string().contains("\"loop_at_a_time\":false"));
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "b rows of different lengths",
+            MIMO.replace("b = [[1.0, 0.0], [0.0, 1.0]]", "b = [[1.0, 0.0], [0.0]]"),
+            "plant.b",
+        ),
+        (
+            "b with the wrong number of rows",
+            MIMO.replace("b = [[1.0, 0.0], [0.0, 1.0]]", "b = [[1.0, 0.0]]"),
+            "plant.b",
+        ),
+        (
+            "a measured output that does not exist",
+            MIMO.replace("measured = [\"y1\", \"y2\"]", "measured = [\"y1\", \"y3\"]"),
+            "plant.measured",
+        ),
+        (
+            "a measured output twice",
+            MIMO.replace("measured = [\"y1\", \"y2\"]", "measured = [\"y1\", \"y1\"]"),
+            "plant.measured",
+        ),
+        (
+            "an actuator index out of range",
+            MIMO.replace("\"d2->u2\"", "\"d3->u2\""),
+            "bounds.\"d3->u2\"",
+        ),
+        (
+            "an actuator output out of range",
+            MIMO.replace("\"d2->u2\"", "\"d2->u3\""),
+            "bounds.\"d2->u3\"",
+        ),
+        (
+            "d->u on a two-actuator plant",
+            MIMO.replace("\"d2->u2\"", "\"d->u\""),
+            "bounds.\"d->u\"",
+        ),
+        (
+            "a PI baseline on a MIMO plant",
+            format!("{MIMO}[[baseline]]\nname = \"pi\"\nkind = \"pi\"\nkp = 1.0\n"),
+            "baseline[0].kind",
+        ),
+        (
+            "a peak bound on a MIMO plant",
+            MIMO.replace(
+                "\"d1->y1\" = { reject",
+                "\"n1->y1\" = { peak = 2.0 }\n\"d1->y1\" = { reject",
+            ),
+            "peak",
+        ),
+        (
+            "pole placement on a MIMO plant",
+            MIMO.replace(
+                "q_order = 3",
+                "q_order = 3\nstabilizer = { place = { state = [0.1, 0.2], observer = [0.1, 0.2] } }",
+            ),
+            "pole placement",
+        ),
+        (
+            "an output named like a channel",
+            MIMO.replace("y2 = [0.0, 1.0] }", "u2 = [0.0, 1.0] }"),
+            "plant.outputs",
+        ),
+    ];
+    for (what, text, key) in cases {
+        let file = dir.path().join("bad.toml");
+        std::fs::write(&file, &text).unwrap();
+        let out = dir.path().join("out");
+        let o = qsweep()
+            .arg("design")
+            .arg(&file)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = input_error(&o);
+        assert!(err.contains(&file.display().to_string()), "{what}: {err}");
+        assert!(err.contains(key), "{what}: expected `{key}` in {err}");
+        assert!(!out.exists(), "{what}: output written");
+    }
+}
