@@ -4,6 +4,8 @@
 //! one actuator and one measurement written in the MIMO forms give the
 //! same results byte for byte; bad MIMO input is a one-line exit-2 error.
 
+#![allow(clippy::needless_range_loop)] // pairs, inputs and samples index three structures
+
 mod common;
 
 use common::{input_error, ok, qsweep, read, run};
@@ -421,5 +423,97 @@ fn mimo_design_and_bad_input() {
         assert!(err.contains(&file.display().to_string()), "{what}: {err}");
         assert!(err.contains(key), "{what}: expected `{key}` in {err}");
         assert!(!out.exists(), "{what}: output written");
+    }
+}
+
+/// Fast path against clarabel on every cell of the shipped MIMO sweeps
+/// (DESIGN.md §8), each design solved as the run solves it (from its
+/// warm-start parent's basis; a cell it leaves to clarabel is clarabel's
+/// answer already), and compared with the committed designs.csv: the same status and feasibility, gamma within 1e-7
+/// relative; on the minimum-phase sweep gamma_limit of every 7th bound set
+/// (the m* LPs, 489 columns) within 1e-7 and never above gamma.
+#[test]
+fn shipped_mimo_cells_agree_with_clarabel() {
+    use qsweep::batch::grid::Grid;
+    use qsweep::batch::runner::prepare;
+    use qsweep::core::design::WarmStart;
+    use qsweep::spec::DesignSpec;
+    use rayon::prelude::*;
+    for name in ["quadruple_tank", "quadruple_tank_nmp"] {
+        let spec = DesignSpec::from_file(&common::sweep(name)).unwrap();
+        let grid = Grid::new(&spec, 1 << 20).unwrap();
+        let prep = prepare(&spec, &grid).unwrap();
+        let committed = common::read_text(
+            &common::root()
+                .join("results")
+                .join(name)
+                .join("designs.csv"),
+        );
+        let committed: Vec<Vec<String>> = committed
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect();
+        assert_eq!(committed.len() as u64, grid.count);
+        let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> = Default::default();
+        let mut fast = Vec::new();
+        for id in 0..grid.count {
+            let point = grid.point(id);
+            let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
+            let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
+            let mut r =
+                solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
+            bases.insert(id, r.basis.take());
+            fast.push(r);
+        }
+        let limits: usize = (0..grid.count)
+            .into_par_iter()
+            .map(|id| {
+                let point = grid.point(id);
+                let fast = &fast[id as usize];
+                // a cell the fast path left to clarabel is clarabel's answer
+                let reference = if fast.solved_by == qsweep::core::design::SolvedBy::Fallback {
+                    fast.clone()
+                } else {
+                    solve_design(&prep, &point, &SolveOptions::reference()).unwrap()
+                };
+                assert_eq!(fast.status, reference.status, "{name} design {id}");
+                assert_eq!(fast.feasible, reference.feasible, "{name} design {id}");
+                // the committed row (status column 4, gamma 5)
+                let row = &committed[id as usize];
+                assert_eq!(row[4], fast.status.as_str(), "{name} design {id}");
+                let Some(h) = reference.gamma else {
+                    return 0;
+                };
+                let g = fast.gamma.unwrap();
+                assert!(
+                    (g - h).abs() <= 1e-7 * h.abs().max(1.0),
+                    "{name} design {id}: fast {g} vs clarabel {h}"
+                );
+                let c: f64 = row[5].parse().unwrap();
+                assert!(
+                    (c - h).abs() <= 1e-7 * h.abs().max(1.0),
+                    "{name} design {id}: committed {c}"
+                );
+                let first_of_bound_set = id == 0 || grid.limit_key(id) != grid.limit_key(id - 1);
+                if !spec.gamma_limit || !(first_of_bound_set && id % 7 == 0) {
+                    return 0;
+                }
+                let lim = |s: Solver| limit_gamma(&prep, point.clone(), s).expect("an m* optimum");
+                let (a, b) = (lim(Solver::Fast), lim(Solver::Clarabel));
+                assert!(
+                    (a - b).abs() <= 1e-7 * b.abs().max(1.0),
+                    "{name} design {id}: gamma_limit fast {a} vs clarabel {b}"
+                );
+                assert!(
+                    a <= g + 1e-9 && b <= g + 1e-9,
+                    "{name} design {id}: gamma_limit above gamma"
+                );
+                1
+            })
+            .sum();
+        if spec.gamma_limit {
+            assert!(limits >= 5, "{name}: {limits} m* LPs compared");
+        }
     }
 }

@@ -155,10 +155,26 @@ fn shipped_run(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-const SHIPPED: [&str; 3] = ["mass_spring", "double_tank", "mass_spring_robust"];
+const SHIPPED: [&str; 5] = [
+    "mass_spring",
+    "double_tank",
+    "mass_spring_robust",
+    "quadruple_tank",
+    "quadruple_tank_nmp",
+];
+
+/// The two quadruple-tank sweeps (DESIGN.md §8): two actuators, two
+/// measurements.
+fn is_mimo(name: &str) -> bool {
+    name.starts_with("quadruple_tank")
+}
 
 fn sample_time(name: &str) -> f64 {
-    if name == "double_tank" { 1.0 } else { 0.05 }
+    match name {
+        "double_tank" => 1.0,
+        n if is_mimo(n) => 15.0,
+        _ => 0.05,
+    }
 }
 
 #[test]
@@ -192,7 +208,13 @@ fn shipped_runs_draw_both_pictures() {
     for name in SHIPPED {
         // a frontier panel per value of the first axis but the pushed one
         // (steady_error's 4 values; the robust sweep's 8 peak bounds)
-        let panels = if name == "mass_spring_robust" { 8 } else { 4 };
+        // (the quadruple tanks' actuator limits are the horizontal axis:
+        // one panel)
+        let panels = match name {
+            "mass_spring_robust" => 8,
+            n if is_mimo(n) => 1,
+            _ => 4,
+        };
         for (svg, class, count) in [
             ("frontier.svg", "panel", panels),
             ("gamma.svg", "heatmap", 1),
@@ -266,6 +288,25 @@ fn shipped_run_json_reports_a_complete_run_and_its_lp_counts() {
             f["lp_ratio"].as_f64().unwrap(),
             f["lps"].as_f64().unwrap() / f["grid_lps"].as_f64().unwrap()
         );
+        if is_mimo(name) {
+            // a coarse settle list (14 values, 15 combinations): the
+            // bisection saves less; the P- frontier reads every m* answer
+            // from the grid, P+ computes none (design.gamma_limit = false)
+            assert!(f["lp_ratio"].as_f64().unwrap() <= 0.4, "{name}: {f}");
+            assert_eq!(f["limit_lps"].as_u64().unwrap(), 0, "{name}: {f}");
+            let rows = common::read_text(&shipped_run(name).join("designs.csv"));
+            let limits = rows
+                .lines()
+                .skip(1)
+                .filter(|l| !l.split(',').nth(10).unwrap_or("").is_empty())
+                .count();
+            if name == "quadruple_tank" {
+                assert_eq!(limits as u64, meta["designs"].as_u64().unwrap());
+            } else {
+                assert_eq!(limits, 0, "{name}: gamma_limit = false");
+            }
+            continue;
+        }
         let most = if name == "double_tank" { 0.17 } else { 0.15 };
         assert!(f["lp_ratio"].as_f64().unwrap() <= most, "{name}: {f}");
         // the frontier reads the grid's m* answers (batch::limits): where
