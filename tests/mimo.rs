@@ -496,7 +496,7 @@ fn shipped_mimo_cells_agree_with_clarabel() {
                     "{name} design {id}: committed {c}"
                 );
                 let first_of_bound_set = id == 0 || grid.limit_key(id) != grid.limit_key(id - 1);
-                if !spec.gamma_limit || !(first_of_bound_set && id % 7 == 0) {
+                if !(spec.gamma_limit && first_of_bound_set && id % 7 == 0) {
                     return 0;
                 }
                 let lim = |s: Solver| limit_gamma(&prep, point.clone(), s).expect("an m* optimum");
