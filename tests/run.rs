@@ -290,10 +290,17 @@ fn shipped_run_json_reports_a_complete_run_and_its_lp_counts() {
         );
         if is_mimo(name) {
             // a coarse settle list (14 values, 15 combinations): the
-            // bisection saves less; the P- frontier reads every m* answer
-            // from the grid, P+ computes none (design.gamma_limit = false)
+            // bisection saves less; the P- frontier reads the m* answers of
+            // the grid, P+ computes none (design.gamma_limit = false)
             assert!(f["lp_ratio"].as_f64().unwrap() <= 0.4, "{name}: {f}");
-            assert_eq!(f["limit_lps"].as_u64().unwrap(), 0, "{name}: {f}");
+            // (P-: the limit search may probe a settle sample the grid
+            // does not list: fewer m* LPs than combinations)
+            let limit_lps = f["limit_lps"].as_u64().unwrap();
+            if name == "quadruple_tank" {
+                assert!(limit_lps < 15, "{name}: {f}");
+            } else {
+                assert_eq!(limit_lps, 0, "{name}: {f}");
+            }
             let rows = common::read_text(&shipped_run(name).join("designs.csv"));
             let limits = rows
                 .lines()
@@ -512,6 +519,13 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
         }
     }
     assert!(ok > 0, "no combination has a frontier in range");
+    if grid.iter().all(|d| d.gamma_limit.is_none()) {
+        // design.gamma_limit = false: no m* LP anywhere, and none reported
+        for f in &fronts {
+            assert!(f[col("gamma_limit")].is_empty() && f[col("limit_value")].is_empty());
+        }
+        return;
+    }
     assert!(
         limits_checked > 0,
         "no limit frontier compared with the grid"
