@@ -436,7 +436,6 @@ fn mimo_design_and_bad_input() {
 fn shipped_mimo_cells_agree_with_clarabel() {
     use qsweep::batch::grid::Grid;
     use qsweep::batch::runner::prepare;
-    use qsweep::core::design::WarmStart;
     use qsweep::spec::DesignSpec;
     use rayon::prelude::*;
     for name in ["quadruple_tank", "quadruple_tank_nmp"] {
@@ -455,17 +454,7 @@ fn shipped_mimo_cells_agree_with_clarabel() {
             .map(|l| l.split(',').map(str::to_string).collect())
             .collect();
         assert_eq!(committed.len() as u64, grid.count);
-        let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> = Default::default();
-        let mut fast = Vec::new();
-        for id in 0..grid.count {
-            let point = grid.point(id);
-            let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
-            let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
-            let mut r =
-                solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
-            bases.insert(id, r.basis.take());
-            fast.push(r);
-        }
+        let fast = common::solve_as_the_run_does(&prep, &grid);
         let limits: usize = (0..grid.count)
             .into_par_iter()
             .map(|id| {

@@ -484,22 +484,11 @@ fn a_peak_only_pair_is_designed_and_drawn() {
 /// design's gamma.
 #[test]
 fn shipped_robust_cells_agree_with_clarabel() {
-    use qsweep::core::design::WarmStart;
     let spec = DesignSpec::from_file(&sweep("mass_spring_robust")).unwrap();
     let grid = Grid::new(&spec, 1 << 20).unwrap();
     let prep = prepare(&spec, &grid).unwrap();
     use rayon::prelude::*;
-    let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> = Default::default();
-    let mut fast = Vec::new();
-    for id in 0..grid.count {
-        let point = grid.point(id);
-        let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
-        let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
-        let mut r =
-            solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
-        bases.insert(id, r.basis.take());
-        fast.push(r);
-    }
+    let fast = common::solve_as_the_run_does(&prep, &grid);
     // clarabel, cell by cell in parallel
     let checked: Vec<bool> = (0..grid.count)
         .into_par_iter()

@@ -2,6 +2,8 @@
 //! from it, the simplex from a neighbour's basis against clarabel, and the
 //! row's verification from the Markov data against the simulation.
 
+mod common;
+
 use std::collections::HashSet;
 use std::path::Path;
 
@@ -158,14 +160,11 @@ fn verification_from_markov_data_matches_the_simulation() {
         let grid = Grid::new(&spec, 10_000_000).unwrap();
         let prep = prepare(&spec, &grid).unwrap();
         let (mut ok, mut not_ok) = (0, 0);
-        let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> = Default::default();
-        for id in 0..grid.count {
-            let point = grid.point(id);
-            let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
-            let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
-            let mut r =
-                solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
-            bases.insert(id, r.basis.take());
+        for (id, r) in common::solve_as_the_run_does(&prep, &grid)
+            .into_iter()
+            .enumerate()
+        {
+            let point = grid.point(id as u64);
             assert_eq!(r.status, SolveStatus::Solved);
             let light = verify_tail(&prep, &point, &r).expect("Markov data to 3N");
             let full = verify(&prep, &point, &r).unwrap();

@@ -265,3 +265,25 @@ pub fn pole() -> impl proptest::strategy::Strategy<Value = (f64, f64)> {
         (-0.9f64..0.9, 0.05f64..0.8).prop_map(|(r, i)| (r, i)),
     ]
 }
+
+/// Every design of a grid solved by the fast path as the run solves it:
+/// row-major, each from its warm-start parent's optimal basis (the root of
+/// a warm-start tree cold, keeping its basis for its children).
+pub fn solve_as_the_run_does(
+    prep: &qsweep::core::design::PreparedPlant,
+    grid: &qsweep::batch::grid::Grid,
+) -> Vec<qsweep::core::design::DesignResult> {
+    use qsweep::core::design::{SolveOptions, Solver, WarmStart, solve_design};
+    let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> = Default::default();
+    let mut out = Vec::with_capacity(grid.count as usize);
+    for id in 0..grid.count {
+        let point = grid.point(id);
+        let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
+        let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
+        let mut r =
+            solve_design(prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
+        bases.insert(id, r.basis.take());
+        out.push(r);
+    }
+    out
+}
