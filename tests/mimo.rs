@@ -345,6 +345,50 @@ fn mimo_design_and_bad_input() {
     assert_eq!(taps[0][0].as_array().unwrap().len(), 2);
     let summary = common::read_json(&out.join("summary.json"));
     assert!(summary.to_string().contains("\"loop_at_a_time\":false"));
+    // the exported controller (a, b, c, d: inputs y1 + n1, y2 + n2, outputs
+    // u1, u2) closed with the plant as written reproduces responses.csv
+    let m = |k: &str| {
+        let rows = common::matrix(&c[k]);
+        DMatrix::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j])
+    };
+    let sys = StateSpace::new(m("a"), m("b"), m("c"), m("d")).unwrap();
+    assert_eq!((sys.b.ncols(), sys.c.nrows()), (2, 2));
+    let plant = Plant::from_state_space(
+        StateSpace::new(
+            DMatrix::from_row_slice(2, 2, &[0.9, 0.1, 0.0, 0.8]),
+            DMatrix::identity(2, 2),
+            DMatrix::identity(2, 2),
+            DMatrix::zeros(2, 2),
+        )
+        .unwrap(),
+        TimeDomain::Discrete,
+        1.0,
+        vec!["y1".into(), "y2".into()],
+        vec![0, 1],
+    )
+    .unwrap();
+    let g = GeneralizedPlant::rejection(&plant);
+    let exported = Controller {
+        sys,
+        sample_time: 1.0,
+        q: Vec::new(),
+    };
+    let sim = simulate_steps(&g, &exported, 31);
+    let mut table = csv::Reader::from_path(out.join("responses.csv")).unwrap();
+    let header = table.headers().unwrap().clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (dy, du) = (col("d1->y1"), col("d2->u2"));
+    let mut rows = 0;
+    for (k, rec) in table.records().enumerate() {
+        let rec = rec.unwrap();
+        let want_y: f64 = rec[dy].parse().unwrap();
+        let want_u: f64 = rec[du].parse().unwrap();
+        // z = [u1, u2, y1, y2], w = [d1, d2, n1, n2]
+        assert!((sim[0][k][2] - want_y).abs() < 1e-9, "d1->y1 at {k}");
+        assert!((sim[1][k][1] - want_u).abs() < 1e-9, "d2->u2 at {k}");
+        rows += 1;
+    }
+    assert_eq!(rows, 31);
     let cases: Vec<(&str, String, &str)> = vec![
         (
             "b rows of different lengths",
