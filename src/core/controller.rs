@@ -95,11 +95,6 @@ impl Controller {
     pub fn order(&self) -> usize {
         self.sys.order()
     }
-
-    /// The Q order m (taps - 1), given the entries per tap.
-    pub fn q_order(&self, q_entries: usize) -> usize {
-        (self.q.len() / q_entries.max(1)).saturating_sub(1)
-    }
 }
 
 /// Closed-loop step responses by time simulation of the interconnection

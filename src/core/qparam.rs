@@ -196,11 +196,6 @@ impl QParameterization {
         let t = StateSpace::new(at, bt, ct, dt).expect("sizes of (2-11) fit by construction");
         Self { t, nz, nw, nu, ny }
     }
-
-    /// Entries of each Q tap, nu·ny.
-    pub fn q_entries(&self) -> usize {
-        self.nu * self.ny
-    }
 }
 
 /// Step-response data of one (output i, input j) pair:
