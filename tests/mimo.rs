@@ -327,14 +327,18 @@ q_order = 3
 "d2->u2" = { action = { desired = 1.0, upper = 3.0, lower = -3.0 } }
 "#;
 
+/// An `ss` baseline with 2 inputs and 2 outputs: u = 0.5 (y + n), a
+/// proportional controller of both loops (its one state unused).
+const SS_BASELINE: &str = "[[baseline]]\nname = \"P 0.5\"\nkind = \"ss\"\na = [[0.0]]\nb = [[0.0, 0.0]]\nc = [[0.0], [0.0]]\nd = [[0.5, 0.0], [0.0, 0.5]]\n";
+
 /// The small MIMO sweep above designs, writes matrix taps and empty
-/// gm, pm; each bad MIMO input is a one-line exit-2 error naming the key,
-/// with nothing written.
+/// gm, pm, and evaluates a 2x2 `ss` baseline; each bad MIMO input is a
+/// one-line exit-2 error naming the key, with nothing written.
 #[test]
 fn mimo_design_and_bad_input() {
     let dir = tempfile::tempdir().unwrap();
     let good = dir.path().join("good.toml");
-    std::fs::write(&good, MIMO).unwrap();
+    std::fs::write(&good, format!("{MIMO}{SS_BASELINE}")).unwrap();
     let out = dir.path().join("good");
     common::design(&good, &out);
     let c = common::read_json(&out.join("controller.json"));
@@ -345,6 +349,16 @@ fn mimo_design_and_bad_input() {
     assert_eq!(taps[0][0].as_array().unwrap().len(), 2);
     let summary = common::read_json(&out.join("summary.json"));
     assert!(summary.to_string().contains("\"loop_at_a_time\":false"));
+    // the baseline: stable (plant poles 0.9, 0.8 with a gain 0.5 loop:
+    // eig([[0.9 - 0.5, 0.1], [0, 0.8 - 0.5]]) = 0.4, 0.3), with margins
+    let b = &summary["baselines"][0];
+    assert_eq!(b["stable"], true, "{b}");
+    assert!(
+        (b["closed_loop_pole_max"].as_f64().unwrap() - 0.4).abs() < 1e-9,
+        "{b}"
+    );
+    assert!(b["gamma_equivalent"].as_f64().is_some(), "{b}");
+    assert_eq!(b["margins"]["loop_at_a_time"], false, "{b}");
     // the exported controller (a, b, c, d: inputs y1 + n1, y2 + n2, outputs
     // u1, u2) closed with the plant as written reproduces responses.csv
     let m = |k: &str| {
@@ -424,6 +438,11 @@ fn mimo_design_and_bad_input() {
             "d->u on a two-actuator plant",
             MIMO.replace("\"d2->u2\"", "\"d->u\""),
             "bounds.\"d->u\"",
+        ),
+        (
+            "an ss baseline of the wrong size",
+            format!("{MIMO}{}", SS_BASELINE.replace("c = [[0.0], [0.0]]", "c = [[0.0]]")),
+            "baseline[0].c",
         ),
         (
             "a PI baseline on a MIMO plant",
