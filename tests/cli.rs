@@ -154,22 +154,7 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
     ];
     let dir = tempfile::tempdir().unwrap();
     for (what, text, key) in cases {
-        let file = dir.path().join("bad.toml");
-        std::fs::write(&file, &text).unwrap();
-        let out = dir.path().join("out");
-        let o = qsweep()
-            .arg("design")
-            .arg(&file)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
-        assert_eq!(err.trim_end().lines().count(), 1, "{what}: {err}");
-        assert!(err.contains(&file.display().to_string()), "{what}: {err}");
-        assert!(err.contains(key), "{what}: expected `{key}` in {err}");
-        assert!(!out.exists(), "{what}: output written");
+        common::assert_bad_design_input(dir.path(), what, &text, key);
     }
 }
 

@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::{input_error, ok, qsweep, read, run};
+use common::{ok, read, run};
 use nalgebra::DMatrix;
 use proptest::prelude::*;
 
@@ -472,20 +472,7 @@ fn mimo_design_and_bad_input() {
         ),
     ];
     for (what, text, key) in cases {
-        let file = dir.path().join("bad.toml");
-        std::fs::write(&file, &text).unwrap();
-        let out = dir.path().join("out");
-        let o = qsweep()
-            .arg("design")
-            .arg(&file)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let err = input_error(&o);
-        assert!(err.contains(&file.display().to_string()), "{what}: {err}");
-        assert!(err.contains(key), "{what}: expected `{key}` in {err}");
-        assert!(!out.exists(), "{what}: output written");
+        common::assert_bad_design_input(dir.path(), what, &text, key);
     }
 }
 

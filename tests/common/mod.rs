@@ -287,3 +287,25 @@ pub fn solve_as_the_run_does(
     }
     out
 }
+
+/// `qsweep design` of a sweep file with `text` in `dir`: exit code 2, one
+/// line on stderr naming the file and containing `key`, nothing written.
+/// `what` names the case in failures.
+pub fn assert_bad_design_input(dir: &Path, what: &str, text: &str, key: &str) {
+    let file = dir.join("bad.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let o = qsweep()
+        .arg("design")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{what}: {err}");
+    assert!(err.contains(&file.display().to_string()), "{what}: {err}");
+    assert!(err.contains(key), "{what}: expected `{key}` in {err}");
+    assert!(!out.exists(), "{what}: output written");
+}
