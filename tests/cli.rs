@@ -198,14 +198,7 @@ fn infeasible_lp_is_a_status_not_a_crash() {
     )
     .unwrap();
     let out = dir.path().join("o");
-    let o = qsweep()
-        .arg("design")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    design(&file, &out);
     let s = read_json(&out.join("summary.json"));
     assert_eq!(s["status"], "infeasible");
     assert_eq!(s["feasible"], false);

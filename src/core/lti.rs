@@ -109,6 +109,26 @@ impl StateSpace {
         }
     }
 
+    /// The frequency response of any system at a complex point z,
+    /// `G(z) = C (z I - A)^-1 B + D` (p×m, one complex LU of order n; the
+    /// MIMO counterpart of [`Self::eval_siso`]). NaN when z is a pole.
+    pub fn eval(&self, z: Complex<f64>) -> DMatrix<Complex<f64>> {
+        let c = |v: f64| Complex::new(v, 0.0);
+        let d = self.d.map(c);
+        let n = self.order();
+        if n == 0 {
+            return d;
+        }
+        let mut m = self.a.map(|v| c(-v));
+        for k in 0..n {
+            m[(k, k)] += z;
+        }
+        match m.lu().solve(&self.b.map(c)) {
+            Some(x) => self.c.map(c) * x + d,
+            None => DMatrix::from_element(d.nrows(), d.ncols(), Complex::new(f64::NAN, f64::NAN)),
+        }
+    }
+
     /// DC gain of a discrete system, `G(1) = C (I - A)^-1 B + D`.
     ///
     /// Errors when `I - A` is singular (a pole at z = 1).
@@ -349,6 +369,25 @@ mod tests {
 
     /// Markov parameters of 1/(z - 0.5): 0, 1, 0.5, 0.25, ...; its step
     /// response 0, 1, 1.5, 1.75, 1.875 (the coefficients of section 2.5).
+    #[test]
+    fn matrix_response_by_hand_and_as_siso() {
+        // G(z) = [1/(z - 0.5); 2/(z - 0.5) + 1] (two outputs, one input)
+        let g = StateSpace::new(
+            DMatrix::from_element(1, 1, 0.5),
+            DMatrix::from_element(1, 1, 1.0),
+            DMatrix::from_column_slice(2, 1, &[1.0, 2.0]),
+            DMatrix::from_column_slice(2, 1, &[0.0, 1.0]),
+        )
+        .unwrap();
+        let z = Complex::from_polar(1.0, 0.7);
+        let v = g.eval(z);
+        let want = Complex::new(1.0, 0.0) / (z - 0.5);
+        assert!((v[(0, 0)] - want).norm() < 1e-15);
+        assert!((v[(1, 0)] - (want * 2.0 + 1.0)).norm() < 1e-15);
+        let s = ss(&[0.5], 1, &[1.0], &[1.0], 0.0);
+        assert!((s.eval(z)[(0, 0)] - s.eval_siso(z)).norm() < 1e-15);
+    }
+
     #[test]
     fn markov_and_step_of_first_order() {
         let s = TransferFunction {

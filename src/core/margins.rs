@@ -19,7 +19,7 @@ use nalgebra::{Complex, DMatrix};
 use super::bounds::Pair;
 use super::frequency::{PairFrequency, w_r};
 use super::lti::StateSpace;
-use super::output_margins::{OutputSensitivity, measured_rows, output_margins_of_loop};
+use super::output_margins::{OutputSensitivity, output_margins_of_loop};
 use super::plant::GeneralizedPlant;
 use super::qparam::QParameterization;
 
@@ -101,35 +101,31 @@ impl Margins {
 /// evaluated exactly from the T realization (2-11) on [`margin_grid`]
 /// once per plant ([`PairFrequency`]) and at any other frequency on demand.
 #[derive(Debug, Clone)]
-pub struct LoopFrequencyData {
+pub enum LoopFrequencyData {
+    /// One actuator and one measurement: S of the pair n -> measured
+    /// output.
+    Loop(SensitivityData),
+    /// Several actuators or measurements (DESIGN.md §8): S_o's parts.
+    Output(OutputSensitivity),
+}
+
+/// W and R of S (the pair n -> measured output) on [`margin_grid`], and
+/// the T realization to evaluate them at any other frequency.
+#[derive(Debug, Clone)]
+pub struct SensitivityData {
     /// W and R of S on [`margin_grid`].
     pub grid: PairFrequency,
     t: StateSpace,
     nz: usize,
     nw: usize,
-    /// With several actuators or measurements: S_o's parts (DESIGN.md §8),
-    /// which [`Self::margins`] uses instead of `grid`.
-    output: Option<OutputSensitivity>,
 }
 
 impl LoopFrequencyData {
     pub fn new(plant: &GeneralizedPlant, qp: &QParameterization) -> Self {
-        let h = plant.sample_time;
         if !plant.is_siso() {
-            let output = OutputSensitivity::new(plant, qp);
-            // S_o's (1, 1) entry's W alone stands in `grid` (unused)
-            let pair = Pair {
-                output: measured_rows(plant)[0],
-                input: plant.nu,
-            };
-            return Self {
-                grid: PairFrequency::new(qp, pair, vec![0.0], h),
-                t: qp.t.clone(),
-                nz: qp.nz,
-                nw: qp.nw,
-                output: Some(output),
-            };
+            return Self::Output(OutputSensitivity::new(plant, qp));
         }
+        let h = plant.sample_time;
         let row = (0..plant.nz())
             .find(|&i| plant.dzw[(i, 1)] == 1.0 && plant.cz.row(i) == plant.cy.row(0))
             .expect("the rejection configuration has a measured row with n");
@@ -137,28 +133,37 @@ impl LoopFrequencyData {
             output: row,
             input: 1,
         };
-        Self {
+        Self::Loop(SensitivityData {
             grid: PairFrequency::new(qp, pair, margin_grid(h), h),
             t: qp.t.clone(),
             nz: qp.nz,
             nw: qp.nw,
-            output: None,
-        }
+        })
     }
 
     /// `(|S|, |T|)` at one frequency (rad/s) for FIR taps q; with several
     /// actuators or measurements the largest singular values of S_o and
     /// T_o (DESIGN.md §8).
     pub fn norms_at(&self, q: &[f64], omega: f64) -> (f64, f64) {
-        match &self.output {
-            Some(o) => o.norms_at(q, omega),
-            None => {
-                let sv = self.s_at(q, omega);
+        match self {
+            Self::Output(o) => o.norms_at(q, omega),
+            Self::Loop(l) => {
+                let sv = l.s_at(q, omega);
                 (sv.norm(), (C64::new(1.0, 0.0) - sv).norm())
             }
         }
     }
 
+    /// The margins of the design with FIR taps q.
+    pub fn margins(&self, q: &[f64]) -> Margins {
+        match self {
+            Self::Output(o) => o.margins(q),
+            Self::Loop(l) => l.margins(q),
+        }
+    }
+}
+
+impl SensitivityData {
     /// S of the design with FIR taps q at one frequency (rad/s).
     pub fn s_at(&self, q: &[f64], omega: f64) -> C64 {
         let h = self.grid.sample_time;
@@ -178,9 +183,6 @@ impl LoopFrequencyData {
 
     /// The margins of the design with FIR taps q.
     pub fn margins(&self, q: &[f64]) -> Margins {
-        if let Some(o) = &self.output {
-            return o.margins(q);
-        }
         let s: Vec<C64> = (0..self.grid.omega.len())
             .map(|k| self.grid.h_at(q, k))
             .collect();

@@ -134,9 +134,13 @@ impl OutputSensitivity {
         let x = C64::from_polar(1.0, -omega * self.sample_time);
         let nq = self.nu * self.ny;
         let mut acc = CMat::zeros(self.nu, self.ny);
+        // Horner in place, entry by entry (no matrix per tap)
         for tap in q.chunks(nq).rev() {
-            acc = acc * x
-                + CMat::from_fn(self.nu, self.ny, |a, b| C64::new(tap[a * self.ny + b], 0.0));
+            for a in 0..self.nu {
+                for b in 0..self.ny {
+                    acc[(a, b)] = acc[(a, b)] * x + tap[a * self.ny + b];
+                }
+            }
         }
         acc
     }
@@ -188,30 +192,12 @@ fn margins_of(omega: &[f64], s: &[f64], t: &[f64], at: &dyn Fn(f64) -> (f64, f64
     }
 }
 
-/// `G(z) = C (zI - A)^-1 B + D` of any state space at a complex point.
-pub fn eval(sys: &StateSpace, z: C64) -> CMat {
-    let c = |v: f64| C64::new(v, 0.0);
-    let d = sys.d.map(c);
-    let n = sys.order();
-    if n == 0 {
-        return d;
-    }
-    let mut m = sys.a.map(|v| c(-v));
-    for k in 0..n {
-        m[(k, k)] += z;
-    }
-    match m.lu().solve(&sys.b.map(c)) {
-        Some(x) => sys.c.map(c) * x + d,
-        None => CMat::from_element(d.nrows(), d.ncols(), C64::new(f64::NAN, f64::NAN)),
-    }
-}
-
 /// `S_o = (I + P C)^-1` of the plant's measured path P = Cy (zI - A)^-1
 /// (-Bu) (ny×nu) and a controller C (nu×ny: input the measurements, output
 /// u) at ω.
 fn loop_sensitivity(p: &StateSpace, controller: &StateSpace, omega: f64, h: f64) -> CMat {
     let z = C64::from_polar(1.0, omega * h);
-    let l = eval(p, z) * eval(controller, z);
+    let l = p.eval(z) * controller.eval(z);
     let ny = l.nrows();
     (CMat::identity(ny, ny) + l)
         .try_inverse()

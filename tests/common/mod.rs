@@ -49,15 +49,20 @@ pub fn run(args: &[&str], sweep: &Path, out: &Path) -> Output {
     run_command(args, sweep, out).output().unwrap()
 }
 
-/// `qsweep design SWEEP --out OUT`, asserted to succeed; its output.
-pub fn design(sweep: &Path, out: &Path) -> Output {
-    let o = qsweep()
+/// `qsweep design SWEEP --out OUT`, run to its end.
+pub fn design_output(sweep: &Path, out: &Path) -> Output {
+    qsweep()
         .arg("design")
         .arg(sweep)
         .arg("--out")
         .arg(out)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+/// `qsweep design SWEEP --out OUT`, asserted to succeed; its output.
+pub fn design(sweep: &Path, out: &Path) -> Output {
+    let o = design_output(sweep, out);
     ok(&o);
     o
 }
@@ -295,13 +300,7 @@ pub fn assert_bad_design_input(dir: &Path, what: &str, text: &str, key: &str) {
     let file = dir.join("bad.toml");
     std::fs::write(&file, text).unwrap();
     let out = dir.join("out");
-    let o = qsweep()
-        .arg("design")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = design_output(&file, &out);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{what}: {err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{what}: {err}");
