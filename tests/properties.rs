@@ -12,7 +12,6 @@ use std::sync::atomic::AtomicBool;
 
 use qsweep::batch::frontier::{self, FrontierSpec};
 use qsweep::batch::grid::Grid;
-use qsweep::batch::runner::prepare;
 use qsweep::core::bounds::{BoundSpec, FrequencyGrid, Pair, Settling};
 use qsweep::core::design::{
     DesignPoint, PreparedPlant, SolveOptions, Solver, reduce_design, reduction_criterion,
@@ -244,7 +243,7 @@ proptest! {
         let spec = frontier_sweep(&poles, zero, gain);
         let grid = Grid::new(&spec, 1000).unwrap();
         let fs = FrontierSpec::new(&spec, &grid).unwrap().unwrap();
-        let Ok(prep) = prepare(&spec, &grid) else {
+        let Ok(prep) = qsweep::batch::plants::PreparedPlants::new(&spec, &grid) else {
             return Ok(()); // an undetectable random plant: no design at all
         };
         let stop = AtomicBool::new(false);

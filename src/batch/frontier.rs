@@ -8,10 +8,9 @@ use rayon::prelude::*;
 
 use super::grid::{Grid, Target};
 use super::limits::LimitTable;
+use super::plants::PreparedPlants;
 use crate::core::bounds::settle_sample;
-use crate::core::design::{
-    DesignPoint, DesignResult, PreparedPlant, SolveOptions, Solver, solve_design,
-};
+use crate::core::design::{DesignPoint, DesignResult, SolveOptions, Solver, solve_design};
 use crate::core::lp::SolveStatus;
 use crate::core::plant::ChannelNames;
 use crate::spec::{DesignSpec, SpecError};
@@ -22,8 +21,9 @@ pub use crate::spec::frontier::LOOSENING_AXES;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Resolution {
     /// settle_time: every integer settle sample between the axis' smallest
-    /// and largest value (candidate times k·h).
-    SettleSamples { sample_time: f64 },
+    /// and largest value (candidate times k·h, h the sample time of the
+    /// combination's plant value).
+    SettleSamples,
     /// An integer axis (q_order): every integer in the range.
     Integers,
     /// A continuous axis: bisection down to this absolute tolerance.
@@ -60,14 +60,21 @@ impl FrontierSpec {
                     format!("the [sweep] table has no axis `{name}`"),
                 )
             })?;
+        if grid.is_plant_axis(axis) {
+            return Err(SpecError::new(
+                &spec.file,
+                "frontier.minimize",
+                format!(
+                    "`{name}` sets a plant value: a frontier pushes a bound or the Q order (feasibility is monotone along those), with the plant values among the other axes"
+                ),
+            ));
+        }
         let a = &grid.axes[axis];
         let lo = a.values.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = a.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let tolerance = req.tolerance;
         let resolution = if name == "settle_time" {
-            Resolution::SettleSamples {
-                sample_time: spec.plant.sample_time,
-            }
+            Resolution::SettleSamples
         } else if a.integer || a.targets.iter().any(|t| matches!(t, Target::QOrder)) {
             Resolution::Integers
         } else {
@@ -159,7 +166,7 @@ pub struct FrontierRow {
 /// the limit frontier; returns the rows and the limit search's LPs.
 #[allow(clippy::too_many_arguments)]
 pub fn compute(
-    prep: &PreparedPlant,
+    plants: &PreparedPlants,
     grid: &Grid,
     fs: &FrontierSpec,
     names: &ChannelNames,
@@ -168,7 +175,7 @@ pub fn compute(
     limits: &LimitTable,
     stop: &AtomicBool,
 ) -> Option<(Vec<FrontierRow>, u64)> {
-    let others: Vec<usize> = (0..grid.axes.len()).filter(|k| *k != fs.axis).collect();
+    let others = others_of(grid, fs);
     let sizes: Vec<usize> = others.iter().map(|k| grid.axes[*k].values.len()).collect();
     let combos: usize = sizes.iter().product();
     let pool = rayon::ThreadPoolBuilder::new()
@@ -226,7 +233,7 @@ pub fn compute(
     let waves: Vec<usize> = (0..combos).map(wave_of).collect();
     let last_wave = waves.iter().copied().max().unwrap_or(0);
     let ctx = SearchContext {
-        prep,
+        plants,
         grid,
         fs,
         names,
@@ -270,7 +277,7 @@ pub fn compute(
     }
     let mut rows: Vec<FrontierRow> = done.into_iter().map(|r| r.expect("searched")).collect();
     let limit_lps = limit_frontier(
-        prep, grid, fs, &others, &mut rows, &pool, solver, limits, stop,
+        plants, grid, fs, &others, &mut rows, &pool, solver, limits, stop,
     );
     if stop.load(Ordering::SeqCst) {
         return None;
@@ -312,7 +319,7 @@ fn bisection_level(p: usize, n: usize) -> usize {
 /// used).
 #[allow(clippy::too_many_arguments)]
 fn limit_frontier(
-    prep: &PreparedPlant,
+    plants: &PreparedPlants,
     grid: &Grid,
     fs: &FrontierSpec,
     others: &[usize],
@@ -359,6 +366,7 @@ fn limit_frontier(
                 if stop.load(Ordering::Relaxed) {
                     return (None, false);
                 }
+                let prep = plants.at(grid, &values_with(grid, fs, others, &r.others, v));
                 limits.gamma_limit(prep, point_with(grid, fs, others, &r.others, v), solver)
             })
             .collect()
@@ -399,7 +407,7 @@ fn limit_frontier(
             .map(|(key, values, upper)| {
                 let known_at = |v: f64| known.get(&(key.clone(), v.to_bits())).copied();
                 limit_search(
-                    prep, grid, fs, others, values, *upper, solver, limits, &known_at, stop,
+                    plants, grid, fs, others, values, *upper, solver, limits, &known_at, stop,
                 )
             })
             .collect()
@@ -418,9 +426,9 @@ type LimitKey = (Vec<u64>, u64);
 
 /// The candidate values of the pushed axis: a count and the value of each
 /// index (monotone: a larger index is looser).
-fn candidates(fs: &FrontierSpec) -> (i64, Box<dyn Fn(i64) -> f64 + Send + Sync>) {
+fn candidates(fs: &FrontierSpec, sample_time: f64) -> (i64, Box<dyn Fn(i64) -> f64 + Send + Sync>) {
     match fs.resolution {
-        Resolution::SettleSamples { sample_time } => {
+        Resolution::SettleSamples => {
             let k0 = settle_sample(fs.lo, sample_time) as i64;
             let k1 = settle_sample(fs.hi, sample_time) as i64;
             // k h rounded to the decimals of h, like the grid's axis values
@@ -457,6 +465,28 @@ fn candidates(fs: &FrontierSpec) -> (i64, Box<dyn Fn(i64) -> f64 + Send + Sync>)
     }
 }
 
+/// The other axes (grid indices): all but the pushed one.
+fn others_of(grid: &Grid, fs: &FrontierSpec) -> Vec<usize> {
+    (0..grid.axes.len()).filter(|k| *k != fs.axis).collect()
+}
+
+/// Every axis' value (in grid order): the pushed axis at `v`, the other
+/// axes at their values.
+fn values_with(
+    grid: &Grid,
+    fs: &FrontierSpec,
+    others: &[usize],
+    other_values: &[f64],
+    v: f64,
+) -> Vec<f64> {
+    let mut values = vec![0.0; grid.axes.len()];
+    for (k, x) in others.iter().zip(other_values) {
+        values[*k] = *x;
+    }
+    values[fs.axis] = v;
+    values
+}
+
 /// The design point of the pushed axis at `v`, the other axes at their values.
 fn point_with(
     grid: &Grid,
@@ -465,12 +495,7 @@ fn point_with(
     other_values: &[f64],
     v: f64,
 ) -> crate::core::design::DesignPoint {
-    let mut values = vec![0.0; grid.axes.len()];
-    for (k, x) in others.iter().zip(other_values) {
-        values[*k] = *x;
-    }
-    values[fs.axis] = v;
-    grid.point_at(&values)
+    grid.point_at(&values_with(grid, fs, others, other_values, v))
 }
 
 /// The limit frontier of one combination of the other axes: the smallest
@@ -481,7 +506,7 @@ fn point_with(
 /// Returns (value, LPs solved here).
 #[allow(clippy::too_many_arguments)]
 fn limit_search(
-    prep: &PreparedPlant,
+    plants: &PreparedPlants,
     grid: &Grid,
     fs: &FrontierSpec,
     others: &[usize],
@@ -492,7 +517,9 @@ fn limit_search(
     known: &dyn Fn(f64) -> Option<Option<f64>>,
     stop: &AtomicBool,
 ) -> (Option<f64>, u64) {
-    let (n_idx, value_of) = candidates(fs);
+    // the plant value is one of the other axes'
+    let prep = plants.at(grid, &values_with(grid, fs, others, other_values, fs.lo));
+    let (n_idx, value_of) = candidates(fs, prep.plant.sample_time);
     let mut lps = 0u64;
     let mut feasible = |i: i64| {
         let v = value_of(i);
@@ -547,7 +574,7 @@ struct Hints {
 
 /// What every search of one frontier shares.
 struct SearchContext<'a> {
-    prep: &'a PreparedPlant,
+    plants: &'a PreparedPlants,
     grid: &'a Grid,
     fs: &'a FrontierSpec,
     names: &'a ChannelNames,
@@ -560,7 +587,7 @@ struct SearchContext<'a> {
 
 fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> FrontierRow {
     let SearchContext {
-        prep,
+        plants,
         grid,
         fs,
         names,
@@ -569,7 +596,9 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         stop,
     } = *ctx;
     let point_of = |v: f64| point_with(grid, fs, others, &other_values, v);
-    let (n_idx, value_of) = candidates(fs);
+    // the plant value is one of the other axes'
+    let prep = plants.at(grid, &values_with(grid, fs, others, &other_values, fs.lo));
+    let (n_idx, value_of) = candidates(fs, prep.plant.sample_time);
     let last = n_idx - 1;
     // every probe solved once (a probe is deterministic)
     let mut cache: std::collections::HashMap<i64, Probe> = std::collections::HashMap::new();
@@ -672,8 +701,8 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     let value = value_of(frontier);
     row.value = Some(value);
     row.frontier_index = Some(frontier);
-    if let Resolution::SettleSamples { sample_time } = fs.resolution {
-        row.settle_sample = Some(settle_sample(value, sample_time));
+    if fs.resolution == Resolution::SettleSamples {
+        row.settle_sample = Some(settle_sample(value, prep.plant.sample_time));
     }
     row.gamma = at.gamma;
     row.binding = at.binding;
@@ -711,7 +740,7 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
         .filter(|k| *k != fs.axis)
         .map(|k| grid.axes[k].name.clone())
         .collect();
-    let settle = matches!(fs.resolution, Resolution::SettleSamples { .. });
+    let settle = fs.resolution == Resolution::SettleSamples;
     w.write_record(frontier_header(&others, fs.name(grid), settle))
         .expect("in memory");
     for r in rows {
@@ -767,7 +796,7 @@ pub struct FrontierSummary {
 pub fn run_frontier(
     spec: &DesignSpec,
     grid: &Grid,
-    prep: &PreparedPlant,
+    plants: &PreparedPlants,
     fs: &FrontierSpec,
     cfg: &super::runner::RunConfig,
     limits: &LimitTable,
@@ -778,7 +807,7 @@ pub fn run_frontier(
     let csv = out_dir.join("frontier.csv");
     let threads = super::runner::resolve_threads(cfg.threads);
     let Some((rows, limit_lps)) = compute(
-        prep,
+        plants,
         grid,
         fs,
         &spec.channel_names(),
@@ -811,7 +840,15 @@ pub fn run_frontier(
         rows: rows.len(),
         lps,
         grid_lps: combos * grid.axes[fs.axis].values.len() as u64,
-        resolved_grid_lps: combos * candidates(fs).0.max(0) as u64,
+        resolved_grid_lps: rows
+            .iter()
+            .map(|r| {
+                let values = values_with(grid, fs, &others_of(grid, fs), &r.others, fs.lo);
+                candidates(fs, plants.at(grid, &values).plant.sample_time)
+                    .0
+                    .max(0) as u64
+            })
+            .sum(),
         limit_lps,
         counts,
         wall_seconds: started.elapsed().as_secs_f64(),
@@ -821,7 +858,6 @@ pub fn run_frontier(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::batch::runner::prepare;
 
     #[test]
     fn bisection_levels_bracket_every_position_by_lower_levels() {
@@ -845,11 +881,11 @@ mod tests {
         }
     }
 
-    fn tank() -> (DesignSpec, Grid, PreparedPlant, FrontierSpec) {
+    fn tank() -> (DesignSpec, Grid, PreparedPlants, FrontierSpec) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/double_tank.toml");
         let spec = DesignSpec::from_file(&path).unwrap();
         let grid = Grid::new(&spec, 10_000_000).unwrap();
-        let prep = prepare(&spec, &grid).unwrap();
+        let prep = PreparedPlants::new(&spec, &grid).unwrap();
         let fs = FrontierSpec::new(&spec, &grid).unwrap().unwrap();
         (spec, grid, prep, fs)
     }
@@ -861,7 +897,7 @@ mod tests {
         let others: Vec<usize> = (0..grid.axes.len()).filter(|k| *k != fs.axis).collect();
         let stop = AtomicBool::new(false);
         let ctx = SearchContext {
-            prep: &prep,
+            plants: &prep,
             grid: &grid,
             fs: &fs,
             names: &names,

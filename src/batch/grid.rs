@@ -144,13 +144,24 @@ impl Grid {
                 a.sets.join(", ")
             );
         }
-        s += &format!(
-            "  shared by every design: 1 generalized plant (n = {}), 1 stabilizer ({}), Markov data of {} pairs to sample {}\n",
-            spec.plant.sys.order(),
-            spec.stabilizer.name(),
-            spec.bounds.len(),
-            self.samples_needed() - 1
-        );
+        let plants = self.plant_count();
+        s += &if plants == 1 {
+            format!(
+                "  shared by every design: 1 generalized plant (n = {}), 1 stabilizer ({}), Markov data of {} pairs to sample {}\n",
+                spec.plant.sys.order(),
+                spec.stabilizer.name(),
+                spec.bounds.len(),
+                self.samples_needed() - 1
+            )
+        } else {
+            format!(
+                "  shared by the designs of each of the {plants} plant values: a generalized plant (n = {}), a stabilizer ({}), Markov data of {} pairs to sample {}\n",
+                spec.plant.sys.order(),
+                spec.stabilizer.name(),
+                spec.bounds.len(),
+                self.samples_needed() - 1
+            )
+        };
         let peaks: Vec<&str> = spec
             .bounds
             .iter()
@@ -196,6 +207,70 @@ impl Grid {
     /// The design point of `id`.
     pub fn point(&self, id: u64) -> DesignPoint {
         self.point_at(&self.values(id))
+    }
+
+    /// Whether axis `k` sets plant values (`plant.NAME`): its designs have
+    /// their own prepared plant ([`Grid::plant_index`]).
+    pub fn is_plant_axis(&self, k: usize) -> bool {
+        self.axes[k]
+            .targets
+            .iter()
+            .any(|t| matches!(t, Target::Plant { .. }))
+    }
+
+    /// The number of plant values: the product of the plant axes' value
+    /// counts (1 without plant axes).
+    pub fn plant_count(&self) -> usize {
+        (0..self.axes.len())
+            .filter(|&k| self.is_plant_axis(k))
+            .map(|k| self.axes[k].values.len())
+            .product()
+    }
+
+    /// The plant value of the design with these axis values (in axis
+    /// order; a plant axis' value must be one of its listed values): the
+    /// row-major index over the plant axes alone, so that designs are
+    /// grouped by plant value in design_id order's nesting.
+    pub fn plant_index_at(&self, values: &[f64]) -> usize {
+        let mut index = 0;
+        for (k, (a, v)) in self.axes.iter().zip(values).enumerate() {
+            if self.is_plant_axis(k) {
+                let i = a
+                    .values
+                    .iter()
+                    .position(|x| x.to_bits() == v.to_bits())
+                    .expect("a plant axis takes its listed values only");
+                index = index * a.values.len() + i;
+            }
+        }
+        index
+    }
+
+    /// The plant value of design `id` ([`Grid::plant_index_at`]).
+    pub fn plant_index(&self, id: u64) -> usize {
+        self.plant_index_at(&self.values(id))
+    }
+
+    /// What plant value `index` writes into the `[plant]` table: every
+    /// plant axis' targets at its value.
+    pub fn plant_values(&self, mut index: usize) -> Vec<(&crate::spec::PlantKey, f64)> {
+        let mut at = vec![0usize; self.axes.len()];
+        for k in (0..self.axes.len()).rev() {
+            if self.is_plant_axis(k) {
+                let n = self.axes[k].values.len();
+                at[k] = index % n;
+                index /= n;
+            }
+        }
+        let mut out = Vec::new();
+        for (k, a) in self.axes.iter().enumerate() {
+            for t in &a.targets {
+                if let Target::Plant { key, scale } = t {
+                    out.push((key, scale * a.values[at[k]]));
+                }
+            }
+        }
+        out
     }
 
     /// The values of the axes that shape the bounds (all but those that set

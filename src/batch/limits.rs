@@ -59,7 +59,7 @@ impl LimitTable {
             return (None, false);
         }
         let point = point.at_limit_order();
-        let key = point.lp_fingerprint(prep.plant.sample_time);
+        let key = point.lp_fingerprint(&prep.plant);
         if self.keep
             && let Some(g) = self.solved.lock().expect("limit table").get(&key)
         {
@@ -131,8 +131,8 @@ mod tests {
     #[test]
     fn the_fingerprint_sees_settle_samples_not_settle_time_bits() {
         let (grid, prep) = tank();
-        let h = prep.plant.sample_time;
-        assert_eq!(h, 1.0);
+        assert_eq!(prep.plant.sample_time, 1.0);
+        let h = &prep.plant;
         let base = grid.point(0);
         let with = |t: f64| {
             let mut p = base.clone();

@@ -8,6 +8,7 @@ pub mod limits;
 pub mod lock;
 pub mod merge;
 pub mod pipeline;
+pub mod plants;
 pub mod records;
 pub mod runner;
 

@@ -20,10 +20,9 @@ use super::frontier::{FrontierSpec, FrontierSummary, run_frontier};
 use super::grid::Grid;
 use super::limits::LimitTable;
 use super::lock::RunDirLock;
+use super::plants::PreparedPlants;
 use super::records::{FrontierManifest, RunManifest, content_hash, tool_version};
-use super::runner::{
-    MAX_THREADS, Progress, RunConfig, RunSummary, Shard, output_paths, prepare, run_sweep,
-};
+use super::runner::{MAX_THREADS, Progress, RunConfig, RunSummary, Shard, output_paths, run_sweep};
 use super::{RunError, atomic_write};
 use crate::core::design::Solver;
 use crate::plot::{PlotOptions, plot_dir};
@@ -336,7 +335,7 @@ fn run_locked(
         frontier_skipped: false,
         removed,
     };
-    let prep = prepare(&req.spec, &req.grid)?;
+    let plants = PreparedPlants::new(&req.spec, &req.grid)?;
     // the grid's m* LPs, read back by the frontier that follows it
     let limits = if req.spec.gamma_limit {
         LimitTable::new(req.frontier.is_some() && o.shard.is_none())
@@ -349,7 +348,7 @@ fn run_locked(
             &req.spec,
             &req.sweep_bytes,
             &req.grid,
-            &prep,
+            &plants,
             &cfg,
             &limits,
             progress,
@@ -392,7 +391,7 @@ fn run_locked(
         progress.phase(Phase::Frontier);
         // deterministic: under --resume it is computed again and replaces
         // an older one (the overwrite rules were applied above)
-        let Some(f) = run_frontier(&req.spec, &req.grid, &prep, fs, &cfg, &limits, stop)? else {
+        let Some(f) = run_frontier(&req.spec, &req.grid, &plants, fs, &cfg, &limits, stop)? else {
             outcome.interrupted = true;
             return Ok(outcome);
         };

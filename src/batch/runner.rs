@@ -11,6 +11,7 @@ use rayon::prelude::*;
 
 use super::grid::Grid;
 use super::limits::LimitTable;
+pub use super::plants::PreparedPlants;
 use super::records::{
     AxisRecord, DesignRow, DesignSchema, Fnv64, GridManifest, MarginCells, Reduced, RunManifest,
     ShardRecord, StageSeconds, tool_version,
@@ -496,9 +497,17 @@ pub fn output_paths(dir: &Path, shard: Option<Shard>) -> (PathBuf, PathBuf) {
     }
 }
 
-/// Shares one generalized plant, stabilizer and Markov data (to the
-/// grid's longest horizon) between the grid run and the frontier.
+/// The prepared plant of a grid with one plant value (no `plant.NAME`
+/// axis): one generalized plant, stabilizer and Markov data (to the grid's
+/// longest horizon) shared by the grid run and the frontier. A grid with
+/// several plant values has one per value: [`PreparedPlants`].
 pub fn prepare(spec: &DesignSpec, grid: &Grid) -> Result<PreparedPlant, RunError> {
+    if grid.plant_count() != 1 {
+        return Err(RunError::Usage(format!(
+            "the grid has {} plant values: prepare them with PreparedPlants",
+            grid.plant_count()
+        )));
+    }
     PreparedPlant::new(&spec.plant, spec.stabilizer.clone(), grid.samples_needed())
         .map_err(|e| RunError::Spec(core_error(spec, &e)))
 }
@@ -510,7 +519,7 @@ pub fn run_sweep(
     spec: &DesignSpec,
     spec_bytes: &[u8],
     grid: &Grid,
-    prep: &PreparedPlant,
+    plants: &PreparedPlants,
     cfg: &RunConfig,
     limits: &LimitTable,
     progress: &dyn Progress,
@@ -686,6 +695,7 @@ pub fn run_sweep(
                 .map(|job| match job {
                     Job::Limit(k, id) => {
                         let t = Instant::now();
+                        let prep = plants.of(grid, *id);
                         let (g, _) = limits.gamma_limit(prep, grid.point(*id), cfg.solver);
                         StageTimes::add(&times.gamma_limit, t);
                         JobDone::Limit((*k).clone(), g)
@@ -700,6 +710,9 @@ pub fn run_sweep(
                                 continue;
                             }
                             let t = Instant::now();
+                            // a warm-start tree never crosses plant values
+                            // (plant axes are no warm axes): one plant
+                            let prep = plants.of(grid, id);
                             let known =
                                 |d: u64| local.get(&d).or_else(|| known_before.get(&d)).cloned();
                             let parent = grid

@@ -111,17 +111,20 @@ impl DesignPoint {
         self
     }
 
-    /// Names the LP this point assembles at sample time h: two points with
-    /// the same fingerprint have the same LP, hence the same answer. A
-    /// settle time enters the LP only through its settle sample
-    /// `floor(t_s / h + 1e-9)` (DESIGN.md §2), so it is replaced by that
-    /// sample first (0.3 and 0.30000000000000004 s at h = 0.05 are one
-    /// LP); every other field counts bit for bit (its shortest round-trip
-    /// decimal, `Debug`). 128 bits of two independent SipHash runs over
-    /// that text: a collision among 10^6 points has probability about
+    /// Names the LP this point assembles on `plant`: two points with the
+    /// same fingerprint on plants with the same fingerprint have the same
+    /// LP, hence the same answer. A settle time enters the LP only through
+    /// its settle sample `floor(t_s / h + 1e-9)` (DESIGN.md §2), so it is
+    /// replaced by that sample first (0.3 and 0.30000000000000004 s at
+    /// h = 0.05 are one LP); every other field, and every number of the
+    /// plant (its matrices, sample time, outputs), counts bit for bit (its
+    /// shortest round-trip decimal, `Debug`): the designs of two plant
+    /// values never share an LP. 128 bits of two independent SipHash runs
+    /// over that text: a collision among 10^6 points has probability about
     /// 10^-27.
-    pub fn lp_fingerprint(&self, sample_time: f64) -> u128 {
+    pub fn lp_fingerprint(&self, plant: &GeneralizedPlant) -> u128 {
         use std::hash::{DefaultHasher, Hasher};
+        let sample_time = plant.sample_time;
         let mut p = self.clone();
         for (_, b) in p.bounds.iter_mut() {
             if let BoundSpec::Reject {
@@ -131,7 +134,7 @@ impl DesignPoint {
                 s.settle_time = super::bounds::settle_sample(s.settle_time, sample_time) as f64;
             }
         }
-        let text = format!("{p:?}");
+        let text = format!("{p:?} on {plant:?}");
         let hash = |salt: u8| {
             let mut h = DefaultHasher::new();
             h.write_u8(salt);

@@ -24,6 +24,7 @@ pub mod sweep;
 
 use baseline::read_baselines;
 use bounds::{kind_key, read_bound};
+pub use plant::PlantKey;
 use plant::{read_plant, read_stabilizer};
 use reader::parse_set_value;
 use reader::{FromValue, Reader, expected, line_col};
@@ -94,6 +95,9 @@ pub struct DesignSpec {
     pub file: String,
     pub name: String,
     pub plant: Plant,
+    /// The `[plant]` table as read (with `--set plant.NAME` values written
+    /// in): plant values are read from it ([`DesignSpec::plant_with`]).
+    plant_table: Table,
     pub horizon: usize,
     pub q_order: usize,
     pub stabilizer: StabilizerKind,
@@ -196,6 +200,11 @@ impl DesignSpec {
             ));
         }
         let plant = read_plant(&mut top.table("plant")?)?;
+        let plant_table = root
+            .get("plant")
+            .and_then(Value::as_table)
+            .cloned()
+            .expect("read above");
         let mut dr = top.table("design")?;
         let horizon: usize = dr.req("horizon")?;
         if horizon == 0 {
@@ -305,6 +314,7 @@ impl DesignSpec {
             file: file.to_string(),
             name,
             plant,
+            plant_table,
             horizon,
             q_order,
             stabilizer,
@@ -332,6 +342,29 @@ impl DesignSpec {
             self.plant.measured.len(),
             &self.plant.output_names,
         )
+    }
+
+    /// The plant with plant values written into the `[plant]` table
+    /// ([`PlantKey`]: sample time, a named model's parameters), read and
+    /// checked as the file's plant is. Errors name the plant key.
+    pub fn plant_with(&self, values: &[(&PlantKey, f64)]) -> Result<Plant, SpecError> {
+        let mut t = self.plant_table.clone();
+        for (k, v) in values {
+            k.write(&mut t, *v);
+        }
+        plant::read_plant_value(&self.file, &t, &self.plant)
+    }
+
+    /// Resolves `NAME` of `plant.NAME`.
+    pub(crate) fn plant_key(&self, name: &str) -> Result<PlantKey, String> {
+        PlantKey::resolve(&self.plant_table, name)
+    }
+
+    /// Writes a plant value into the design's plant (`--set plant.NAME`).
+    fn set_plant(&mut self, key: &PlantKey, v: f64) -> Result<(), SpecError> {
+        self.plant = self.plant_with(&[(key, v)])?;
+        key.write(&mut self.plant_table, v);
+        Ok(())
     }
 
     /// The design point the numerics solve.
@@ -485,7 +518,8 @@ impl DesignSpec {
     pub fn set(&mut self, key: &str, value: &str) -> Result<(), SpecError> {
         let value = &parse_set_value(value);
         let k = format!("--set {key}");
-        let err = |m: String| SpecError::new(&self.file, k.clone(), m);
+        let file = self.file.clone();
+        let err = |m: String| SpecError::new(&file, k.clone(), m);
         match key {
             "steady_state" => {
                 let s = value
@@ -528,7 +562,12 @@ impl DesignSpec {
                     f64::from_value(value).map_err(err)?
                 };
                 for t in &targets {
-                    t.apply(v, self);
+                    match t {
+                        sweep::Target::Plant { key, scale } => self
+                            .set_plant(key, scale * v)
+                            .map_err(|e| err(format!("{}: {}", e.key, e.message)))?,
+                        _ => t.apply(v, self),
+                    }
                 }
                 self.steady_state = self
                     .steady_state

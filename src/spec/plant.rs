@@ -456,3 +456,85 @@ pub(crate) fn read_stabilizer(r: &Reader, v: &Value) -> Result<StabilizerKind, S
         )),
     }
 }
+
+/// A plant parameter that a sweep axis or `--set` changes (`plant.NAME`):
+/// the sample time, or a key of a named model's `parameters` table. Every
+/// plant value is read from the `[plant]` table with the value written in
+/// (the same reader, so its checks and its errors apply), and keeps the
+/// base plant's actuators, outputs and measurements.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum PlantKey {
+    /// `plant.sample_time` (h, s): settle times stay in seconds, the
+    /// horizon and Q order in samples.
+    SampleTime,
+    /// `plant.NAME` or `plant.parameters.NAME` of a named model.
+    Parameter(String),
+}
+
+impl PlantKey {
+    /// The key it writes, as a sweep file spells it.
+    pub fn key(&self) -> String {
+        match self {
+            Self::SampleTime => "plant.sample_time".into(),
+            Self::Parameter(p) => format!("plant.parameters.{p}"),
+        }
+    }
+
+    /// Resolves `NAME` of `plant.NAME` (or `plant.parameters.NAME`) against
+    /// the `[plant]` table: `sample_time`, or a parameter of a named model
+    /// (the model's reader checks the name when the plant is built).
+    pub(crate) fn resolve(plant_table: &toml::Table, name: &str) -> Result<Self, String> {
+        if name == "sample_time" {
+            return Ok(Self::SampleTime);
+        }
+        let p = name.strip_prefix("parameters.").unwrap_or(name);
+        if !plant_table.contains_key("model") {
+            return Err(format!(
+                "`plant.{name}`: only plant.sample_time can be set on a plant given by `a` or `num` (a named model's `parameters` keys can be set too)"
+            ));
+        }
+        if p.is_empty() || p.contains('.') {
+            return Err(format!("`plant.{name}` is not plant.NAME"));
+        }
+        Ok(Self::Parameter(p.to_string()))
+    }
+
+    /// Writes `v` into a copy of the `[plant]` table.
+    pub(crate) fn write(&self, table: &mut toml::Table, v: f64) {
+        match self {
+            Self::SampleTime => {
+                table.insert("sample_time".into(), Value::Float(v));
+            }
+            Self::Parameter(p) => {
+                let params = table
+                    .entry("parameters")
+                    .or_insert_with(|| Value::Table(toml::Table::new()));
+                // (a `parameters` that is no table stays: the reader names it)
+                if let Value::Table(t) = params {
+                    t.insert(p.clone(), Value::Float(v));
+                }
+            }
+        }
+    }
+}
+
+/// Reads the plant of `table` (a `[plant]` table with values written in by
+/// [`PlantKey::write`]), checking that it has the channels of `base`.
+pub(crate) fn read_plant_value(
+    file: &str,
+    table: &toml::Table,
+    base: &Plant,
+) -> Result<Plant, SpecError> {
+    let plant = read_plant(&mut Reader::new(file, "plant", table))?;
+    if plant.actuators() != base.actuators()
+        || plant.measured != base.measured
+        || plant.output_names != base.output_names
+    {
+        return Err(SpecError::new(
+            file,
+            "plant",
+            "a plant value must keep the actuators, outputs and measured outputs of the plant",
+        ));
+    }
+    Ok(plant)
+}

@@ -6,7 +6,7 @@
 
 use toml::Value;
 
-use super::{DesignSpec, SpecError, quote_key, type_name};
+use super::{DesignSpec, PlantKey, SpecError, quote_key, type_name};
 use crate::core::bounds::{BoundField, BoundSpec, FrequencyGrid, PeakBound};
 
 /// What one axis value is written into.
@@ -24,6 +24,14 @@ pub enum Target {
     Bound {
         index: usize,
         field: BoundField,
+        scale: f64,
+    },
+    /// A plant value `plant.NAME = scale * value` ([`PlantKey`]): designs
+    /// are grouped by plant value, each group with its own prepared plant
+    /// (`batch::grid::Grid::plant_index`); a grid point's fields do not hold
+    /// the plant, so [`Target::apply`] leaves them alone.
+    Plant {
+        key: PlantKey,
         scale: f64,
     },
 }
@@ -54,11 +62,28 @@ impl Target {
         )
     }
 
+    /// Whether two targets write the same field (whatever their scales).
+    pub fn same_field(&self, other: &Self) -> bool {
+        match (self, other) {
+            (
+                Self::Bound {
+                    index: i, field: f, ..
+                },
+                Self::Bound {
+                    index: j, field: g, ..
+                },
+            ) => i == j && f == g,
+            (Self::Plant { key: a, .. }, Self::Plant { key: b, .. }) => a == b,
+            _ => self == other,
+        }
+    }
+
     /// Writes `v` into the field this target names (a bound field as
     /// `scale * v`; an integer field as `v`, which the caller has checked
     /// to be a non-negative integer).
     pub fn apply(&self, v: f64, d: &mut impl DesignFields) {
         match self {
+            Self::Plant { .. } => {}
             Self::QOrder => *d.q_order() = v as usize,
             Self::Horizon => *d.horizon() = v as usize,
             Self::TailSamples => *d.tail_samples() = Some(v as usize),
@@ -143,7 +168,10 @@ impl DesignSpec {
         for (name, v) in table {
             let a = read_axis(self, name, v, max_designs)?;
             for b in &axes {
-                if a.targets.iter().any(|t| b.targets.contains(t)) {
+                if a.targets
+                    .iter()
+                    .any(|t| b.targets.iter().any(|u| t.same_field(u)))
+                {
                     return Err(SpecError::new(
                         &self.file,
                         format!("sweep.{}", quote_key(&a.name)),
@@ -390,6 +418,44 @@ fn read_axis(
             sets = s;
         }
     }
+    let plant_keys: Vec<(&PlantKey, f64)> = targets
+        .iter()
+        .filter_map(|t| match t {
+            Target::Plant { key, scale } => Some((key, *scale)),
+            _ => None,
+        })
+        .collect();
+    if !plant_keys.is_empty() {
+        if plant_keys.len() != targets.len() {
+            return Err(err(
+                "sets",
+                "an axis that sets a plant value (plant.NAME) sets plant values only".into(),
+            ));
+        }
+        // every value, alone on the base plant, must give a plant
+        for &v in &values {
+            let written: Vec<(&PlantKey, f64)> =
+                plant_keys.iter().map(|(k, sc)| (*k, sc * v)).collect();
+            spec.plant_with(&written)
+                .map_err(|e| err("", format!("value {v}: {}: {}", e.key, e.message)))?;
+            for (k, h) in &written {
+                if **k != PlantKey::SampleTime {
+                    continue;
+                }
+                for b in &spec.bounds {
+                    if let Some(Err(issue)) = b.peak.map(|p| p.validate(*h)) {
+                        return Err(err(
+                            "",
+                            format!(
+                                "value {v}: sample time {h}: {}.{}: {}",
+                                b.label, issue.field, issue.message
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+    }
     let integer = targets.iter().any(Target::is_integer);
     if integer {
         if targets.iter().any(|t| matches!(t, Target::Bound { .. })) {
@@ -540,9 +606,13 @@ pub fn named_targets(spec: &DesignSpec, name: &str) -> Result<(Vec<Target>, Vec<
                 return Err("the design has no action bound on u to set".into());
             }
         }
+        _ if name.starts_with("plant.") => {
+            targets.push(resolve_field(spec, name, 1.0)?);
+            sets.push(name.to_string());
+        }
         _ => {
             let t = resolve_field(spec, name, 1.0).map_err(|m| {
-                format!("`{name}` names no field ({m}): expected settle_time, steady_error, actuator_limit, peak, q_order, horizon, tail_samples, frequencies, polygon_sides or PAIR.FIELD (e.g. d->u.upper)")
+                format!("`{name}` names no field ({m}): expected settle_time, steady_error, actuator_limit, peak, q_order, horizon, tail_samples, frequencies, polygon_sides, plant.NAME (e.g. plant.sample_time) or PAIR.FIELD (e.g. d->u.upper)")
             })?;
             targets.push(t);
             sets.push(name.to_string());
@@ -559,6 +629,10 @@ pub(crate) fn resolve_field(spec: &DesignSpec, field: &str, scale: f64) -> Resul
         "frequencies" | "design.frequencies" => return Ok(Target::Frequencies),
         "polygon_sides" | "design.polygon_sides" => return Ok(Target::PolygonSides),
         _ => {}
+    }
+    if let Some(name) = field.strip_prefix("plant.") {
+        let key = spec.plant_key(name)?;
+        return Ok(Target::Plant { key, scale });
     }
     let (label, f) = field
         .rsplit_once('.')
