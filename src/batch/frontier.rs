@@ -60,15 +60,6 @@ impl FrontierSpec {
                     format!("the [sweep] table has no axis `{name}`"),
                 )
             })?;
-        if grid.is_plant_axis(axis) {
-            return Err(SpecError::new(
-                &spec.file,
-                "frontier.minimize",
-                format!(
-                    "`{name}` sets a plant value: a frontier pushes a bound or the Q order (feasibility is monotone along those), with the plant values among the other axes"
-                ),
-            ));
-        }
         let a = &grid.axes[axis];
         let lo = a.values.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = a.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
