@@ -477,7 +477,7 @@ fn mimo_design_and_bad_input() {
 }
 
 /// Fast path against clarabel on every cell of the shipped MIMO sweeps
-/// (DESIGN.md §8), each design solved as the run solves it (from its
+/// (DESIGN.md §8; the flow-split sweep on each plant value's own plant), each design solved as the run solves it (from its
 /// warm-start parent's basis; a cell it leaves to clarabel is clarabel's
 /// answer already), and compared with the committed designs.csv: the same status and feasibility, gamma within 1e-7
 /// relative; on the minimum-phase sweep gamma_limit of every 7th bound set
@@ -485,13 +485,17 @@ fn mimo_design_and_bad_input() {
 #[test]
 fn shipped_mimo_cells_agree_with_clarabel() {
     use qsweep::batch::grid::Grid;
-    use qsweep::batch::runner::prepare;
+    use qsweep::batch::plants::PreparedPlants;
     use qsweep::spec::DesignSpec;
     use rayon::prelude::*;
-    for name in ["quadruple_tank", "quadruple_tank_nmp"] {
+    for name in [
+        "quadruple_tank",
+        "quadruple_tank_nmp",
+        "quadruple_tank_split",
+    ] {
         let spec = DesignSpec::from_file(&common::sweep(name)).unwrap();
         let grid = Grid::new(&spec, 1 << 20).unwrap();
-        let prep = prepare(&spec, &grid).unwrap();
+        let plants = PreparedPlants::new(&spec, &grid).unwrap();
         let committed = common::read_text(
             &common::root()
                 .join("results")
@@ -504,17 +508,18 @@ fn shipped_mimo_cells_agree_with_clarabel() {
             .map(|l| l.split(',').map(str::to_string).collect())
             .collect();
         assert_eq!(committed.len() as u64, grid.count);
-        let fast = common::solve_as_the_run_does(&prep, &grid);
+        let fast = common::solve_as_the_run_does(&plants, &grid);
         let limits: usize = (0..grid.count)
             .into_par_iter()
             .map(|id| {
                 let point = grid.point(id);
+                let prep = plants.of(&grid, id);
                 let fast = &fast[id as usize];
                 // a cell the fast path left to clarabel is clarabel's answer
                 let reference = if fast.solved_by == qsweep::core::design::SolvedBy::Fallback {
                     fast.clone()
                 } else {
-                    solve_design(&prep, &point, &SolveOptions::reference()).unwrap()
+                    solve_design(prep, &point, &SolveOptions::reference()).unwrap()
                 };
                 assert_eq!(fast.status, reference.status, "{name} design {id}");
                 assert_eq!(fast.feasible, reference.feasible, "{name} design {id}");
@@ -538,7 +543,7 @@ fn shipped_mimo_cells_agree_with_clarabel() {
                 if !(spec.gamma_limit && first_of_bound_set && id % 7 == 0) {
                     return 0;
                 }
-                let lim = |s: Solver| limit_gamma(&prep, point.clone(), s).expect("an m* optimum");
+                let lim = |s: Solver| limit_gamma(prep, point.clone(), s).expect("an m* optimum");
                 let (a, b) = (lim(Solver::Fast), lim(Solver::Clarabel));
                 assert!(
                     (a - b).abs() <= 1e-7 * b.abs().max(1.0),

@@ -486,16 +486,17 @@ fn a_peak_only_pair_is_designed_and_drawn() {
 fn shipped_robust_cells_agree_with_clarabel() {
     let spec = DesignSpec::from_file(&sweep("mass_spring_robust")).unwrap();
     let grid = Grid::new(&spec, 1 << 20).unwrap();
-    let prep = prepare(&spec, &grid).unwrap();
+    let plants = qsweep::batch::plants::PreparedPlants::new(&spec, &grid).unwrap();
+    let prep = plants.first();
     use rayon::prelude::*;
-    let fast = common::solve_as_the_run_does(&prep, &grid);
+    let fast = common::solve_as_the_run_does(&plants, &grid);
     // clarabel, cell by cell in parallel
     let checked: Vec<bool> = (0..grid.count)
         .into_par_iter()
         .map(|id| {
             let point = grid.point(id);
             let fast = &fast[id as usize];
-            let reference = solve_design(&prep, &point, &SolveOptions::reference()).unwrap();
+            let reference = solve_design(prep, &point, &SolveOptions::reference()).unwrap();
             assert_eq!(fast.status, reference.status, "design {id}");
             assert_eq!(fast.feasible, reference.feasible, "design {id}");
             let (g, h) = (fast.gamma.unwrap(), reference.gamma.unwrap());
@@ -510,7 +511,7 @@ fn shipped_robust_cells_agree_with_clarabel() {
                 return false;
             }
             let lim = |s: Solver| {
-                qsweep::core::design::limit_gamma(&prep, point.clone(), s).expect("an m* optimum")
+                qsweep::core::design::limit_gamma(prep, point.clone(), s).expect("an m* optimum")
             };
             let (a, b) = (lim(Solver::Fast), lim(Solver::Clarabel));
             assert!(

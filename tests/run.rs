@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::{merge, ok, qsweep, read, root, run, small_sweep, sweep};
+use qsweep::batch::frontier::LOOSENING_AXES;
 
 /// A mass-spring sweep of 224 designs (all settle times and steady errors,
 /// two actuator limits, two Q orders) with its frontier: a few seconds.
@@ -78,7 +79,8 @@ fn rows(csv_path: &Path) -> (Vec<String>, Vec<Row>) {
 }
 
 /// gamma is non-increasing along every loosening axis (a larger settle
-/// time, steady error, actuator limit or Q order), within 1e-7 relative,
+/// time, steady error, actuator limit, Q order or peak bound: the others
+/// are skipped), within 1e-7 relative,
 /// and `feasible` agrees with gamma.
 fn check_monotone(csv_path: &Path) {
     let (axes, rows) = rows(csv_path);
@@ -115,7 +117,8 @@ fn check_monotone(csv_path: &Path) {
         }
         for k in 0..n {
             let idx = (id / strides[k]) % sizes[k];
-            if idx + 1 == sizes[k] {
+            // (a plant axis, say the flow split, is no loosening axis)
+            if idx + 1 == sizes[k] || !LOOSENING_AXES.contains(&axes[k].as_str()) {
                 continue;
             }
             let next = &rows[id + strides[k]];
@@ -155,16 +158,17 @@ fn shipped_run(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-const SHIPPED: [&str; 5] = [
+const SHIPPED: [&str; 6] = [
     "mass_spring",
     "double_tank",
     "mass_spring_robust",
     "quadruple_tank",
     "quadruple_tank_nmp",
+    "quadruple_tank_split",
 ];
 
-/// The two quadruple-tank sweeps (DESIGN.md §8): two actuators, two
-/// measurements.
+/// The three quadruple-tank sweeps (DESIGN.md §8): two actuators, two
+/// measurements (the flow-split sweep: one plant value per split).
 fn is_mimo(name: &str) -> bool {
     name.starts_with("quadruple_tank")
 }
@@ -292,7 +296,14 @@ fn shipped_run_json_reports_a_complete_run_and_its_lp_counts() {
             // a coarse settle list (14 values, 15 combinations): the
             // bisection saves less; the P- frontier reads the m* answers of
             // the grid, P+ computes none (design.gamma_limit = false)
-            assert!(f["lp_ratio"].as_f64().unwrap() <= 0.4, "{name}: {f}");
+            // (the flow split is no loosening axis: its combinations get
+            // hints along the Q order only, 2 values)
+            let most = if name == "quadruple_tank_split" {
+                0.6
+            } else {
+                0.4
+            };
+            assert!(f["lp_ratio"].as_f64().unwrap() <= most, "{name}: {f}");
             // (P-: the limit search may probe a settle sample the grid
             // does not list: fewer m* LPs than combinations)
             let limit_lps = f["limit_lps"].as_u64().unwrap();
@@ -418,9 +429,10 @@ fn check_fast_against_clarabel(fast: &Path, reference: &Path, name: &str) {
 /// its sample, monotonically).
 fn check_frontier_against_grid(dir: &Path, h: f64) {
     let (axes, grid) = rows(&dir.join("designs.csv"));
-    assert_eq!(axes[0], "settle_time");
+    let st = axes.iter().position(|a| a == "settle_time").unwrap();
+    let others: Vec<usize> = (0..axes.len()).filter(|k| *k != st).collect();
     let listed: Vec<f64> = {
-        let mut v: Vec<f64> = grid.iter().map(|r| r.values[0]).collect();
+        let mut v: Vec<f64> = grid.iter().map(|r| r.values[st]).collect();
         v.sort_by(f64::total_cmp);
         v.dedup();
         v
@@ -435,16 +447,38 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
     let mut ok = 0;
     let mut limits_checked = 0;
     let mut same_limit = 0;
-    for (c, f) in fronts.iter().enumerate() {
-        // designs of this combination: ids c, c + per_combo, ... (settle_time outermost)
-        let first_feasible = (0..listed.len())
-            .map(|i| &grid[i * per_combo + c])
-            .find(|d| d.feasible)
-            .map(|d| d.values[0]);
-        for (k, name) in axes[1..].iter().enumerate() {
-            let v: f64 = f[col(name)].parse().unwrap();
-            assert_eq!(v, grid[c].values[k + 1], "combination {c}: {name}");
+    // the combinations of the other axes in the grid's order (row-major:
+    // the frontier's row order)
+    let mut combos: Vec<Vec<f64>> = Vec::new();
+    for d in &grid {
+        let v: Vec<f64> = others.iter().map(|k| d.values[*k]).collect();
+        if !combos.contains(&v) {
+            combos.push(v);
         }
+    }
+    assert_eq!(combos.len(), per_combo);
+    for (c, f) in fronts.iter().enumerate() {
+        for (k, v) in others.iter().zip(&combos[c]) {
+            let name = &axes[*k];
+            assert_eq!(
+                f[col(name)].parse::<f64>().unwrap(),
+                *v,
+                "combination {c}: {name}"
+            );
+        }
+        // the designs of this combination, by settle time
+        let mut combo: Vec<&Row> = grid
+            .iter()
+            .filter(|d| {
+                others
+                    .iter()
+                    .zip(&combos[c])
+                    .all(|(k, v)| d.values[*k] == *v)
+            })
+            .collect();
+        combo.sort_by(|a, b| a.values[st].total_cmp(&b.values[st]));
+        assert_eq!(combo.len(), listed.len());
+        let first_feasible = combo.iter().find(|d| d.feasible).map(|d| d.values[st]);
         match &f[col("verdict")] {
             "infeasible_in_range" => assert_eq!(first_feasible, None, "combination {c}"),
             verdict => {
@@ -482,7 +516,7 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
         ) && let Some(i) = listed.iter().position(|t| sample(*t) == sample(v))
         {
             assert_eq!(v, listed[i], "combination {c}: the same settle time");
-            let d = &grid[i * per_combo + c];
+            let d = combo[i];
             assert_eq!(
                 d.gamma_limit,
                 Some(gl),
@@ -499,9 +533,6 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
                 "combination {c}: limit {l} above the frontier {v}"
             );
         }
-        let combo: Vec<_> = (0..listed.len())
-            .map(|i| &grid[i * per_combo + c])
-            .collect();
         let near_one = combo
             .iter()
             .any(|d| d.gamma_limit.is_none_or(|g| (g - 1.0).abs() < 1e-5));
@@ -509,7 +540,7 @@ fn check_frontier_against_grid(dir: &Path, h: f64) {
             let first_limit = combo
                 .iter()
                 .find(|d| d.gamma_limit.is_some_and(|g| g <= 1.0))
-                .map(|d| d.values[0]);
+                .map(|d| d.values[st]);
             let want = limit.and_then(|l| listed.iter().copied().find(|t| sample(*t) >= sample(l)));
             assert_eq!(
                 first_limit, want,

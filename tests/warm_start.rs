@@ -158,16 +158,17 @@ fn verification_from_markov_data_matches_the_simulation() {
     for name in ["mass_spring", "double_tank"] {
         let spec = shipped(name);
         let grid = Grid::new(&spec, 10_000_000).unwrap();
-        let prep = prepare(&spec, &grid).unwrap();
+        let plants = qsweep::batch::plants::PreparedPlants::new(&spec, &grid).unwrap();
+        let prep = plants.first();
         let (mut ok, mut not_ok) = (0, 0);
-        for (id, r) in common::solve_as_the_run_does(&prep, &grid)
+        for (id, r) in common::solve_as_the_run_does(&plants, &grid)
             .into_iter()
             .enumerate()
         {
             let point = grid.point(id as u64);
             assert_eq!(r.status, SolveStatus::Solved);
-            let light = verify_tail(&prep, &point, &r).expect("Markov data to 3N");
-            let full = verify(&prep, &point, &r).unwrap();
+            let light = verify_tail(prep, &point, &r).expect("Markov data to 3N");
+            let full = verify(prep, &point, &r).unwrap();
             assert_eq!(
                 light,
                 (full.tail_ok, full.controller.order()),

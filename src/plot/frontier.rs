@@ -43,7 +43,7 @@ pub struct FrontierFigure {
     pub series_axis: Option<String>,
     pub panel_axes: Vec<String>,
     panels: Vec<(Vec<f64>, Vec<Line>)>,
-    /// Whether the table has a limit frontier (`limit_value`).
+    /// Whether the table has a limit frontier (a `limit_value` in some row).
     has_limit: bool,
 }
 
@@ -185,7 +185,9 @@ impl FrontierFigure {
             series_axis: series.map(|s| others[s].clone()),
             panel_axes: panel_idx.iter().map(|k| others[*k].clone()).collect(),
             panels,
-            has_limit: limit_col.is_some(),
+            // (empty throughout under design.gamma_limit = false)
+            has_limit: limit_col
+                .is_some_and(|c| (0..ft.rows.len()).any(|r| ft.num(r, c).is_some())),
         })
     }
 
@@ -218,7 +220,7 @@ impl FrontierFigure {
             if self.has_limit {
                 "dashed black: the limit of performance (smallest value with gamma at m* <= 1): no controller of any order does better"
             } else {
-                "no limit line: this frontier.csv has no limit_value column"
+                "no limit line: no row of this frontier.csv has a limit_value (design.gamma_limit = false, none in range, or an older file)"
             },
             11.0,
             "start",

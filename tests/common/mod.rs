@@ -273,9 +273,10 @@ pub fn pole() -> impl proptest::strategy::Strategy<Value = (f64, f64)> {
 
 /// Every design of a grid solved by the fast path as the run solves it:
 /// row-major, each from its warm-start parent's optimal basis (the root of
-/// a warm-start tree cold, keeping its basis for its children).
+/// a warm-start tree cold, keeping its basis for its children), on its
+/// plant value's prepared plant.
 pub fn solve_as_the_run_does(
-    prep: &qsweep::core::design::PreparedPlant,
+    plants: &qsweep::batch::plants::PreparedPlants,
     grid: &qsweep::batch::grid::Grid,
 ) -> Vec<qsweep::core::design::DesignResult> {
     use qsweep::core::design::{SolveOptions, Solver, WarmStart, solve_design};
@@ -285,6 +286,7 @@ pub fn solve_as_the_run_does(
         let point = grid.point(id);
         let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
         let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
+        let prep = plants.of(grid, id);
         let mut r =
             solve_design(prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
         bases.insert(id, r.basis.take());
