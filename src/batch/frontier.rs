@@ -109,6 +109,9 @@ impl Verdict {
 #[derive(Debug, Clone)]
 struct Probe {
     feasible: bool,
+    /// The LP gave no verdict (`numerical`, `max_iterations`, or an error
+    /// of the numerics): neither feasible nor known infeasible.
+    failed: bool,
     gamma: Option<f64>,
     binding: String,
     /// The design and its solution: the frontier design's margins and
@@ -146,6 +149,9 @@ pub struct FrontierRow {
     pub margins: MarginCells,
     /// Candidate index of `value`.
     frontier_index: Option<i64>,
+    /// `frontier_index - 1` when its LP found it infeasible (not when it
+    /// failed): what a looser neighbour's search may take as infeasible.
+    infeasible_below: Option<i64>,
     /// Where gamma_limit is wanted: the frontier value, or the loosest
     /// value when infeasible in range (filled in after every search, each
     /// distinct bound set once).
@@ -250,7 +256,7 @@ pub fn compute(
                             hints.feasible_at = Some(hints.feasible_at.map_or(f, |h| h.min(f)));
                         }
                         if let Some(l) = (p + 1..sizes[k]).find_map(|q| done[at(q)].as_ref())
-                            && let Some(i) = l.frontier_index.and_then(|f| f.checked_sub(1))
+                            && let Some(i) = l.infeasible_below
                         {
                             hints.infeasible_at = Some(hints.infeasible_at.map_or(i, |h| h.max(i)));
                         }
@@ -600,6 +606,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                 if stop.load(Ordering::Relaxed) {
                     return Probe {
                         feasible: false,
+                        failed: true,
                         gamma: None,
                         binding: String::new(),
                         solved: None,
@@ -609,6 +616,10 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                 match solve_design(prep, &point, &SolveOptions::new(solver)) {
                     Ok(r) => Probe {
                         feasible: r.feasible,
+                        failed: matches!(
+                            r.status,
+                            SolveStatus::Numerical | SolveStatus::MaxIterations
+                        ),
                         gamma: r.gamma.filter(|_| r.status == SolveStatus::Solved),
                         binding: r
                             .binding()
@@ -618,8 +629,11 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                             .join(";"),
                         solved: Some(std::rc::Rc::new((point, r))),
                     },
-                    Err(_) => Probe {
+                    // a design that cannot be met by construction is
+                    // infeasible; any other error gives no verdict
+                    Err(e) => Probe {
                         feasible: false,
+                        failed: !matches!(e, crate::core::CoreError::Spec(_)),
                         gamma: None,
                         binding: String::new(),
                         solved: None,
@@ -641,6 +655,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         gamma_limit: None,
         limit_value: None,
         frontier_index: None,
+        infeasible_below: None,
         limit_at: None,
         reduced: Reduced::default(),
         margins: MarginCells::default(),
@@ -650,7 +665,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         (Some(f), Some(i)) if i >= f => Hints::default(),
         _ => hints,
     };
-    let mut hi = match hints.feasible_at.filter(|f| (0..=last).contains(f)) {
+    let hi = match hints.feasible_at.filter(|f| (0..=last).contains(f)) {
         Some(f) => f,
         None => {
             let top = probe(last);
@@ -671,21 +686,25 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     };
     let frontier = match lo {
         None => 0,
-        Some(mut lo) => {
-            // invariant: lo infeasible, hi feasible
-            while hi - lo > 1 {
-                let mid = lo + (hi - lo) / 2;
-                if probe(mid).feasible {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
+        Some(lo) => bisect(lo, hi, |i| {
+            let p = probe(i);
+            if p.feasible {
+                Some(true)
+            } else if p.failed {
+                None
+            } else {
+                Some(false)
             }
-            hi
-        }
+        }),
     };
     let at = probe(frontier);
     let tighter = (frontier > 0).then(|| probe(frontier - 1));
+    // a looser neighbour may take frontier - 1 as infeasible only if its
+    // LP said so
+    row.infeasible_below = tighter
+        .as_ref()
+        .filter(|p| !p.failed && !p.feasible)
+        .map(|_| frontier - 1);
     let looser = (frontier < last)
         .then(|| probe(frontier + 1).gamma)
         .flatten();
@@ -716,6 +735,47 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     row.limit_at = Some(value);
     row.lps = cache.len() as u64;
     row
+}
+
+/// The smallest feasible index in (lo, hi], by bisection, given `lo`
+/// infeasible and `hi` feasible. `decide(i)` is Some(feasible) or None when
+/// index i's LP gave no verdict (numerical): such an index is neither
+/// bound; the search then decides on the nearest other index of the
+/// bracket (mid + 1, mid - 1, mid + 2, ..). When every index strictly inside the bracket
+/// gave no verdict, it returns hi: the smallest index known feasible, an
+/// upper bound of the frontier, with every index from the true frontier
+/// to it undecided. A failed LP never moves the answer past a decided
+/// feasible index, and never below the true frontier.
+fn bisect(mut lo: i64, mut hi: i64, mut decide: impl FnMut(i64) -> Option<bool>) -> i64 {
+    // invariant: lo infeasible, hi feasible; `failed` indices inside
+    let mut failed = std::collections::HashSet::new();
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        // mid, then outwards from it (mid + 1, mid - 1, ..), skipping failures
+        let mut verdict = None;
+        'pick: for d in 0..hi - lo {
+            for i in [mid + d, mid - d] {
+                if i <= lo || i >= hi || failed.contains(&i) {
+                    continue;
+                }
+                match decide(i) {
+                    Some(v) => {
+                        verdict = Some((i, v));
+                        break 'pick;
+                    }
+                    None => {
+                        failed.insert(i);
+                    }
+                }
+            }
+        }
+        match verdict {
+            None => return hi,
+            Some((i, true)) => hi = i,
+            Some((i, false)) => lo = i,
+        }
+    }
+    hi
 }
 
 pub use super::records::FRONTIER_COLUMNS;
@@ -849,6 +909,34 @@ pub fn run_frontier(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        /// With LPs that fail (no verdict) at random indices, the bisection
+        /// answers an index known feasible, never below the true frontier,
+        /// and only past it over failed indices; without failures, the
+        /// frontier itself.
+        #[test]
+        fn bisection_steps_around_failed_lps(
+            n in 2i64..80,
+            at in 0.0f64..1.0,
+            fails in proptest::collection::vec(proptest::bool::weighted(0.3), 80),
+        ) {
+            let k = 1 + ((n - 1) as f64 * at) as i64; // in 1..=n-1 (n - 1: hi)
+            let k = k.min(n - 1);
+            let failed = |i: i64| i > 0 && i < n - 1 && fails[i as usize];
+            let mut asked = std::collections::HashSet::new();
+            let r = bisect(0, n - 1, |i| {
+                assert!(i > 0 && i < n - 1, "asked outside the bracket: {i}");
+                assert!(asked.insert(i), "asked twice: {i}");
+                (!failed(i)).then_some(i >= k)
+            });
+            proptest::prop_assert!(r >= k, "{r} below the frontier {k}");
+            proptest::prop_assert!(r == n - 1 || !failed(r));
+            proptest::prop_assert!((k..r).all(failed), "{r}: a decided feasible index in {k}..{r} was skipped");
+            let clean = bisect(0, n - 1, |i| Some(i >= k));
+            proptest::prop_assert_eq!(clean, k);
+        }
+    }
 
     #[test]
     fn bisection_levels_bracket_every_position_by_lower_levels() {
