@@ -499,7 +499,8 @@ fn point_with(
 /// candidate value with gamma at m* <= 1, by bisection below `upper` (an
 /// index already known feasible at m*, e.g. the smallest frontier index of
 /// any Q order; None: search the whole range). `known` gives the m* LPs
-/// already solved (by value). A failed limit LP counts as infeasible.
+/// already solved (by value). A failed limit LP gives no verdict
+/// ([`bisect`]; at the loosest value: no limit frontier).
 /// Returns (value, LPs solved here).
 #[allow(clippy::too_many_arguments)]
 fn limit_search(
@@ -530,30 +531,24 @@ fn limit_search(
                 lps += solved as u64;
                 g
             })
-            .is_some_and(|g| g <= 1.0)
+            // no certified optimum: no verdict
+            .map(|g| g <= 1.0)
     };
     let hi = match upper {
         Some(u) => u,
         None => {
-            if !feasible(n_idx - 1) {
+            if feasible(n_idx - 1) != Some(true) {
                 return (None, lps);
             }
             n_idx - 1
         }
     };
-    if hi == 0 || feasible(0) {
+    if hi == 0 || feasible(0) == Some(true) {
         return (Some(value_of(0)), lps);
     }
-    // invariant: lo infeasible, hi feasible
-    let (mut lo, mut hi) = (0i64, hi);
-    while hi - lo > 1 {
-        let mid = lo + (hi - lo) / 2;
-        if feasible(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
+    // lo = 0 infeasible (or failed), hi feasible; failed LPs inside are
+    // stepped around, as in the design search
+    let hi = bisect(0, hi, feasible);
     (Some(value_of(hi)), lps)
 }
 
