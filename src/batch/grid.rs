@@ -178,7 +178,9 @@ impl Grid {
             );
         }
         s += "  per design: bound rows, one LP (--solver; from a neighbour's basis where it can), the tail check\n";
-        s += if peaks.is_empty() {
+        s += if !spec.gamma_limit {
+            "  no LP at the Q order m* (design.gamma_limit = false: no gamma_limit, no limit frontier)\n"
+        } else if peaks.is_empty() {
             "  per distinct bound set: one LP at the Q order m* (gamma_limit)\n"
         } else {
             "  per distinct bound set: one LP at the Q order m* (gamma_limit: with peak bounds an upper bound of the limit)\n"
