@@ -450,12 +450,12 @@ fn mimo_design_and_bad_input() {
             "baseline[0].kind",
         ),
         (
-            "a peak bound on a MIMO plant",
+            "a zero peak bound on a MIMO pair",
             MIMO.replace(
                 "\"d1->y1\" = { reject",
-                "\"n1->y1\" = { peak = 2.0 }\n\"d1->y1\" = { reject",
+                "\"n1->y1\" = { peak = 0.0 }\n\"d1->y1\" = { reject",
             ),
-            "peak",
+            "bounds.\"n1->y1\".peak",
         ),
         (
             "pole placement on a MIMO plant",
@@ -560,4 +560,100 @@ fn shipped_mimo_cells_agree_with_clarabel() {
             assert!(limits >= 5, "{name}: {limits} m* LPs compared");
         }
     }
+}
+
+/// Peak bounds on single pairs of a MIMO plant (DESIGN.md §8: §6 applies
+/// to single pairs; H_ij = W_ij + Σ_ab R_ij^ab Q_ab): on the quadruple
+/// tank at P+, bounds on both diagonal entries of S_o and on one load pair.
+/// Both solvers agree, gamma grows as M tightens, and the plant closed by
+/// the recovered controller — evaluated from the closed loop's own state
+/// space, independent of W and R — has |H_ij| <= M at every grid frequency
+/// and equals W + Σ R Q there.
+#[test]
+fn peak_bounds_on_mimo_pairs_hold_on_the_recovered_loop() {
+    use qsweep::core::bounds::{FrequencyGrid, PeakBound};
+    use qsweep::core::frequency::{PairFrequency, loop_response, peak_grid};
+    let prep = tank_prep(
+        &QuadrupleTankParameters::non_minimum_phase(),
+        StabilizerKind::Dlqr,
+    );
+    let names = prep.plant.names.clone();
+    let h = prep.plant.sample_time;
+    let labels = ["n1->y1", "n2->y2", "d1->y2"];
+    let pairs: Vec<Pair> = labels
+        .iter()
+        .map(|l| Pair::parse(l, &names).unwrap())
+        .collect();
+    let with = |m: Option<f64>| {
+        let mut p = tank_point(8, 100.0);
+        p.frequency_grid = FrequencyGrid {
+            frequencies: 300,
+            polygon_sides: 16,
+        };
+        if let Some(m) = m {
+            p.peaks = pairs
+                .iter()
+                .map(|q| {
+                    (
+                        *q,
+                        PeakBound {
+                            peak: m,
+                            band: None,
+                        },
+                    )
+                })
+                .collect();
+        }
+        p
+    };
+    let free = solve_design(&prep, &with(None), &SolveOptions::reference()).unwrap();
+    let mut last = free.gamma.unwrap();
+    let mut binding = 0;
+    for m in [3.0, 2.0, 1.5, 1.2] {
+        let point = with(Some(m));
+        let fast = solve_design(&prep, &point, &SolveOptions::new(Solver::Fast)).unwrap();
+        let reference = solve_design(&prep, &point, &SolveOptions::reference()).unwrap();
+        assert_eq!(fast.status, SolveStatus::Solved, "M = {m}");
+        assert_eq!(reference.status, SolveStatus::Solved, "M = {m}");
+        let (g, r) = (fast.gamma.unwrap(), reference.gamma.unwrap());
+        assert!(
+            (g - r).abs() <= 1e-7 * r.max(1.0),
+            "M = {m}: fast {g} vs clarabel {r}"
+        );
+        assert!(
+            g >= last - 1e-8 * last,
+            "M = {m}: gamma {g} below the looser {last}"
+        );
+        last = g;
+        let c = Controller::recover(&prep.plant, &prep.stabilizer, &fast.q);
+        for pair in &pairs {
+            let omega = peak_grid(h, 300, (0.0, std::f64::consts::PI / h));
+            let direct = loop_response(&prep.plant, &c.sys, *pair, &omega);
+            let data = PairFrequency::new(&prep.qparam, *pair, omega.clone(), h);
+            let mut top = 0.0f64;
+            for (f, hd) in direct.iter().enumerate() {
+                let hq = data.h_at(&fast.q, f);
+                assert!(
+                    (hd - hq).norm() <= 1e-9 * hd.norm().max(1.0),
+                    "M = {m}, {}: closed loop {hd} vs W + R Q {hq} at {} rad/s",
+                    pair.label(&names),
+                    omega[f]
+                );
+                assert!(
+                    hd.norm() <= m * (1.0 + 1e-7),
+                    "M = {m}, {}: |H| = {} at {} rad/s",
+                    pair.label(&names),
+                    hd.norm(),
+                    omega[f]
+                );
+                top = top.max(hd.norm());
+            }
+            // the inscribed 16-gon's rows bind: |H| reaches M cos(pi/16)
+            if top >= m * (std::f64::consts::PI / 16.0).cos() - 1e-6 {
+                binding += 1;
+            }
+        }
+    }
+    assert!(last > free.gamma.unwrap() + 0.1, "the bounds cost nothing");
+    assert!(binding >= 4, "{binding} bounds reach M cos(pi/p)");
 }

@@ -427,12 +427,6 @@ pub fn solve_design(
         return Ok(result);
     }
     let h = prep.plant.sample_time;
-    if !point.peaks.is_empty() && !prep.plant.is_siso() {
-        // the peak rows' W + R Q is a scalar Q's (DESIGN.md §6)
-        return Err(CoreError::Spec(
-            "peak bounds are for one actuator and one measured output (not yet for several)".into(),
-        ));
-    }
     check_peaks(point, h).map_err(|(pair, e)| {
         CoreError::Spec(format!(
             "{}: {}: {}",

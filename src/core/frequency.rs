@@ -36,14 +36,19 @@ pub fn peak_grid(h: f64, frequencies: usize, band: (f64, f64)) -> Vec<f64> {
     w
 }
 
-/// `W_ij(e^{jωh})` and `R_ij(e^{jωh})` of one pair at the frequencies
-/// `omega` (rad/s): `H_ij = W_ij + R_ij Q` at each.
+/// `W_ij(e^{jωh})` and `R_ij^ab(e^{jωh})` of one pair at the frequencies
+/// `omega` (rad/s): `H_ij = W_ij + Σ_ab R_ij^ab Q_ab` at each (one
+/// actuator and one measurement: `W + R Q`). DESIGN.md §8: `R_ij^ab =
+/// T12[i,a] T21[b,j]`, entry e = a·ny + b of Q.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairFrequency {
     pub pair: Pair,
     pub omega: Vec<f64>,
     pub w: Vec<C64>,
+    /// `R^e` at grid point f is `r[f * entries + e]`.
     pub r: Vec<C64>,
+    /// Entries of Q, nu·ny (the LP's columns per tap).
+    pub entries: usize,
     /// `e^{-jωh}` at each ω (Q's delay).
     pub delay: Vec<C64>,
     pub sample_time: f64,
@@ -56,10 +61,20 @@ impl PairFrequency {
     /// `T21_j = C_e x_j + D_ej` (e the last output of T).
     pub fn new(qp: &QParameterization, pair: Pair, omega: Vec<f64>, h: f64) -> Self {
         let t = &qp.t;
-        let (w, r) = omega
-            .iter()
-            .map(|&om| w_r(t, qp.nz, qp.nw, pair, C64::from_polar(1.0, om * h)))
-            .unzip();
+        let entries = qp.nu * qp.ny;
+        let mut w = Vec::with_capacity(omega.len());
+        let mut r = Vec::with_capacity(omega.len() * entries);
+        for &om in &omega {
+            let (wf, rf) = w_r_entries(
+                t,
+                (qp.nz, qp.nw),
+                (qp.nu, qp.ny),
+                pair,
+                C64::from_polar(1.0, om * h),
+            );
+            w.push(wf);
+            r.extend(rf);
+        }
         let delay = omega
             .iter()
             .map(|&om| C64::from_polar(1.0, -om * h))
@@ -69,9 +84,16 @@ impl PairFrequency {
             omega,
             w,
             r,
+            entries,
             delay,
             sample_time: h,
         }
+    }
+
+    /// `Σ_e |R^e|` at grid point f (the scale of H's dependence on Q).
+    pub fn r_norm(&self, f: usize) -> f64 {
+        let ne = self.entries;
+        self.r[f * ne..(f + 1) * ne].iter().map(|c| c.norm()).sum()
     }
 
     /// `Q(e^{jωh}) = Σ_l q_l e^{-jωhl}` at grid point f (Horner).
@@ -82,9 +104,21 @@ impl PairFrequency {
             .fold(C64::new(0.0, 0.0), |acc, &ql| acc * x + ql)
     }
 
-    /// `H(e^{jωh}) = W + R Q` at grid point f for taps q.
+    /// `H(e^{jωh}) = W + Σ_e R^e Q_e` at grid point f for the LP's q
+    /// (tap-major, entries row-major within a tap; one entry: `W + R Q`).
     pub fn h_at(&self, q: &[f64], f: usize) -> C64 {
-        self.w[f] + self.r[f] * self.q_at(q, f)
+        let ne = self.entries;
+        if ne == 1 {
+            return self.w[f] + self.r[f] * self.q_at(q, f);
+        }
+        let x = self.delay[f];
+        let taps = q.len() / ne;
+        (0..ne).fold(self.w[f], |h, e| {
+            let qe = (0..taps)
+                .rev()
+                .fold(C64::new(0.0, 0.0), |acc, k| acc * x + q[k * ne + e]);
+            h + self.r[f * ne + e] * qe
+        })
     }
 }
 
@@ -93,22 +127,40 @@ impl PairFrequency {
 /// columns of B_T they need (input j's and r's). NaN where `zI - A_T` is
 /// singular.
 pub(crate) fn w_r(t: &StateSpace, nz: usize, nw: usize, pair: Pair, z: C64) -> (C64, C64) {
+    let (w, r) = w_r_entries(t, (nz, nw), (1, 1), pair, z);
+    (w, r[0])
+}
+
+/// W of a pair and `R^ab = T12[i,a] T21[b,j]` for every entry e = a·ny + b
+/// of Q (DESIGN.md §8) at one point z of the unit circle: one complex LU of
+/// `zI - A_T` with the columns of B_T of input j and of r_1..r_nu; T's
+/// outputs nz..nz + ny are e. One actuator and one measurement: [`w_r`].
+pub(crate) fn w_r_entries(
+    t: &StateSpace,
+    (nz, nw): (usize, usize),
+    (nu, ny): (usize, usize),
+    pair: Pair,
+    z: C64,
+) -> (C64, Vec<C64>) {
     let n = t.order();
     let (i, j) = (pair.output, pair.input);
+    let products = |t12: &dyn Fn(usize) -> C64, t21: &dyn Fn(usize) -> C64| -> Vec<C64> {
+        (0..nu * ny).map(|e| t12(e / ny) * t21(e % ny)).collect()
+    };
     if n == 0 {
         let d = |r: usize, c: usize| C64::new(t.d[(r, c)], 0.0);
-        return (d(i, j), d(i, nw) * d(nz, j));
+        return (d(i, j), products(&|a| d(i, nw + a), &|b| d(nz + b, j)));
     }
     let mut m = t.a.map(|v| C64::new(-v, 0.0));
     for k in 0..n {
         m[(k, k)] += z;
     }
-    let rhs = DMatrix::from_fn(n, 2, |k, c| {
-        C64::new(t.b[(k, if c == 0 { j } else { nw })], 0.0)
+    let rhs = DMatrix::from_fn(n, 1 + nu, |k, c| {
+        C64::new(t.b[(k, if c == 0 { j } else { nw + c - 1 })], 0.0)
     });
     let Some(x) = m.lu().solve(&rhs) else {
         let nan = C64::new(f64::NAN, f64::NAN);
-        return (nan, nan);
+        return (nan, vec![nan; nu * ny]);
     };
     let dot = |row: usize, col: usize| -> C64 {
         (0..n).fold(C64::new(0.0, 0.0), |acc, k| {
@@ -116,9 +168,9 @@ pub(crate) fn w_r(t: &StateSpace, nz: usize, nw: usize, pair: Pair, z: C64) -> (
         })
     };
     let w = dot(i, 0) + t.d[(i, j)];
-    let t12 = dot(i, 1) + t.d[(i, nw)];
-    let t21 = dot(nz, 0) + t.d[(nz, j)];
-    (w, t12 * t21)
+    let t12 = |a: usize| dot(i, 1 + a) + t.d[(i, nw + a)];
+    let t21 = |b: usize| dot(nz + b, 0) + t.d[(nz + b, j)];
+    (w, products(&t12, &t21))
 }
 
 /// `H_ij(e^{jωh})` of the loop of the generalized plant and any

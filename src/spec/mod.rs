@@ -239,7 +239,6 @@ impl DesignSpec {
         dr.finish()?;
         let names =
             ChannelNames::rejection(plant.actuators(), plant.measured.len(), &plant.output_names);
-        let siso = plant.actuators() == 1 && plant.measured.len() == 1;
         let br = top.table("bounds")?;
         let mut bounds = Vec::new();
         for (label, v) in br.table.iter() {
@@ -254,12 +253,6 @@ impl DesignSpec {
                 .ok_or_else(|| SpecError::new(file, key.clone(), expected("a table", v)))?;
             let mut pr = Reader::new(file, &key, t);
             let peak: Option<f64> = pr.opt("peak")?;
-            if peak.is_some() && !siso {
-                return Err(pr.err(
-                    "peak",
-                    "peak bounds are for one actuator and one measured output (not yet for several)",
-                ));
-            }
             let band: Option<Vec<f64>> = pr.opt("peak_band")?;
             let band = match band {
                 None => None,

@@ -202,11 +202,14 @@ impl LpProblem {
                 // s = b - A x: s0 = M, s1 = Re H, s2 = Im H
                 let mut re = vec![0.0; n];
                 let mut im = vec![0.0; n];
-                let mut c = d.r[f];
-                for l in 0..n - 1 {
-                    re[l] = -c.re;
-                    im[l] = -c.im;
-                    c *= d.delay[f];
+                let ne = d.entries;
+                for e in 0..ne {
+                    let mut c = d.r[f * ne + e];
+                    for k in 0..(n - 1) / ne {
+                        re[k * ne + e] = -c.re;
+                        im[k * ne + e] = -c.im;
+                        c *= d.delay[f];
+                    }
                 }
                 rows.push((vec![0.0; n], pk.peak));
                 rows.push((re, d.w[f].re));

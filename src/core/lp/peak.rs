@@ -83,7 +83,8 @@ impl PeakRows {
     }
 
     /// Appends row (f, i) to `lp`: coefficients `Re(e^{-jθ_i} R_f
-    /// e^{-jω_f h l})` for l = 0..m, gamma's 0, right-hand side
+    /// e^{-jω_f h l})` for l = 0..m (per entry of Q: `R^e_f` in column
+    /// l·nu·ny + e), gamma's 0, right-hand side
     /// `M cos(π/p) - Re(e^{-jθ_i} W_f)`.
     pub(crate) fn push_row(&self, lp: &mut LpProblem, f: usize, i: usize) {
         let n = lp.n_var;
@@ -91,10 +92,14 @@ impl PeakRows {
         let x = self.data.delay[f];
         let start = lp.a.len();
         lp.a.resize(start + n, 0.0);
-        let mut c = rot * self.data.r[f];
-        for l in 0..n - 1 {
-            lp.a[start + l] = c.re;
-            c *= x;
+        // column k·ne + e: Re(e^{-jθ_i} R^e_f e^{-jω_f h k}) (DESIGN.md §8)
+        let ne = self.data.entries;
+        for e in 0..ne {
+            let mut c = rot * self.data.r[f * ne + e];
+            for k in 0..(n - 1) / ne {
+                lp.a[start + k * ne + e] = c.re;
+                c *= x;
+            }
         }
         let b = self.apothem() - (rot * self.data.w[f]).re;
         lp.b.push(b);
@@ -421,7 +426,7 @@ impl LpProblem {
                     .collect();
                 let tol = |f: usize| {
                     let b = pk.apothem() + pk.data.w[f].norm();
-                    1e-12 * b.max(1.0).max(pk.data.r[f].norm() * xnorm)
+                    1e-12 * b.max(1.0).max(pk.data.r_norm(f) * xnorm)
                 };
                 if !(0..nf).any(|f| ex[f].2 > tol(f)) {
                     continue;
