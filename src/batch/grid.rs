@@ -145,23 +145,21 @@ impl Grid {
             );
         }
         let plants = self.plant_count();
-        s += &if plants == 1 {
-            format!(
-                "  shared by every design: 1 generalized plant (n = {}), 1 stabilizer ({}), Markov data of {} pairs to sample {}\n",
-                spec.plant.sys.order(),
-                spec.stabilizer.name(),
-                spec.bounds.len(),
-                self.samples_needed() - 1
-            )
+        let (shared, one) = if plants == 1 {
+            ("every design".to_string(), "1")
         } else {
-            format!(
-                "  shared by the designs of each of the {plants} plant values: a generalized plant (n = {}), a stabilizer ({}), Markov data of {} pairs to sample {}\n",
-                spec.plant.sys.order(),
-                spec.stabilizer.name(),
-                spec.bounds.len(),
-                self.samples_needed() - 1
+            (
+                format!("the designs of each of the {plants} plant values"),
+                "a",
             )
         };
+        s += &format!(
+            "  shared by {shared}: {one} generalized plant (n = {}), {one} stabilizer ({}), Markov data of {} pairs to sample {}\n",
+            spec.plant.sys.order(),
+            spec.stabilizer.name(),
+            spec.bounds.len(),
+            self.samples_needed() - 1
+        );
         let peaks: Vec<&str> = spec
             .bounds
             .iter()
