@@ -14,10 +14,12 @@ impl LpProblem {
     /// An interior-point answer (x, z), from clarabel or the fast path,
     /// made trustworthy: the certificate's feasible point when its width is
     /// within `certified`, with the duals as given or else corrected to
-    /// stationarity ([`LpProblem::correct_duals`]); else the simplex
-    /// polish's exact vertex (width 0); else the narrower of the two
-    /// certificates. None when x cannot be made feasible and the polish
-    /// fails.
+    /// stationarity ([`LpProblem::correct_duals`]), or made stationary and
+    /// complementary ([`LpProblem::stationary_complementary_duals`]: before
+    /// the polish on an LP of more than 24 columns, after a failed polish
+    /// otherwise); else the simplex polish's exact vertex (width 0); else
+    /// the narrowest of the certificates. None when x cannot be made
+    /// feasible and the polish fails.
     pub fn finish(
         &self,
         x: &[f64],
@@ -56,6 +58,24 @@ impl LpProblem {
         if let Some(c) = corrected.as_ref().filter(|c| c.2 <= certified) {
             return Some(c.clone());
         }
+        // duals made complementary too: on a wide LP (gamma_limit's m*,
+        // MIMO designs) before the polish, whose pivots cost more there
+        // and mostly end at their limit; otherwise (where the polish's
+        // vertex also gives the warm starts' basis) when the polish was
+        // tried and failed
+        let complementary = || {
+            as_given
+                .as_ref()
+                .and_then(|_| self.stationary_complementary_duals(x, z, certified))
+        };
+        let wide = n > COMPLEMENTARY_FIRST_COLUMNS;
+        let mut made_complementary = None;
+        if wide {
+            made_complementary = complementary();
+            if let Some(c) = made_complementary.as_ref().filter(|c| c.2 <= certified) {
+                return Some(c.clone());
+            }
+        }
         if let Some((xv, zv)) = polish.then(|| self.polish(x, z)).flatten() {
             // the vertex counts as exact (primal feasible to 1e-12, basis
             // duals non-negative); its basis duals, though, certify it only
@@ -77,10 +97,13 @@ impl LpProblem {
             };
             return Some((xv, z, if trust_vertex { 0.0 } else { w }));
         }
-        match (as_given, corrected) {
-            (Some(g), Some(c)) if c.2 < g.2 => Some(c),
-            (g, c) => g.or(c),
+        if !wide && polish {
+            made_complementary = complementary();
         }
+        [as_given, corrected, made_complementary]
+            .into_iter()
+            .flatten()
+            .min_by(|a, b| a.2.total_cmp(&b.2))
     }
 
     /// Duals made stationary: with r = e_gamma + A'z+ the dual residual of
@@ -96,10 +119,28 @@ impl LpProblem {
     /// their bases ill-conditioned). O(m k^2) ([`weighted_gram`]); None when
     /// A'ZA is singular.
     pub fn correct_duals(&self, z: &[f64]) -> Option<Vec<f64>> {
-        let n = self.n_var;
         let mut zc: Vec<f64> = z.iter().map(|v| v.max(0.0)).collect();
+        let ext = band_ends(&self.a, self.n_var);
+        for _ in 0..2 {
+            self.stationary_pass(&mut zc, &ext, |_| 1.0)?;
+        }
+        Some(zc)
+    }
+
+    /// One pass of the correction of [`LpProblem::correct_duals`] with
+    /// the correction of z_i weighted by z_i t_i (t_i in (0, 1]): with
+    /// r = e_gamma + A'z, D = diag(z_i t_i), `(A' D A) y = -r`
+    /// (Cholesky), z_i <- max(z_i (1 + t_i a_i'y), 0). t = 1 is
+    /// `correct_duals`'s pass. None when A'DA is singular or y is not
+    /// finite.
+    fn stationary_pass(
+        &self,
+        zc: &mut [f64],
+        ext: &[usize],
+        t: impl Fn(usize) -> f64,
+    ) -> Option<()> {
+        let n = self.n_var;
         let g = n - 1;
-        let ext = band_ends(&self.a, n);
         let dot = |i: usize, v: &[f64]| -> f64 {
             let (row, e) = (self.row(i), ext[i]);
             row[..e]
@@ -109,31 +150,85 @@ impl LpProblem {
                 .sum::<f64>()
                 + row[g] * v[g]
         };
-        for _ in 0..2 {
-            // r = c + A'z
-            let mut r = vec![0.0; n];
-            r[g] = 1.0;
-            for (i, zi) in zc.iter().enumerate().filter(|(_, zi)| **zi != 0.0) {
+        // r = c + A'z
+        let mut r = vec![0.0; n];
+        r[g] = 1.0;
+        for (i, zi) in zc.iter().enumerate().filter(|(_, zi)| **zi != 0.0) {
+            let row = self.row(i);
+            for (rj, a) in r[..ext[i]].iter_mut().zip(row) {
+                *rj += a * zi;
+            }
+            r[g] += row[g] * zi;
+        }
+        let nm = weighted_gram(&self.a, n, ext, |i| zc[i] * t(i));
+        let y = nm
+            .cholesky()?
+            .solve(&DVector::from_iterator(n, r.iter().map(|v| -v)));
+        if !y.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        for (i, zi) in zc.iter_mut().enumerate() {
+            if *zi != 0.0 {
+                *zi = (*zi * (1.0 + t(i) * dot(i, y.as_slice()))).max(0.0);
+            }
+        }
+        Some(())
+    }
+
+    /// Duals made stationary and nearly complementary, for an answer
+    /// (x, z) whose corrected duals ([`LpProblem::correct_duals`]) still
+    /// certify it too loosely. For a stationary z (A'z = -e_gamma) the
+    /// certificate's gap is `gamma + b'z = s'z` (s = b - A x): the
+    /// z-weighted correction keeps z on rows with slack, and at
+    /// gamma_limit's m*, whose optimal face is wide (degenerate), its
+    /// fixed point leaves s'z at 1e-8..1e-6 of gamma. Each pass here
+    /// weights the correction of row i by t_i = tau / (s~_i + tau), s~_i
+    /// the slack of the row scaled to unit infinity norm, tau =
+    /// [`DUAL_SLACK_SCALE`]: rows far from active hardly move, so the
+    /// residual goes into the active rows' duals and s'z falls from pass
+    /// to pass. At most [`DUAL_PASSES`] passes; returns the narrowest
+    /// certificate met on the way (x made feasible, z, width), ending at
+    /// the first within `certified`. Measured on the mass-spring grid's
+    /// 392 m* LPs (`cargo run --release --example fallback_probe`): 26 are
+    /// not certified within 1e-8 by their interior-point duals as given or
+    /// corrected; these duals certify 24 of them, `correct_duals` repeated
+    /// 13; in a run, the clarabel fallbacks went from 15 to 2. (tau = 1e-3
+    /// certified fewer than 1e-2, and so did a schedule from 1e-1 to 1e-5.)
+    pub fn stationary_complementary_duals(
+        &self,
+        x: &[f64],
+        z: &[f64],
+        certified: f64,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+        let n = self.n_var;
+        let ext = band_ends(&self.a, n);
+        let scaled_slack: Vec<f64> = (0..self.n_rows())
+            .map(|i| {
                 let row = self.row(i);
-                for (rj, a) in r[..ext[i]].iter_mut().zip(row) {
-                    *rj += a * zi;
+                let ax: f64 = row.iter().zip(x).map(|(a, v)| a * v).sum();
+                let rnorm = row.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                let s = (self.b[i] - ax).max(0.0);
+                if rnorm > 0.0 { s / rnorm } else { s }
+            })
+            .collect();
+        let t = |i: usize| DUAL_SLACK_SCALE / (scaled_slack[i] + DUAL_SLACK_SCALE);
+        let mut zc: Vec<f64> = z.iter().map(|v| v.max(0.0)).collect();
+        let mut best: Option<(Vec<f64>, Vec<f64>, f64)> = None;
+        for _ in 0..DUAL_PASSES {
+            if self.stationary_pass(&mut zc, &ext, t).is_none() {
+                break;
+            }
+            if let Some((xf, lower)) = self.certify(x, &zc) {
+                let w = certificate_width(xf[n - 1], lower);
+                if best.as_ref().is_none_or(|b| w < b.2) {
+                    best = Some((xf, zc.clone(), w));
                 }
-                r[g] += row[g] * zi;
-            }
-            let nm = weighted_gram(&self.a, n, &ext, |i| zc[i]);
-            let y = nm
-                .cholesky()?
-                .solve(&DVector::from_iterator(n, r.iter().map(|v| -v)));
-            if !y.iter().all(|v| v.is_finite()) {
-                return None;
-            }
-            for (i, zi) in zc.iter_mut().enumerate() {
-                if *zi != 0.0 {
-                    *zi = (*zi * (1.0 + dot(i, y.as_slice()))).max(0.0);
+                if w <= certified {
+                    break;
                 }
             }
         }
-        Some(zc)
+        best
     }
 
     /// Bounds the optimum from an interior-point answer (x, z): returns a
@@ -206,3 +301,20 @@ pub(crate) fn certificate_width(feasible: f64, lower: f64) -> f64 {
     }
     (feasible - lower).max(0.0) / lower.abs().max(1.0)
 }
+
+/// Passes of [`LpProblem::stationary_complementary_duals`] at most.
+const DUAL_PASSES: usize = 10;
+
+/// The slack scale tau of [`LpProblem::stationary_complementary_duals`]
+/// (rows scaled to unit infinity norm). On the mass-spring's 15 m*
+/// fallbacks of the earlier code, 1e-2 certified 13, 1e-3 11, and a
+/// schedule from 1e-1 down to 1e-5 5.
+const DUAL_SLACK_SCALE: f64 = 1e-2;
+
+/// Above this many columns, [`LpProblem::finish`] tries
+/// [`LpProblem::stationary_complementary_duals`] before the polish: the
+/// LPs solved without warm starts (more than 24 columns, the design
+/// layer's `WARM_COLUMNS`), whose polish is the costliest and mostly ends
+/// at its pivot limit. At most this many, the polish comes first, so the
+/// design LPs of the shipped grids keep their answers bit for bit.
+const COMPLEMENTARY_FIRST_COLUMNS: usize = 24;

@@ -1,0 +1,107 @@
+//! The certificate of the m* LPs (gamma_limit) from duals made stationary
+//! and complementary (`LpProblem::stationary_complementary_duals`): on
+//! every m* LP of the mass-spring grid whose interior-point duals, as given
+//! and corrected to stationarity, certify its answer only more loosely than
+//! `CERTIFIED`, the complementary duals are non-negative, stationary, give
+//! a bound below clarabel's optimum (weak duality: a bound above it would
+//! be no certificate), and certify most of those LPs within `CERTIFIED`.
+
+use qsweep::batch::grid::Grid;
+use qsweep::batch::runner::prepare;
+use qsweep::core::lp::{CERTIFIED, LpProblem, SolveStatus};
+use qsweep::spec::DesignSpec;
+
+mod common;
+
+fn width(lp: &LpProblem, x: &[f64], z: &[f64]) -> f64 {
+    let (xf, lower) = lp.certify(x, z).expect("x feasible up to gamma");
+    let g = xf[lp.n_var - 1];
+    (g - lower).max(0.0) / lower.abs().max(1.0)
+}
+
+fn residual(lp: &LpProblem, z: &[f64]) -> f64 {
+    let n = lp.n_var;
+    let mut r = vec![0.0; n];
+    r[n - 1] = 1.0;
+    for (i, zi) in z.iter().enumerate() {
+        for (rj, a) in r.iter_mut().zip(lp.row(i)) {
+            *rj += a * zi;
+        }
+    }
+    r.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+#[test]
+fn complementary_duals_certify_the_m_star_lps_that_corrected_duals_cannot() {
+    let spec = DesignSpec::from_file(&common::sweep("mass_spring")).unwrap();
+    let grid = Grid::new(&spec, 10_000_000).unwrap();
+    let prep = prepare(&spec, &grid).unwrap();
+    let mut seen = std::collections::HashSet::new();
+    let (mut hard, mut certified) = (0, 0);
+    for id in (0..grid.count).filter(|&id| seen.insert(grid.limit_key(id))) {
+        let point = grid.point(id).at_limit_order();
+        let expanded: Vec<_> = point
+            .bounds
+            .iter()
+            .map(|(p, s)| s.expand(*p, point.horizon, prep.plant.sample_time))
+            .collect();
+        let lp = LpProblem::assemble(
+            &prep.markov,
+            &expanded,
+            point.q_order,
+            point.horizon,
+            point.steady_state,
+        )
+        .unwrap();
+        let Some(p) = lp.dense().interior_point(1e-9, 1e-14, 80) else {
+            continue;
+        };
+        if lp.certify(&p.x, &p.z).is_none() {
+            continue;
+        }
+        let corrected = lp
+            .correct_duals(&p.z)
+            .map_or(f64::INFINITY, |zc| width(&lp, &p.x, &zc));
+        if width(&lp, &p.x, &p.z) <= CERTIFIED || corrected <= CERTIFIED {
+            continue;
+        }
+        hard += 1;
+        let (xf, z, w) = lp
+            .stationary_complementary_duals(&p.x, &p.z, CERTIFIED)
+            .expect("complementary duals");
+        assert!(z.iter().all(|v| *v >= 0.0), "design {id}: a negative dual");
+        assert!(
+            residual(&lp, &z) < 1e-9,
+            "design {id}: not stationary: {}",
+            residual(&lp, &z)
+        );
+        let (g, lower) = lp.certify(&p.x, &z).unwrap();
+        assert_eq!(g, xf);
+        let reference = lp.solve();
+        assert_eq!(reference.status, SolveStatus::Solved);
+        let optimum = reference.gamma.unwrap();
+        assert!(
+            lower <= optimum + 1e-12 * optimum.abs().max(1.0),
+            "design {id}: bound {lower} above clarabel's optimum {optimum}"
+        );
+        assert!(
+            xf[lp.n_var - 1] >= optimum - 1e-9 * optimum.abs().max(1.0),
+            "design {id}: feasible gamma {} below the optimum {optimum}",
+            xf[lp.n_var - 1]
+        );
+        if w <= CERTIFIED {
+            certified += 1;
+        }
+    }
+    // the interior point's duals leave some of these LPs uncertified (26
+    // of 392 when this was written), and the complementary duals certify
+    // most of them (24; with unweighted passes, t_i = 1, 13)
+    assert!(
+        hard >= 5,
+        "only {hard} m* LPs needed more than corrected duals"
+    );
+    assert!(
+        certified * 4 >= hard * 3,
+        "complementary duals certified {certified} of {hard}"
+    );
+}
