@@ -8,8 +8,8 @@
 
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
-use qsweep::core::design::{SolveOptions, SolvedBy, Solver, solve_design};
-use qsweep::core::lp::{CERTIFIED, LpProblem};
+use qsweep::core::design::{SolveOptions, SolvedBy, Solver, solve_design, step_lp};
+use qsweep::core::lp::CERTIFIED;
 use qsweep::spec::DesignSpec;
 
 fn main() {
@@ -24,19 +24,7 @@ fn main() {
     let (mut hard, mut repeated_ok, mut complementary_ok, mut fallbacks) = (0, 0, 0, 0);
     for &id in &ids {
         let point = grid.point(id).at_limit_order();
-        let expanded: Vec<_> = point
-            .bounds
-            .iter()
-            .map(|(p, s)| s.expand(*p, point.horizon, prep.plant.sample_time))
-            .collect();
-        let lp = LpProblem::assemble(
-            &prep.markov,
-            &expanded,
-            point.q_order,
-            point.horizon,
-            point.steady_state,
-        )
-        .unwrap();
+        let lp = step_lp(&prep, &point).unwrap();
         let Some(p) = lp.dense().interior_point(1e-9, 1e-14, 80) else {
             continue;
         };

@@ -8,6 +8,7 @@
 
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
+use qsweep::core::design::step_lp;
 use qsweep::core::lp::{CERTIFIED, LpProblem, SolveStatus};
 use qsweep::spec::DesignSpec;
 
@@ -40,19 +41,7 @@ fn complementary_duals_certify_the_m_star_lps_that_corrected_duals_cannot() {
     let (mut hard, mut certified) = (0, 0);
     for id in (0..grid.count).filter(|&id| seen.insert(grid.limit_key(id))) {
         let point = grid.point(id).at_limit_order();
-        let expanded: Vec<_> = point
-            .bounds
-            .iter()
-            .map(|(p, s)| s.expand(*p, point.horizon, prep.plant.sample_time))
-            .collect();
-        let lp = LpProblem::assemble(
-            &prep.markov,
-            &expanded,
-            point.q_order,
-            point.horizon,
-            point.steady_state,
-        )
-        .unwrap();
+        let lp = step_lp(&prep, &point).unwrap();
         let Some(p) = lp.dense().interior_point(1e-9, 1e-14, 80) else {
             continue;
         };

@@ -379,6 +379,25 @@ pub enum WarmStart<'a> {
     From(&'a [usize]),
 }
 
+/// The step LP of a design point, without peak rows (2-19..2-21): its
+/// bounds expanded over the horizon and assembled at its Q order, as
+/// [`solve_design`] assembles it (for probes and tests that examine one
+/// LP). Errors as [`LpProblem::assemble`].
+pub fn step_lp(prep: &PreparedPlant, point: &DesignPoint) -> Result<LpProblem, CoreError> {
+    let expanded: Vec<PairBounds> = point
+        .bounds
+        .iter()
+        .map(|(p, s)| s.expand(*p, point.horizon, prep.plant.sample_time))
+        .collect();
+    LpProblem::assemble(
+        &prep.markov,
+        &expanded,
+        point.q_order,
+        point.horizon,
+        point.steady_state,
+    )
+}
+
 /// Solves one design on a prepared plant (whose Markov data must reach the
 /// design's last constrained sample): the bound rows (2-19..2-21), the LP
 /// over [q; gamma] (2-22), solved and certified as `opts` says. The answer
