@@ -10,6 +10,7 @@ use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
 use qsweep::core::design::{SolveOptions, SolvedBy, Solver, solve_design, step_lp};
 use qsweep::core::lp::CERTIFIED;
+use qsweep::core::lp::certificate::certificate_width;
 use qsweep::spec::DesignSpec;
 
 fn main() {
@@ -17,10 +18,7 @@ fn main() {
     let spec = DesignSpec::from_file(std::path::Path::new(&format!("sweeps/{name}.toml"))).unwrap();
     let grid = Grid::new(&spec, 10_000_000).unwrap();
     let prep = prepare(&spec, &grid).unwrap();
-    let mut seen = std::collections::HashSet::new();
-    let ids: Vec<u64> = (0..grid.count)
-        .filter(|&id| seen.insert(grid.limit_key(id)))
-        .collect();
+    let ids = grid.limit_representatives();
     let (mut hard, mut repeated_ok, mut complementary_ok, mut fallbacks) = (0, 0, 0, 0);
     for &id in &ids {
         let point = grid.point(id).at_limit_order();
@@ -30,7 +28,7 @@ fn main() {
         };
         let width = |z: &[f64]| {
             lp.certify(&p.x, z).map_or(f64::INFINITY, |(xf, lo)| {
-                (xf[lp.n_var - 1] - lo).max(0.0) / lo.abs().max(1.0)
+                certificate_width(xf[lp.n_var - 1], lo)
             })
         };
         let given = width(&p.z);

@@ -18,10 +18,7 @@ fn main() {
     let spec = DesignSpec::from_file(std::path::Path::new(&format!("sweeps/{name}.toml"))).unwrap();
     let grid = Grid::new(&spec, 10_000_000).unwrap();
     let prep = prepare(&spec, &grid).unwrap();
-    let mut seen = std::collections::HashSet::new();
-    let ids: Vec<u64> = (0..grid.count)
-        .filter(|&id| seen.insert(grid.limit_key(id)))
-        .collect();
+    let ids = grid.limit_representatives();
     for tol in [1e-6, 1e-7, 1e-8] {
         let t = std::time::Instant::now();
         let mut by = std::collections::BTreeMap::new();

@@ -9,6 +9,7 @@
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
 use qsweep::core::design::step_lp;
+use qsweep::core::lp::certificate::certificate_width;
 use qsweep::core::lp::{CERTIFIED, LpProblem, SolveStatus};
 use qsweep::spec::DesignSpec;
 
@@ -16,8 +17,7 @@ mod common;
 
 fn width(lp: &LpProblem, x: &[f64], z: &[f64]) -> f64 {
     let (xf, lower) = lp.certify(x, z).expect("x feasible up to gamma");
-    let g = xf[lp.n_var - 1];
-    (g - lower).max(0.0) / lower.abs().max(1.0)
+    certificate_width(xf[lp.n_var - 1], lower)
 }
 
 fn residual(lp: &LpProblem, z: &[f64]) -> f64 {
@@ -37,9 +37,8 @@ fn complementary_duals_certify_the_m_star_lps_that_corrected_duals_cannot() {
     let spec = DesignSpec::from_file(&common::sweep("mass_spring")).unwrap();
     let grid = Grid::new(&spec, 10_000_000).unwrap();
     let prep = prepare(&spec, &grid).unwrap();
-    let mut seen = std::collections::HashSet::new();
     let (mut hard, mut certified) = (0, 0);
-    for id in (0..grid.count).filter(|&id| seen.insert(grid.limit_key(id))) {
+    for id in grid.limit_representatives() {
         let point = grid.point(id).at_limit_order();
         let lp = step_lp(&prep, &point).unwrap();
         let Some(p) = lp.dense().interior_point(1e-9, 1e-14, 80) else {

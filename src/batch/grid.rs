@@ -284,6 +284,15 @@ impl Grid {
             .collect()
     }
 
+    /// The first design of each distinct bound set ([`Grid::limit_key`]),
+    /// in design order: one design per m* LP of the whole grid.
+    pub fn limit_representatives(&self) -> Vec<u64> {
+        let mut seen = std::collections::HashSet::new();
+        (0..self.count)
+            .filter(|&id| seen.insert(self.limit_key(id)))
+            .collect()
+    }
+
     /// Whether axis `k` only moves bounds: its designs share the LP's shape
     /// (rows and columns), so that one's optimal basis can start the
     /// simplex method on the other ([`Grid::warm_parent`]).

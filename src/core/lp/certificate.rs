@@ -69,12 +69,9 @@ impl LpProblem {
                 .and_then(|_| self.stationary_complementary_duals(x, z, certified))
         };
         let wide = n > COMPLEMENTARY_FIRST_COLUMNS;
-        let mut made_complementary = None;
-        if wide {
-            made_complementary = complementary();
-            if let Some(c) = made_complementary.as_ref().filter(|c| c.2 <= certified) {
-                return Some(c.clone());
-            }
+        let early = wide.then(complementary).flatten();
+        if let Some(c) = early.as_ref().filter(|c| c.2 <= certified) {
+            return Some(c.clone());
         }
         if let Some((xv, zv)) = polish.then(|| self.polish(x, z)).flatten() {
             // the vertex counts as exact (primal feasible to 1e-12, basis
@@ -97,10 +94,8 @@ impl LpProblem {
             };
             return Some((xv, z, if trust_vertex { 0.0 } else { w }));
         }
-        if !wide && polish {
-            made_complementary = complementary();
-        }
-        [as_given, corrected, made_complementary]
+        let late = (!wide && polish).then(complementary).flatten();
+        [as_given, corrected, early.or(late)]
             .into_iter()
             .flatten()
             .min_by(|a, b| a.2.total_cmp(&b.2))
@@ -294,7 +289,7 @@ impl LpProblem {
 /// bound exceeds the feasible value by more than rounding (1e-9 relative):
 /// weak duality then says the pair is not a certificate at all (an
 /// infeasible LP's diverging dual, or garbage), not a narrow one.
-pub(crate) fn certificate_width(feasible: f64, lower: f64) -> f64 {
+pub fn certificate_width(feasible: f64, lower: f64) -> f64 {
     let scale = lower.abs().max(feasible.abs()).max(1.0);
     if !(feasible.is_finite() && lower.is_finite()) || lower - feasible > 1e-9 * scale {
         return f64::INFINITY;
