@@ -351,6 +351,9 @@ fn shipped_run_json_reports_a_complete_run_and_its_lp_counts() {
         // the warm starts are used, and the per-design median is reported
         assert!(meta["warm_started"].as_u64().unwrap() * 2 > meta["designs"].as_u64().unwrap());
         assert!(meta["design_median_us"].as_f64().unwrap() > 0.0);
+        // the workers' thread time fits in threads x the passes' wall time
+        let e = meta["parallel_efficiency"].as_f64().unwrap();
+        assert!(e > 0.0 && e <= 1.0, "{name}: parallel efficiency {e}");
         // the grid's content hash is the file's
         assert_eq!(
             meta["designs_hash"].as_str().unwrap(),

@@ -260,6 +260,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSumma
     grid.fast_fallbacks = 0;
     grid.warm_started = 0;
     grid.design_median_us = None;
+    grid.parallel_efficiency = None;
     grid.stage_seconds = Default::default();
     for p in &parts {
         for (k, v) in &p.grid.status_counts {
@@ -405,6 +406,7 @@ mod tests {
                 warm_started: 0,
                 design_median_us: None,
                 stage_seconds: Default::default(),
+                parallel_efficiency: None,
                 designs_hash: Some(content_hash(&csv)),
                 merged_from: None,
             }),

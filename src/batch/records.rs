@@ -496,6 +496,10 @@ pub struct GridManifest {
     pub warm_started: u64,
     pub design_median_us: Option<f64>,
     pub stage_seconds: StageSeconds,
+    /// Thread time of the batches' parallel passes over threads x their
+    /// wall time (1: no worker waited at a batch's end); absent in a merge.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parallel_efficiency: Option<f64>,
     /// Content hash ([`Fnv64`]) of the designs.csv (or part file) on disk,
     /// once every row is there.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -218,6 +218,11 @@ pub struct StageTimes {
     pub margins: AtomicU64,
     /// Row formatting.
     pub format: AtomicU64,
+    /// Wall time of the batches' parallel passes, and the thread time
+    /// their jobs took: `busy / (threads * wall)` is run.json's
+    /// `parallel_efficiency` (what the barrier at each batch's end costs).
+    pub pass_wall: AtomicU64,
+    pub pass_busy: AtomicU64,
     /// Designs where the fast solver gave no certified optimum and
     /// clarabel answered.
     pub fallbacks: AtomicU64,
@@ -281,6 +286,14 @@ impl Histogram {
 impl StageTimes {
     fn add(counter: &AtomicU64, since: Instant) {
         counter.fetch_add(since.elapsed().as_nanos() as u64, Ordering::Relaxed);
+    }
+
+    /// Thread time of the parallel passes over `threads` times their wall
+    /// time: 1 when no worker waits at a batch's end. None before a pass.
+    pub fn parallel_efficiency(&self, threads: usize) -> Option<f64> {
+        let wall = self.pass_wall.load(Ordering::Relaxed) as f64;
+        let busy = self.pass_busy.load(Ordering::Relaxed) as f64;
+        (wall > 0.0).then(|| busy / (threads as f64 * wall))
     }
 
     /// Thread-seconds per stage, for run.json.
@@ -469,6 +482,18 @@ pub fn basis_of(
     basis
 }
 
+/// A batch's designs of one warm-start tree, weighed for the order of the
+/// parallel pass (costliest first): a design's LP and its reduction grow
+/// about quadratically in its Q order (the LP's columns, the controller's
+/// order), plus a few columns and states it has at any Q order; the count
+/// alone put a tree of 40 designs at Q order 49 behind one of 41 at Q order
+/// 5, and the pass ended with one worker on it (double tank, 2 threads:
+/// parallel efficiency 0.90-0.93 by count, 0.97-0.98 by this weight).
+fn tree_cost(grid: &Grid, ids: &[u64]) -> u64 {
+    let m = ids.first().map_or(0, |&id| grid.point(id).q_order) as u64 + 4;
+    ids.len() as u64 * m * m
+}
+
 /// One unit of a batch's parallel pass.
 enum Job<'a> {
     /// gamma_limit of a bound set (its key, one design of it).
@@ -623,6 +648,7 @@ pub fn run_sweep(
                 warm_started: times.warm.load(Ordering::Relaxed),
                 design_median_us: times.per_design.median().map(|s| s * 1e6),
                 stage_seconds: times.seconds(),
+                parallel_efficiency: times.parallel_efficiency(threads),
                 designs_hash,
                 merged_from: None,
             }),
@@ -681,57 +707,64 @@ pub fn run_sweep(
         }
         // the longest jobs first, so that the pass does not end with one
         // thread on a long job: the trees (a chain of designs each, cold
-        // above WARM_COLUMNS), largest first, then the m* LPs
-        trees.sort_by_key(|(t, ids)| (std::cmp::Reverse(ids.len()), *t));
+        // above WARM_COLUMNS), costliest first, then the m* LPs
+        trees.sort_by_key(|(t, ids)| (std::cmp::Reverse(tree_cost(grid, ids)), *t));
         let jobs: Vec<Job> = trees
             .iter()
             .map(|(_, ids)| Job::Tree(ids))
             .chain(keys.iter().map(|(k, id)| Job::Limit(k, *id)))
             .collect();
         let known_before = &bases;
+        let run_job = |job: &Job| match job {
+            Job::Limit(k, id) => {
+                let t = Instant::now();
+                let prep = plants.of(grid, *id);
+                let (g, _) = limits.gamma_limit(prep, grid.point(*id), cfg.solver);
+                StageTimes::add(&times.gamma_limit, t);
+                JobDone::Limit((*k).clone(), g)
+            }
+            Job::Tree(ids) => {
+                let mut local: std::collections::HashMap<u64, Option<Vec<usize>>> =
+                    std::collections::HashMap::new();
+                let mut rows = Vec::with_capacity(ids.len());
+                for &id in ids.iter() {
+                    if stop.load(Ordering::Relaxed) {
+                        rows.push((id, None));
+                        continue;
+                    }
+                    let t = Instant::now();
+                    // a warm-start tree never crosses plant values
+                    // (plant axes are no warm axes): one plant
+                    let prep = plants.of(grid, id);
+                    let known = |d: u64| local.get(&d).or_else(|| known_before.get(&d)).cloned();
+                    let parent = grid
+                        .warm_parent(id)
+                        .and_then(|p| basis_of(prep, grid, p, cfg.solver, &known));
+                    StageTimes::add(&times.design_lp, t);
+                    let warm = warm_start(cfg.solver, parent.as_deref());
+                    let mut e = evaluate(prep, grid, &names, id, &times, cfg.solver, warm);
+                    if cfg.solver == Solver::Fast {
+                        local.insert(id, e.basis.take());
+                    }
+                    progress.advance(1);
+                    rows.push((id, Some((e, t.elapsed()))));
+                }
+                JobDone::Rows(rows, local)
+            }
+        };
+        let pass = Instant::now();
         let done_jobs: Vec<JobDone> = pool.install(|| {
             jobs.par_iter()
                 .with_max_len(1)
-                .map(|job| match job {
-                    Job::Limit(k, id) => {
-                        let t = Instant::now();
-                        let prep = plants.of(grid, *id);
-                        let (g, _) = limits.gamma_limit(prep, grid.point(*id), cfg.solver);
-                        StageTimes::add(&times.gamma_limit, t);
-                        JobDone::Limit((*k).clone(), g)
-                    }
-                    Job::Tree(ids) => {
-                        let mut local: std::collections::HashMap<u64, Option<Vec<usize>>> =
-                            std::collections::HashMap::new();
-                        let mut rows = Vec::with_capacity(ids.len());
-                        for &id in ids.iter() {
-                            if stop.load(Ordering::Relaxed) {
-                                rows.push((id, None));
-                                continue;
-                            }
-                            let t = Instant::now();
-                            // a warm-start tree never crosses plant values
-                            // (plant axes are no warm axes): one plant
-                            let prep = plants.of(grid, id);
-                            let known =
-                                |d: u64| local.get(&d).or_else(|| known_before.get(&d)).cloned();
-                            let parent = grid
-                                .warm_parent(id)
-                                .and_then(|p| basis_of(prep, grid, p, cfg.solver, &known));
-                            StageTimes::add(&times.design_lp, t);
-                            let warm = warm_start(cfg.solver, parent.as_deref());
-                            let mut e = evaluate(prep, grid, &names, id, &times, cfg.solver, warm);
-                            if cfg.solver == Solver::Fast {
-                                local.insert(id, e.basis.take());
-                            }
-                            progress.advance(1);
-                            rows.push((id, Some((e, t.elapsed()))));
-                        }
-                        JobDone::Rows(rows, local)
-                    }
+                .map(|job| {
+                    let busy = Instant::now();
+                    let done = run_job(job);
+                    StageTimes::add(&times.pass_busy, busy);
+                    done
                 })
                 .collect()
         });
+        StageTimes::add(&times.pass_wall, pass);
         let mut limits = std::collections::HashMap::new();
         let mut evaluated = Vec::with_capacity(chunk.len());
         let mut new_bases = std::collections::HashMap::new();
