@@ -330,11 +330,19 @@ impl Reduction {
 /// whose loop is stable with gamma-equivalent <= `max(1, (1 + tol) gamma)`.
 /// Each order costs one closed loop of order n + r: its eigenvalues and
 /// Markov parameters to max(3N, last constrained sample).
+///
+/// The full order is C itself, not its balanced realization: C_s
+/// unreduced is C_s, and balancing it is ill-conditioned when its smallest
+/// Hankel singular values are near the [`balanced::ZERO_HSV`] cut (a
+/// transformation scaled by sigma^(-1/2)), which moved the full order's
+/// gamma-equivalent by 1e-7 relative and could make a hard row miss its
+/// 1e-9: the reported reduced_gamma then was not the returned controller's.
 pub fn reduce(c: &StateSpace, criterion: &ReductionCriterion) -> Result<Reduction, CoreError> {
     let prepared = ReducibleController::new(c)?;
     let mut orders = Vec::new();
     let mut found = None;
-    for r in prepared.unstable_order()..=prepared.max_order() {
+    let below_full = prepared.max_order().min(c.order().saturating_sub(1));
+    for r in prepared.unstable_order()..=below_full {
         let sys = prepared.at_order(r)?;
         let (trial, responses) = criterion.trial(&sys)?;
         let meets = trial.meets;
@@ -349,9 +357,7 @@ pub fn reduce(c: &StateSpace, criterion: &ReductionCriterion) -> Result<Reductio
         None => {
             // no reduced controller meets it: the full one is the answer
             let (trial, responses) = criterion.trial(c)?;
-            if prepared.max_order() < c.order() {
-                orders.push(trial);
-            }
+            orders.push(trial);
             (c.clone(), responses)
         }
     };
