@@ -8,6 +8,7 @@
 use nalgebra::DVector;
 
 use super::LpProblem;
+use super::cholesky::Cholesky;
 use super::ipm::{band_ends, weighted_gram};
 
 impl LpProblem {
@@ -156,9 +157,7 @@ impl LpProblem {
             r[g] += row[g] * zi;
         }
         let nm = weighted_gram(&self.a, n, ext, |i| zc[i] * t(i));
-        let y = nm
-            .cholesky()?
-            .solve(&DVector::from_iterator(n, r.iter().map(|v| -v)));
+        let y = Cholesky::new(nm)?.solve(&DVector::from_iterator(n, r.iter().map(|v| -v)));
         if !y.iter().all(|v| v.is_finite()) {
             return None;
         }

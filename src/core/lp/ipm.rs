@@ -30,6 +30,7 @@
 use nalgebra::DVector;
 
 use super::DenseLp;
+use super::cholesky::Cholesky;
 pub use super::gram::weighted_gram;
 use super::gram::{PackedGroups, dot as dot4, twin_groups};
 
@@ -188,7 +189,7 @@ impl DenseLp<'_> {
                 return None;
             }
             let nm = packed.gram(a, k, &groups, |i| z[i] / s[i] * scale[i] * scale[i]);
-            let chol = nm.cholesky()?;
+            let chol = Cholesky::new(nm)?;
             // solve for one right-hand side r_c
             let newton = |rc: &[f64]| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
                 // rhs = -r_d - (S A)' S^-1 (Z r_p - r_c)

@@ -7,6 +7,7 @@
 //! - [`clarabel`]: the reference solver's driver;
 //! - [`certificate`]: an answer made trustworthy (weak duality, dual
 //!   correction, the polish);
+//! - [`cholesky`]: the dense factorization of the normal equations;
 //! - [`fast`]: the fast path (interior point, simplex from a neighbour's
 //!   basis, the screened tail);
 //! - [`ipm`]: the dense interior-point method on the normal equations;
@@ -20,6 +21,7 @@ use super::bounds::{SampleBound, Side};
 
 pub mod assemble;
 pub mod certificate;
+pub mod cholesky;
 pub mod clarabel;
 pub mod fast;
 pub mod gram;
