@@ -6,19 +6,15 @@
 //! it in a run (fast path or the clarabel fallback), with the time.
 //! `cargo run --release --example fallback_probe [mass_spring|double_tank]`.
 
-use qsweep::batch::grid::Grid;
-use qsweep::batch::runner::prepare;
+#[path = "common/mod.rs"]
+mod common;
+
 use qsweep::core::design::{SolveOptions, SolvedBy, Solver, solve_design, step_lp};
 use qsweep::core::lp::CERTIFIED;
 use qsweep::core::lp::certificate::certificate_width;
-use qsweep::spec::DesignSpec;
 
 fn main() {
-    let name = std::env::args().nth(1).unwrap_or("mass_spring".into());
-    let spec = DesignSpec::from_file(std::path::Path::new(&format!("sweeps/{name}.toml"))).unwrap();
-    let grid = Grid::new(&spec, 10_000_000).unwrap();
-    let prep = prepare(&spec, &grid).unwrap();
-    let ids = grid.limit_representatives();
+    let (grid, prep, ids) = common::limit_lps_of_named_sweep();
     let (mut hard, mut repeated_ok, mut complementary_ok, mut fallbacks) = (0, 0, 0, 0);
     for &id in &ids {
         let point = grid.point(id).at_limit_order();

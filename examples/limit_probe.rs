@@ -9,16 +9,12 @@
 //! three to five runs): 1e-8 2.17 s (15 fallbacks); double_tank 1e-8
 //! 3.56 s (6.06 s before).
 
-use qsweep::batch::grid::Grid;
-use qsweep::batch::runner::prepare;
+#[path = "common/mod.rs"]
+mod common;
+
 use qsweep::core::design::{SolveOptions, Solver, solve_design};
-use qsweep::spec::DesignSpec;
 fn main() {
-    let name = std::env::args().nth(1).unwrap_or("mass_spring".into());
-    let spec = DesignSpec::from_file(std::path::Path::new(&format!("sweeps/{name}.toml"))).unwrap();
-    let grid = Grid::new(&spec, 10_000_000).unwrap();
-    let prep = prepare(&spec, &grid).unwrap();
-    let ids = grid.limit_representatives();
+    let (grid, prep, ids) = common::limit_lps_of_named_sweep();
     for tol in [1e-6, 1e-7, 1e-8] {
         let t = std::time::Instant::now();
         let mut by = std::collections::BTreeMap::new();

@@ -12,18 +12,14 @@
 //! median 20, max 114; generation 1.4-3.1 s in 2-4 rounds, about 500 rows:
 //! slower, because the optimal face is large (dual degenerate) and a
 //! sub-LP's central solution violates many of the rows left out.
-use qsweep::batch::grid::Grid;
-use qsweep::batch::runner::prepare;
+
+#[path = "common/mod.rs"]
+mod common;
 use qsweep::core::design::step_lp;
 use qsweep::core::lp::certificate::certificate_width;
 use qsweep::core::lp::{CERTIFIED, RowKind};
-use qsweep::spec::DesignSpec;
 fn main() {
-    let name = std::env::args().nth(1).unwrap_or("mass_spring".into());
-    let spec = DesignSpec::from_file(std::path::Path::new(&format!("sweeps/{name}.toml"))).unwrap();
-    let grid = Grid::new(&spec, 10_000_000).unwrap();
-    let prep = prepare(&spec, &grid).unwrap();
-    let ids = grid.limit_representatives();
+    let (grid, prep, ids) = common::limit_lps_of_named_sweep();
     let lps: Vec<_> = ids
         .iter()
         .map(|&id| step_lp(&prep, &grid.point(id).at_limit_order()).unwrap())
