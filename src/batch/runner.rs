@@ -708,7 +708,7 @@ pub fn run_sweep(
         // the longest jobs first, so that the pass does not end with one
         // thread on a long job: the trees (a chain of designs each, cold
         // above WARM_COLUMNS), costliest first, then the m* LPs
-        trees.sort_by_key(|(t, ids)| (std::cmp::Reverse(tree_cost(grid, ids)), *t));
+        trees.sort_by_cached_key(|(t, ids)| (std::cmp::Reverse(tree_cost(grid, ids)), *t));
         let jobs: Vec<Job> = trees
             .iter()
             .map(|(_, ids)| Job::Tree(ids))

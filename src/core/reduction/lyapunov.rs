@@ -292,23 +292,16 @@ mod tests {
             let r = crate::core::lti::spectral_radius(&raw).max(1e-3);
             let a = raw * (rho / r);
             let b = DMatrix::from_fn(n, 2, |i, j| seed[(i + 5 * j + 7) % seed.len()]);
-            let q = &b * b.transpose();
             let (z, res) = stein_factor(&a, &b).unwrap();
             let x = &z * z.transpose();
             prop_assert!(res < 1e-10, "residual {res}");
-            // (I - A ⊗ A) vec X = vec Q
-            let nn = n * n;
-            let mut k = DMatrix::identity(nn, nn);
-            for i in 0..n { for j in 0..n { for p in 0..n { for s in 0..n {
-                k[(i + n * j, p + n * s)] -= a[(i, p)] * a[(j, s)];
-            }}}}
-            let v = k.lu().solve(&nalgebra::DVector::from_column_slice(q.as_slice())).unwrap();
-            let xk = DMatrix::from_column_slice(n, n, v.as_slice());
+            let xk = kronecker(&a, &b);
             prop_assert!((&x - &xk).norm() <= 1e-8 * xk.norm().max(1e-300));
         }
     }
 
-    /// The Kronecker solution of `A X A' - X + B B' = 0`.
+    /// The Kronecker solution of `A X A' - X + B B' = 0`:
+    /// `(I - A ⊗ A) vec X = vec(B B')`.
     fn kronecker(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
         let n = a.nrows();
         let q = b * b.transpose();
