@@ -122,6 +122,49 @@ impl PairFrequency {
     }
 }
 
+impl PairFrequency {
+    /// [`PairFrequency::h_at`] at every grid point, the same numbers bit
+    /// for bit. With one entry, Horner's rule runs on [`LANES`] grid points
+    /// at once: the same multiplications and additions per point in the same
+    /// order, interleaved, so that one point's chain of dependent complex
+    /// products no longer waits on the last (the scalar loop is latency
+    /// bound: a tap costs a multiply and an add in sequence).
+    pub fn h_all(&self, q: &[f64]) -> Vec<C64> {
+        let n = self.omega.len();
+        if self.entries != 1 {
+            return (0..n).map(|f| self.h_at(q, f)).collect();
+        }
+        let mut out = Vec::with_capacity(n);
+        let mut f = 0;
+        while f + LANES <= n {
+            let (mut ar, mut ai) = ([0.0f64; LANES], [0.0f64; LANES]);
+            let (mut xr, mut xi) = ([0.0f64; LANES], [0.0f64; LANES]);
+            for t in 0..LANES {
+                xr[t] = self.delay[f + t].re;
+                xi[t] = self.delay[f + t].im;
+            }
+            for &ql in q.iter().rev() {
+                for t in 0..LANES {
+                    // (acc * x) + ql, as num_complex computes it
+                    let re = ar[t] * xr[t] - ai[t] * xi[t];
+                    let im = ar[t] * xi[t] + ai[t] * xr[t];
+                    ar[t] = re + ql;
+                    ai[t] = im;
+                }
+            }
+            for t in 0..LANES {
+                out.push(self.w[f + t] + self.r[f + t] * C64::new(ar[t], ai[t]));
+            }
+            f += LANES;
+        }
+        out.extend((f..n).map(|f| self.h_at(q, f)));
+        out
+    }
+}
+
+/// Grid points per pass of [`PairFrequency::h_all`].
+const LANES: usize = 8;
+
 /// W and R of a pair at one point z of the unit circle: `W = T11_ij`,
 /// `R = T12_i T21_j` from one complex LU of `zI - A_T` with the two
 /// columns of B_T they need (input j's and r's). NaN where `zI - A_T` is
@@ -484,6 +527,42 @@ mod tests {
                     (got - want).norm() < 1e-9 * want.norm().max(1.0),
                     "{pair:?} at {om}: {got} vs {want}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn every_grid_point_at_once_is_each_point_bit_for_bit() {
+        let tank = TransferFunction {
+            num: vec![0.030, 0.026],
+            den: vec![1.0, -1.65, 0.68],
+        };
+        let plant =
+            Plant::from_transfer_function(&tank, TimeDomain::Discrete, 1.0, "y".into()).unwrap();
+        let g = GeneralizedPlant::rejection(&plant);
+        let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
+        let qp = QParameterization::new(&g, &s);
+        let pair = Pair {
+            output: 1,
+            input: 1,
+        };
+        // grid sizes around the lane count: a partial last pass, none, one
+        for n in [1, 7, 8, 9, 16, 61] {
+            let omega: Vec<f64> = (0..n).map(|k| 3.0 * k as f64 / n as f64).collect();
+            let data = PairFrequency::new(&qp, pair, omega, 1.0);
+            for taps in [0, 1, 5, 33] {
+                let q: Vec<f64> = (0..taps)
+                    .map(|l| ((l * 37 % 11) as f64 - 5.0) / 7.0)
+                    .collect();
+                let all = data.h_all(&q);
+                assert_eq!(all.len(), n);
+                for (f, h) in all.iter().enumerate() {
+                    let one = data.h_at(&q, f);
+                    assert!(
+                        h.re.to_bits() == one.re.to_bits() && h.im.to_bits() == one.im.to_bits(),
+                        "n {n} taps {taps} f {f}: {h} vs {one}"
+                    );
+                }
             }
         }
     }

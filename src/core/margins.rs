@@ -183,9 +183,7 @@ impl SensitivityData {
 
     /// The margins of the design with FIR taps q.
     pub fn margins(&self, q: &[f64]) -> Margins {
-        let s: Vec<C64> = (0..self.grid.omega.len())
-            .map(|k| self.grid.h_at(q, k))
-            .collect();
+        let s = self.grid.h_all(q);
         let at = |om: f64| self.s_at(q, om);
         margins_from(&self.grid.omega, &s, &at)
     }

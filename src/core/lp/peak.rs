@@ -142,16 +142,19 @@ impl PeakRows {
 
     /// The largest `|H_ij|` over the grid for taps q, and where (rad/s).
     pub fn max_magnitude(&self, q: &[f64]) -> (f64, f64) {
+        let h = self.data.h_all(q);
         (0..self.data.omega.len())
-            .map(|f| (self.data.h_at(q, f).norm(), self.data.omega[f]))
+            .map(|f| (h[f].norm(), self.data.omega[f]))
             .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a })
     }
 
     /// The largest row excess over every row of the bound for taps q
     /// (negative when every row holds with room).
     pub fn max_excess(&self, q: &[f64]) -> f64 {
-        (0..self.data.omega.len())
-            .map(|f| self.worst_sides(self.data.h_at(q, f)).2)
+        self.data
+            .h_all(q)
+            .into_iter()
+            .map(|h| self.worst_sides(h).2)
             .fold(f64::NEG_INFINITY, f64::max)
     }
 }
@@ -177,8 +180,9 @@ impl PeakRows {
     /// dense grid ([`PeakRows::dense_grid`]).
     pub fn check(&self, q: &[f64], dense: &PairFrequency) -> PeakCheck {
         let (grid_max, grid_omega) = self.max_magnitude(q);
+        let h = dense.h_all(q);
         let (dense_max, dense_omega) = (0..dense.omega.len())
-            .map(|f| (dense.h_at(q, f).norm(), dense.omega[f]))
+            .map(|f| (h[f].norm(), dense.omega[f]))
             .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });
         PeakCheck {
             grid_max,
@@ -421,8 +425,11 @@ impl LpProblem {
             let mut added = false;
             for (k, pk) in peaks.iter().enumerate() {
                 let nf = pk.data.omega.len();
-                let ex: Vec<(usize, usize, f64)> = (0..nf)
-                    .map(|f| pk.worst_sides(pk.data.h_at(&sol.q, f)))
+                let ex: Vec<(usize, usize, f64)> = pk
+                    .data
+                    .h_all(&sol.q)
+                    .into_iter()
+                    .map(|h| pk.worst_sides(h))
                     .collect();
                 let tol = |f: usize| {
                     let b = pk.apothem() + pk.data.w[f].norm();

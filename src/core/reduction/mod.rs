@@ -136,7 +136,16 @@ impl ReductionCriterion<'_> {
     /// loop) when [`Self::every_pole`] or when the gamma-equivalent meets
     /// the threshold.
     pub fn trial(&self, sys: &StateSpace) -> Result<(OrderTrial, Vec<Vec<f64>>), CoreError> {
-        if !self.every_pole && self.fails_early(sys) {
+        self.trial_with(sys, &self.rows_by_sample())
+    }
+
+    /// [`Self::trial`] with the rows grouped once ([`Self::rows_by_sample`]).
+    fn trial_with(
+        &self,
+        sys: &StateSpace,
+        by_k: &RowsBySample,
+    ) -> Result<(OrderTrial, Vec<Vec<f64>>), CoreError> {
+        if !self.every_pole && self.fails_early_with(sys, by_k) {
             let trial = OrderTrial {
                 order: sys.order(),
                 stable: None,
@@ -194,20 +203,12 @@ impl ReductionCriterion<'_> {
         })
     }
 
-    /// Whether the loop of `sys` certainly misses the threshold: a step row
-    /// on 0..=last (the held tail included) with (s - d)/(b - d) above it,
-    /// or a hard row violated (the tolerance of the gamma-equivalent), found
-    /// sample by sample from the closed loop's Markov parameters and
-    /// stopping at the first. Exact for the criterion: such an order's
-    /// gamma-equivalent is above the threshold or infinite. Most orders
-    /// below the reduced one fail early in the transient, which saves
-    /// their Markov parameters after it, their DC gains and eigenvalues.
-    fn fails_early(&self, sys: &StateSpace) -> bool {
-        let c = super::baseline::as_controller(self.plant, sys);
-        let cl = super::controller::closed_loop_system(self.plant, &c);
+    /// The design's step rows grouped by sample on 0..=last (the held
+    /// tail's rows in force at N repeated on N+1..=last), for
+    /// [`Self::fails_early_with`]: the same for every order tried.
+    fn rows_by_sample(&self) -> RowsBySample {
         let last = self.mode.last_sample(self.horizon);
         let held = matches!(self.mode, SteadyState::Held { .. });
-        let threshold = self.threshold();
         let mut by_k: Vec<Vec<(usize, super::bounds::SampleBound)>> = vec![Vec::new(); last + 1];
         for (pi, pb) in self.bounds.iter().enumerate() {
             for r in &pb.rows {
@@ -221,9 +222,35 @@ impl ReductionCriterion<'_> {
                 }
             }
         }
+        let mut start = Vec::with_capacity(last + 2);
+        start.push(0);
+        let mut rows = Vec::with_capacity(by_k.iter().map(Vec::len).sum());
+        for r in by_k {
+            rows.extend(r);
+            start.push(rows.len());
+        }
+        RowsBySample { start, rows }
+    }
+
+    /// Whether the loop of `sys` certainly misses the threshold: a step row
+    /// on 0..=last (the held tail included) with (s - d)/(b - d) above it,
+    /// or a hard row violated (the tolerance of the gamma-equivalent), found
+    /// sample by sample from the closed loop's Markov parameters and
+    /// stopping at the first. Exact for the criterion: such an order's
+    /// gamma-equivalent is above the threshold or infinite. Most orders
+    /// below the reduced one fail early in the transient, which saves
+    /// their Markov parameters after it, their DC gains and eigenvalues.
+    /// The rows come grouped ([`Self::rows_by_sample`]), the Markov
+    /// parameters `C A^(k-1) B` from two buffers (`A (A^(k-2) B)` into the
+    /// other one): no allocation per sample.
+    fn fails_early_with(&self, sys: &StateSpace, by_k: &RowsBySample) -> bool {
+        let c = super::baseline::as_controller(self.plant, sys);
+        let cl = super::controller::closed_loop_system(self.plant, &c);
+        let threshold = self.threshold();
         let mut step = vec![0.0; self.bounds.len()];
         let mut m = cl.b.clone();
-        for (k, rows) in by_k.iter().enumerate() {
+        let mut next = m.clone();
+        for k in 0..by_k.start.len() - 1 {
             for (pi, pb) in self.bounds.iter().enumerate() {
                 let (i, j) = (pb.pair.output, pb.pair.input);
                 step[pi] += if k == 0 {
@@ -237,9 +264,10 @@ impl ReductionCriterion<'_> {
                 };
             }
             if k > 0 {
-                m = &cl.a * &m;
+                cl.a.mul_to(&m, &mut next);
+                std::mem::swap(&mut m, &mut next);
             }
-            for (pi, r) in rows {
+            for (pi, r) in &by_k.rows[by_k.start[k]..by_k.start[k + 1]] {
                 let s = step[*pi];
                 let fails = if r.bound == r.desired {
                     !super::baseline::hard_ok(s, r)
@@ -253,6 +281,13 @@ impl ReductionCriterion<'_> {
         }
         false
     }
+}
+
+/// A design's step rows by sample k: `rows[start[k]..start[k + 1]]`,
+/// each with its pair's index.
+struct RowsBySample {
+    start: Vec<usize>,
+    rows: Vec<(usize, super::bounds::SampleBound)>,
 }
 
 /// 0..n in the order every 64th, then the rest of every 16th, of every
@@ -342,9 +377,10 @@ pub fn reduce(c: &StateSpace, criterion: &ReductionCriterion) -> Result<Reductio
     let mut orders = Vec::new();
     let mut found = None;
     let below_full = prepared.max_order().min(c.order().saturating_sub(1));
+    let by_k = criterion.rows_by_sample();
     for r in prepared.unstable_order()..=below_full {
         let sys = prepared.at_order(r)?;
-        let (trial, responses) = criterion.trial(&sys)?;
+        let (trial, responses) = criterion.trial_with(&sys, &by_k)?;
         let meets = trial.meets;
         orders.push(trial);
         if meets {
@@ -356,7 +392,7 @@ pub fn reduce(c: &StateSpace, criterion: &ReductionCriterion) -> Result<Reductio
         Some(f) => f,
         None => {
             // no reduced controller meets it: the full one is the answer
-            let (trial, responses) = criterion.trial(c)?;
+            let (trial, responses) = criterion.trial_with(c, &by_k)?;
             orders.push(trial);
             (c.clone(), responses)
         }
