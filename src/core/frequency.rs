@@ -165,19 +165,10 @@ impl PairFrequency {
 /// Grid points per pass of [`PairFrequency::h_all`].
 const LANES: usize = 8;
 
-/// W and R of a pair at one point z of the unit circle: `W = T11_ij`,
-/// `R = T12_i T21_j` from one complex LU of `zI - A_T` with the two
-/// columns of B_T they need (input j's and r's). NaN where `zI - A_T` is
-/// singular.
-pub(crate) fn w_r(t: &StateSpace, nz: usize, nw: usize, pair: Pair, z: C64) -> (C64, C64) {
-    let (w, r) = w_r_entries(t, (nz, nw), (1, 1), pair, z);
-    (w, r[0])
-}
-
 /// W of a pair and `R^ab = T12[i,a] T21[b,j]` for every entry e = a·ny + b
 /// of Q (DESIGN.md §8) at one point z of the unit circle: one complex LU of
 /// `zI - A_T` with the columns of B_T of input j and of r_1..r_nu; T's
-/// outputs nz..nz + ny are e. One actuator and one measurement: [`w_r`].
+/// outputs nz..nz + ny are e.
 pub(crate) fn w_r_entries(
     t: &StateSpace,
     (nz, nw): (usize, usize),
@@ -237,48 +228,81 @@ pub fn loop_response(
         .collect()
 }
 
-/// One entry `G_ij(z) = c' (zI - A)^-1 b + d` of a state space, for many z:
-/// A reduced once to upper Hessenberg form `H = U' A U` (O(n^3)), then
-/// each z costs one O(n^2) elimination of `zI - H` (partial pivoting
-/// between the two rows that hold each column's subdiagonal).
+/// Entries `G_ij(z) = c_i' (zI - A)^-1 b_j + d_ij` of a state space, for
+/// many z: A reduced once to upper Hessenberg form `H = U' A U` (O(n^3)),
+/// then each z costs one O(n^2) elimination of `zI - H` (partial pivoting
+/// between the two rows that hold each column's subdiagonal), shared by
+/// every input column asked for.
 #[derive(Debug, Clone)]
 pub struct HessenbergResponse {
     h: DMatrix<f64>,
+    /// `U' b_j` of each input j asked for, one after the other.
     b: Vec<f64>,
+    /// `c_i' U` of each output i asked for, one after the other.
     c: Vec<f64>,
-    d: f64,
+    /// `d_ij`, output-major.
+    d: Vec<f64>,
+    inputs: usize,
 }
 
 impl HessenbergResponse {
     /// Entry (output i, input j) of `sys`.
     pub fn new(sys: &StateSpace, i: usize, j: usize) -> Self {
+        Self::entries(sys, &[i], &[j])
+    }
+
+    /// The entries (output i, input j) of `sys` for every i of `outputs`
+    /// and j of `inputs` ([`Self::at_all`]).
+    pub fn entries(sys: &StateSpace, outputs: &[usize], inputs: &[usize]) -> Self {
         let n = sys.order();
+        let d = outputs
+            .iter()
+            .flat_map(|&i| inputs.iter().map(move |&j| sys.d[(i, j)]))
+            .collect();
         if n == 0 {
             return Self {
                 h: DMatrix::zeros(0, 0),
                 b: Vec::new(),
                 c: Vec::new(),
-                d: sys.d[(i, j)],
+                d,
+                inputs: inputs.len(),
             };
         }
         let (u, h) = nalgebra::linalg::Hessenberg::new(sys.a.clone()).unpack();
-        let b = u.transpose() * sys.b.column(j);
-        let c = sys.c.row(i) * &u;
+        let ut = u.transpose();
+        let b = inputs
+            .iter()
+            .flat_map(|&j| (&ut * sys.b.column(j)).iter().copied().collect::<Vec<_>>())
+            .collect();
+        let c = outputs
+            .iter()
+            .flat_map(|&i| (sys.c.row(i) * &u).iter().copied().collect::<Vec<_>>())
+            .collect();
         Self {
             h,
-            b: b.iter().copied().collect(),
-            c: c.iter().copied().collect(),
-            d: sys.d[(i, j)],
+            b,
+            c,
+            d,
+            inputs: inputs.len(),
         }
     }
 
-    /// `G_ij(z)`; NaN when `zI - A` is singular.
+    /// `G_ij(z)` of the one entry ([`Self::new`]); NaN when `zI - A` is
+    /// singular.
     pub fn at(&self, z: C64) -> C64 {
-        let n = self.b.len();
+        self.at_all(z)[0]
+    }
+
+    /// Every entry asked for at z, output-major; NaN when `zI - A` is
+    /// singular.
+    pub fn at_all(&self, z: C64) -> Vec<C64> {
+        let n = self.h.nrows();
+        let nin = self.inputs;
         if n == 0 {
-            return C64::new(self.d, 0.0);
+            return self.d.iter().map(|v| C64::new(*v, 0.0)).collect();
         }
-        // M = zI - H (upper Hessenberg), rhs x = b
+        let nan = || vec![C64::new(f64::NAN, f64::NAN); self.d.len()];
+        // M = zI - H (upper Hessenberg), rhs X = U'B (column t at t n)
         let mut m: Vec<C64> = (0..n * n)
             .map(|k| {
                 let (r, c) = (k / n, k % n);
@@ -293,11 +317,13 @@ impl HessenbergResponse {
                 for c in k..n {
                     m.swap(k * n + c, (k + 1) * n + c);
                 }
-                x.swap(k, k + 1);
+                for t in 0..nin {
+                    x.swap(t * n + k, t * n + k + 1);
+                }
             }
             let piv = m[k * n + k];
             if piv == C64::new(0.0, 0.0) {
-                return C64::new(f64::NAN, f64::NAN);
+                return nan();
             }
             let f = m[(k + 1) * n + k] / piv;
             if f != C64::new(0.0, 0.0) {
@@ -305,24 +331,40 @@ impl HessenbergResponse {
                     let v = m[k * n + c];
                     m[(k + 1) * n + c] -= f * v;
                 }
-                let v = x[k];
-                x[k + 1] -= f * v;
+                for t in 0..nin {
+                    let v = x[t * n + k];
+                    x[t * n + k + 1] -= f * v;
+                }
             }
         }
-        for k in (0..n).rev() {
-            let mut acc = x[k];
-            for c in k + 1..n {
-                acc -= m[k * n + c] * x[c];
+        for t in 0..nin {
+            let x = &mut x[t * n..(t + 1) * n];
+            for k in (0..n).rev() {
+                let mut acc = x[k];
+                for c in k + 1..n {
+                    acc -= m[k * n + c] * x[c];
+                }
+                let piv = m[k * n + k];
+                if piv == C64::new(0.0, 0.0) {
+                    return nan();
+                }
+                x[k] = acc / piv;
             }
-            let piv = m[k * n + k];
-            if piv == C64::new(0.0, 0.0) {
-                return C64::new(f64::NAN, f64::NAN);
-            }
-            x[k] = acc / piv;
         }
-        x.iter()
-            .zip(&self.c)
-            .fold(C64::new(self.d, 0.0), |acc, (xk, ck)| acc + xk * *ck)
+        let mut out = Vec::with_capacity(self.d.len());
+        for (o, c) in self.c.chunks_exact(n).enumerate() {
+            for t in 0..nin {
+                out.push(
+                    x[t * n..(t + 1) * n]
+                        .iter()
+                        .zip(c)
+                        .fold(C64::new(self.d[o * nin + t], 0.0), |acc, (xk, ck)| {
+                            acc + xk * *ck
+                        }),
+                );
+            }
+        }
+        out
     }
 }
 

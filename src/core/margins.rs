@@ -17,7 +17,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use super::bounds::Pair;
-use super::frequency::{PairFrequency, w_r};
+use super::frequency::{HessenbergResponse, PairFrequency};
 use super::lti::StateSpace;
 use super::output_margins::{OutputSensitivity, output_margins_of_loop};
 use super::plant::GeneralizedPlant;
@@ -110,14 +110,16 @@ pub enum LoopFrequencyData {
 }
 
 /// W and R of S (the pair n -> measured output) on [`margin_grid`], and
-/// the T realization to evaluate them at any other frequency.
+/// the T realization's entries that give them at any other frequency.
 #[derive(Debug, Clone)]
 pub struct SensitivityData {
     /// W and R of S on [`margin_grid`].
     pub grid: PairFrequency,
-    t: StateSpace,
-    nz: usize,
-    nw: usize,
+    /// T's outputs (z_i, e) and inputs (n, r) in Hessenberg form: W =
+    /// T11_in, T12_i and T21_n at any z from one elimination of order n_T
+    /// (the refinements of the peaks and crossovers evaluate S at about a
+    /// hundred frequencies per design).
+    off_grid: HessenbergResponse,
 }
 
 impl LoopFrequencyData {
@@ -135,9 +137,7 @@ impl LoopFrequencyData {
         };
         Self::Loop(SensitivityData {
             grid: PairFrequency::new(qp, pair, margin_grid(h), h),
-            t: qp.t.clone(),
-            nz: qp.nz,
-            nw: qp.nw,
+            off_grid: HessenbergResponse::entries(&qp.t, &[row, qp.nz], &[pair.input, qp.nw]),
         })
     }
 
@@ -167,13 +167,9 @@ impl SensitivityData {
     /// S of the design with FIR taps q at one frequency (rad/s).
     pub fn s_at(&self, q: &[f64], omega: f64) -> C64 {
         let h = self.grid.sample_time;
-        let (w, r) = w_r(
-            &self.t,
-            self.nz,
-            self.nw,
-            self.grid.pair,
-            C64::from_polar(1.0, omega * h),
-        );
+        // [T11_in, T12_i, T21_n, (e <- r)]
+        let g = self.off_grid.at_all(C64::from_polar(1.0, omega * h));
+        let (w, r) = (g[0], g[1] * g[2]);
         let x = C64::from_polar(1.0, -omega * h);
         w + r * q
             .iter()
@@ -297,27 +293,41 @@ fn root(f: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64) -> f64 {
 /// maxima of the grid values (two at most, within 1 % of the largest), each refined between its neighbours (and
 /// the grid's ends as they are).
 pub(crate) fn peak(omega: &[f64], vals: &[f64], f: &dyn Fn(f64) -> f64) -> (f64, f64) {
-    let n = omega.len();
-    let mut local: Vec<usize> = (0..n)
+    peak_among(omega, local_maxima(vals), &|k| vals[k], f)
+}
+
+/// The grid points where `vals` is a local maximum (the ends count).
+fn local_maxima(vals: &[f64]) -> Vec<usize> {
+    let n = vals.len();
+    (0..n)
         .filter(|&k| (k == 0 || vals[k] >= vals[k - 1]) && (k + 1 == n || vals[k] >= vals[k + 1]))
-        .collect();
-    local.sort_by(|&a, &b| vals[b].total_cmp(&vals[a]));
-    let mut best = (omega[local[0]], vals[local[0]]);
-    let top = vals[local[0]];
+        .collect()
+}
+
+/// [`peak`] given the grid's local maxima `local` and the grid value at
+/// a point (`val`): only the local maxima's values are needed.
+fn peak_among(
+    omega: &[f64],
+    local: Vec<usize>,
+    val: &dyn Fn(usize) -> f64,
+    f: &dyn Fn(f64) -> f64,
+) -> (f64, f64) {
+    let n = omega.len();
+    let mut vals: Vec<(usize, f64)> = local.into_iter().map(|k| (k, val(k))).collect();
+    // stable: equal values keep the grid's order
+    vals.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let mut best = (omega[vals[0].0], vals[0].1);
+    let top = vals[0].1;
     // a maximum more than 1 % below the grid's largest cannot overtake it
     // between two grid points
-    for &k in local.iter().take(2).filter(|&&k| vals[k] >= 0.99 * top) {
+    for &(k, vk) in vals.iter().take(2).filter(|&&(_, v)| v >= 0.99 * top) {
         let (lo, hi) = (omega[k.saturating_sub(1)], omega[(k + 1).min(n - 1)]);
         let (om, v) = if hi > lo {
             maximize(f, lo, hi)
         } else {
-            (omega[k], vals[k])
+            (omega[k], vk)
         };
-        let (om, v) = if v >= vals[k] {
-            (om, v)
-        } else {
-            (omega[k], vals[k])
-        };
+        let (om, v) = if v >= vk { (om, v) } else { (omega[k], vk) };
         if v > best.1 {
             best = (om, v);
         }
@@ -328,10 +338,18 @@ pub(crate) fn peak(omega: &[f64], vals: &[f64], f: &dyn Fn(f64) -> f64) -> (f64,
 /// DESIGN.md §6's margins from S on a sorted grid `omega` (values `s`) and
 /// at any frequency (`at`).
 pub fn margins_from(omega: &[f64], s: &[C64], at: &dyn Fn(f64) -> C64) -> Margins {
-    let abs_s: Vec<f64> = s.iter().map(|v| v.norm()).collect();
-    let abs_t: Vec<f64> = s.iter().map(|v| (C64::new(1.0, 0.0) - v).norm()).collect();
-    let (ms_omega, ms) = peak(omega, &abs_s, &|w| at(w).norm());
-    let (mt_omega, mt) = peak(omega, &abs_t, &|w| (C64::new(1.0, 0.0) - at(w)).norm());
+    // the grid's local maxima of |S| and |T| = |1 - S| from the squared
+    // magnitudes (hypot, which |.| is, costs more than the rest of the
+    // scan); the magnitudes themselves only at those points
+    let one = C64::new(1.0, 0.0);
+    let sq_s: Vec<f64> = s.iter().map(|v| v.norm_sqr()).collect();
+    let sq_t: Vec<f64> = s.iter().map(|v| (one - v).norm_sqr()).collect();
+    let (ms_omega, ms) = peak_among(omega, local_maxima(&sq_s), &|k| s[k].norm(), &|w| {
+        at(w).norm()
+    });
+    let (mt_omega, mt) = peak_among(omega, local_maxima(&sq_t), &|k| (one - s[k]).norm(), &|w| {
+        (one - at(w)).norm()
+    });
     // gain crossovers: |L| = 1  <=>  |1 - S| = |S|  <=>  Re S = 1/2
     let re = |w: f64| at(w).re - 0.5;
     let im = |w: f64| at(w).im;
