@@ -520,11 +520,8 @@ mod tests {
         }
     }
 
-    /// W + R Q on the unit circle equals the transform of the pair's
-    /// Markov parameters (a truncated sum, for a stable T whose terms
-    /// decay), two independent routes to the same H.
-    #[test]
-    fn pair_response_equals_the_transform_of_the_markov_parameters() {
+    /// The Q-parameterization of a second-order tank (h = 1, dlqr).
+    fn tank_qparam() -> QParameterization {
         let tank = TransferFunction {
             num: vec![0.030, 0.026],
             den: vec![1.0, -1.65, 0.68],
@@ -533,7 +530,15 @@ mod tests {
             Plant::from_transfer_function(&tank, TimeDomain::Discrete, 1.0, "y".into()).unwrap();
         let g = GeneralizedPlant::rejection(&plant);
         let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
-        let qp = QParameterization::new(&g, &s);
+        QParameterization::new(&g, &s)
+    }
+
+    /// W + R Q on the unit circle equals the transform of the pair's
+    /// Markov parameters (a truncated sum, for a stable T whose terms
+    /// decay), two independent routes to the same H.
+    #[test]
+    fn pair_response_equals_the_transform_of_the_markov_parameters() {
+        let qp = tank_qparam();
         let q = [0.7, -0.2, 0.05, 0.3];
         let markov = qp.t.markov(4000);
         for pair in [
@@ -575,15 +580,7 @@ mod tests {
 
     #[test]
     fn every_grid_point_at_once_is_each_point_bit_for_bit() {
-        let tank = TransferFunction {
-            num: vec![0.030, 0.026],
-            den: vec![1.0, -1.65, 0.68],
-        };
-        let plant =
-            Plant::from_transfer_function(&tank, TimeDomain::Discrete, 1.0, "y".into()).unwrap();
-        let g = GeneralizedPlant::rejection(&plant);
-        let s = Stabilizer::new(&g, StabilizerKind::Dlqr).unwrap();
-        let qp = QParameterization::new(&g, &s);
+        let qp = tank_qparam();
         let pair = Pair {
             output: 1,
             input: 1,
@@ -606,6 +603,38 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// Several entries from one elimination equal the dense complex LU's W,
+    /// T12 and T21 (`w_r_entries`), and one entry alone gives the same bits.
+    #[test]
+    fn hessenberg_entries_equal_the_dense_solve() {
+        let qp = tank_qparam();
+        let pair = Pair {
+            output: 1,
+            input: 1,
+        };
+        let ev = HessenbergResponse::entries(&qp.t, &[pair.output, qp.nz], &[pair.input, qp.nw]);
+        let one = HessenbergResponse::new(&qp.t, pair.output, qp.nw);
+        for th in [0.0, 0.01, 0.4, 1.3, 3.0, std::f64::consts::PI] {
+            let z = C64::from_polar(1.0, th);
+            let g = ev.at_all(z);
+            assert_eq!(g.len(), 4);
+            let (w, r) = w_r_entries(&qp.t, (qp.nz, qp.nw), (1, 1), pair, z);
+            let close = |a: C64, b: C64| (a - b).norm() <= 1e-12 * b.norm().max(1.0);
+            assert!(close(g[0], w), "W at {th}: {} vs {w}", g[0]);
+            assert!(
+                close(g[1] * g[2], r[0]),
+                "R at {th}: {} vs {}",
+                g[1] * g[2],
+                r[0]
+            );
+            let t12 = one.at(z);
+            assert_eq!(
+                (t12.re.to_bits(), t12.im.to_bits()),
+                (g[1].re.to_bits(), g[1].im.to_bits())
+            );
         }
     }
 }
