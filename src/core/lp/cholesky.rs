@@ -34,9 +34,16 @@ impl Cholesky {
 
     /// `N^-1 b`: `L y = b` forward, then `L' x = y` backward.
     pub fn solve(&self, b: &DVector<f64>) -> DVector<f64> {
-        let n = self.n;
-        assert_eq!(b.len(), n, "right-hand side of the factored size");
         let mut x: Vec<f64> = b.iter().copied().collect();
+        self.solve_in_place(&mut x);
+        DVector::from_vec(x)
+    }
+
+    /// [`Cholesky::solve`] overwriting `x` (b on entry, `N^-1 b` on exit),
+    /// without allocating; the same operations, bit for bit.
+    pub fn solve_in_place(&self, x: &mut [f64]) {
+        let n = self.n;
+        assert_eq!(x.len(), n, "right-hand side of the factored size");
         for j in 0..n {
             let col = &self.l[j * n..(j + 1) * n];
             let v = x[j] / col[j];
@@ -49,7 +56,6 @@ impl Cholesky {
             let col = &self.l[j * n..(j + 1) * n];
             x[j] = (x[j] - dot8(&col[j + 1..], &x[j + 1..])) / col[j];
         }
-        DVector::from_vec(x)
     }
 }
 

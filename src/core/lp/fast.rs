@@ -40,10 +40,12 @@ impl LpProblem {
         } else {
             (0.1 * certified / self.n_rows().max(1) as f64).clamp(1e-14, 1e-8)
         };
+        // the set-up (row scales, groups, packed rows) serves both rounds
+        let mut setup = self.dense().ipm_setup();
         for (mu_stop, polish) in [(first, early), (1e-14, true)] {
-            let Some(p) = self
-                .dense()
-                .interior_point_from(1e-9, mu_stop, 80, state.as_ref())
+            let Some(p) = setup
+                .as_mut()
+                .and_then(|s| s.run(1e-9, mu_stop, 80, state.as_ref()))
             else {
                 state = None;
                 continue;

@@ -27,12 +27,10 @@
 //! certifies it, or polishes it into an exact vertex, exactly like a
 //! clarabel answer, and leaves every other case to clarabel.
 
-use nalgebra::DVector;
-
 use super::DenseLp;
 use super::cholesky::Cholesky;
 pub use super::gram::weighted_gram;
-use super::gram::{PackedGroups, dot as dot4, twin_groups};
+use super::gram::{PackedGroups, RowGroup, dot as dot4, twin_groups};
 
 /// The outcome of [`DenseLp::interior_point`].
 #[derive(Debug, Clone)]
@@ -57,7 +55,7 @@ pub struct IpmState {
     pub z: Vec<f64>,
 }
 
-impl DenseLp<'_> {
+impl<'a> DenseLp<'a> {
     /// Mehrotra's predictor-corrector (see the module), at most
     /// `max_iter` iterations, stopping when the relative duality gap and
     /// the scaled primal and dual residuals are below `tol`, or earlier,
@@ -70,7 +68,8 @@ impl DenseLp<'_> {
 
     /// [`DenseLp::interior_point`], continued from an earlier stop's
     /// `state` (an early stop carried on to a smaller `mu_stop` costs the
-    /// few iterations between the two, not a restart).
+    /// few iterations between the two, not a restart). A caller that runs
+    /// the same LP more than once keeps its [`IpmSetup`] instead.
     pub fn interior_point_from(
         &self,
         tol: f64,
@@ -78,6 +77,14 @@ impl DenseLp<'_> {
         max_iter: u32,
         start: Option<&IpmState>,
     ) -> Option<IpmPoint> {
+        self.ipm_setup()?.run(tol, mu_stop, max_iter, start)
+    }
+
+    /// What every interior-point run on this LP shares: the row scales
+    /// (unit infinity norm), the scaled b, the rows' band ends, their twin
+    /// groups and the groups packed for the normal equations. None for an
+    /// LP without rows or columns.
+    pub fn ipm_setup(&self) -> Option<IpmSetup<'a>> {
         let k = self.n_var;
         let m = self.n_rows();
         if m == 0 || k == 0 {
@@ -89,56 +96,178 @@ impl DenseLp<'_> {
                 if r > 0.0 { 1.0 / r } else { 1.0 }
             })
             .collect();
-        // the scaled rows S A are never formed (at m* they would double the
-        // working set past the L2 cache): (S A) v = S (A v), (S A)' u =
-        // A' (S u), (S A)' W (S A) = A' (S W S) A
-        let a = &self.a;
-        let b: Vec<f64> = self.b.iter().zip(&scale).map(|(b, s)| b * s).collect();
-        let g = k - 1;
+        let b = self.b.iter().zip(&scale).map(|(b, s)| b * s).collect();
         // the rows are lower triangular in q (a sample-k row involves
         // q_0..q_min(k,m)) plus the gamma column: each row's q entries end
         // at ext[i], which halves the work at gamma_limit's m*
-        let ext = band_ends(a, k);
+        let ext = band_ends(self.a, k);
         // a sample's two sides share their q entries (negated): one dot
         // product and one update serve both rows of a group
-        let groups = twin_groups(a, k, &ext);
-        let mut packed = PackedGroups::new(a, k, &ext, &groups);
-        let row = |i: usize| &a[i * k..(i + 1) * k];
-        // row i of S A times v
-        let dot = |i: usize, v: &[f64]| -> f64 {
-            let r = row(i);
-            let e = ext[i];
-            scale[i] * (r[..e].iter().zip(&v[..e]).map(|(p, q)| p * q).sum::<f64>() + r[g] * v[g])
-        };
-        // out = (S A) v, group by group
-        let mul = |v: &[f64], out: &mut [f64]| {
-            for grp in &groups {
-                let (i, r) = (grp.first, row(grp.first));
-                let e = ext[i];
-                let qd = dot4(&r[..e], &v[..e]);
-                out[i] = scale[i] * (qd + r[g] * v[g]);
-                if let Some(j) = grp.second {
-                    out[j] = scale[j] * (-qd + a[j * k + g] * v[g]);
-                }
+        let groups = twin_groups(self.a, k, &ext);
+        let packed = PackedGroups::new(self.a, k, &ext, &groups);
+        Some(IpmSetup {
+            lp: *self,
+            rows: ScaledRows {
+                a: self.a,
+                k,
+                scale,
+                ext,
+                groups,
+            },
+            b,
+            packed,
+        })
+    }
+}
+
+/// An LP prepared for the interior point ([`DenseLp::ipm_setup`]): built
+/// once, run as often as needed (an early stop, then the same run carried
+/// on: [`super::LpProblem::solve_fast`]'s two rounds).
+#[derive(Debug, Clone)]
+pub struct IpmSetup<'a> {
+    lp: DenseLp<'a>,
+    rows: ScaledRows<'a>,
+    /// b of the scaled rows.
+    b: Vec<f64>,
+    packed: PackedGroups,
+}
+
+/// The rows S A (S the row scales) as products: the scaled rows are never
+/// formed (at m* they would double the working set past the L2 cache):
+/// (S A) v = S (A v), (S A)' u = A' (S u), (S A)' W (S A) = A' (S W S) A.
+/// Each product is one pass over the groups' first rows (a twin's q
+/// entries are its first row's negated).
+#[derive(Debug, Clone)]
+struct ScaledRows<'a> {
+    a: &'a [f64],
+    k: usize,
+    scale: Vec<f64>,
+    ext: Vec<usize>,
+    groups: Vec<RowGroup>,
+}
+
+impl ScaledRows<'_> {
+    fn row(&self, i: usize) -> &[f64] {
+        &self.a[i * self.k..(i + 1) * self.k]
+    }
+
+    /// Row i of S A times v (in order, for the start).
+    fn dot(&self, i: usize, v: &[f64]) -> f64 {
+        let (r, e, g) = (self.row(i), self.ext[i], self.k - 1);
+        self.scale[i] * (r[..e].iter().zip(&v[..e]).map(|(p, q)| p * q).sum::<f64>() + r[g] * v[g])
+    }
+
+    /// Rows i (and its twin j) of S A times v, from the one q product.
+    #[inline(always)]
+    fn group_product(&self, grp: RowGroup, v: &[f64]) -> (f64, Option<f64>) {
+        let (i, g) = (grp.first, self.k - 1);
+        let r = self.row(i);
+        let qd = dot4(&r[..self.ext[i]], &v[..self.ext[i]]);
+        let first = self.scale[i] * (qd + r[g] * v[g]);
+        let second = grp
+            .second
+            .map(|j| self.scale[j] * (-qd + self.a[j * self.k + g] * v[g]));
+        (first, second)
+    }
+
+    /// `out += (S A)'` restricted to group `grp`, with y_i, y_j its rows'
+    /// entries of y.
+    #[inline(always)]
+    fn group_update(&self, grp: RowGroup, yi: f64, yj: f64, out: &mut [f64]) {
+        let (i, g) = (grp.first, self.k - 1);
+        let r = self.row(i);
+        let (mut c, mut cg) = (self.scale[i] * yi, r[g] * self.scale[i] * yi);
+        if let Some(j) = grp.second {
+            c -= self.scale[j] * yj;
+            cg += self.a[j * self.k + g] * self.scale[j] * yj;
+        }
+        if c != 0.0 {
+            for (d, v) in out[..self.ext[i]].iter_mut().zip(r) {
+                *d += v * c;
             }
-        };
-        // out += (S A)' y, group by group
-        let mul_t = |y: &[f64], out: &mut [f64]| {
-            for grp in &groups {
-                let (i, r) = (grp.first, row(grp.first));
-                let (mut c, mut cg) = (scale[i] * y[i], r[g] * scale[i] * y[i]);
-                if let Some(j) = grp.second {
-                    c -= scale[j] * y[j];
-                    cg += a[j * k + g] * scale[j] * y[j];
-                }
-                if c != 0.0 {
-                    for (d, v) in out[..ext[i]].iter_mut().zip(r) {
-                        *d += v * c;
-                    }
-                }
-                out[g] += cg;
+        }
+        out[g] += cg;
+    }
+
+    /// out = (S A) v.
+    fn mul(&self, v: &[f64], out: &mut [f64]) {
+        for &grp in &self.groups {
+            let (pi, pj) = self.group_product(grp, v);
+            out[grp.first] = pi;
+            if let (Some(j), Some(p)) = (grp.second, pj) {
+                out[j] = p;
             }
-        };
+        }
+    }
+
+    /// out += (S A)' y.
+    fn mul_t(&self, y: &[f64], out: &mut [f64]) {
+        for &grp in &self.groups {
+            let yj = grp.second.map_or(0.0, |j| y[j]);
+            self.group_update(grp, y[grp.first], yj, out);
+        }
+    }
+
+    /// `av = (S A) v` and `out += (S A)' y` in one pass, where y_i =
+    /// y(i, av_i) may read its own row's product: the same sums, in the same
+    /// order, as [`ScaledRows::mul`] then [`ScaledRows::mul_t`].
+    fn mul_then_mul_t(
+        &self,
+        v: &[f64],
+        av: &mut [f64],
+        y: impl Fn(usize, f64) -> f64,
+        out: &mut [f64],
+    ) {
+        for &grp in &self.groups {
+            let (pi, pj) = self.group_product(grp, v);
+            av[grp.first] = pi;
+            let yi = y(grp.first, pi);
+            let yj = match (grp.second, pj) {
+                (Some(j), Some(p)) => {
+                    av[j] = p;
+                    y(j, p)
+                }
+                _ => 0.0,
+            };
+            self.group_update(grp, yi, yj, out);
+        }
+    }
+}
+
+/// The step of one Newton solve (x, slacks, duals).
+struct NewtonStep {
+    dx: Vec<f64>,
+    ds: Vec<f64>,
+    dz: Vec<f64>,
+}
+
+impl NewtonStep {
+    fn new(k: usize, m: usize) -> Self {
+        Self {
+            dx: vec![0.0; k],
+            ds: vec![0.0; m],
+            dz: vec![0.0; m],
+        }
+    }
+}
+
+impl IpmSetup<'_> {
+    /// [`DenseLp::interior_point_from`] on the prepared LP.
+    pub fn run(
+        &mut self,
+        tol: f64,
+        mu_stop: f64,
+        max_iter: u32,
+        start: Option<&IpmState>,
+    ) -> Option<IpmPoint> {
+        let k = self.lp.n_var;
+        let m = self.lp.n_rows();
+        let a = self.lp.a;
+        let g = k - 1;
+        let rows = &self.rows;
+        let packed = &mut self.packed;
+        let b = &self.b;
+        let scale = &rows.scale;
         // start: q = 0, gamma just feasible where it can be; s, z positive
         let (mut x, mut s, mut z) = match start {
             Some(st) if st.x.len() == k && st.s.len() == m && st.z.len() == m => {
@@ -148,10 +277,10 @@ impl DenseLp<'_> {
                 let mut x = vec![0.0; k];
                 let g0 = (0..m)
                     .filter(|&i| a[i * k + g] < 0.0)
-                    .map(|i| self.b[i] / a[i * k + g])
+                    .map(|i| self.lp.b[i] / a[i * k + g])
                     .fold(f64::NEG_INFINITY, f64::max);
                 x[g] = if g0.is_finite() { g0 + 1.0 } else { 1.0 };
-                let s: Vec<f64> = (0..m).map(|i| (b[i] - dot(i, &x)).max(1.0)).collect();
+                let s: Vec<f64> = (0..m).map(|i| (b[i] - rows.dot(i, &x)).max(1.0)).collect();
                 (x, s, vec![1.0; m])
             }
         };
@@ -161,15 +290,24 @@ impl DenseLp<'_> {
         let mut rp = vec![0.0; m];
         let mut rd = vec![0.0; k];
         let mut ax = vec![0.0; m];
+        // z_i / s_i, once per iteration (the weights and the refinement)
+        let mut zs = vec![0.0; m];
+        let mut rc = vec![0.0; m];
+        let mut adx = vec![0.0; m];
+        let mut t = vec![0.0; m];
+        let mut rhs = vec![0.0; k];
+        let mut res = vec![0.0; k];
+        let mut affine = NewtonStep::new(k, m);
+        let mut step_c = NewtonStep::new(k, m);
         for it in 0..max_iter {
             iterations = it + 1;
-            mul(&x, &mut ax);
+            // A x and c + A'z in one pass
+            rd.iter_mut().for_each(|v| *v = 0.0);
+            rd[g] = 1.0;
+            rows.mul_then_mul_t(&x, &mut ax, |i, _| z[i], &mut rd);
             for i in 0..m {
                 rp[i] = ax[i] + s[i] - b[i];
             }
-            rd.iter_mut().for_each(|v| *v = 0.0);
-            rd[g] = 1.0;
-            mul_t(&z, &mut rd);
             let mu = s.iter().zip(&z).map(|(s, z)| s * z).sum::<f64>() / m as f64;
             let pobj = x[g];
             let dobj = -b.iter().zip(&z).map(|(b, z)| b * z).sum::<f64>();
@@ -188,42 +326,43 @@ impl DenseLp<'_> {
             if !(mu.is_finite() && pobj.is_finite()) {
                 return None;
             }
-            let nm = packed.gram(a, k, &groups, |i| z[i] / s[i] * scale[i] * scale[i]);
+            for i in 0..m {
+                zs[i] = z[i] / s[i];
+            }
+            let nm = packed.gram(a, k, &rows.groups, |i| zs[i] * scale[i] * scale[i]);
             let chol = Cholesky::new(nm)?;
-            // solve for one right-hand side r_c
-            let newton = |rc: &[f64]| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+            let refine = if mu < REFINE_BELOW * pobj.abs().max(1.0) {
+                REFINE_STEPS
+            } else {
+                0
+            };
+            // solve for one right-hand side r_c into `out`
+            let mut newton = |rc: &[f64], out: &mut NewtonStep| {
                 // rhs = -r_d - (S A)' S^-1 (Z r_p - r_c)
-                let t: Vec<f64> = (0..m).map(|i| -(z[i] * rp[i] - rc[i]) / s[i]).collect();
-                let mut rhs: Vec<f64> = rd.iter().map(|v| -v).collect();
-                mul_t(&t, &mut rhs);
-                let mut dx = chol.solve(&DVector::from_column_slice(&rhs));
-                let mut adx = vec![0.0; m];
-                mul(dx.as_slice(), &mut adx);
+                for i in 0..m {
+                    t[i] = -(z[i] * rp[i] - rc[i]) / s[i];
+                }
+                rhs.iter_mut().zip(&rd).for_each(|(h, v)| *h = -v);
+                rows.mul_t(&t, &mut rhs);
+                let dx = &mut out.dx;
+                dx.copy_from_slice(&rhs);
+                chol.solve_in_place(dx);
                 // iterative refinement against A'WA applied as products
                 // (the factor of a matrix whose weights span 1e-30..1e30 is
                 // accurate to far less than the products are: without it
-                // the dual residual stalls at 1e-6..1e-5 as mu -> 0)
-                let refine = if mu < REFINE_BELOW * pobj.abs().max(1.0) {
-                    REFINE_STEPS
-                } else {
-                    0
-                };
+                // the dual residual stalls at 1e-6..1e-5 as mu -> 0):
+                // res = N dx - rhs, dx -= N^-1 res
                 for _ in 0..refine {
-                    let wadx: Vec<f64> = (0..m).map(|i| z[i] / s[i] * adx[i]).collect();
-                    let mut res: Vec<f64> = rhs.iter().map(|v| -v).collect();
-                    mul_t(&wadx, &mut res);
-                    // res = N dx - rhs; dx -= N^-1 res
-                    dx -= chol.solve(&DVector::from_vec(res));
-                    mul(dx.as_slice(), &mut adx);
+                    res.iter_mut().zip(&rhs).for_each(|(r, h)| *r = -h);
+                    rows.mul_then_mul_t(dx, &mut adx, |i, p| zs[i] * p, &mut res);
+                    chol.solve_in_place(&mut res);
+                    dx.iter_mut().zip(&res).for_each(|(d, r)| *d -= r);
                 }
-                let dxs = dx.as_slice();
-                let mut ds = vec![0.0; m];
-                let mut dz = vec![0.0; m];
+                rows.mul(dx, &mut adx);
                 for i in 0..m {
-                    ds[i] = -rp[i] - adx[i];
-                    dz[i] = (z[i] * rp[i] - rc[i] + z[i] * adx[i]) / s[i];
+                    out.ds[i] = -rp[i] - adx[i];
+                    out.dz[i] = (z[i] * rp[i] - rc[i] + z[i] * adx[i]) / s[i];
                 }
-                (dxs.to_vec(), ds, dz)
             };
             let step = |v: &[f64], dv: &[f64]| -> f64 {
                 v.iter()
@@ -232,26 +371,30 @@ impl DenseLp<'_> {
                     .map(|(v, d)| -v / d)
                     .fold(1.0f64, f64::min)
             };
-            let rc_aff: Vec<f64> = s.iter().zip(&z).map(|(s, z)| s * z).collect();
-            let (_, ds_a, dz_a) = newton(&rc_aff);
-            let (ap, ad) = (step(&s, &ds_a), step(&z, &dz_a));
+            for i in 0..m {
+                rc[i] = s[i] * z[i];
+            }
+            newton(&rc, &mut affine);
+            let (ds_a, dz_a) = (&affine.ds, &affine.dz);
+            let (ap, ad) = (step(&s, ds_a), step(&z, dz_a));
             let mu_aff = s
                 .iter()
-                .zip(&ds_a)
-                .zip(z.iter().zip(&dz_a))
+                .zip(ds_a)
+                .zip(z.iter().zip(dz_a))
                 .map(|((s, ds), (z, dz))| (s + ap * ds) * (z + ad * dz))
                 .sum::<f64>()
                 / m as f64;
             let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
-            let rc: Vec<f64> = (0..m)
-                .map(|i| s[i] * z[i] + ds_a[i] * dz_a[i] - sigma * mu)
-                .collect();
-            let (dx, ds, dz) = newton(&rc);
+            for i in 0..m {
+                rc[i] = s[i] * z[i] + ds_a[i] * dz_a[i] - sigma * mu;
+            }
+            newton(&rc, &mut step_c);
+            let NewtonStep { dx, ds, dz } = &step_c;
             let (ap, ad) = (
-                (0.99 * step(&s, &ds)).min(1.0),
-                (0.99 * step(&z, &dz)).min(1.0),
+                (0.99 * step(&s, ds)).min(1.0),
+                (0.99 * step(&z, dz)).min(1.0),
             );
-            for (x, d) in x.iter_mut().zip(&dx) {
+            for (x, d) in x.iter_mut().zip(dx) {
                 *x += ap * d;
             }
             for i in 0..m {
@@ -264,7 +407,7 @@ impl DenseLp<'_> {
         }
         Some(IpmPoint {
             x: x.clone(),
-            z: z.iter().zip(&scale).map(|(z, s)| z * s).collect(),
+            z: z.iter().zip(scale).map(|(z, s)| z * s).collect(),
             iterations,
             converged,
             state: IpmState { x, s, z },
