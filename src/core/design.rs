@@ -8,6 +8,7 @@ use super::controller::{
     ClosedLoopPoles, Controller, closed_loop_dc, closed_loop_poles, simulate_steps,
 };
 use super::frequency::PeakFrequencyCache;
+use super::lp::ipm::IpmState;
 use super::lp::peak::PeakRows;
 use super::lp::{LpProblem, LpSolution, SolveStatus, SteadyState};
 use super::margins::LoopFrequencyData;
@@ -365,6 +366,11 @@ pub enum SolvedBy {
 /// 1.9 s; the mass-spring's LPs have at most 21 columns.
 pub const WARM_COLUMNS: usize = 24;
 
+/// The floor, relative to their means, of the slacks and duals that start
+/// a wide LP's constraint-generation round from the round before
+/// ([`IpmState::extended_to`]).
+pub const ROUND_START_FLOOR: f64 = 0.1;
+
 /// How the fast solver starts on a design (clarabel ignores it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WarmStart<'a> {
@@ -490,7 +496,29 @@ pub fn solve_design(
         // previous round's optimal basis where the fast path keeps one
         // (up to WARM_COLUMNS; above, rounds of cold interior points)
         let mut last_by = SolvedBy::default();
+        // the rounds of an LP with more taps than the horizon has samples
+        // (gamma_limit's m*: no tail to screen) on the fast path: interior
+        // points, each from the previous round's last iterate
+        // (IpmState::extended_to)
+        let mut interior: Option<IpmState> = None;
         let mut round = |l: &LpProblem, basis: Option<&[usize]>| {
+            if solver == Solver::Fast
+                && l.n_var > WARM_COLUMNS
+                && l.n_var - 2 > l.horizon
+                && basis.is_none()
+            {
+                let start = interior
+                    .as_ref()
+                    .and_then(|st| st.extended_to(&l.dense(), ROUND_START_FLOOR));
+                let (sol, last) = l.solve_fast_from(certified, start);
+                interior = last;
+                let (sol, by) = match sol {
+                    Some(sol) => (sol, SolvedBy::Fast),
+                    None => (l.solve_to(certified), SolvedBy::Fallback),
+                };
+                last_by = by;
+                return (sol, None);
+            }
             let from = match basis {
                 Some(b) => WarmStart::From(b),
                 None if l.n_var > WARM_COLUMNS => WarmStart::Off,

@@ -6,6 +6,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::certificate::certificate_width;
+use super::ipm::IpmState;
 use super::simplex::Vertex;
 use super::{LpProblem, LpSolution, POLISH_EARLY_COLUMNS, RowKind, RowMeta, TAIL_STRIDE};
 
@@ -29,9 +30,21 @@ impl LpProblem {
     /// full-accuracy point's corrected certificate is 1e-11 wide after a
     /// few more iterations.
     pub fn solve_fast(&self, certified: f64) -> Option<LpSolution> {
+        self.solve_fast_from(certified, None).0
+    }
+
+    /// [`LpProblem::solve_fast`] with the interior point's first round
+    /// started from `start` (e.g. [`IpmState::extended_to`] from the
+    /// previous constraint-generation round), cold without one; also the
+    /// interior point's last iterate, to start the next round from.
+    pub fn solve_fast_from(
+        &self,
+        certified: f64,
+        start: Option<IpmState>,
+    ) -> (Option<LpSolution>, Option<IpmState>) {
         let n = self.n_var;
         let mut iterations = 0;
-        let mut state = None;
+        let mut state = start;
         // without the early polish, the first stop is where the gap term of
         // the certificate (about m mu relative) fits within `certified`
         let early = n <= POLISH_EARLY_COLUMNS;
@@ -57,10 +70,10 @@ impl LpProblem {
                 .filter(|(_, _, w)| *w <= certified)
                 .map(|(x, z, _)| (x, z));
             if let Some((x, z)) = found {
-                return Some(LpSolution::solved(x, z, iterations));
+                return (Some(LpSolution::solved(x, z, iterations)), state);
             }
         }
-        None
+        (None, state)
     }
 
     /// [`LpProblem::solve_fast`] with the `held` tail screened: the tail

@@ -55,6 +55,38 @@ pub struct IpmState {
     pub z: Vec<f64>,
 }
 
+impl IpmState {
+    /// A start for `lp`, an LP of this state's rows plus rows appended
+    /// after them (constraint generation's next round): x kept; each new
+    /// row's slack its own at x (scaled) but at least the mean slack, its
+    /// dual the mean dual; then every slack and dual raised to at least
+    /// `floor` times its mean (an optimum's zero slacks and duals would
+    /// stall the method). None when `lp` is not such an LP.
+    ///
+    /// Measured on every 29th design of the robustness sweep at m* (the
+    /// rounds of `examples/peak_probe`): interior-point iterations 1070 ->
+    /// 763 at floor 0.1 (0.01: 867, 0.3: 739).
+    pub fn extended_to(&self, lp: &DenseLp<'_>, floor: f64) -> Option<IpmState> {
+        let (k, m) = (lp.n_var, lp.n_rows());
+        if self.x.len() != k || self.s.len() > m || self.s.is_empty() {
+            return None;
+        }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let (ms, mz) = (mean(&self.s), mean(&self.z));
+        let mut st = self.clone();
+        for i in self.s.len()..m {
+            let r = lp.row(i);
+            let scale = 1.0 / r.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1e-300);
+            let ax: f64 = r.iter().zip(&st.x).map(|(a, b)| a * b).sum();
+            st.s.push(((lp.b[i] - ax) * scale).max(ms));
+            st.z.push(mz);
+        }
+        st.s.iter_mut().for_each(|v| *v = v.max(floor * ms));
+        st.z.iter_mut().for_each(|v| *v = v.max(floor * mz));
+        Some(st)
+    }
+}
+
 impl<'a> DenseLp<'a> {
     /// Mehrotra's predictor-corrector (see the module), at most
     /// `max_iter` iterations, stopping when the relative duality gap and

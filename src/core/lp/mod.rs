@@ -604,6 +604,58 @@ mod tests {
         assert!(g1 <= g8 * (1.0 + 1e-8), "{g1} vs m = 8: {g8}");
     }
 
+    /// A constraint-generation round started from the round before's last
+    /// iterate ([`ipm::IpmState::extended_to`]; the earlier round's rows a
+    /// prefix of this one's, here the m* LP without its last pair's rows):
+    /// the same certified optimum as a cold start and as clarabel, in
+    /// fewer interior-point iterations; no start for an LP whose rows do
+    /// not extend the earlier one's.
+    #[test]
+    fn a_round_from_the_round_befores_iterate_gives_the_cold_optimum() {
+        let mode = SteadyState::Held { tail_samples: 57 };
+        let lp = mass_spring_lp(mode, mode.limit_order(19));
+        let m = lp.n_rows();
+        let last_pair = lp.meta[m - 1].pair;
+        let prefix: Vec<usize> = (0..m)
+            .take_while(|&i| lp.meta[i].pair != last_pair)
+            .collect();
+        assert!(!prefix.is_empty() && prefix.len() < m);
+        let earlier = lp.subset(&prefix);
+        let (solved, state) = earlier.solve_fast_from(1e-8, None);
+        assert!(solved.is_some());
+        let state = state.expect("the earlier round's iterate");
+        let start = state.extended_to(&lp.dense(), 0.1).expect("rows appended");
+        assert_eq!(
+            (start.x.len(), start.s.len(), start.z.len()),
+            (lp.n_var, m, m)
+        );
+        assert!(start.s.iter().chain(&start.z).all(|v| *v > 0.0));
+        let (warm, _) = lp.solve_fast_from(1e-8, Some(start));
+        let warm = warm.expect("certified from the warm start");
+        let cold = lp.solve_fast(1e-8).expect("certified cold");
+        let reference = lp.solve().gamma.expect("clarabel solves it");
+        for g in [warm.gamma.unwrap(), cold.gamma.unwrap()] {
+            assert!(
+                (g - reference).abs() <= 2e-8 * reference.abs().max(1.0),
+                "{g} vs {reference}"
+            );
+        }
+        assert!(
+            warm.iterations < cold.iterations,
+            "{} vs {}",
+            warm.iterations,
+            cold.iterations
+        );
+        // fewer rows than the iterate has, or other columns: no start
+        assert!(
+            state
+                .extended_to(&lp.subset(&prefix[..10]).dense(), 0.1)
+                .is_none()
+        );
+        let narrower = mass_spring_lp(mode, 8);
+        assert!(state.extended_to(&narrower.dense(), 0.1).is_none());
+    }
+
     /// The screened tail ([`LpProblem::solve_fast_screened`]) gives the
     /// full LP's optimum: gamma equal to clarabel's on the full LP, and a
     /// point that satisfies every row, the tail rows left out included.
