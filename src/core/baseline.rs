@@ -130,7 +130,7 @@ pub fn poles_to_z(poles_s: &[Complex<f64>], h: f64) -> Vec<Complex<f64>> {
 /// `I(k+1) = I(k) + h y(k)`, so `C(z) = kp + ki h / (z - 1) + kd (z - 1) / (h z)`.
 ///
 /// The plant input is d - u (docs/conventions.md §1), so positive gains are negative
-/// feedback. States: [I] for PI, [I, y(k-1)] with a derivative term.
+/// feedback. States: \[I\] for PI, \[I, y(k-1)\] with a derivative term.
 pub fn pid(kp: f64, ki: f64, kd: f64, h: f64) -> StateSpace {
     if kd == 0.0 {
         StateSpace::new(

@@ -124,7 +124,7 @@ impl PairFrequency {
 
 impl PairFrequency {
     /// [`PairFrequency::h_at`] at every grid point, the same numbers bit
-    /// for bit. With one entry, Horner's rule runs on [`LANES`] grid points
+    /// for bit. With one entry, Horner's rule runs on `LANES` grid points
     /// at once: the same multiplications and additions per point in the same
     /// order, interleaved, so that one point's chain of dependent complex
     /// products no longer waits on the last (the scalar loop is latency

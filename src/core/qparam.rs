@@ -263,7 +263,7 @@ pub struct MarkovData {
 
 impl MarkovData {
     /// Markov parameters of T11, T12, T21 from the realization (2-11),
-    /// `R_ij^ab` by convolution of T12[i,a] with T21[b,j] (series
+    /// `R_ij^ab` by convolution of T12\[i,a\] with T21\[b,j\] (series
     /// connection), DC values from `T(1) = C_T (I - A_T)^-1 B_T + D_T`
     /// (A_T is Schur, so I - A_T is invertible).
     pub fn new(qp: &QParameterization, len: usize) -> Result<Self, CoreError> {

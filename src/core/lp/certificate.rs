@@ -178,9 +178,9 @@ impl LpProblem {
     /// fixed point leaves s'z at 1e-8..1e-6 of gamma. Each pass here
     /// weights the correction of row i by t_i = tau / (s~_i + tau), s~_i
     /// the slack of the row scaled to unit infinity norm, tau =
-    /// [`DUAL_SLACK_SCALE`]: rows far from active hardly move, so the
+    /// `DUAL_SLACK_SCALE`: rows far from active hardly move, so the
     /// residual goes into the active rows' duals and s'z falls from pass
-    /// to pass. At most [`DUAL_PASSES`] passes; returns the narrowest
+    /// to pass. At most `DUAL_PASSES` passes; returns the narrowest
     /// certificate met on the way (x made feasible, z, width), ending at
     /// the first within `certified`. Measured on the mass-spring grid's
     /// 392 m* LPs (`cargo run --release --example fallback_probe`): 26 are

@@ -1,5 +1,5 @@
 //! The reference solver: clarabel (P = 0, nonnegative cone), tried in
-//! several settings ([`ATTEMPTS`]), each answer certified.
+//! several settings (`ATTEMPTS`), each answer certified.
 
 // dense linear algebra over rows and columns reads best with indices
 #![allow(clippy::needless_range_loop)]
@@ -17,7 +17,7 @@ impl LpProblem {
     /// Solves the LP with clarabel (P = 0, nonnegative cone, verbose off)
     /// and makes the answer trustworthy.
     ///
-    /// Each attempt ([`ATTEMPTS`]: tolerances 1e-10 on the rows as
+    /// Each attempt (`ATTEMPTS`: tolerances 1e-10 on the rows as
     /// assembled, then rows scaled to unit norm, no equilibration, a shorter
     /// step, and clarabel's default 1e-8) gives a verdict or not. Infeasible
     /// and unbounded are taken as clarabel reports them. A (possibly

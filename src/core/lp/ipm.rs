@@ -23,6 +23,14 @@
 //! without the step the dual residual of the m* LPs stalled at
 //! 1e-6..1e-5.
 //!
+//! What a run needs of the LP beyond A and b (row scales, band ends, twin
+//! groups, the packed rows of A'WA) is built once ([`DenseLp::ipm_setup`])
+//! and serves every run on it ([`IpmSetup::run`]: an early stop, then the
+//! same run carried on). A run starts cold (q = 0, gamma just feasible,
+//! slacks at least 1, duals 1), from an earlier run's iterate
+//! ([`IpmState`]), or, for the next round of constraint generation (rows
+//! appended), from the round before's ([`IpmState::extended_to`]).
+//!
 //! The answer is only a starting point: [`super::LpProblem::solve_fast`]
 //! certifies it, or polishes it into an exact vertex, exactly like a
 //! clarabel answer, and leaves every other case to clarabel.

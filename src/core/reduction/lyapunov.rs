@@ -26,7 +26,7 @@ const MAX_DOUBLINGS: usize = 80;
 
 /// A square-root factor Z of the solution `X = Z Z'` of the discrete
 /// Lyapunov (Stein) equation `A X A' - X + B B' = 0`: by Hammarling's
-/// method ([`hammarling_factor`]) when A is quasi-upper triangular and B
+/// method (`hammarling_factor`) when A is quasi-upper triangular and B
 /// one column and its residual is at most 1e-12, else by Smith's doubling
 /// on the factor: `X = sum_k A^k B B' A'^k`, `Z <- [Z, A_k Z]`,
 /// `A_k <- A_k^2`, each new factor compressed to at most n columns by a
