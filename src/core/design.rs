@@ -494,7 +494,8 @@ pub fn solve_design(
     } else {
         // constraint generation (DESIGN.md §6): each round from the
         // previous round's optimal basis where the fast path keeps one
-        // (up to WARM_COLUMNS; above, rounds of cold interior points)
+        // (up to WARM_COLUMNS; above, rounds of interior points: at m*
+        // each from the round before's iterate, otherwise cold)
         let mut last_by = SolvedBy::default();
         // the rounds of an LP with more taps than the horizon has samples
         // (gamma_limit's m*: no tail to screen) on the fast path: interior
