@@ -290,6 +290,17 @@ fn peak_bounds(c: &mut Criterion) {
             })
         });
     }
+    // gamma_limit's m* LPs with the peak rows (constraint generation in
+    // rounds of interior points): 8 bound sets spread over the grid
+    let reps = grid.limit_representatives();
+    let limit_ids: Vec<u64> = (0..8).map(|i| reps[i * reps.len() / 8]).collect();
+    g.bench_function("gamma_limit_8_bound_sets", |b| {
+        b.iter(|| {
+            for &id in &limit_ids {
+                black_box(gamma_limit(&prep, &grid, id, Solver::Fast));
+            }
+        })
+    });
     g.finish();
 }
 
