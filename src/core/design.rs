@@ -513,10 +513,7 @@ pub fn solve_design(
                     .and_then(|st| st.extended_to(&l.dense(), ROUND_START_FLOOR));
                 let (sol, last) = l.solve_fast_from(certified, start);
                 interior = last;
-                let (sol, by) = match sol {
-                    Some(sol) => (sol, SolvedBy::Fast),
-                    None => (l.solve_to(certified), SolvedBy::Fallback),
-                };
+                let (sol, by) = or_fallback(l, sol, certified);
                 last_by = by;
                 return (sol, None);
             }
@@ -651,10 +648,7 @@ fn solve_lp(lp: &LpProblem, solver: Solver, warm: WarmStart<'_>, certified: f64)
             if let Some((sol, basis)) = from {
                 return answer(sol, SolvedBy::Warm, Some(basis));
             }
-            let (sol, by) = match lp.solve_fast_screened(certified) {
-                Some(sol) => (sol, SolvedBy::Fast),
-                None => (lp.solve_to(certified), SolvedBy::Fallback),
-            };
+            let (sol, by) = or_fallback(lp, lp.solve_fast_screened(certified), certified);
             let basis = (warm != WarmStart::Off && sol.status == SolveStatus::Solved)
                 .then(|| {
                     let mut x = sol.q.clone();
@@ -664,6 +658,14 @@ fn solve_lp(lp: &LpProblem, solver: Solver, warm: WarmStart<'_>, certified: f64)
                 .flatten();
             answer(sol, by, basis)
         }
+    }
+}
+
+/// The fast path's answer, or clarabel's when the fast path gave none.
+fn or_fallback(lp: &LpProblem, fast: Option<LpSolution>, certified: f64) -> (LpSolution, SolvedBy) {
+    match fast {
+        Some(sol) => (sol, SolvedBy::Fast),
+        None => (lp.solve_to(certified), SolvedBy::Fallback),
     }
 }
 

@@ -84,9 +84,8 @@ impl IpmState {
         let mut st = self.clone();
         for i in self.s.len()..m {
             let r = lp.row(i);
-            let scale = 1.0 / r.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(1e-300);
             let ax: f64 = r.iter().zip(&st.x).map(|(a, b)| a * b).sum();
-            st.s.push(((lp.b[i] - ax) * scale).max(ms));
+            st.s.push(((lp.b[i] - ax) * row_scale(r)).max(ms));
             st.z.push(mz);
         }
         st.s.iter_mut().for_each(|v| *v = v.max(floor * ms));
@@ -130,12 +129,7 @@ impl<'a> DenseLp<'a> {
         if m == 0 || k == 0 {
             return None;
         }
-        let scale: Vec<f64> = (0..m)
-            .map(|i| {
-                let r = self.row(i).iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                if r > 0.0 { 1.0 / r } else { 1.0 }
-            })
-            .collect();
+        let scale: Vec<f64> = (0..m).map(|i| row_scale(self.row(i))).collect();
         let b = self.b.iter().zip(&scale).map(|(b, s)| b * s).collect();
         // the rows are lower triangular in q (a sample-k row involves
         // q_0..q_min(k,m)) plus the gamma column: each row's q entries end
@@ -146,10 +140,8 @@ impl<'a> DenseLp<'a> {
         let groups = twin_groups(self.a, k, &ext);
         let packed = PackedGroups::new(self.a, k, &ext, &groups);
         Some(IpmSetup {
-            lp: *self,
             rows: ScaledRows {
-                a: self.a,
-                k,
+                lp: *self,
                 scale,
                 ext,
                 groups,
@@ -165,7 +157,6 @@ impl<'a> DenseLp<'a> {
 /// on: [`super::LpProblem::solve_fast`]'s two rounds).
 #[derive(Debug, Clone)]
 pub struct IpmSetup<'a> {
-    lp: DenseLp<'a>,
     rows: ScaledRows<'a>,
     /// b of the scaled rows.
     b: Vec<f64>,
@@ -179,8 +170,7 @@ pub struct IpmSetup<'a> {
 /// entries are its first row's negated).
 #[derive(Debug, Clone)]
 struct ScaledRows<'a> {
-    a: &'a [f64],
-    k: usize,
+    lp: DenseLp<'a>,
     scale: Vec<f64>,
     ext: Vec<usize>,
     groups: Vec<RowGroup>,
@@ -188,25 +178,30 @@ struct ScaledRows<'a> {
 
 impl ScaledRows<'_> {
     fn row(&self, i: usize) -> &[f64] {
-        &self.a[i * self.k..(i + 1) * self.k]
+        self.lp.row(i)
+    }
+
+    /// Row j's gamma coefficient.
+    fn gamma_of(&self, j: usize) -> f64 {
+        self.lp.a[(j + 1) * self.lp.n_var - 1]
     }
 
     /// Row i of S A times v (in order, for the start).
     fn dot(&self, i: usize, v: &[f64]) -> f64 {
-        let (r, e, g) = (self.row(i), self.ext[i], self.k - 1);
+        let (r, e, g) = (self.row(i), self.ext[i], self.lp.n_var - 1);
         self.scale[i] * (r[..e].iter().zip(&v[..e]).map(|(p, q)| p * q).sum::<f64>() + r[g] * v[g])
     }
 
     /// Rows i (and its twin j) of S A times v, from the one q product.
     #[inline(always)]
     fn group_product(&self, grp: RowGroup, v: &[f64]) -> (f64, Option<f64>) {
-        let (i, g) = (grp.first, self.k - 1);
+        let (i, g) = (grp.first, self.lp.n_var - 1);
         let r = self.row(i);
         let qd = dot4(&r[..self.ext[i]], &v[..self.ext[i]]);
         let first = self.scale[i] * (qd + r[g] * v[g]);
         let second = grp
             .second
-            .map(|j| self.scale[j] * (-qd + self.a[j * self.k + g] * v[g]));
+            .map(|j| self.scale[j] * (-qd + self.gamma_of(j) * v[g]));
         (first, second)
     }
 
@@ -214,12 +209,12 @@ impl ScaledRows<'_> {
     /// entries of y.
     #[inline(always)]
     fn group_update(&self, grp: RowGroup, yi: f64, yj: f64, out: &mut [f64]) {
-        let (i, g) = (grp.first, self.k - 1);
+        let (i, g) = (grp.first, self.lp.n_var - 1);
         let r = self.row(i);
         let (mut c, mut cg) = (self.scale[i] * yi, r[g] * self.scale[i] * yi);
         if let Some(j) = grp.second {
             c -= self.scale[j] * yj;
-            cg += self.a[j * self.k + g] * self.scale[j] * yj;
+            cg += self.gamma_of(j) * self.scale[j] * yj;
         }
         if c != 0.0 {
             for (d, v) in out[..self.ext[i]].iter_mut().zip(r) {
@@ -300,9 +295,8 @@ impl IpmSetup<'_> {
         max_iter: u32,
         start: Option<&IpmState>,
     ) -> Option<IpmPoint> {
-        let k = self.lp.n_var;
-        let m = self.lp.n_rows();
-        let a = self.lp.a;
+        let lp = self.rows.lp;
+        let (k, m, a) = (lp.n_var, lp.n_rows(), lp.a);
         let g = k - 1;
         let rows = &self.rows;
         let packed = &mut self.packed;
@@ -317,7 +311,7 @@ impl IpmSetup<'_> {
                 let mut x = vec![0.0; k];
                 let g0 = (0..m)
                     .filter(|&i| a[i * k + g] < 0.0)
-                    .map(|i| self.lp.b[i] / a[i * k + g])
+                    .map(|i| lp.b[i] / a[i * k + g])
                     .fold(f64::NEG_INFINITY, f64::max);
                 x[g] = if g0.is_finite() { g0 + 1.0 } else { 1.0 };
                 let s: Vec<f64> = (0..m).map(|i| (b[i] - rows.dot(i, &x)).max(1.0)).collect();
@@ -453,6 +447,13 @@ impl IpmSetup<'_> {
             state: IpmState { x, s, z },
         })
     }
+}
+
+/// The scale that gives a row unit infinity norm (1 for a zero row): the
+/// interior point works on the rows so scaled.
+fn row_scale(row: &[f64]) -> f64 {
+    let r = row.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if r > 0.0 { 1.0 / r } else { 1.0 }
 }
 
 /// Where each row's q entries end (one past the last nonzero among the
