@@ -249,7 +249,7 @@ proptest! {
         let stop = AtomicBool::new(false);
         let (rows, _) = frontier::compute(
             &prep, &grid, &fs, &spec.channel_names(), 1, Solver::Clarabel,
-            &qsweep::batch::limits::LimitTable::new(false), &stop,
+            &qsweep::batch::limits::LimitTable::new(false), None, &stop,
         )
         .unwrap();
         // the other axes in grid order: steady_error, actuator_limit, q_order

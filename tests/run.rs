@@ -1089,3 +1089,131 @@ fn continuous_axis_frontier_is_resolved_to_its_tolerance() {
     }
     assert!(oks > 0);
 }
+
+/// frontier.csv's rows as (header, records).
+fn frontier_rows(dir: &Path) -> (Vec<String>, Vec<csv::StringRecord>) {
+    let mut r = csv::Reader::from_path(dir.join("frontier.csv")).unwrap();
+    let h = r.headers().unwrap().iter().map(String::from).collect();
+    (h, r.records().map(|x| x.unwrap()).collect())
+}
+
+/// run.json's frontier figures `lps` and `read_from_grid`.
+fn frontier_reads(dir: &Path) -> (u64, u64) {
+    let meta: serde_json::Value = serde_json::from_slice(&read(&dir.join("run.json"))).unwrap();
+    let f = &meta["frontier"];
+    (
+        f["lps"].as_u64().unwrap(),
+        f["read_from_grid"].as_u64().unwrap(),
+    )
+}
+
+/// The frontier after its grid takes the grid's answer for every
+/// candidate that is a grid design (designs.csv read back, never solved
+/// twice): each frontier row on a grid design says what that design's
+/// row says, bit for bit. Checked against a frontier computed alone (no
+/// grid: every candidate solved cold, independently): the same frontier
+/// values and verdicts, gammas within twice the certificate's width.
+/// After merged shards `--frontier-only` reads the merged grid and writes
+/// the single run's frontier.csv; an edited designs.csv (its hash no
+/// longer run.json's) is not read.
+#[test]
+fn the_frontier_reads_its_grids_rows_and_agrees_with_a_frontier_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let sw = common::small_frontier_sweep(dir.path());
+    let full = dir.path().join("full");
+    ok(&run(&["--quiet"], &sw, &full));
+    let (lps, read_back) = frontier_reads(&full);
+    assert!(read_back > 0 && read_back < lps, "{read_back} of {lps}");
+
+    // every frontier row on a grid design is that design's row
+    let (dh, designs) = {
+        let mut r = csv::Reader::from_path(full.join("designs.csv")).unwrap();
+        let h: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+        (h, r.records().map(|x| x.unwrap()).collect::<Vec<_>>())
+    };
+    let (fh, fronts) = frontier_rows(&full);
+    let dcol = |n: &str| dh.iter().position(|c| c == n).unwrap();
+    let fcol = |n: &str| fh.iter().position(|c| c == n).unwrap();
+    let axes = ["settle_time", "steady_error", "actuator_limit", "q_order"];
+    let mut shared = 0;
+    for f in &fronts {
+        let Some(d) = designs
+            .iter()
+            .find(|d| axes.iter().all(|a| d[dcol(a)] == f[fcol(a)]))
+        else {
+            continue;
+        };
+        shared += 1;
+        for c in [
+            "gamma",
+            "binding",
+            "reduced_order",
+            "reduced_gamma",
+            "ms",
+            "mt",
+            "gm",
+            "pm",
+        ] {
+            assert_eq!(d[dcol(c)], f[fcol(c)], "{c} of {:?}", &f);
+        }
+    }
+    assert!(shared > 0, "no frontier row on a grid design");
+
+    // a frontier alone: the same frontier, gammas to the certificate
+    let alone = dir.path().join("alone");
+    ok(&run(&["--quiet", "--frontier-only"], &sw, &alone));
+    assert_eq!(frontier_reads(&alone), (lps, 0));
+    let (_, lone) = frontier_rows(&alone);
+    assert_eq!(lone.len(), fronts.len());
+    let close = |a: &str, b: &str| match (a.parse::<f64>(), b.parse::<f64>()) {
+        (Ok(x), Ok(y)) => (x - y).abs() <= 2e-8 * x.abs().max(y.abs()),
+        _ => a == b,
+    };
+    for (a, b) in fronts.iter().zip(&lone) {
+        for c in [
+            "settle_time",
+            "settle_sample",
+            "verdict",
+            "limit_value",
+            "lps",
+        ] {
+            assert_eq!(a[fcol(c)], b[fcol(c)], "{c}");
+        }
+        for c in ["gamma", "gamma_tighter", "gamma_looser", "gamma_limit"] {
+            assert!(
+                close(&a[fcol(c)], &b[fcol(c)]),
+                "{c}: {} vs {}",
+                &a[fcol(c)],
+                &b[fcol(c)]
+            );
+        }
+    }
+
+    // merged shards, then the frontier: the single run's frontier.csv
+    let parts = dir.path().join("parts");
+    for k in 1..=2 {
+        ok(&run(
+            &["--quiet", "--shard", &format!("{k}/2")],
+            &sw,
+            &parts,
+        ));
+    }
+    let merged = dir.path().join("merged");
+    ok(&merge(&parts, &merged));
+    ok(&run(&["--quiet", "--frontier-only"], &sw, &merged));
+    assert_eq!(frontier_reads(&merged), (lps, read_back));
+    assert!(read(&merged.join("frontier.csv")) == read(&full.join("frontier.csv")));
+
+    // an edited designs.csv is not read: the frontier is the one alone
+    let text = String::from_utf8(read(&merged.join("designs.csv"))).unwrap();
+    let edited = text.replacen(",solved,", ",solved,0", 1);
+    assert_ne!(edited, text);
+    std::fs::write(merged.join("designs.csv"), edited).unwrap();
+    ok(&run(
+        &["--quiet", "--frontier-only", "--force"],
+        &sw,
+        &merged,
+    ));
+    assert_eq!(frontier_reads(&merged), (lps, 0));
+    assert!(read(&merged.join("frontier.csv")) == read(&alone.join("frontier.csv")));
+}

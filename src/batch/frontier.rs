@@ -7,6 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use super::grid::{Grid, Target};
+use super::grid_rows::GridRows;
 use super::limits::LimitTable;
 use super::plants::PreparedPlants;
 use crate::core::bounds::settle_sample;
@@ -117,6 +118,28 @@ struct Probe {
     /// The design and its solution: the frontier design's margins and
     /// (with `design.reduce`) its reduced controller come from it.
     solved: Option<std::rc::Rc<(DesignPoint, DesignResult)>>,
+    /// Read from the grid's row ([`GridRows`]) instead of solved: the
+    /// row's reduced controller and margins cells.
+    from_grid: Option<(Reduced, MarginCells)>,
+}
+
+impl Probe {
+    /// A grid design's answer from its row, as [`search`] reads a solve:
+    /// gamma only when solved; a failure (`numerical`, `max_iterations`)
+    /// gives no verdict, an `invalid_spec` row is infeasible.
+    fn of_row(row: DesignRow) -> Self {
+        Self {
+            feasible: row.feasible,
+            failed: matches!(
+                row.status,
+                SolveStatus::Numerical | SolveStatus::MaxIterations
+            ),
+            gamma: row.gamma.filter(|_| row.status == SolveStatus::Solved),
+            binding: row.binding,
+            solved: None,
+            from_grid: Some((row.reduced, row.margins)),
+        }
+    }
 }
 
 /// One frontier row.
@@ -132,9 +155,12 @@ pub struct FrontierRow {
     pub gamma_tighter: Option<f64>,
     pub gamma_looser: Option<f64>,
     pub binding: String,
-    /// Design LPs solved for this row (its gamma_limit is one of the
-    /// frontier's shared m* LPs, counted in `FrontierSummary::limit_lps`).
+    /// Design LPs this row's search looked at: solved, or read from the
+    /// grid's rows (its gamma_limit is one of the frontier's shared m*
+    /// LPs, counted in `FrontierSummary::limit_lps`).
     pub lps: u64,
+    /// Of `lps`, those answered by the grid's rows ([`GridRows`]).
+    pub read_from_grid: u64,
     pub verdict: Verdict,
     /// gamma at m* with the bounds at the frontier value (at the loosest
     /// value when infeasible in range): what no controller can beat.
@@ -170,6 +196,7 @@ pub fn compute(
     threads: usize,
     solver: Solver,
     limits: &LimitTable,
+    grid_rows: Option<&GridRows>,
     stop: &AtomicBool,
 ) -> Option<(Vec<FrontierRow>, u64)> {
     let others = others_of(grid, fs);
@@ -236,6 +263,7 @@ pub fn compute(
         names,
         others: &others,
         solver,
+        grid_rows,
         stop,
     };
     let mut done: Vec<Option<FrontierRow>> = vec![None; combos];
@@ -573,6 +601,9 @@ struct SearchContext<'a> {
     /// The other axes (grid indices).
     others: &'a [usize],
     solver: Solver,
+    /// The run's finished grid, whose rows answer the candidates that are
+    /// grid designs.
+    grid_rows: Option<&'a GridRows>,
     /// Set: no further LP is solved (the search's answer is then unused).
     stop: &'a AtomicBool,
 }
@@ -585,6 +616,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         names,
         others,
         solver,
+        grid_rows,
         stop,
     } = *ctx;
     let point_of = |v: f64| point_with(grid, fs, others, &other_values, v);
@@ -605,7 +637,16 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                         gamma: None,
                         binding: String::new(),
                         solved: None,
+                        from_grid: None,
                     };
+                }
+                // a grid design: the grid's answer (the same LP, bit for
+                // bit: the candidate's values are the grid's values)
+                if let Some(row) = grid_rows.and_then(|rows| {
+                    let values = values_with(grid, fs, others, &other_values, value_of(i));
+                    rows.row(grid.id_at(&values)?)
+                }) {
+                    return Probe::of_row(row);
                 }
                 let point = point_of(value_of(i));
                 match solve_design(prep, &point, &SolveOptions::new(solver)) {
@@ -623,6 +664,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                             .collect::<Vec<_>>()
                             .join(";"),
                         solved: Some(std::rc::Rc::new((point, r))),
+                        from_grid: None,
                     },
                     // a design that cannot be met by construction is
                     // infeasible; any other error gives no verdict
@@ -632,6 +674,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                         gamma: None,
                         binding: String::new(),
                         solved: None,
+                        from_grid: None,
                     },
                 }
             })
@@ -646,6 +689,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         gamma_looser: None,
         binding: String::new(),
         lps: 0,
+        read_from_grid: 0,
         verdict: Verdict::InfeasibleInRange,
         gamma_limit: None,
         limit_value: None,
@@ -669,6 +713,8 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                 row.binding = top.binding;
                 row.limit_at = Some(value_of(last));
                 row.lps = cache.len() as u64;
+                row.read_from_grid =
+                    cache.values().filter(|p| p.from_grid.is_some()).count() as u64;
                 return row;
             }
             last
@@ -711,6 +757,10 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     }
     row.gamma = at.gamma;
     row.binding = at.binding;
+    if let Some((reduced, margins)) = at.from_grid {
+        row.reduced = reduced;
+        row.margins = margins;
+    }
     if let Some(solved) = &at.solved {
         let r = &solved.1;
         if r.status == SolveStatus::Solved && !r.q.is_empty() {
@@ -729,6 +779,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     };
     row.limit_at = Some(value);
     row.lps = cache.len() as u64;
+    row.read_from_grid = cache.values().filter(|p| p.from_grid.is_some()).count() as u64;
     row
 }
 
@@ -774,7 +825,7 @@ fn bisect(mut lo: i64, mut hi: i64, mut decide: impl FnMut(i64) -> Option<bool>)
 }
 
 pub use super::records::FRONTIER_COLUMNS;
-use super::records::{FrontierRecord, MarginCells, Reduced, frontier_header};
+use super::records::{DesignRow, FrontierRecord, MarginCells, Reduced, frontier_header};
 use super::runner::reduced_cells;
 
 /// frontier.csv: the other axes, the frontier value (and its settle
@@ -815,7 +866,11 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
 pub struct FrontierSummary {
     pub csv: std::path::PathBuf,
     pub rows: usize,
+    /// Design LPs the searches looked at ([`FrontierRow::lps`]).
     pub lps: u64,
+    /// Of `lps`, those the grid's rows answered ([`GridRows`]): the
+    /// design LPs solved are `lps - read_from_grid`.
+    pub read_from_grid: u64,
     /// LPs of the full grid the frontier replaces (combinations × listed
     /// values of the pushed axis).
     pub grid_lps: u64,
@@ -839,6 +894,7 @@ pub struct FrontierSummary {
 /// atomically (the caller, `batch::pipeline`, decides what may be
 /// overwritten). None when `stop` was set before it finished (nothing is
 /// written then).
+#[allow(clippy::too_many_arguments)]
 pub fn run_frontier(
     spec: &DesignSpec,
     grid: &Grid,
@@ -846,6 +902,7 @@ pub fn run_frontier(
     fs: &FrontierSpec,
     cfg: &super::runner::RunConfig,
     limits: &LimitTable,
+    grid_rows: Option<&GridRows>,
     stop: &AtomicBool,
 ) -> Result<Option<FrontierSummary>, super::RunError> {
     let started = std::time::Instant::now();
@@ -860,6 +917,7 @@ pub fn run_frontier(
         threads,
         solver,
         limits,
+        grid_rows,
         stop,
     ) else {
         return Ok(None);
@@ -871,6 +929,7 @@ pub fn run_frontier(
     let bytes = to_csv(grid, fs, &rows);
     super::atomic_write(&csv, &bytes)?;
     let lps = rows.iter().map(|r| r.lps).sum();
+    let read_from_grid = rows.iter().map(|r| r.read_from_grid).sum();
     let combos = rows.len() as u64;
     let counts = [
         Verdict::Ok,
@@ -885,6 +944,7 @@ pub fn run_frontier(
         csv,
         rows: rows.len(),
         lps,
+        read_from_grid,
         grid_lps: combos * grid.axes[fs.axis].values.len() as u64,
         resolved_grid_lps: rows
             .iter()
@@ -977,6 +1037,7 @@ mod tests {
             names: &names,
             others: &others,
             solver: Solver::Fast,
+            grid_rows: None,
             stop: &stop,
         };
         // steady error 0.02, pump limit 2, Q order 15
@@ -1032,6 +1093,7 @@ mod tests {
             1,
             Solver::Fast,
             &LimitTable::new(false),
+            None,
             &stop,
         );
         assert!(r.is_none());

@@ -204,6 +204,23 @@ impl Grid {
             .collect()
     }
 
+    /// The design whose axis values are `values` (in axis order), each
+    /// one of its axis' listed values bit for bit; None when some value is
+    /// not listed (a point off the grid).
+    pub fn id_at(&self, values: &[f64]) -> Option<u64> {
+        if values.len() != self.axes.len() {
+            return None;
+        }
+        self.axes
+            .iter()
+            .zip(values)
+            .zip(&self.strides)
+            .try_fold(0u64, |id, ((a, v), s)| {
+                let i = a.values.iter().position(|x| x.to_bits() == v.to_bits())?;
+                Some(id + i as u64 * s)
+            })
+    }
+
     /// The design point of `id`.
     pub fn point(&self, id: u64) -> DesignPoint {
         self.point_at(&self.values(id))

@@ -4,6 +4,7 @@
 pub mod compare;
 pub mod frontier;
 pub mod grid;
+pub mod grid_rows;
 pub mod limits;
 pub mod lock;
 pub mod merge;

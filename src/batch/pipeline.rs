@@ -18,11 +18,14 @@ use std::sync::atomic::AtomicBool;
 
 use super::frontier::{FrontierSpec, FrontierSummary, run_frontier};
 use super::grid::Grid;
+use super::grid_rows::GridRows;
 use super::limits::LimitTable;
 use super::lock::RunDirLock;
 use super::plants::PreparedPlants;
 use super::records::{FrontierManifest, RunManifest, content_hash, tool_version};
-use super::runner::{MAX_THREADS, Progress, RunConfig, RunSummary, Shard, output_paths, run_sweep};
+use super::runner::{
+    MAX_THREADS, Progress, RunConfig, RunSummary, Shard, output_paths, run_sweep, schema,
+};
 use super::{RunError, atomic_write};
 use crate::core::design::Solver;
 use crate::plot::{PlotOptions, plot_dir};
@@ -391,7 +394,29 @@ fn run_locked(
         progress.phase(Phase::Frontier);
         // deterministic: under --resume it is computed again and replaces
         // an older one (the overwrite rules were applied above)
-        let Some(f) = run_frontier(&req.spec, &req.grid, &plants, fs, &cfg, &limits, stop)? else {
+        // the grid's rows answer the candidates that are grid designs,
+        // when designs.csv is whole and the manifest's (GridRows::open)
+        let grid_rows = manifest
+            .grid
+            .as_ref()
+            .filter(|g| g.shard.is_none() && g.finished == g.designs)
+            .filter(|g| g.designs == req.grid.count)
+            .and_then(|g| g.designs_hash.as_deref())
+            .and_then(|hash| {
+                let (csv, _) = output_paths(dir, None);
+                GridRows::open(&csv, hash, &schema(&req.grid), req.grid.count)
+            });
+        let Some(f) = run_frontier(
+            &req.spec,
+            &req.grid,
+            &plants,
+            fs,
+            &cfg,
+            &limits,
+            grid_rows.as_ref(),
+            stop,
+        )?
+        else {
             outcome.interrupted = true;
             return Ok(outcome);
         };
@@ -410,6 +435,7 @@ fn run_locked(
             resolved_grid_lps: f.resolved_grid_lps,
             lp_ratio_resolved: f.lps as f64 / f.resolved_grid_lps.max(1) as f64,
             limit_lps: f.limit_lps,
+            read_from_grid: Some(f.read_from_grid),
             wall_time_s: f.wall_seconds,
             frontier_hash: Some(f.hash.clone()),
         });
@@ -463,12 +489,13 @@ impl RunOutcome {
                 .map(|(v, n)| format!("{n} {}", v.as_str()))
                 .collect();
             s += &format!(
-                "  frontier of {axis} over {} combinations: {}; {} design LPs ({:.0} % of the {} of the full grid) and {} at m = m* (gamma_limit, limit frontier) in {:.2} s\n",
+                "  frontier of {axis} over {} combinations: {}; {} design LPs ({:.0} % of the {} of the full grid; {} read from the grid's rows) and {} at m = m* (gamma_limit, limit frontier) in {:.2} s\n",
                 f.rows,
                 counts.join(", "),
                 f.lps,
                 100.0 * f.lps as f64 / f.grid_lps.max(1) as f64,
                 f.grid_lps,
+                f.read_from_grid,
                 f.limit_lps,
                 f.wall_seconds
             );

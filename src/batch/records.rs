@@ -521,6 +521,10 @@ pub struct FrontierManifest {
     pub resolved_grid_lps: u64,
     pub lp_ratio_resolved: f64,
     pub limit_lps: u64,
+    /// Of `lps`, the design LPs the grid's rows answered (designs.csv read
+    /// back: [`super::grid_rows::GridRows`]); absent in older manifests.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub read_from_grid: Option<u64>,
     pub wall_time_s: f64,
     /// Content hash of frontier.csv.
     #[serde(default, skip_serializing_if = "Option::is_none")]
