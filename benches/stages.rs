@@ -11,7 +11,7 @@ use std::path::Path;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
 use qsweep::batch::grid::Grid;
-use qsweep::batch::runner::{StageTimes, basis_of, evaluate, gamma_limit, prepare, warm_start};
+use qsweep::batch::runner::{StageTimes, evaluate, gamma_limit, prepare, warm_bases, warm_start};
 use qsweep::core::design::{
     PreparedPlant, SolveOptions, Solver, WarmStart, reduce_design, solve_design, verify,
     verify_tail,
@@ -176,19 +176,16 @@ fn per_design_stages(c: &mut Criterion) {
         g.finish();
         // one design solved as a run solves it: from its warm-start
         // parent's optimal basis (found as the run finds it), against cold
-        let parents: Vec<Option<Vec<usize>>> = ids
+        let parents: Vec<Vec<Vec<usize>>> = ids
             .iter()
-            .map(|id| {
-                grid.warm_parent(*id)
-                    .and_then(|p| basis_of(&prep, &grid, p, Solver::Fast, &|_| None))
-            })
+            .map(|id| warm_bases(&prep, &grid, *id, Solver::Fast, &|_| None))
             .collect();
         let mut g = c.benchmark_group(format!("design_lp/{name}"));
         g.sample_size(10);
         g.bench_function("warm_from_parent_32_designs", |b| {
             b.iter(|| {
-                for (p, basis) in points.iter().zip(&parents) {
-                    let warm = warm_start(Solver::Fast, basis.as_deref());
+                for (p, bases) in points.iter().zip(&parents) {
+                    let warm = warm_start(Solver::Fast, bases);
                     black_box(
                         solve_design(&prep, p, &SolveOptions::new(Solver::Fast).warm(warm))
                             .unwrap(),
@@ -268,23 +265,27 @@ fn peak_bounds(c: &mut Criterion) {
         });
         // the parents' bases, found as the run finds them (with or without
         // the peak bound: each its own)
-        let parents: Vec<Option<Vec<usize>>> = ids
+        let parents: Vec<Vec<Vec<usize>>> = ids
             .iter()
             .map(|id| {
-                let parent = grid.warm_parent(*id)?;
+                let Some(parent) = grid.warm_parent(*id) else {
+                    return Vec::new();
+                };
                 let mut p = grid.point(parent);
                 if label == "without_peak" {
                     p.peaks.clear();
                 }
                 solve_design(&prep, &p, &fast.warm(WarmStart::Root))
-                    .ok()?
-                    .basis
+                    .ok()
+                    .and_then(|r| r.basis)
+                    .into_iter()
+                    .collect()
             })
             .collect();
         g.bench_function(format!("warm_from_parent_32_designs/{label}"), |b| {
             b.iter(|| {
-                for (p, basis) in points.iter().zip(&parents) {
-                    let warm = warm_start(Solver::Fast, basis.as_deref());
+                for (p, bases) in points.iter().zip(&parents) {
+                    let warm = warm_start(Solver::Fast, bases);
                     black_box(solve_design(&prep, p, &fast.warm(warm)).unwrap());
                 }
             })

@@ -7,7 +7,7 @@ mod common;
 use std::collections::HashSet;
 use std::path::Path;
 
-use qsweep::batch::grid::{Grid, WARM_BLOCK};
+use qsweep::batch::grid::{Grid, WARM_ALTERNATIVE_STRIDE, WARM_BLOCK};
 use qsweep::batch::runner::{Shard, prepare};
 use qsweep::core::design::{
     SolveOptions, SolvedBy, Solver, WarmStart, solve_design, verify, verify_tail,
@@ -71,6 +71,50 @@ fn the_warm_start_forest_steps_back_along_bound_axes_only() {
     }
 }
 
+/// A design's warm predecessors: its parent first, then designs one step
+/// back along one other bound axis each (at most one per axis, within
+/// WARM_ALTERNATIVE_STRIDE designs), all in its tree at smaller ids; a
+/// root has none. On the mass-spring grid the steady error's step (49
+/// designs) is a second start and the settle time's (196) is not.
+#[test]
+fn warm_predecessors_are_the_parent_then_near_steps_in_the_same_tree() {
+    for spec in [shipped("mass_spring"), shipped("double_tank"), reordered()] {
+        let grid = Grid::new(&spec, 10_000_000).unwrap();
+        let mut seconds = 0;
+        for id in 0..grid.count {
+            let pre = grid.warm_predecessors(id);
+            assert_eq!(pre.first().copied(), grid.warm_parent(id), "design {id}");
+            let mut axes_moved = HashSet::new();
+            for &p in &pre {
+                assert!(p < id && id - p <= WARM_ALTERNATIVE_STRIDE.max(id - pre[0]));
+                assert_eq!(grid.warm_tree(p), grid.warm_tree(id));
+                let (a, b) = (grid.indices(p), grid.indices(id));
+                let moved: Vec<usize> = (0..a.len()).filter(|&k| a[k] != b[k]).collect();
+                assert_eq!(moved.len(), 1, "design {id} from {p}");
+                assert!(grid.is_warm_axis(moved[0]));
+                assert_eq!(a[moved[0]] + 1, b[moved[0]]);
+                assert!(axes_moved.insert(moved[0]), "two starts along one axis");
+            }
+            seconds += pre.len().saturating_sub(1);
+        }
+        assert!(seconds > 0, "no second start on {}", spec.name);
+    }
+    let grid = Grid::new(&shipped("mass_spring"), 10_000_000).unwrap();
+    let names = |id: u64| -> Vec<String> {
+        let pre = grid.warm_predecessors(id);
+        pre.iter()
+            .map(|&p| {
+                let (a, b) = (grid.indices(p), grid.indices(id));
+                let k = (0..a.len()).find(|&k| a[k] != b[k]).unwrap();
+                grid.axes[k].name.clone()
+            })
+            .collect()
+    };
+    // settle 2, steady 1, actuator 3, Q order 0
+    let id = grid.id_at(&[0.4, 0.01, 2.0, 4.0]).unwrap();
+    assert_eq!(names(id), ["actuator_limit", "steady_error"]);
+}
+
 /// Shards partition the grid into whole trees, each in increasing id
 /// order.
 #[test]
@@ -97,8 +141,8 @@ fn shards_partition_the_grid_into_whole_trees() {
     }
 }
 
-/// The simplex from the parent's optimal basis gives the optimum clarabel
-/// gives (status, gamma within 1e-7 relative) along every chain of a few
+/// The simplex from the warm predecessors' optimal bases (as the run
+/// starts it) gives the optimum clarabel gives (status, gamma within 1e-7 relative) along every chain of a few
 /// trees, including long ones (19 actuator values); a basis of the wrong
 /// size or with a repeated row falls back to a cold solve.
 #[test]
@@ -110,8 +154,16 @@ fn warm_starts_reach_the_reference_optimum() {
     let mut warm = 0;
     for id in 0..grid.count {
         let point = grid.point(id);
-        let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
-        let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
+        let starts: Vec<Vec<usize>> = grid
+            .warm_predecessors(id)
+            .iter()
+            .filter_map(|p| bases[p].clone())
+            .collect();
+        let start = if starts.is_empty() {
+            WarmStart::Root
+        } else {
+            WarmStart::FromFirst(&starts)
+        };
         let r = solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
         let c = solve_design(&prep, &point, &SolveOptions::reference()).unwrap();
         assert_eq!(r.status, c.status, "design {id}");

@@ -18,6 +18,11 @@ pub const DEFAULT_MAX_DESIGNS: u64 = 10_000_000;
 /// starts from its root.
 pub const WARM_BLOCK: usize = 8;
 
+/// The largest stride (designs per step) of an axis along which
+/// [`Grid::warm_predecessors`] offers a second start: the run's smallest
+/// batch, whose bases the next batch keeps.
+pub const WARM_ALTERNATIVE_STRIDE: u64 = 64;
+
 /// The expanded sweep: a base design and its axes, first axis outermost.
 #[derive(Debug, Clone)]
 pub struct Grid {
@@ -334,6 +339,34 @@ impl Grid {
             .rev()
             .find(|&k| self.is_warm_axis(k) && !idx[k].is_multiple_of(WARM_BLOCK))
             .map(|k| id - self.strides[k])
+    }
+
+    /// The designs whose optimal bases may start the fast solver on `id`,
+    /// in the order they are tried ([`crate::core::design::WarmStart::FromFirst`]):
+    /// its [`Grid::warm_parent`], then one step back along each other bound
+    /// axis whose index is not the first of its block and whose stride is
+    /// at most [`WARM_ALTERNATIVE_STRIDE`], innermost first. All are in
+    /// `id`'s warm-start tree and come before it, at most one batch of the
+    /// run back (so their bases are at hand, not solved again). A second
+    /// candidate pays where steps along one axis move the optimum far: on
+    /// the mass-spring grid every warm start that stalls at the pivot limit
+    /// (420 of 2710) is a step along the actuator limit, and the step along
+    /// the steady error starts 307 of 309 of them (`examples/stall_probe`).
+    pub fn warm_predecessors(&self, id: u64) -> Vec<u64> {
+        let Some(parent) = self.warm_parent(id) else {
+            return Vec::new();
+        };
+        let idx = self.indices(id);
+        let mut out = vec![parent];
+        out.extend(
+            (0..self.axes.len())
+                .rev()
+                .filter(|&k| self.is_warm_axis(k) && !idx[k].is_multiple_of(WARM_BLOCK))
+                .filter(|&k| self.strides[k] <= WARM_ALTERNATIVE_STRIDE)
+                .map(|k| id - self.strides[k])
+                .filter(|&p| p != parent),
+        );
+        out
     }
 
     /// The warm-start tree of `id` ([`Grid::warm_parent`]): its root's

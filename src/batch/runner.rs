@@ -436,19 +436,39 @@ pub fn reduced_cells(
 /// How design `id` starts ([`Grid::warm_parent`]), given its parent's
 /// optimal basis: from it, or cold (a root, or a parent without one);
 /// always cold (`Off`) on clarabel.
-pub fn warm_start(solver: Solver, parent_basis: Option<&[usize]>) -> WarmStart<'_> {
-    match (solver, parent_basis) {
+pub fn warm_start(solver: Solver, bases: &[Vec<usize>]) -> WarmStart<'_> {
+    match (solver, bases.is_empty()) {
         (Solver::Clarabel, _) => WarmStart::Off,
-        (Solver::Fast, Some(b)) => WarmStart::From(b),
-        (Solver::Fast, None) => WarmStart::Root,
+        (Solver::Fast, false) => WarmStart::FromFirst(bases),
+        (Solver::Fast, true) => WarmStart::Root,
     }
 }
 
+/// The optimal bases that start design `id` ([`Grid::warm_predecessors`]
+/// that have one, in that order), each found by [`basis_of`].
+pub fn warm_bases(
+    prep: &PreparedPlant,
+    grid: &Grid,
+    id: u64,
+    solver: Solver,
+    known: &dyn Fn(u64) -> Option<Option<Vec<usize>>>,
+) -> Vec<Vec<usize>> {
+    if solver == Solver::Clarabel {
+        return Vec::new();
+    }
+    let mut memo = std::collections::HashMap::new();
+    grid.warm_predecessors(id)
+        .into_iter()
+        .filter_map(|p| basis_with(prep, grid, p, solver, known, &mut memo))
+        .collect()
+}
+
 /// The optimal basis that design `id`'s own solve ends with, found by
-/// solving its warm-start ancestors from the nearest whose basis `known`
+/// solving its warm-start ancestors (parents, and the other predecessors
+/// their starts need: [`warm_bases`]) from the nearest whose basis `known`
 /// holds (`Some(basis or None)`), or from its tree's root: exactly the
 /// answers [`evaluate`] gets, so a design solved after a resume, in
-/// another batch or another shard is solved from the same basis.
+/// another batch or another shard is solved from the same bases.
 pub fn basis_of(
     prep: &PreparedPlant,
     grid: &Grid,
@@ -459,27 +479,50 @@ pub fn basis_of(
     if solver == Solver::Clarabel {
         return None;
     }
-    if let Some(b) = known(id) {
+    basis_with(
+        prep,
+        grid,
+        id,
+        solver,
+        known,
+        &mut std::collections::HashMap::new(),
+    )
+}
+
+/// [`basis_of`], with the bases solved on the way in `memo`.
+fn basis_with(
+    prep: &PreparedPlant,
+    grid: &Grid,
+    id: u64,
+    solver: Solver,
+    known: &dyn Fn(u64) -> Option<Option<Vec<usize>>>,
+    memo: &mut std::collections::HashMap<u64, Option<Vec<usize>>>,
+) -> Option<Vec<usize>> {
+    if let Some(b) = known(id).or_else(|| memo.get(&id).cloned()) {
         return b;
     }
+    // up the parents to a design whose basis is at hand, then down, each
+    // design from its predecessors' bases (the parent's just solved)
     let mut path = vec![id];
-    let mut basis: Option<Vec<usize>> = None;
     while let Some(p) = grid.warm_parent(*path.last().expect("non-empty")) {
-        match known(p) {
-            Some(b) => {
-                basis = b;
-                break;
-            }
-            None => path.push(p),
+        if known(p).is_some() || memo.contains_key(&p) {
+            break;
         }
+        path.push(p);
     }
     for &d in path.iter().rev() {
-        let warm = warm_start(solver, basis.as_deref());
-        basis = solve_design(prep, &grid.point(d), &SolveOptions::new(solver).warm(warm))
+        let bases: Vec<Vec<usize>> = grid
+            .warm_predecessors(d)
+            .into_iter()
+            .filter_map(|p| basis_with(prep, grid, p, solver, known, memo))
+            .collect();
+        let warm = warm_start(solver, &bases);
+        let basis = solve_design(prep, &grid.point(d), &SolveOptions::new(solver).warm(warm))
             .ok()
             .and_then(|r| r.basis);
+        memo.insert(d, basis);
     }
-    basis
+    memo.get(&id).cloned().flatten()
 }
 
 /// A batch's designs of one warm-start tree, weighed for the order of the
@@ -672,7 +715,9 @@ pub fn run_sweep(
         .open(&csv_path)
         .map_err(io(&csv_path))?;
     progress.start(total, done);
-    let batch = (128 * threads).max(64) as u64;
+    // at least WARM_ALTERNATIVE_STRIDE: a design's warm predecessors are
+    // in its batch or the one before, whose bases are kept
+    let batch = (128 * threads as u64).max(super::grid::WARM_ALTERNATIVE_STRIDE);
     let mut ids = shard.ids(grid).skip(done as usize).peekable();
     let mut interrupted = false;
     let mut last_sync = Instant::now();
@@ -737,11 +782,9 @@ pub fn run_sweep(
                     // (plant axes are no warm axes): one plant
                     let prep = plants.of(grid, id);
                     let known = |d: u64| local.get(&d).or_else(|| known_before.get(&d)).cloned();
-                    let parent = grid
-                        .warm_parent(id)
-                        .and_then(|p| basis_of(prep, grid, p, cfg.solver, &known));
+                    let bases = warm_bases(prep, grid, id, cfg.solver, &known);
                     StageTimes::add(&times.design_lp, t);
-                    let warm = warm_start(cfg.solver, parent.as_deref());
+                    let warm = warm_start(cfg.solver, &bases);
                     let mut e = evaluate(prep, grid, &names, id, &times, cfg.solver, warm);
                     if cfg.solver == Solver::Fast {
                         local.insert(id, e.basis.take());

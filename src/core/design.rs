@@ -383,6 +383,11 @@ pub enum WarmStart<'a> {
     /// shape ([`LpProblem::solve_from_basis`]); cold (as `Root`) when that
     /// fails.
     From(&'a [usize]),
+    /// From the first of these optimal bases (neighbouring designs of the
+    /// same LP shape, in the order given) from which the simplex method
+    /// reaches a certified optimum within its pivot budget; cold (as
+    /// `Root`) when none does. With peak bounds, from the first only.
+    FromFirst(&'a [Vec<usize>]),
 }
 
 /// The step LP of a design point, without peak rows (2-19..2-21): its
@@ -528,6 +533,7 @@ pub fn solve_design(
         };
         let start = match warm {
             WarmStart::From(b) => Some(b),
+            WarmStart::FromFirst(bases) => bases.first().map(Vec::as_slice),
             _ => None,
         };
         // a wide LP (above WARM_COLUMNS, e.g. gamma_limit's m*) starts with
@@ -643,6 +649,9 @@ fn solve_lp(lp: &LpProblem, solver: Solver, warm: WarmStart<'_>, certified: f64)
         Solver::Fast => {
             let from = match warm {
                 WarmStart::From(basis) => lp.solve_from_basis(basis, certified),
+                WarmStart::FromFirst(bases) => {
+                    bases.iter().find_map(|b| lp.solve_from_basis(b, certified))
+                }
                 _ => None,
             };
             if let Some((sol, basis)) = from {

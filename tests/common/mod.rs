@@ -272,8 +272,9 @@ pub fn pole() -> impl proptest::strategy::Strategy<Value = (f64, f64)> {
 }
 
 /// Every design of a grid solved by the fast path as the run solves it:
-/// row-major, each from its warm-start parent's optimal basis (the root of
-/// a warm-start tree cold, keeping its basis for its children), on its
+/// row-major, each from the first of its warm predecessors' optimal bases
+/// that reaches its optimum (`Grid::warm_predecessors`: the root of a
+/// warm-start tree cold, keeping its basis for its children), on its
 /// plant value's prepared plant.
 pub fn solve_as_the_run_does(
     plants: &qsweep::batch::plants::PreparedPlants,
@@ -284,8 +285,16 @@ pub fn solve_as_the_run_does(
     let mut out = Vec::with_capacity(grid.count as usize);
     for id in 0..grid.count {
         let point = grid.point(id);
-        let parent = grid.warm_parent(id).and_then(|p| bases[&p].clone());
-        let start = parent.as_deref().map_or(WarmStart::Root, WarmStart::From);
+        let starts: Vec<Vec<usize>> = grid
+            .warm_predecessors(id)
+            .iter()
+            .filter_map(|p| bases[p].clone())
+            .collect();
+        let start = if starts.is_empty() {
+            WarmStart::Root
+        } else {
+            WarmStart::FromFirst(&starts)
+        };
         let prep = plants.of(grid, id);
         let mut r =
             solve_design(prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
