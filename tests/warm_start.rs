@@ -8,7 +8,7 @@ use std::collections::HashSet;
 use std::path::Path;
 
 use qsweep::batch::grid::{Grid, WARM_ALTERNATIVE_STRIDE, WARM_BLOCK};
-use qsweep::batch::runner::{Shard, prepare};
+use qsweep::batch::runner::{Shard, prepare, warm_bases, warm_start};
 use qsweep::core::design::{
     SolveOptions, SolvedBy, Solver, WarmStart, solve_design, verify, verify_tail,
 };
@@ -142,9 +142,10 @@ fn shards_partition_the_grid_into_whole_trees() {
 }
 
 /// The simplex from the warm predecessors' optimal bases (as the run
-/// starts it) gives the optimum clarabel gives (status, gamma within 1e-7 relative) along every chain of a few
-/// trees, including long ones (19 actuator values); a basis of the wrong
-/// size or with a repeated row falls back to a cold solve.
+/// starts it) gives the optimum clarabel gives (status, gamma within 1e-7
+/// relative) along every chain of a few trees, including long ones (19 actuator values); a basis of the wrong
+/// size or with a repeated row falls back to a cold solve, and among
+/// several starts the first that works is taken.
 #[test]
 fn warm_starts_reach_the_reference_optimum() {
     let spec = reordered();
@@ -154,16 +155,8 @@ fn warm_starts_reach_the_reference_optimum() {
     let mut warm = 0;
     for id in 0..grid.count {
         let point = grid.point(id);
-        let starts: Vec<Vec<usize>> = grid
-            .warm_predecessors(id)
-            .iter()
-            .filter_map(|p| bases[p].clone())
-            .collect();
-        let start = if starts.is_empty() {
-            WarmStart::Root
-        } else {
-            WarmStart::FromFirst(&starts)
-        };
+        let starts = warm_bases(&prep, &grid, id, Solver::Fast, &|p| bases.get(&p).cloned());
+        let start = warm_start(Solver::Fast, &starts);
         let r = solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
         let c = solve_design(&prep, &point, &SolveOptions::reference()).unwrap();
         assert_eq!(r.status, c.status, "design {id}");
@@ -199,6 +192,18 @@ fn warm_starts_reach_the_reference_optimum() {
         assert_ne!(r.solved_by, SolvedBy::Warm);
         assert_eq!(r.gamma, cold.gamma);
     }
+    // several starts: the first that works (a bad one is passed over), or
+    // cold when none does
+    let bad = [basis[1..].to_vec(), repeated.clone()];
+    let some_good = [bad[0].clone(), bad[1].clone(), basis.clone()];
+    let opts = |w| SolveOptions::new(Solver::Fast).warm(w);
+    let r = solve_design(&prep, &point, &opts(WarmStart::FromFirst(&some_good))).unwrap();
+    assert_eq!(r.solved_by, SolvedBy::Warm);
+    let g = cold.gamma.unwrap();
+    assert!((r.gamma.unwrap() - g).abs() <= 1e-9 * g.abs().max(1.0));
+    let r = solve_design(&prep, &point, &opts(WarmStart::FromFirst(&bad))).unwrap();
+    assert_ne!(r.solved_by, SolvedBy::Warm);
+    assert_eq!(r.gamma, cold.gamma);
 }
 
 /// The row's tail_ok and controller order from the Markov data equal

@@ -280,22 +280,15 @@ pub fn solve_as_the_run_does(
     plants: &qsweep::batch::plants::PreparedPlants,
     grid: &qsweep::batch::grid::Grid,
 ) -> Vec<qsweep::core::design::DesignResult> {
-    use qsweep::core::design::{SolveOptions, Solver, WarmStart, solve_design};
+    use qsweep::batch::runner::{warm_bases, warm_start};
+    use qsweep::core::design::{SolveOptions, Solver, solve_design};
     let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> = Default::default();
     let mut out = Vec::with_capacity(grid.count as usize);
     for id in 0..grid.count {
         let point = grid.point(id);
-        let starts: Vec<Vec<usize>> = grid
-            .warm_predecessors(id)
-            .iter()
-            .filter_map(|p| bases[p].clone())
-            .collect();
-        let start = if starts.is_empty() {
-            WarmStart::Root
-        } else {
-            WarmStart::FromFirst(&starts)
-        };
         let prep = plants.of(grid, id);
+        let starts = warm_bases(prep, grid, id, Solver::Fast, &|p| bases.get(&p).cloned());
+        let start = warm_start(Solver::Fast, &starts);
         let mut r =
             solve_design(prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
         bases.insert(id, r.basis.take());
