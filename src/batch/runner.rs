@@ -716,9 +716,10 @@ pub fn run_sweep(
         .map_err(io(&csv_path))?;
     progress.start(total, done);
     // designs per batch: a batch is one parallel pass, which waits for its
-    // longest job, and the rows a kill -9 can lose (about a second of
-    // work). 512 per thread: the mass-spring at 2 threads has a parallel
-    // efficiency of 0.98-1.00 (0.96 with 128, three alternating runs);
+    // longest job, and the rows a kill -9 can lose (about a second of the
+    // mass-spring's work, 12 s of the robustness sweep's). 512 per
+    // thread: the mass-spring at 2 threads has a parallel efficiency of
+    // 0.98-1.00 (0.96 with 128, three alternating runs);
     // at least WARM_ALTERNATIVE_STRIDE: a design's warm predecessors are
     // in its batch or the one before, whose bases are kept
     let batch = (512 * threads as u64).max(super::grid::WARM_ALTERNATIVE_STRIDE);
