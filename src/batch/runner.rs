@@ -525,6 +525,34 @@ fn basis_with(
     memo.get(&id).cloned().flatten()
 }
 
+/// Wall time a batch's parallel pass aims at ([`next_batch`]).
+pub const BATCH_SECONDS: f64 = 1.0;
+
+/// The smallest and largest batch (designs) at `threads` threads: 128 and
+/// 512 per thread, at least [`super::grid::WARM_ALTERNATIVE_STRIDE`] (a
+/// design's warm predecessors are then in its batch or the one before,
+/// whose bases are kept).
+pub fn batch_bounds(threads: usize) -> (u64, u64) {
+    let floor = super::grid::WARM_ALTERNATIVE_STRIDE;
+    (
+        (128 * threads as u64).max(floor),
+        (512 * threads as u64).max(floor),
+    )
+}
+
+/// The next batch's size after a pass of `designs` took `wall`: the size
+/// whose pass would take [`BATCH_SECONDS`] at that pace, within
+/// `smallest..=largest`. A batch is one parallel pass, which waits for its
+/// longest job (larger batches: fewer waits; the mass-spring at 2 threads
+/// has a parallel efficiency of 0.98-1.00 with 512 designs per thread,
+/// 0.96 with 128), and what a kill -9 can lose (smaller: at most about a
+/// second, or one smallest batch, of work). The rows do not depend on it:
+/// every design is solved from the same bases in any batch.
+pub fn next_batch(designs: usize, wall: std::time::Duration, smallest: u64, largest: u64) -> u64 {
+    let pace = designs as f64 / wall.as_secs_f64().max(1e-6);
+    ((pace * BATCH_SECONDS) as u64).clamp(smallest, largest)
+}
+
 /// A batch's designs of one warm-start tree, weighed for the order of the
 /// parallel pass (costliest first): a design's LP and its reduction grow
 /// about quadratically in its Q order (the LP's columns, the controller's
@@ -715,14 +743,9 @@ pub fn run_sweep(
         .open(&csv_path)
         .map_err(io(&csv_path))?;
     progress.start(total, done);
-    // designs per batch: a batch is one parallel pass, which waits for its
-    // longest job, and the rows a kill -9 can lose (about a second of the
-    // mass-spring's work, 12 s of the robustness sweep's). 512 per
-    // thread: the mass-spring at 2 threads has a parallel efficiency of
-    // 0.98-1.00 (0.96 with 128, three alternating runs);
-    // at least WARM_ALTERNATIVE_STRIDE: a design's warm predecessors are
-    // in its batch or the one before, whose bases are kept
-    let batch = (512 * threads as u64).max(super::grid::WARM_ALTERNATIVE_STRIDE);
+    // designs per batch ([`next_batch`]), from the smallest up
+    let (smallest, largest) = batch_bounds(threads);
+    let mut batch = smallest;
     let mut ids = shard.ids(grid).skip(done as usize).peekable();
     let mut interrupted = false;
     let mut last_sync = Instant::now();
@@ -813,6 +836,7 @@ pub fn run_sweep(
                 .collect()
         });
         StageTimes::add(&times.pass_wall, pass);
+        batch = next_batch(chunk.len(), pass.elapsed(), smallest, largest);
         let mut limits = std::collections::HashMap::new();
         let mut evaluated = Vec::with_capacity(chunk.len());
         let mut new_bases = std::collections::HashMap::new();
@@ -1074,6 +1098,23 @@ mod tests {
         for bad in ["0/3", "4/3", "1", "a/b", "1/0"] {
             assert_eq!(Shard::parse(bad), None, "{bad}");
         }
+    }
+
+    #[test]
+    fn batches_aim_at_a_second_of_work_within_their_bounds() {
+        let (lo, hi) = batch_bounds(2);
+        assert_eq!((lo, hi), (256, 1024));
+        assert_eq!(
+            batch_bounds(0).0,
+            crate::batch::grid::WARM_ALTERNATIVE_STRIDE
+        );
+        let s = std::time::Duration::from_secs_f64;
+        // 256 designs in 0.5 s: 512 per second
+        assert_eq!(next_batch(256, s(0.5), lo, hi), 512);
+        // fast (mass-spring) and slow (robustness) passes hit the bounds
+        assert_eq!(next_batch(1024, s(0.2), lo, hi), hi);
+        assert_eq!(next_batch(1024, s(12.0), lo, hi), lo);
+        assert_eq!(next_batch(0, s(0.0), lo, hi), lo);
     }
 
     #[test]
