@@ -49,14 +49,14 @@ fn main() {
         }
         if pb.is_some() && r.solved_by != SolvedBy::Warm {
             stalls += 1;
-            let t = Instant::now();
-            let _ = solve_design(
-                &prep,
-                &point,
-                &SolveOptions::new(Solver::Fast).warm(WarmStart::Root),
-            )
-            .unwrap();
-            t_cold_all += t.elapsed().as_secs_f64();
+            // a cold solve of this design, timed
+            let cold = || {
+                let t = Instant::now();
+                let opts = SolveOptions::new(Solver::Fast).warm(WarmStart::Root);
+                solve_design(&prep, &point, &opts).unwrap();
+                t.elapsed().as_secs_f64()
+            };
+            t_cold_all += cold();
             t_stall_path += dt;
             // alternatives
             let idx = grid.indices(id);
@@ -100,14 +100,7 @@ fn main() {
             if ok {
                 rescued += 1;
             } else {
-                let t = Instant::now();
-                let _ = solve_design(
-                    &prep,
-                    &point,
-                    &SolveOptions::new(Solver::Fast).warm(WarmStart::Root),
-                )
-                .unwrap();
-                t_cold_after += t.elapsed().as_secs_f64();
+                t_cold_after += cold();
             }
         }
     }
