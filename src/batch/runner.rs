@@ -433,9 +433,10 @@ pub fn reduced_cells(
     }
 }
 
-/// How design `id` starts ([`Grid::warm_parent`]), given its parent's
-/// optimal basis: from it, or cold (a root, or a parent without one);
-/// always cold (`Off`) on clarabel.
+/// How a design starts, given its warm predecessors' optimal bases
+/// ([`warm_bases`]): from the first of them that reaches its optimum, or
+/// cold (a root, or no predecessor has one); always cold (`Off`) on
+/// clarabel.
 pub fn warm_start(solver: Solver, bases: &[Vec<usize>]) -> WarmStart<'_> {
     match (solver, bases.is_empty()) {
         (Solver::Clarabel, _) => WarmStart::Off,
