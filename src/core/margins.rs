@@ -3,8 +3,9 @@
 //! circle alone (`L = (1 - S)/S`, `T = 1 - S`).
 //!
 //! Method: S on a dense frequency grid ([`margin_grid`]), then local
-//! refinement — golden-section search around the largest grid values of
-//! |S| and |1 - S|, bisection on every sign change of `Re S - 1/2`
+//! refinement — Brent's method (parabolic interpolation, golden-section
+//! steps) around the largest grid values of |S| and |1 - S|, regula
+//! falsi on every sign change of `Re S - 1/2`
 //! (|L| = 1, a gain crossover) and of `Im S` (L real; a phase crossover
 //! where L < 0, i.e. S real outside [0, 1]).
 //!
@@ -221,33 +222,89 @@ pub fn margins_of_loop(plant: &GeneralizedPlant, controller: &StateSpace) -> Mar
     margins_from(&omega, &s, &at)
 }
 
-/// Golden-section search for the maximum of f on [a, b], to a bracket of
-/// 1e-7 relative: near a smooth maximum the value is then exact to about
-/// 1e-14 relative, far below the 1e-6 DESIGN.md §6 asks.
-fn maximize(f: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64) -> (f64, f64) {
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let mut c = b - g * (b - a);
-    let mut d = a + g * (b - a);
-    let (mut fc, mut fd) = (f(c), f(d));
-    for _ in 0..60 {
-        if (b - a) <= 1e-7 * b.abs().max(1e-300) {
+/// The maximum of f on [a, b] by Brent's method (R. P. Brent, Algorithms
+/// for Minimization without Derivatives, 1973, ch. 5: parabolic
+/// interpolation through the three best points, golden-section steps
+/// where the parabola is not trusted), to x within 1e-7 relative (plus
+/// 1e-12 of the bracket, for a maximum at 0): near a smooth maximum the
+/// value is then exact to about 1e-14 relative, far below the 1e-6
+/// DESIGN.md §6 asks. A grid bracket of |S| or |T| takes about 8
+/// evaluations of f, against about 25 by golden section alone.
+fn maximize(f: &dyn Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
+    // (3 - sqrt 5) / 2
+    const CGOLD: f64 = 0.381_966_011_250_105_1;
+    let (mut a, mut b) = (a.min(b), a.max(b));
+    let floor = 1e-12 * (b - a);
+    // minimizes g = -f
+    let g = |t: f64| -f(t);
+    let mut x = a + CGOLD * (b - a);
+    let (mut w, mut v) = (x, x);
+    let mut gx = g(x);
+    let (mut gw, mut gv) = (gx, gx);
+    // the step before last (e) and the last (d)
+    let (mut d, mut e) = (0.0f64, 0.0f64);
+    for _ in 0..100 {
+        let xm = 0.5 * (a + b);
+        let tol1 = 0.5e-7 * x.abs() + floor;
+        let tol2 = 2.0 * tol1;
+        if (x - xm).abs() <= tol2 - 0.5 * (b - a) {
             break;
         }
-        if fc > fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - g * (b - a);
-            fc = f(c);
+        let mut golden = true;
+        if e.abs() > tol1 {
+            // the parabola through (x, gx), (w, gw), (v, gv)
+            let r = (x - w) * (gx - gv);
+            let mut q = (x - v) * (gx - gw);
+            let mut p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            }
+            q = q.abs();
+            let e_before = e;
+            e = d;
+            // accepted when it falls inside the bracket and moves less
+            // than half the step before last
+            if p.abs() < (0.5 * q * e_before).abs() && p > q * (a - x) && p < q * (b - x) {
+                d = p / q;
+                let u = x + d;
+                if u - a < tol2 || b - u < tol2 {
+                    d = tol1.copysign(xm - x);
+                }
+                golden = false;
+            }
+        }
+        if golden {
+            e = if x >= xm { a - x } else { b - x };
+            d = CGOLD * e;
+        }
+        let u = if d.abs() >= tol1 {
+            x + d
         } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + g * (b - a);
-            fd = f(d);
+            x + tol1.copysign(d)
+        };
+        let gu = g(u);
+        if gu <= gx {
+            if u >= x {
+                a = x;
+            } else {
+                b = x;
+            }
+            (v, gv, w, gw, x, gx) = (w, gw, x, gx, u, gu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if gu <= gw || w == x {
+                (v, gv, w, gw) = (w, gw, u, gu);
+            } else if gu <= gv || v == x || v == w {
+                (v, gv) = (u, gu);
+            }
         }
     }
-    if fc > fd { (c, fc) } else { (d, fd) }
+    (x, -gx)
 }
 
 /// A root of f on [a, b] where f(a), f(b) have opposite signs: regula
@@ -434,6 +491,46 @@ mod tests {
     use crate::core::plant::{MassSpringParameters, Plant, TimeDomain, thesis_tank};
     use crate::core::qparam::{Stabilizer, StabilizerKind};
     use proptest::prelude::*;
+
+    /// Brent's method finds a smooth interior maximum to 1e-7 in x and
+    /// about 1e-14 in value, a maximum at either end of the bracket, and
+    /// a sharp peak on a narrow grid bracket, against a brute-force scan,
+    /// each in a few evaluations (golden section alone took 25 or more).
+    #[test]
+    fn brent_maximizes_interior_and_end_maxima_in_few_evaluations() {
+        let count = std::cell::Cell::new(0);
+        let counted = |f: &dyn Fn(f64) -> f64, a: f64, b: f64| {
+            count.set(0);
+            let g = |x: f64| {
+                count.set(count.get() + 1);
+                f(x)
+            };
+            (maximize(&g, a, b), count.get())
+        };
+        let ((x, v), n) = counted(&|x| 2.0 - (x - 0.3).powi(2) * (1.0 + x), 0.0, 1.0);
+        assert!((x - 0.3).abs() < 1e-7 && (v - 2.0).abs() < 1e-13, "{x} {v}");
+        assert!(n <= 15, "{n} evaluations");
+        // increasing: the upper end; decreasing from 0: the lower end
+        let ((x, v), _) = counted(&|x| x.exp(), 0.5, 1.5);
+        assert!(
+            (x - 1.5).abs() < 1e-6 && (v - 1.5f64.exp()).abs() < 1e-5,
+            "{x}"
+        );
+        let ((x, _), _) = counted(&|x| -x, 0.0, 1e-5);
+        assert!(x < 1e-11, "{x}");
+        // a sharp peak at w = 0.1 (height 1000, half width 1e-3) between
+        // grid points 0.099 and 0.101
+        let peak = |w: f64| 1.0 / ((w - 0.1).powi(2) + 1e-6).sqrt();
+        let brute = (0..=20_000)
+            .map(|i| peak(0.099 + 0.002 * i as f64 / 20_000.0))
+            .fold(0.0f64, f64::max);
+        let ((w, v), n) = counted(&peak, 0.099, 0.101);
+        assert!(
+            v >= brute * (1.0 - 1e-12) && (w - 0.1).abs() < 1e-8,
+            "{w} {v} {brute}"
+        );
+        assert!(n <= 15, "{n} evaluations");
+    }
 
     /// P = b/(z - a) with the static controller kp (h = 1): L = kp b/(z - a).
     /// Phase crossover at z = -1, gm = (1 + a)/(kp b); gain crossover where

@@ -13,8 +13,8 @@
 //! - any plant and controller: `S_o = (I + P C)^-1`, P = Cy (zI - A)^-1
 //!   (-Bu) ([`output_margins_of_loop`]).
 //!
-//! Method: σ_max on [`margin_grid`], then golden-section refinement
-//! around the largest grid values, as for one loop.
+//! Method: σ_max on [`margin_grid`], then Brent's method around the
+//! largest grid values, as for one loop.
 
 use nalgebra::{Complex, DMatrix};
 
