@@ -101,15 +101,6 @@ impl GridRows {
         let row = self.schema.parse_line(line.strip_suffix('\n')?)?;
         (row.design_id == id).then_some(row)
     }
-
-    /// Rows in the file (the grid's design count).
-    pub fn len(&self) -> u64 {
-        self.count
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.count == 0
-    }
 }
 
 #[cfg(test)]
@@ -160,7 +151,6 @@ mod tests {
         // 37 rows: blocks of 16, the last one partial
         let (_d, path, schema, bytes) = written(37);
         let rows = GridRows::open(&path, &content_hash(&bytes), &schema, 37).unwrap();
-        assert_eq!(rows.len(), 37);
         for id in (0..37).rev().chain([16, 0, 31, 32]) {
             assert_eq!(rows.row(id), Some(row(id)), "row {id}");
         }
