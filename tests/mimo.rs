@@ -203,6 +203,7 @@ fn tank_point(q_order: usize, settle: f64) -> DesignPoint {
         q_order,
         steady_state: SteadyState::Held { tail_samples: 36 },
         bounds,
+        then: None,
         peaks: Vec::new(),
         frequency_grid: Default::default(),
     }

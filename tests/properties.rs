@@ -41,6 +41,7 @@ fn point_with(m: usize, mode: SteadyState, settle: f64, err: f64, act: f64) -> D
         horizon: N,
         q_order: m,
         steady_state: mode,
+        then: None,
         bounds: vec![
             (
                 Pair {

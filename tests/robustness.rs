@@ -96,6 +96,7 @@ fn random_point(m: usize, mode: SteadyState, peak: f64, sides: usize) -> DesignP
         horizon: N,
         q_order: m,
         steady_state: mode,
+        then: None,
         bounds: vec![
             (p(0, 0), act(1.0)),
             (p(0, 1), act(0.0)),

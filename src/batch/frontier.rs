@@ -119,8 +119,8 @@ struct Probe {
     /// (with `design.reduce`) its reduced controller come from it.
     solved: Option<std::rc::Rc<(DesignPoint, DesignResult)>>,
     /// Read from the grid's row ([`GridRows`]) instead of solved: the
-    /// row's reduced controller and margins cells.
-    from_grid: Option<(Reduced, MarginCells)>,
+    /// row's reduced controller, margins and second-stage cells.
+    from_grid: Option<(Reduced, MarginCells, Option<ThenCells>)>,
 }
 
 impl Probe {
@@ -137,7 +137,7 @@ impl Probe {
             gamma: row.gamma.filter(|_| row.status == SolveStatus::Solved),
             binding: row.binding,
             solved: None,
-            from_grid: Some((row.reduced, row.margins)),
+            from_grid: Some((row.reduced, row.margins, row.then)),
         }
     }
 }
@@ -173,6 +173,9 @@ pub struct FrontierRow {
     pub reduced: Reduced,
     /// The frontier design's margins.
     pub margins: MarginCells,
+    /// The frontier design's second stage (Some exactly when the sweep
+    /// has one).
+    pub then: Option<ThenCells>,
     /// Candidate index of `value`.
     frontier_index: Option<i64>,
     /// `frontier_index - 1` when its LP found it infeasible (not when it
@@ -648,7 +651,10 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                 }) {
                     return Probe::of_row(row);
                 }
-                let point = point_of(value_of(i));
+                // a verdict needs the first LP only: the frontier design's
+                // second stage is solved once, below
+                let mut point = point_of(value_of(i));
+                point.then = None;
                 match solve_design(prep, &point, &SolveOptions::new(solver)) {
                     Ok(r) => Probe {
                         feasible: r.feasible,
@@ -698,6 +704,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         limit_at: None,
         reduced: Reduced::default(),
         margins: MarginCells::default(),
+        then: grid.base.then.as_ref().map(|_| ThenCells::default()),
     };
     // hints that contradict each other (rounding at gamma ~ 1) are dropped
     let hints = match (hints.feasible_at, hints.infeasible_at) {
@@ -757,12 +764,26 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     }
     row.gamma = at.gamma;
     row.binding = at.binding;
-    if let Some((reduced, margins)) = at.from_grid {
+    if let Some((reduced, margins, then)) = at.from_grid {
         row.reduced = reduced;
         row.margins = margins;
+        row.then = then;
     }
-    if let Some(solved) = &at.solved {
+    // the frontier design with its second stage (docs/conventions.md §13)
+    let with_then = at.solved.as_ref().and_then(|solved| {
+        let then = grid.base.then.as_ref()?;
+        let point = DesignPoint {
+            then: Some(then.clone()),
+            ..solved.0.clone()
+        };
+        let r = solve_design(prep, &point, &SolveOptions::new(solver)).ok()?;
+        Some(std::rc::Rc::new((point, r)))
+    });
+    if let Some(solved) = with_then.as_ref().or(at.solved.as_ref()) {
         let r = &solved.1;
+        if row.then.is_some() {
+            row.then = Some(ThenCells::of(r));
+        }
         if r.status == SolveStatus::Solved && !r.q.is_empty() {
             row.margins = MarginCells::of(&prep.frequency.margins(&r.q));
         }
@@ -825,7 +846,7 @@ fn bisect(mut lo: i64, mut hi: i64, mut decide: impl FnMut(i64) -> Option<bool>)
 }
 
 pub use super::records::FRONTIER_COLUMNS;
-use super::records::{DesignRow, FrontierRecord, MarginCells, Reduced, frontier_header};
+use super::records::{DesignRow, FrontierRecord, MarginCells, Reduced, ThenCells, frontier_header};
 use super::runner::reduced_cells;
 
 /// frontier.csv: the other axes, the frontier value (and its settle
@@ -838,8 +859,13 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
         .map(|k| grid.axes[k].name.clone())
         .collect();
     let settle = fs.resolution == Resolution::SettleSamples;
-    w.write_record(frontier_header(&others, fs.name(grid), settle))
-        .expect("in memory");
+    w.write_record(frontier_header(
+        &others,
+        fs.name(grid),
+        settle,
+        grid.base.then.is_some(),
+    ))
+    .expect("in memory");
     for r in rows {
         let rec = FrontierRecord {
             others: &r.others,
@@ -855,6 +881,7 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
             limit_value: r.limit_value,
             reduced: r.reduced,
             margins: r.margins,
+            then: r.then,
         };
         w.write_record(rec.to_record()).expect("in memory");
     }

@@ -130,6 +130,7 @@ mod tests {
             gamma_limit: Some(0.1 * id as f64),
             reduced: Reduced::default(),
             margins: MarginCells::default(),
+            then: None,
         }
     }
 
@@ -137,7 +138,7 @@ mod tests {
     fn written(n: u64) -> (tempfile::TempDir, std::path::PathBuf, DesignSchema, Vec<u8>) {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("designs.csv");
-        let schema = DesignSchema::for_axes(&["settle_time".to_string()]);
+        let schema = DesignSchema::for_axes(&["settle_time".to_string()], false);
         let mut bytes = schema.header_line();
         for id in 0..n {
             bytes.extend(row(id).to_line());
@@ -165,7 +166,7 @@ mod tests {
         assert!(GridRows::open(&path, "fnv1a64:0000000000000000", &schema, 20).is_none());
         assert!(GridRows::open(&path, &hash, &schema, 19).is_none());
         assert!(GridRows::open(&path, &hash, &schema, 21).is_none());
-        let other = DesignSchema::for_axes(&["q_order".to_string()]);
+        let other = DesignSchema::for_axes(&["q_order".to_string()], false);
         assert!(GridRows::open(&path, &hash, &other, 20).is_none());
         // a torn last line, rows out of order, a missing file
         let torn = &bytes[..bytes.len() - 1];

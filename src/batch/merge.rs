@@ -375,7 +375,7 @@ mod tests {
     /// Writes shard `index` of `count` holding the rows `ids` of a grid of
     /// `total` designs over one axis, with its manifest.
     fn part(dir: &Path, index: u64, count: u64, ids: &[u64], total: u64, solver: &str) {
-        let schema = DesignSchema::for_axes(&["x".to_string()]);
+        let schema = DesignSchema::for_axes(&["x".to_string()], false);
         let mut csv = schema.header_line();
         for id in ids {
             csv.extend(format!("{id},{id},solved,0.5,true,true,n->u,3,0.25\n").bytes());

@@ -32,6 +32,72 @@ pub const DESIGN_COLUMNS: [&str; 13] = concat(
 pub const CONTROLLER_COLUMNS: [&str; 6] =
     ["reduced_order", "reduced_gamma", "ms", "mt", "gm", "pm"];
 
+/// The columns after [`CONTROLLER_COLUMNS`] of a sweep whose designs have a
+/// second stage (`design.then_minimize`, docs/conventions.md §13): its
+/// status, t* and the second stage's gamma. Absent otherwise.
+pub const THEN_COLUMNS: [&str; 3] = ["then_status", "then_peak", "then_gamma"];
+
+/// A design's second-stage cells ([`THEN_COLUMNS`]): the second LP's
+/// status (empty when the first LP was not solved, so that no second LP
+/// ran), t* and the second stage's gamma (empty unless solved).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ThenCells {
+    pub status: Option<SolveStatus>,
+    pub peak: Option<f64>,
+    pub gamma: Option<f64>,
+}
+
+impl ThenCells {
+    /// The cells of a solved design's second stage (empty cells when it
+    /// did not run).
+    pub fn of(result: &crate::core::design::DesignResult) -> Self {
+        match &result.then {
+            None => Self::default(),
+            Some(t) => Self {
+                status: Some(t.status),
+                peak: t.peak,
+                gamma: t.gamma,
+            },
+        }
+    }
+
+    fn cells(&self) -> [String; 3] {
+        let opt = |x: Option<f64>| x.map(fmt_num).unwrap_or_default();
+        [
+            self.status
+                .map(|s| s.as_str().to_string())
+                .unwrap_or_default(),
+            opt(self.peak),
+            opt(self.gamma),
+        ]
+    }
+
+    fn parse(cells: [&str; 3]) -> Option<Self> {
+        let status = match cells[0] {
+            "" => None,
+            s => Some(SolveStatus::ALL.iter().copied().find(|v| v.as_str() == s)?),
+        };
+        let num = |s: &str| -> Option<Option<f64>> {
+            if s.is_empty() {
+                Some(None)
+            } else {
+                s.parse::<f64>().ok().filter(|v| v.is_finite()).map(Some)
+            }
+        };
+        let (peak, gamma) = (num(cells[1])?, num(cells[2])?);
+        // a t* and a gamma exactly when solved
+        let solved = status == Some(SolveStatus::Solved);
+        if peak.is_some() != solved || gamma.is_some() != solved {
+            return None;
+        }
+        Some(Self {
+            status,
+            peak,
+            gamma,
+        })
+    }
+}
+
 /// `a` then `b` (C = A + B, checked at compile time).
 const fn concat<const A: usize, const B: usize, const C: usize>(
     a: [&'static str; A],
@@ -68,14 +134,18 @@ pub const FRONTIER_COLUMNS: [&str; 14] = concat(
 );
 
 /// frontier.csv's header: the other axes, the pushed axis, `settle_sample`
-/// for a settle-time frontier, then [`FRONTIER_COLUMNS`].
-pub fn frontier_header(others: &[String], pushed: &str, settle: bool) -> Vec<String> {
+/// for a settle-time frontier, then [`FRONTIER_COLUMNS`] (and
+/// [`THEN_COLUMNS`] with a second stage).
+pub fn frontier_header(others: &[String], pushed: &str, settle: bool, then: bool) -> Vec<String> {
     let mut h = others.to_vec();
     h.push(pushed.to_string());
     if settle {
         h.push("settle_sample".into());
     }
     h.extend(FRONTIER_COLUMNS.iter().map(|c| c.to_string()));
+    if then {
+        h.extend(THEN_COLUMNS.iter().map(|c| c.to_string()));
+    }
     h
 }
 
@@ -102,6 +172,8 @@ pub struct FrontierRecord<'a> {
     pub reduced: Reduced,
     /// The frontier design's margins (DESIGN.md §6).
     pub margins: MarginCells,
+    /// The frontier design's second stage, when the sweep has one.
+    pub then: Option<ThenCells>,
 }
 
 /// A design's `reduced_order` and `reduced_gamma` cells (DESIGN.md §7):
@@ -218,6 +290,9 @@ impl FrontierRecord<'_> {
         rec.push(opt(self.limit_value));
         rec.extend(self.reduced.cells());
         rec.extend(self.margins.cells());
+        if let Some(t) = &self.then {
+            rec.extend(t.cells());
+        }
         rec
     }
 }
@@ -239,6 +314,9 @@ pub struct DesignRow {
     pub gamma_limit: Option<f64>,
     pub reduced: Reduced,
     pub margins: MarginCells,
+    /// The second stage's cells: Some exactly in a sweep with one (its
+    /// designs.csv has [`THEN_COLUMNS`]).
+    pub then: Option<ThenCells>,
 }
 
 impl DesignRow {
@@ -260,6 +338,9 @@ impl DesignRow {
         rec.push(self.gamma_limit.map(fmt_num).unwrap_or_default());
         rec.extend(self.reduced.cells());
         rec.extend(self.margins.cells());
+        if let Some(t) = &self.then {
+            rec.extend(t.cells());
+        }
         rec
     }
 
@@ -285,20 +366,38 @@ pub struct DesignSchema {
     pub axes: Vec<String>,
     columns: [usize; DESIGN_COLUMNS.len()],
     axis_columns: Vec<usize>,
+    /// The header ends with [`THEN_COLUMNS`] (a second stage).
+    pub then: bool,
 }
 
 impl DesignSchema {
-    /// The schema of a grid with these axes (what the runner writes).
-    pub fn for_axes(axes: &[String]) -> Self {
+    /// The schema of a grid with these axes (what the runner writes),
+    /// with [`THEN_COLUMNS`] when its designs have a second stage.
+    pub fn for_axes(axes: &[String], then: bool) -> Self {
         let mut header = vec!["design_id".to_string()];
         header.extend(axes.iter().cloned());
         header.extend(DESIGN_COLUMNS.iter().map(|c| c.to_string()));
+        if then {
+            header.extend(THEN_COLUMNS.iter().map(|c| c.to_string()));
+        }
         Self::from_header(&header).expect("a designs header")
     }
 
     /// The schema of a header, or None when it is not a designs.csv header
-    /// (design_id first, then the axes, then [`DESIGN_COLUMNS`]).
+    /// (design_id first, then the axes, then [`DESIGN_COLUMNS`], then
+    /// perhaps [`THEN_COLUMNS`]).
     pub fn from_header(header: &[String]) -> Option<Self> {
+        let full = header;
+        let then = header.len() >= THEN_COLUMNS.len()
+            && header[header.len() - THEN_COLUMNS.len()..]
+                .iter()
+                .zip(THEN_COLUMNS)
+                .all(|(a, b)| a == b);
+        let header = if then {
+            &header[..header.len() - THEN_COLUMNS.len()]
+        } else {
+            header
+        };
         let n = header.len();
         if n < 1 + DESIGN_COLUMNS.len() || header[0] != "design_id" {
             return None;
@@ -312,10 +411,11 @@ impl DesignSchema {
         let columns = DESIGN_COLUMNS.map(find);
         let axis_columns = (1..=axes.len()).collect();
         Some(Self {
-            header: header.to_vec(),
+            header: full.to_vec(),
             axes,
             columns,
             axis_columns,
+            then,
         })
     }
 
@@ -327,6 +427,11 @@ impl DesignSchema {
         }
         if let Some(k) = DESIGN_COLUMNS.iter().position(|c| *c == name) {
             return Some(self.columns[k]);
+        }
+        if let Some(k) = THEN_COLUMNS.iter().position(|c| *c == name) {
+            return self
+                .then
+                .then(|| self.header.len() - THEN_COLUMNS.len() + k);
         }
         self.axes
             .iter()
@@ -388,6 +493,12 @@ impl DesignSchema {
             gamma_limit: opt_f64(col(6))?,
             reduced: Reduced::parse(col(7), col(8))?,
             margins: MarginCells::parse([col(9), col(10), col(11), col(12)])?,
+            then: if self.then {
+                let k = self.header.len() - THEN_COLUMNS.len();
+                Some(ThenCells::parse([fields[k], fields[k + 1], fields[k + 2]])?)
+            } else {
+                None
+            },
         })
     }
 
@@ -624,6 +735,7 @@ mod tests {
                 values: Some((1.5, 1.25, None, Some(45.5))),
                 no_loop_margins: false,
             },
+            then: None,
         }
     }
 
@@ -631,7 +743,7 @@ mod tests {
     /// "inf"), and read back as such.
     #[test]
     fn output_margins_read_back_without_gm_pm() {
-        let s = DesignSchema::for_axes(&["settle_time".into(), "q_order".into()]);
+        let s = DesignSchema::for_axes(&["settle_time".into(), "q_order".into()], false);
         let mut r = row();
         r.margins = MarginCells {
             values: Some((2.5, 1.75, None, None)),
@@ -645,7 +757,7 @@ mod tests {
 
     #[test]
     fn a_row_reads_back_by_name_as_written() {
-        let s = DesignSchema::for_axes(&["settle_time".into(), "q_order".into()]);
+        let s = DesignSchema::for_axes(&["settle_time".into(), "q_order".into()], false);
         let line = String::from_utf8(row().to_line()).unwrap();
         assert_eq!(
             line,
@@ -656,9 +768,36 @@ mod tests {
         assert_eq!(s.column("gamma_limit"), Some(9));
     }
 
+    /// A second stage's cells: written after the margins, read back; a
+    /// t* without a solved status (or the reverse) is refused.
+    #[test]
+    fn second_stage_cells_read_back_and_must_agree_with_their_status() {
+        let s = DesignSchema::for_axes(&["settle_time".into(), "q_order".into()], true);
+        assert!(s.then);
+        let mut r = row();
+        r.then = Some(ThenCells {
+            status: Some(SolveStatus::Solved),
+            peak: Some(1.96),
+            gamma: Some(1.0),
+        });
+        let line = String::from_utf8(r.to_line()).unwrap();
+        assert!(line.ends_with(",45.5,solved,1.96,1\n"), "{line}");
+        assert_eq!(s.parse_line(line.trim_end()), Some(r.clone()));
+        assert_eq!(s.column("then_peak"), Some(s.header.len() - 2));
+        // the schema of the header it wrote
+        assert_eq!(DesignSchema::from_header(&s.header), Some(s.clone()));
+        let bad = line.trim_end().replace(",solved,1.96,", ",numerical,1.96,");
+        assert!(s.parse_line(&bad).is_none());
+        let first_unsolved = line.trim_end().replace(",solved,1.96,1", ",,,");
+        assert!(s.parse_line(&first_unsolved).is_some());
+        // a schema without the columns neither writes nor finds them
+        let plain = DesignSchema::for_axes(&["settle_time".into()], false);
+        assert_eq!(plain.column("then_peak"), None);
+    }
+
     #[test]
     fn rows_of_another_shape_are_refused() {
-        let s = DesignSchema::for_axes(&["settle_time".into()]);
+        let s = DesignSchema::for_axes(&["settle_time".into()], false);
         assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,,,,,,").is_some());
         assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,,,,,").is_none()); // short
         assert!(s.parse_line("7,0.35,done,0.5,true,,,,,,,,,,").is_none()); // status

@@ -14,7 +14,7 @@ use super::limits::LimitTable;
 pub use super::plants::PreparedPlants;
 use super::records::{
     AxisRecord, DesignRow, DesignSchema, Fnv64, GridManifest, MarginCells, Reduced, RunManifest,
-    ShardRecord, StageSeconds, tool_version,
+    ShardRecord, StageSeconds, ThenCells, tool_version,
 };
 use super::{RunError, atomic_write, content_hash};
 use crate::core::design::{
@@ -189,7 +189,7 @@ pub struct RunSummary {
 /// designs.csv's schema for a grid.
 pub fn schema(grid: &Grid) -> DesignSchema {
     let names: Vec<String> = grid.axes.iter().map(|a| a.name.clone()).collect();
-    DesignSchema::for_axes(&names)
+    DesignSchema::for_axes(&names, grid.base.then.is_some())
 }
 
 /// gamma at m* for the design's bounds ([`limit_gamma`]): the best
@@ -348,9 +348,13 @@ pub fn evaluate(
     let mut basis = None;
     let mut reduced = Reduced::default();
     let mut margins = MarginCells::default();
+    let mut then = point.then.as_ref().map(|_| ThenCells::default());
     let (status, gamma, feasible, tail_ok, binding, order) = match solved {
         Ok(mut r) => {
             basis = r.basis.take();
+            if then.is_some() {
+                then = Some(ThenCells::of(&r));
+            }
             let t1 = Instant::now();
             // from the Markov data; a simulation when they stop before 3N
             let v = if r.status == SolveStatus::Solved {
@@ -410,6 +414,7 @@ pub fn evaluate(
             gamma_limit: None,
             reduced,
             margins,
+            then,
         },
         basis,
     }

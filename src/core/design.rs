@@ -15,6 +15,9 @@ use super::margins::LoopFrequencyData;
 use super::plant::{GeneralizedPlant, Plant};
 use super::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
 use super::reduction::{Reduction, ReductionCriterion, reduce};
+use super::second_stage::{
+    SecondStage, SecondStageResult, capped_lp, gamma_of, peak_variable_rows,
+};
 
 /// Slack allowed on gamma <= 1 for a design to count as feasible.
 pub const FEASIBILITY_TOL: f64 = 1e-7;
@@ -76,6 +79,7 @@ impl PreparedPlant {
                     pk.band_or_default(h),
                 ),
                 outer: false,
+                variable: false,
             })
             .collect()
     }
@@ -101,6 +105,8 @@ pub struct DesignPoint {
     pub peaks: Vec<(Pair, PeakBound)>,
     /// F and p of the peak rows.
     pub frequency_grid: FrequencyGrid,
+    /// The second LP (docs/conventions.md §13), if any.
+    pub then: Option<SecondStage>,
 }
 
 impl DesignPoint {
@@ -109,6 +115,8 @@ impl DesignPoint {
     /// its gamma is gamma_limit.
     pub fn at_limit_order(mut self) -> Self {
         self.q_order = self.steady_state.limit_order(self.horizon);
+        // gamma_limit is the first LP's optimum: no second stage
+        self.then = None;
         self
     }
 
@@ -205,6 +213,21 @@ pub struct DesignResult {
     /// most `gamma`, within the certified width of it), when asked for
     /// ([`SolveOptions::dual_bound`]) and solved.
     pub gamma_lower: Option<f64>,
+    /// The second LP's answer (docs/conventions.md §13), when the point
+    /// asks for one and the first LP is solved. When it is solved, `q` is
+    /// its controller (gamma stays the first LP's optimum).
+    pub then: Option<SecondStageResult>,
+}
+
+impl DesignResult {
+    /// The gamma of the reported controller: the second stage's when it
+    /// answered, else the first LP's optimum.
+    pub fn controller_gamma(&self) -> Option<f64> {
+        match &self.then {
+            Some(t) if t.status == SolveStatus::Solved => t.gamma.or(self.gamma),
+            _ => self.gamma,
+        }
+    }
 }
 
 impl DesignResult {
@@ -443,6 +466,7 @@ pub fn solve_design(
         solved_by: SolvedBy::Clarabel,
         basis: None,
         gamma_lower: None,
+        then: None,
     };
     if let Err(e) = check_bounds(point) {
         if !e.1.invalid_spec {
@@ -485,6 +509,10 @@ pub fn solve_design(
         point.steady_state,
     )?;
     let peaks = prep.peak_rows(point);
+    // the second stage starts from the step rows and the peak rows the
+    // first LP needed
+    let step = point.then.as_ref().map(|_| lp.clone());
+    let mut first_rows: Vec<usize> = Vec::new();
     let warm = if n_var > WARM_COLUMNS {
         WarmStart::Off
     } else {
@@ -562,6 +590,7 @@ pub fn solve_design(
         result.lp_rows = generated.full_rows;
         result.peak_rounds = generated.rounds;
         result.peak_rows_used = generated.lp.n_rows() - lp.n_rows();
+        first_rows = generated.rows.clone();
         // the path of the round that answered
         result.solved_by = last_by;
         result.peak_rows = peaks;
@@ -624,7 +653,143 @@ pub fn solve_design(
             })
             .collect();
     }
+    if let (Some(then), Some(step), Some(gamma)) = (&point.then, &step, result.gamma)
+        && result.status == SolveStatus::Solved
+    {
+        let (stage, q) = solve_second_stage(
+            prep,
+            point,
+            then,
+            step,
+            &result,
+            gamma,
+            &first_rows,
+            &sol.duals,
+            (solver, certified),
+        );
+        if let Some(q) = q {
+            result.q = q;
+        }
+        result.then = Some(stage);
+    }
     Ok(result)
+}
+
+/// The second LP of a solved design (docs/conventions.md §13): the step
+/// LP `step` with gamma fixed at the cap ([`capped_lp`]), the first LP's
+/// peak bounds, and the t rows of every pair of `then`, by constraint
+/// generation from the peak rows the first LP needed (`first_rows`) and
+/// every side at the frequency where each pair's |H| of the first
+/// answer is largest (which bounds t from the first round). Returns the
+/// stage's record and, when solved, its taps.
+#[allow(clippy::too_many_arguments)]
+fn solve_second_stage(
+    prep: &PreparedPlant,
+    point: &DesignPoint,
+    then: &SecondStage,
+    step: &LpProblem,
+    first: &DesignResult,
+    gamma: f64,
+    first_rows: &[usize],
+    first_duals: &[f64],
+    (solver, certified): (Solver, f64),
+) -> (SecondStageResult, Option<Vec<f64>>) {
+    let h = prep.plant.sample_time;
+    let cap = then.cap.cap(gamma);
+    let lp = capped_lp(step, cap);
+    let mut peaks = first.peak_rows.clone();
+    let n_fixed = peaks.len();
+    for (j, pair) in then.pairs.iter().enumerate() {
+        let index = point
+            .bounds
+            .iter()
+            .position(|(p, _)| p == pair)
+            .unwrap_or(point.bounds.len() + j);
+        let data = prep.peak_cache.get(
+            &prep.qparam,
+            h,
+            *pair,
+            point.frequency_grid,
+            (0.0, std::f64::consts::PI / h),
+        );
+        peaks.push(peak_variable_rows(
+            index,
+            point.frequency_grid.polygon_sides,
+            data,
+        ));
+    }
+    let n_step = lp.n_rows();
+    let mut rows = first_rows.to_vec();
+    for (k, pk) in peaks.iter().enumerate().skip(n_fixed) {
+        let hq = pk.data.h_all(&first.q);
+        let nf = hq.len();
+        let f = (0..nf)
+            .max_by(|&a, &b| hq[a].norm().total_cmp(&hq[b].norm()))
+            .unwrap_or(0);
+        for i in 0..pk.sides {
+            rows.push(super::lp::peak::full_row_index(&peaks, n_step, (k, f, i)));
+        }
+    }
+    let mut last_by = SolvedBy::default();
+    let mut cold = true;
+    let generated = lp.solve_generated_with(&peaks, None, &rows, |l, basis| {
+        // the first round on the fast path: the simplex method from the
+        // first LP's optimum (q*, t at q*), whose duals pick the basis; the
+        // capped LP's interior is thin (none at all where the cap is
+        // gamma*), where the interior point stalls
+        if std::mem::take(&mut cold) && basis.is_none() && solver == Solver::Fast {
+            let (x0, z0) = first_stage_start(l, &first.q, first_duals);
+            if let Some((sol, b)) = l.solve_from_point(&x0, &z0, certified, 8 * l.n_var + 100) {
+                last_by = SolvedBy::Warm;
+                return (sol, Some(b));
+            }
+        }
+        let from = match basis {
+            Some(b) => WarmStart::From(b),
+            None if l.n_var > WARM_COLUMNS => WarmStart::Off,
+            None => WarmStart::Root,
+        };
+        let a = solve_lp(l, solver, from, certified);
+        last_by = a.solved_by;
+        (a.solution, a.basis)
+    });
+    let sol = generated.solution;
+    let solved = sol.status == SolveStatus::Solved;
+    let stage = SecondStageResult {
+        status: sol.status,
+        cap,
+        peak: if solved { sol.gamma } else { None },
+        gamma: if solved { gamma_of(step, &sol.q) } else { None },
+        first_q: first.q.clone(),
+        rows: generated.lp.n_rows() - n_step,
+        full_rows: generated.full_rows - n_step,
+        rounds: generated.rounds,
+        iterations: sol.iterations,
+        solved_by: last_by,
+    };
+    (stage, solved.then_some(sol.q))
+}
+
+/// A start for the second LP `l` at the first LP's optimum: x = (q*, t)
+/// with t the least that meets `l`'s t rows at q*; z the first LP's duals
+/// on the rows the two LPs share (the step rows and the first LP's peak
+/// rows, in the same order), 0 on the t rows.
+fn first_stage_start(l: &LpProblem, q: &[f64], duals: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let n = l.n_var;
+    let t = (0..l.n_rows())
+        .filter_map(|i| {
+            let r = l.row(i);
+            (r[n - 1] < 0.0).then(|| {
+                let ax: f64 = r[..n - 1].iter().zip(q).map(|(a, v)| a * v).sum();
+                (ax - l.b[i]) / -r[n - 1]
+            })
+        })
+        .fold(0.0f64, f64::max);
+    let mut x = q.to_vec();
+    x.push(t);
+    let mut z = duals.to_vec();
+    z.resize(l.n_rows(), 0.0);
+    (x, z)
 }
 
 /// One LP's answer from [`solve_lp`]: the solution, who answered, and an
@@ -772,7 +937,9 @@ pub fn reduction_criterion<'a>(
         horizon: point.horizon,
         mode: point.steady_state,
         peaks: &result.peak_rows,
-        gamma: result.gamma?,
+        // the reported controller's own gamma (the second stage's, when it
+        // answered: docs/conventions.md §13)
+        gamma: result.controller_gamma()?,
         tolerance,
         every_pole: false,
     })

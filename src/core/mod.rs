@@ -17,6 +17,7 @@ pub mod plant;
 pub mod qparam;
 pub mod reduction;
 pub mod riccati;
+pub mod second_stage;
 
 use thiserror::Error;
 

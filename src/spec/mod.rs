@@ -14,6 +14,7 @@ use crate::core::lp::SteadyState;
 use crate::core::lti::StateSpace;
 use crate::core::plant::{ChannelNames, Plant};
 use crate::core::qparam::StabilizerKind;
+use crate::core::second_stage::{GammaCap, SecondStage};
 
 mod baseline;
 mod bounds;
@@ -21,6 +22,7 @@ pub mod frontier;
 mod plant;
 mod reader;
 pub mod sweep;
+pub mod then;
 
 use baseline::read_baselines;
 use bounds::{kind_key, read_bound};
@@ -118,6 +120,14 @@ pub struct DesignSpec {
     pub gamma_limit: bool,
     /// `design.frequencies` and `design.polygon_sides` (DESIGN.md §6).
     pub frequency_grid: FrequencyGrid,
+    /// `design.then_minimize` (default `"none"`): the second stage's
+    /// objective (docs/conventions.md §13).
+    pub then_minimize: then::ThenMinimize,
+    /// `design.then_gamma` (default `"bounds"`): the second stage's cap.
+    pub then_gamma: GammaCap,
+    /// `then_gamma` was written (in the file or by `--set`): refused
+    /// without a `then_minimize`.
+    then_gamma_written: bool,
     /// In canonical channel order: by output (u first), then input (d, n).
     pub bounds: Vec<PairSpec>,
     /// The `[sweep]` table, read into typed axes by
@@ -236,9 +246,18 @@ impl DesignSpec {
                 format!("expected \"horizon\", \"final\" or \"held\", got \"{mode}\""),
             )
         })?;
-        dr.finish()?;
         let names =
             ChannelNames::rejection(plant.actuators(), plant.measured.len(), &plant.output_names);
+        let then_minimize = match dr.raw("then_minimize") {
+            None => then::ThenMinimize::None,
+            Some(v) => then::read_minimize(v, &names).map_err(|m| dr.err("then_minimize", m))?,
+        };
+        let then_gamma_raw = dr.raw("then_gamma");
+        let then_gamma = match then_gamma_raw {
+            None => GammaCap::Bounds,
+            Some(v) => then::read_gamma(v).map_err(|m| dr.err("then_gamma", m))?,
+        };
+        dr.finish()?;
         let br = top.table("bounds")?;
         let mut bounds = Vec::new();
         for (label, v) in br.table.iter() {
@@ -317,6 +336,9 @@ impl DesignSpec {
             reduce_tolerance,
             gamma_limit,
             frequency_grid,
+            then_minimize,
+            then_gamma,
+            then_gamma_written: then_gamma_raw.is_some(),
             bounds,
             sweep,
             frontier,
@@ -377,7 +399,19 @@ impl DesignSpec {
                 .filter_map(|b| Some((b.pair, b.peak?)))
                 .collect(),
             frequency_grid: self.frequency_grid,
+            then: self.second_stage(),
         }
+    }
+
+    /// The second stage the design asks for (docs/conventions.md §13).
+    pub fn second_stage(&self) -> Option<SecondStage> {
+        let pairs = self
+            .then_minimize
+            .pairs(self.plant.actuators(), &self.plant.measured);
+        (!pairs.is_empty()).then_some(SecondStage {
+            pairs,
+            cap: self.then_gamma,
+        })
     }
 
     /// Checks what can be checked without solving: every bound (errors that
@@ -469,6 +503,13 @@ impl DesignSpec {
                 ));
             }
         }
+        if self.then_gamma_written && self.then_minimize == then::ThenMinimize::None {
+            return Err(SpecError::new(
+                &self.file,
+                "design.then_gamma",
+                "a cap for the second stage needs design.then_minimize (\"peak\" or \"PAIR.peak\")",
+            ));
+        }
         let grid = self.frequency_grid;
         for (key, v, lo, hi) in [
             ("design.frequencies", grid.frequencies, 2, MAX_FREQUENCIES),
@@ -526,6 +567,14 @@ impl DesignSpec {
                     })?;
             }
             "reduce" => self.reduce = bool::from_value(value).map_err(err)?,
+            "then_minimize" => {
+                self.then_minimize =
+                    then::read_minimize(value, &self.channel_names()).map_err(err)?
+            }
+            "then_gamma" => {
+                self.then_gamma = then::read_gamma(value).map_err(err)?;
+                self.then_gamma_written = true;
+            }
             "gamma_limit" => self.gamma_limit = bool::from_value(value).map_err(err)?,
             "reduce_tolerance" => self.reduce_tolerance = f64::from_value(value).map_err(err)?,
             "stabilizer" => match value.as_str() {

@@ -166,10 +166,38 @@ impl LpProblem {
         if basis.len() != cols.len() {
             return None;
         }
-        let v = self
-            .dense()
-            .simplex(&cols, basis.to_vec(), 2 * cols.len() + 20)
-            .ok()?;
+        self.simplex_certified(&cols, basis.to_vec(), 2 * cols.len() + 20, certified)
+    }
+
+    /// The simplex method from the basis [`DenseLp::start_basis`](super::DenseLp::start_basis)
+    /// picks at a point (x, z) near an optimum (the rows with the largest
+    /// duals, then the smallest slacks), at most `max_pivots` pivots,
+    /// certified as in [`LpProblem::solve_from_basis`]. For an LP whose
+    /// interior is thin, where the interior point stalls: the second stage
+    /// (docs/conventions.md §13) started from the first LP's optimum.
+    pub fn solve_from_point(
+        &self,
+        x: &[f64],
+        z: &[f64],
+        certified: f64,
+        max_pivots: usize,
+    ) -> Option<(LpSolution, Vec<usize>)> {
+        let lp = self.dense();
+        let cols = lp.used_columns();
+        let basis = lp.start_basis(&cols, x, z)?;
+        self.simplex_certified(&cols, basis, max_pivots, certified)
+    }
+
+    /// The simplex method from `basis`, its vertex certified (gamma raised
+    /// by any rounding-level violation) within `certified`.
+    fn simplex_certified(
+        &self,
+        cols: &[usize],
+        basis: Vec<usize>,
+        max_pivots: usize,
+        certified: f64,
+    ) -> Option<(LpSolution, Vec<usize>)> {
+        let v = self.dense().simplex(cols, basis, max_pivots).ok()?;
         let (xf, lower) = self.certify(&v.x, &v.z)?;
         (certificate_width(xf[self.n_var - 1], lower) <= certified)
             .then(|| (LpSolution::solved(xf, v.z, v.pivots), v.basis))

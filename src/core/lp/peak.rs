@@ -45,6 +45,12 @@ pub struct PeakRows {
     /// |H| <= M, for the sandwich test against the exact cones); false in
     /// every design.
     pub outer: bool,
+    /// M is the LP's last variable t instead of a number (the second
+    /// stage, docs/conventions.md §13): the rows read
+    /// `Re(e^{-jθ_i} H) - t cos(π/p) <= 0`, and `peak` holds the value of t
+    /// at which [`PeakRows::excess`] and the generation's checks evaluate
+    /// them ([`PeakRows::at_peak`]).
+    pub variable: bool,
 }
 
 /// A row of a peak bound: (bound index, frequency index f, side i).
@@ -62,6 +68,25 @@ impl PeakRows {
             self.peak
         } else {
             self.peak * (PI / self.sides as f64).cos()
+        }
+    }
+
+    /// `cos(π/p)` (1 for the [`PeakRows::outer`] p-gon): the apothem of
+    /// the polygon of circumradius 1.
+    pub fn unit_apothem(&self) -> f64 {
+        if self.outer {
+            1.0
+        } else {
+            (PI / self.sides as f64).cos()
+        }
+    }
+
+    /// The same rows evaluated at M = `peak` (for a variable peak, the
+    /// value of t at an LP's answer).
+    pub fn at_peak(&self, peak: f64) -> Self {
+        Self {
+            peak,
+            ..self.clone()
         }
     }
 
@@ -85,7 +110,9 @@ impl PeakRows {
     /// Appends row (f, i) to `lp`: coefficients `Re(e^{-jθ_i} R_f
     /// e^{-jω_f h l})` for l = 0..m (per entry of Q: `R^e_f` in column
     /// l·nu·ny + e), gamma's 0, right-hand side
-    /// `M cos(π/p) - Re(e^{-jθ_i} W_f)`.
+    /// `M cos(π/p) - Re(e^{-jθ_i} W_f)`; for a [`PeakRows::variable`]
+    /// peak the last column's coefficient is `-cos(π/p)` and the
+    /// right-hand side `-Re(e^{-jθ_i} W_f)`.
     pub(crate) fn push_row(&self, lp: &mut LpProblem, f: usize, i: usize) {
         let n = lp.n_var;
         let rot = self.rotation(i);
@@ -101,7 +128,12 @@ impl PeakRows {
                 c *= x;
             }
         }
-        let b = self.apothem() - (rot * self.data.w[f]).re;
+        let b = if self.variable {
+            lp.a[start + n - 1] = -self.unit_apothem();
+            -(rot * self.data.w[f]).re
+        } else {
+            self.apothem() - (rot * self.data.w[f]).re
+        };
         lp.b.push(b);
         lp.meta.push(RowMeta {
             pair: self.pair,
@@ -424,6 +456,13 @@ impl LpProblem {
             let cap = 2 * lp.n_var;
             let mut added = false;
             for (k, pk) in peaks.iter().enumerate() {
+                let at_t;
+                let pk = if pk.variable {
+                    at_t = pk.at_peak(sol.gamma.unwrap_or(f64::NAN));
+                    &at_t
+                } else {
+                    pk
+                };
                 let nf = pk.data.omega.len();
                 let ex: Vec<(usize, usize, f64)> = pk
                     .data

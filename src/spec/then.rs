@@ -1,0 +1,115 @@
+//! The design fields `then_minimize` and `then_gamma` (the second stage,
+//! docs/conventions.md §13) read from a TOML value: the file's and
+//! `--set`'s one reader.
+
+use toml::Value;
+
+use super::reader::{expected, value_f64};
+use crate::core::bounds::Pair;
+use crate::core::plant::ChannelNames;
+use crate::core::second_stage::GammaCap;
+
+/// What `then_minimize` asks for.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum ThenMinimize {
+    /// `"none"`: the design LP alone.
+    #[default]
+    None,
+    /// `"peak"`: the largest |S| of every measured output (the pairs
+    /// n_k -> y_k).
+    SensitivityPeak,
+    /// `"PAIR.peak"` or a list of them.
+    Pairs(Vec<Pair>),
+}
+
+impl ThenMinimize {
+    /// The pairs minimized: for `"peak"`, n_k -> (the k-th measured
+    /// output) for every measurement k (`measured`: indices into the plant
+    /// outputs; nu actuators).
+    pub fn pairs(&self, nu: usize, measured: &[usize]) -> Vec<Pair> {
+        match self {
+            Self::None => Vec::new(),
+            Self::SensitivityPeak => measured
+                .iter()
+                .enumerate()
+                .map(|(k, &m)| Pair {
+                    input: nu + k,
+                    output: nu + m,
+                })
+                .collect(),
+            Self::Pairs(p) => p.clone(),
+        }
+    }
+
+    /// As written: `none`, `peak`, or the pair labels with `.peak`.
+    pub fn name(&self, names: &ChannelNames) -> String {
+        match self {
+            Self::None => "none".into(),
+            Self::SensitivityPeak => "peak".into(),
+            Self::Pairs(p) => p
+                .iter()
+                .map(|p| format!("{}.peak", p.label(names)))
+                .collect::<Vec<_>>()
+                .join(", "),
+        }
+    }
+}
+
+const OBJECTIVES: &str =
+    "\"none\", \"peak\", \"PAIR.peak\" (e.g. \"n->u.peak\") or a list of \"PAIR.peak\"";
+
+/// Reads `then_minimize`.
+pub fn read_minimize(v: &Value, names: &ChannelNames) -> Result<ThenMinimize, String> {
+    let one = |s: &str| -> Result<Pair, String> {
+        let Some(label) = s.strip_suffix(".peak") else {
+            return Err(format!("expected {OBJECTIVES}, got \"{s}\""));
+        };
+        Pair::parse(label, names)
+    };
+    match v {
+        Value::String(s) if s == "none" => Ok(ThenMinimize::None),
+        Value::String(s) if s == "peak" => Ok(ThenMinimize::SensitivityPeak),
+        Value::String(s) => Ok(ThenMinimize::Pairs(vec![one(s)?])),
+        Value::Array(items) if !items.is_empty() => {
+            let mut pairs = Vec::new();
+            for item in items {
+                let s = item
+                    .as_str()
+                    .ok_or_else(|| expected("a list of \"PAIR.peak\" strings", item))?;
+                let p = one(s)?;
+                if pairs.contains(&p) {
+                    return Err(format!("the pair of \"{s}\" is named twice"));
+                }
+                pairs.push(p);
+            }
+            Ok(ThenMinimize::Pairs(pairs))
+        }
+        other => Err(expected(OBJECTIVES, other)),
+    }
+}
+
+/// Reads `then_gamma`: `"bounds"`, `"optimal"` or a finite ratio r >= 1.
+pub fn read_gamma(v: &Value) -> Result<GammaCap, String> {
+    const WHAT: &str = "\"bounds\", \"optimal\" or a ratio r >= 1 (the cap r gamma*)";
+    match v {
+        Value::String(s) if s == "bounds" => Ok(GammaCap::Bounds),
+        Value::String(s) if s == "optimal" => Ok(GammaCap::Optimal),
+        Value::Integer(_) | Value::Float(_) => {
+            let r = value_f64(v).unwrap_or(f64::NAN);
+            check_ratio(r).map(GammaCap::Ratio)
+        }
+        Value::String(s) => Err(format!("expected {WHAT}, got \"{s}\"")),
+        other => Err(expected(WHAT, other)),
+    }
+}
+
+/// A `then_gamma` ratio: finite and at least 1.
+pub fn check_ratio(r: f64) -> Result<f64, String> {
+    if r.is_finite() && r >= 1.0 {
+        Ok(r)
+    } else {
+        Err(format!(
+            "expected a ratio r >= 1 (the cap r gamma*), got {r}"
+        ))
+    }
+}
