@@ -62,6 +62,9 @@ pub struct DesignOutcome {
     /// data (as a sweep computes them), and from the plant and the
     /// recovered controller directly.
     pub margins: Option<(Margins, Margins)>,
+    /// The first LP's controller's margins (from the shared S data), when
+    /// a second stage replaced it (docs/conventions.md §13).
+    pub first_margins: Option<Margins>,
     /// The recovered controller reduced (DESIGN.md §7), when the design
     /// has one; an error message when a step of the reduction failed.
     pub reduction: Option<Result<ReducedDesign, String>>,
@@ -183,6 +186,11 @@ impl DesignOutcome {
                 margins_of_loop(&prep.plant, &v.controller.sys),
             )
         });
+        let first_margins = result
+            .then
+            .as_ref()
+            .filter(|t| t.status == SolveStatus::Solved)
+            .map(|t| prep.frequency.margins(&t.first_q));
 
         let gamma_limit = (result.status == SolveStatus::Solved && spec.gamma_limit)
             .then(|| limit_gamma(&prep, point.clone(), solver))
@@ -196,9 +204,117 @@ impl DesignOutcome {
             baselines,
             baseline_margins,
             margins,
+            first_margins,
             reduction,
             gamma_limit,
         })
+    }
+
+    /// summary.json's `then` (null without a second stage): what was
+    /// minimized, the cap, t*, the second LP's gamma, its rows and rounds,
+    /// and the first LP's controller's largest |H| of each pair on the
+    /// grid (what t* improves on).
+    fn then_json(&self) -> Value {
+        let Some(t) = &self.result.then else {
+            return Value::Null;
+        };
+        let names = self.names();
+        let pairs: Vec<String> = self
+            .point
+            .then
+            .iter()
+            .flat_map(|s| s.pairs.iter().map(|p| p.label(&names)))
+            .collect();
+        json!({
+            "objective": self.spec.then_minimize.name(&names),
+            "pairs": pairs,
+            "gamma_cap": self.spec.then_gamma.name(),
+            "cap": t.cap,
+            "status": t.status.as_str(),
+            "value": t.peak,
+            "first_stage_value": self.first_stage_peak(),
+            "gamma": t.gamma,
+            "rows": t.rows,
+            "full_rows": t.full_rows,
+            "rounds": t.rounds,
+            "first_stage_margins": self.first_margins.as_ref().map(margins_json),
+        })
+    }
+
+    /// The first LP's controller's largest |H| over the second stage's
+    /// pairs on the grid: the value t* is compared with.
+    fn first_stage_peak(&self) -> Option<f64> {
+        let t = self.result.then.as_ref()?;
+        let stage = self.point.then.as_ref()?;
+        let h = self.prep.plant.sample_time;
+        stage
+            .pairs
+            .iter()
+            .map(|p| {
+                let data = self.prep.peak_cache.get(
+                    &self.prep.qparam,
+                    h,
+                    *p,
+                    self.point.frequency_grid,
+                    (0.0, std::f64::consts::PI / h),
+                );
+                data.h_all(&t.first_q)
+                    .iter()
+                    .map(|v| v.norm())
+                    .fold(0.0f64, f64::max)
+            })
+            .reduce(f64::max)
+    }
+
+    /// "then minimized the peak of n->y1 (gamma <= 1.000000): 6.77 -> 1.96
+    /// at the same bounds; ms 6.77 -> 1.96, gm ..., pm ..." and the like.
+    fn then_line(&self) -> String {
+        let Some(t) = &self.result.then else {
+            return String::new();
+        };
+        let names = self.names();
+        let pairs: Vec<String> = self
+            .point
+            .then
+            .iter()
+            .flat_map(|s| s.pairs.iter().map(|p| p.label(&names)))
+            .collect();
+        let what = format!("the peak of {}", pairs.join(", "));
+        let Some(value) = t.peak else {
+            return format!(
+                "  then ({what}): the second LP {}; the first LP's controller is kept\n",
+                t.status.as_str()
+            );
+        };
+        let mut s = format!(
+            "  then minimized {what} at gamma <= {:.6}: {} -> {value:.4} at the same bounds ({} rounds, {} of {} rows)\n",
+            t.cap,
+            self.first_stage_peak()
+                .map_or("?".into(), |v| format!("{v:.4}")),
+            t.rounds,
+            t.rows,
+            t.full_rows
+        );
+        if let (Some(a), Some((b, _))) = (&self.first_margins, &self.margins) {
+            let f = |v: Option<f64>, d: usize| v.map_or("inf".into(), |v| format!("{v:.d$}"));
+            s += &if a.loop_at_a_time {
+                format!(
+                    "    margins of the first LP's controller -> this one: ms {:.2} -> {:.2}, gm {} -> {}, pm {} -> {} deg\n",
+                    a.ms,
+                    b.ms,
+                    f(a.gm, 2),
+                    f(b.gm, 2),
+                    f(a.pm, 1),
+                    f(b.pm, 1)
+                )
+            } else {
+                format!(
+                    "    margins of the first LP's controller -> this one: ms {:.2} -> {:.2}, mt {:.2} -> {:.2}\n",
+                    a.ms, b.ms, a.mt, b.mt
+                )
+            };
+        }
+        s
     }
 
     /// What gamma_limit is: the exact limit, or with peak bounds an upper
@@ -302,6 +418,7 @@ impl DesignOutcome {
                 v
             }),
             "reduction": self.reduction_json(),
+            "then": self.then_json(),
             "baselines": self.baselines.iter().zip(self.baseline_dirs()).zip(&self.baseline_margins).map(|(((name, b), dir), m)| json!({
                 "name": name,
                 "margins": m.as_ref().map(margins_json),
@@ -862,6 +979,7 @@ impl DesignOutcome {
                     m.difference(direct)
                 );
             }
+            s += &self.then_line();
             s += &self.reduction_line();
             s += &format!(
                 "  simulation vs LP prediction: max |error| = {:.1e}; tail to sample {}: {}\n",

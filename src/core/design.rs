@@ -220,17 +220,6 @@ pub struct DesignResult {
 }
 
 impl DesignResult {
-    /// The gamma of the reported controller: the second stage's when it
-    /// answered, else the first LP's optimum.
-    pub fn controller_gamma(&self) -> Option<f64> {
-        match &self.then {
-            Some(t) if t.status == SolveStatus::Solved => t.gamma.or(self.gamma),
-            _ => self.gamma,
-        }
-    }
-}
-
-impl DesignResult {
     pub fn binding(&self) -> Vec<Pair> {
         self.pairs
             .iter()
@@ -733,30 +722,51 @@ fn solve_second_stage(
     let mut last_by = SolvedBy::default();
     let mut cold = true;
     let generated = lp.solve_generated_with(&peaks, None, &rows, |l, basis| {
-        // the first round on the fast path: the simplex method from the
-        // first LP's optimum (q*, t at q*), whose duals pick the basis; the
-        // capped LP's interior is thin (none at all where the cap is
-        // gamma*), where the interior point stalls
-        if std::mem::take(&mut cold) && basis.is_none() && solver == Solver::Fast {
-            let (x0, z0) = first_stage_start(l, &first.q, first_duals);
-            if let Some((sol, b)) = l.solve_from_point(&x0, &z0, certified, 8 * l.n_var + 100) {
+        // the fast path: each round by the simplex method, the first from
+        // the first LP's optimum (q*, t at q*) whose duals pick the basis,
+        // the others from the round before's basis (dual feasible: rows
+        // only join); a round without a basis by clarabel, with the
+        // polish's basis for the next. The fast path's interior point
+        // stalls on these LPs (a thin interior where the cap is near
+        // gamma*; a first round whose t* = 0 lies on a face of optima).
+        if solver == Solver::Fast {
+            let pivots = 8 * l.n_var + 100;
+            let warm = match basis {
+                Some(b) => l.solve_from_basis_within(b, certified, pivots),
+                None if std::mem::take(&mut cold) => {
+                    let (x0, z0) = first_stage_start(l, &first.q, first_duals);
+                    l.solve_from_point(&x0, &z0, certified, pivots)
+                }
+                None => None,
+            };
+            if let Some((sol, b)) = warm {
                 last_by = SolvedBy::Warm;
                 return (sol, Some(b));
             }
+            let sol = l.solve_to(certified);
+            let basis = (sol.status == SolveStatus::Solved)
+                .then(|| {
+                    let mut x = sol.q.clone();
+                    x.extend(sol.gamma);
+                    l.optimal_basis(&x, &sol.duals)
+                })
+                .flatten();
+            last_by = SolvedBy::Fallback;
+            return (sol, basis);
         }
-        let from = match basis {
-            Some(b) => WarmStart::From(b),
-            None if l.n_var > WARM_COLUMNS => WarmStart::Off,
-            None => WarmStart::Root,
-        };
-        let a = solve_lp(l, solver, from, certified);
-        last_by = a.solved_by;
-        (a.solution, a.basis)
+        last_by = SolvedBy::Clarabel;
+        (l.solve_to(certified), None)
     });
     let sol = generated.solution;
     let solved = sol.status == SolveStatus::Solved;
     let stage = SecondStageResult {
-        status: sol.status,
+        // the first LP's answer meets every row at the cap: a second LP
+        // said infeasible is a solver's failure at its tolerance (seen at
+        // gamma* = 1537, where the cap's room is 1.5e-6), not a fact
+        status: match sol.status {
+            SolveStatus::Infeasible => SolveStatus::Numerical,
+            s => s,
+        },
         cap,
         peak: if solved { sol.gamma } else { None },
         gamma: if solved { gamma_of(step, &sol.q) } else { None },
@@ -937,9 +947,10 @@ pub fn reduction_criterion<'a>(
         horizon: point.horizon,
         mode: point.steady_state,
         peaks: &result.peak_rows,
-        // the reported controller's own gamma (the second stage's, when it
-        // answered: docs/conventions.md §13)
-        gamma: result.controller_gamma()?,
+        // the optimum gamma*, also for a second stage's controller (whose
+        // own gamma sits at the cap: docs/conventions.md §13): a reduced
+        // controller is measured against the optimum, not the cap
+        gamma: result.gamma?,
         tolerance,
         every_pole: false,
     })

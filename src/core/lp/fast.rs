@@ -163,10 +163,21 @@ impl LpProblem {
         certified: f64,
     ) -> Option<(LpSolution, Vec<usize>)> {
         let cols = self.dense().used_columns();
+        self.solve_from_basis_within(basis, certified, 2 * cols.len() + 20)
+    }
+
+    /// [`LpProblem::solve_from_basis`] with at most `max_pivots` pivots.
+    pub fn solve_from_basis_within(
+        &self,
+        basis: &[usize],
+        certified: f64,
+        max_pivots: usize,
+    ) -> Option<(LpSolution, Vec<usize>)> {
+        let cols = self.dense().used_columns();
         if basis.len() != cols.len() {
             return None;
         }
-        self.simplex_certified(&cols, basis.to_vec(), 2 * cols.len() + 20, certified)
+        self.simplex_certified(&cols, basis.to_vec(), max_pivots, certified)
     }
 
     /// The simplex method from the basis [`DenseLp::start_basis`](super::DenseLp::start_basis)
