@@ -9,10 +9,10 @@ use super::RunError;
 /// Axes along which a larger value is looser (gamma and frontiers must not
 /// get worse along them).
 use super::frontier::LOOSENING_AXES as LOOSENING;
-use super::records::CONTROLLER_COLUMNS;
 use super::records::DesignSchema;
 /// Columns after the axes of a frontier table.
 use super::records::FRONTIER_COLUMNS as FRONTIER_TAIL;
+use super::records::{CONTROLLER_COLUMNS, THEN_COLUMNS};
 
 /// The columns of each table kind that hold a number or nothing (and
 /// every one of [`CONTROLLER_COLUMNS`]).
@@ -57,10 +57,14 @@ fn read_table(path: &Path) -> Result<Table, RunError> {
                 .zip(tail)
                 .all(|(a, b)| a == b)
     };
+    // a second stage's columns end a frontier table
+    let then = usize::from(ends_with(&THEN_COLUMNS)) * THEN_COLUMNS.len();
+    let frontier_tail = header.len() >= then + FRONTIER_TAIL.len()
+        && header[..header.len() - then].ends_with(&FRONTIER_TAIL.map(String::from));
     let (kind, axes, value_col) = if let Some(s) = DesignSchema::from_header(&header) {
         (TableKind::Designs, s.axes, None)
-    } else if ends_with(&FRONTIER_TAIL) {
-        let mut end = header.len() - FRONTIER_TAIL.len();
+    } else if frontier_tail && header.len() > then + FRONTIER_TAIL.len() {
+        let mut end = header.len() - then - FRONTIER_TAIL.len();
         if header[end - 1] == "settle_sample" {
             end -= 1;
         }
@@ -96,6 +100,7 @@ fn read_table(path: &Path) -> Result<Table, RunError> {
         for (c, h) in header.iter().enumerate() {
             let numeric = NUMERIC.contains(&h.as_str())
                 || CONTROLLER_COLUMNS.contains(&h.as_str())
+                || THEN_COLUMNS[1..].contains(&h.as_str())
                 || Some(c) == value_col;
             if numeric && !fields[c].is_empty() && num(&fields[c]).is_none() {
                 return Err(bad(format!(
@@ -283,6 +288,19 @@ pub fn compare_with(
         if controller {
             // reduced_order is compared exactly above
             numbers.extend(CONTROLLER_COLUMNS[1..].iter().map(|c| col(c)));
+        }
+        // a second stage's status and t* (unique, whichever solver ran);
+        // its gamma is its controller's
+        let has = |c: &str| cur.header.iter().position(|h| h == c);
+        if let Some(st) = has(THEN_COLUMNS[0])
+            && a[st] != b[st]
+        {
+            out.findings
+                .push(format!("{at}: then_status '{}' -> '{}'", a[st], b[st]));
+        }
+        numbers.extend(has(THEN_COLUMNS[1]));
+        if controller {
+            numbers.extend(has(THEN_COLUMNS[2]));
         }
         for g in numbers {
             match (num(&a[g]), num(&b[g])) {

@@ -184,7 +184,8 @@ impl LpProblem {
 impl LpProblem {
     /// The step rows of this LP with each peak bound as exact second-order
     /// cones instead of polygon rows: `|H(e^{jω_f h})| <= M` at every grid
-    /// frequency, i.e. `(M, Re H, Im H)` in the cone of dimension 3 with
+    /// frequency, i.e. `(M, Re H, Im H)` (`(t, Re H, Im H)` for a
+    /// [`PeakRows::variable`] peak) in the cone of dimension 3 with
     /// `H = W + R Q` affine in q (DESIGN.md §6's rows are an inner
     /// approximation of it). clarabel at 1e-10, no certificate or polish
     /// (an SOCP has no vertex): the reference of the polygon's gap,
@@ -211,7 +212,14 @@ impl LpProblem {
                         c *= d.delay[f];
                     }
                 }
-                rows.push((vec![0.0; n], pk.peak));
+                // s0 = M, or t (the last variable) for a variable peak
+                if pk.variable {
+                    let mut t = vec![0.0; n];
+                    t[n - 1] = -1.0;
+                    rows.push((t, 0.0));
+                } else {
+                    rows.push((vec![0.0; n], pk.peak));
+                }
                 rows.push((re, d.w[f].re));
                 rows.push((im, d.w[f].im));
                 cones.push(SecondOrderConeT(3));
