@@ -20,6 +20,7 @@ use crate::core::margins::{Margins, margins_of_loop};
 use crate::core::plant::ChannelNames;
 use crate::core::qparam::StabilizerKind;
 use crate::core::reduction::{OrderTrial, Reduction};
+use crate::core::second_stage::CAP_ROOM;
 use crate::plot::responses::ResponsesFigure;
 use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 
@@ -266,8 +267,8 @@ impl DesignOutcome {
             .reduce(f64::max)
     }
 
-    /// "then minimized the peak of n->y1 (gamma <= 1.000000): 6.77 -> 1.96
-    /// at the same bounds; ms 6.77 -> 1.96, gm ..., pm ..." and the like.
+    /// "then minimized the peak of n->y1: 6.7699 -> 1.9774 with every bound
+    /// still met" and the margins before and after, and the like.
     fn then_line(&self) -> String {
         let Some(t) = &self.result.then else {
             return String::new();
@@ -286,9 +287,14 @@ impl DesignOutcome {
                 t.status.as_str()
             );
         };
+        // a cap of 1 (plus its room) keeps every bound
+        let kept = if t.cap <= 1.0 + 2.0 * CAP_ROOM {
+            "every bound still met".to_string()
+        } else {
+            format!("gamma <= {:.6}", t.cap)
+        };
         let mut s = format!(
-            "  then minimized {what} at gamma <= {:.6}: {} -> {value:.4} at the same bounds ({} rounds, {} of {} rows)\n",
-            t.cap,
+            "  then minimized {what}: {} -> {value:.4} with {kept} ({} rounds, {} of {} rows)\n",
             self.first_stage_peak()
                 .map_or("?".into(), |v| format!("{v:.4}")),
             t.rounds,

@@ -367,7 +367,7 @@ fn the_design_report_states_the_second_stage() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
         text.contains("then minimized the peak of n->y1")
-            && text.contains("at the same bounds")
+            && text.contains("with every bound still met")
             && text.contains("margins of the first LP's controller -> this one: ms "),
         "{text}"
     );
@@ -420,5 +420,81 @@ fn bad_second_stage_input_is_refused_naming_the_key() {
         ("then_gamma = 1.05", "design.then_gamma"),
     ] {
         assert_bad_design_input(dir.path(), lines, &with(lines), key);
+    }
+}
+
+/// `then_gamma` as a sweep axis: t* non-increasing as the cap ratio grows,
+/// every second-stage controller's gamma within its cap; an axis value
+/// below 1, or the axis without `then_minimize`, is refused.
+#[test]
+fn the_cap_is_a_sweep_axis() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(sweep("mass_spring_then")).unwrap();
+    let grid = |axis: &str| {
+        let mut lines: Vec<String> = Vec::new();
+        let mut in_sweep = false;
+        for l in base.lines() {
+            if l.starts_with('[') {
+                in_sweep = l.starts_with("[sweep]");
+                if in_sweep {
+                    lines.push(l.into());
+                    lines.push("actuator_limit = [2, 4]".into());
+                    lines.push(axis.into());
+                    continue;
+                }
+            }
+            if !in_sweep && !l.starts_with("[frontier]") && !l.starts_with("minimize") {
+                lines.push(l.into());
+            }
+        }
+        lines.join("\n")
+    };
+    let file = dir.path().join("cap.toml");
+    std::fs::write(&file, grid("then_gamma = [1.0, 1.02, 1.1, 1.5]")).unwrap();
+    let out = dir.path().join("out");
+    ok(&run(&["--quiet"], &file, &out));
+    let (header, rows) = table(&out.join("designs.csv"));
+    let (t, g, r, g0) = (
+        column(&header, &rows, "then_peak"),
+        column(&header, &rows, "then_controller_gamma"),
+        column(&header, &rows, "then_gamma"),
+        column(&header, &rows, "gamma"),
+    );
+    assert_eq!(rows.len(), 8);
+    for i in 0..rows.len() {
+        let (r, g0, g) = (r[i].unwrap(), g0[i].unwrap(), g[i].unwrap());
+        assert!(
+            g <= r * g0 * (1.0 + 1e-8),
+            "design {i}: gamma {g} above {r} x {g0}"
+        );
+        if i % 4 > 0 {
+            assert!(
+                t[i].unwrap() <= t[i - 1].unwrap() * (1.0 + 1e-7),
+                "design {i}: t* {:?} after {:?}",
+                t[i],
+                t[i - 1]
+            );
+        }
+    }
+    for (what, axis, bad) in [
+        ("below 1", "then_gamma = [1.0, 0.5]", String::new()),
+        (
+            "without then_minimize",
+            "then_gamma = [1.0, 1.1]",
+            base.replace("then_minimize = \"peak\"", "")
+                .replace("then_gamma = \"bounds\"", ""),
+        ),
+    ] {
+        let text = if what == "below 1" {
+            grid(axis)
+        } else {
+            bad.replace("[sweep]", &format!("[sweep]\n{axis}"))
+        };
+        let file = dir.path().join("bad.toml");
+        std::fs::write(&file, text).unwrap();
+        let out = dir.path().join("bad_out");
+        let err = common::input_error(&run(&["--quiet"], &file, &out));
+        assert!(err.contains("sweep.then_gamma"), "{what}: {err}");
+        assert!(!out.exists(), "{what}: output written");
     }
 }

@@ -478,6 +478,9 @@ impl DesignFields for PointFields<'_> {
     fn frequency_grid(&mut self) -> &mut FrequencyGrid {
         &mut self.point.frequency_grid
     }
+    fn then_cap(&mut self) -> Option<&mut crate::core::second_stage::GammaCap> {
+        self.point.then.as_mut().map(|t| &mut t.cap)
+    }
 }
 
 fn apply(p: &mut DesignPoint, tail: &mut Option<usize>, a: &Axis, v: f64) {

@@ -34,8 +34,9 @@ pub const CONTROLLER_COLUMNS: [&str; 6] =
 
 /// The columns after [`CONTROLLER_COLUMNS`] of a sweep whose designs have a
 /// second stage (`design.then_minimize`, docs/conventions.md §13): its
-/// status, t* and the second stage's gamma. Absent otherwise.
-pub const THEN_COLUMNS: [&str; 3] = ["then_status", "then_peak", "then_gamma"];
+/// status, t* and the gamma of its controller (`then_controller_gamma`: not
+/// `then_gamma`, the cap's field, which may be an axis). Absent otherwise.
+pub const THEN_COLUMNS: [&str; 3] = ["then_status", "then_peak", "then_controller_gamma"];
 
 /// A design's second-stage cells ([`THEN_COLUMNS`]): the second LP's
 /// status (empty when the first LP was not solved, so that no second LP

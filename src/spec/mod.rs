@@ -639,6 +639,10 @@ impl sweep::DesignFields for DesignSpec {
     fn frequency_grid(&mut self) -> &mut FrequencyGrid {
         &mut self.frequency_grid
     }
+    fn then_cap(&mut self) -> Option<&mut GammaCap> {
+        self.then_gamma_written = true;
+        (self.then_minimize != then::ThenMinimize::None).then_some(&mut self.then_gamma)
+    }
 }
 
 /// Maps an error of the numerics met while preparing a spec's plant to the

@@ -4,6 +4,7 @@
 //! same targets serve `--set KEY=VALUE` ([`named_targets`],
 //! [`Target::apply`]).
 
+use crate::core::second_stage::GammaCap;
 use toml::Value;
 
 use super::{DesignSpec, PlantKey, SpecError, quote_key, type_name};
@@ -26,6 +27,8 @@ pub enum Target {
         field: BoundField,
         scale: f64,
     },
+    /// `design.then_gamma` as a ratio r >= 1 (docs/conventions.md §13).
+    ThenGamma,
     /// A plant value `plant.NAME = scale * value` ([`PlantKey`]): designs
     /// are grouped by plant value, each group with its own prepared plant
     /// (`batch::grid::Grid::plant_index`); a grid point's fields do not hold
@@ -89,6 +92,11 @@ impl Target {
             Self::TailSamples => *d.tail_samples() = Some(v as usize),
             Self::Frequencies => d.frequency_grid().frequencies = v as usize,
             Self::PolygonSides => d.frequency_grid().polygon_sides = v as usize,
+            Self::ThenGamma => {
+                if let Some(cap) = d.then_cap() {
+                    *cap = GammaCap::Ratio(v);
+                }
+            }
             Self::Bound {
                 index,
                 field: BoundField::Peak,
@@ -128,6 +136,8 @@ pub trait DesignFields {
     fn peak(&mut self, index: usize) -> Option<&mut PeakBound>;
     /// F and p of the peak rows.
     fn frequency_grid(&mut self) -> &mut FrequencyGrid;
+    /// The second stage's cap, if the design has a second stage.
+    fn then_cap(&mut self) -> Option<&mut GammaCap>;
 }
 
 impl DesignSpec {
@@ -470,6 +480,14 @@ fn read_axis(
             }
         }
     }
+    if targets.contains(&Target::ThenGamma)
+        && let Some(x) = values.iter().find(|x| !(x.is_finite() && **x >= 1.0))
+    {
+        return Err(err(
+            "",
+            format!("expected caps r >= 1 (gamma <= r gamma*), got {x}"),
+        ));
+    }
     for t in &targets {
         let least = match t {
             Target::Frequencies => 2.0,
@@ -543,6 +561,16 @@ pub fn named_targets(spec: &DesignSpec, name: &str) -> Result<(Vec<Target>, Vec<
         "polygon_sides" => {
             targets.push(Target::PolygonSides);
             sets.push("design.polygon_sides".into());
+        }
+        "then_gamma" => {
+            if spec.second_stage().is_none() {
+                return Err(
+                    "a cap for the second stage needs design.then_minimize (\"peak\" or \"PAIR.peak\")"
+                        .into(),
+                );
+            }
+            targets.push(Target::ThenGamma);
+            sets.push("design.then_gamma".into());
         }
         "peak" => {
             for (i, b) in spec.bounds.iter().enumerate() {
@@ -628,6 +656,9 @@ pub(crate) fn resolve_field(spec: &DesignSpec, field: &str, scale: f64) -> Resul
         "tail_samples" | "design.tail_samples" => return Ok(Target::TailSamples),
         "frequencies" | "design.frequencies" => return Ok(Target::Frequencies),
         "polygon_sides" | "design.polygon_sides" => return Ok(Target::PolygonSides),
+        "then_gamma" | "design.then_gamma" if spec.second_stage().is_some() => {
+            return Ok(Target::ThenGamma);
+        }
         _ => {}
     }
     if let Some(name) = field.strip_prefix("plant.") {
