@@ -13,7 +13,7 @@ use nalgebra::DMatrix;
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::{StageTimes, evaluate, gamma_limit, prepare, warm_bases, warm_start};
 use qsweep::core::design::{
-    PreparedPlant, SolveOptions, Solver, WarmStart, reduce_design, solve_design, verify,
+    PreparedPlant, SolveOptions, Solver, WarmBases, WarmStart, reduce_design, solve_design, verify,
     verify_tail,
 };
 use qsweep::core::lp::LpProblem;
@@ -176,7 +176,7 @@ fn per_design_stages(c: &mut Criterion) {
         g.finish();
         // one design solved as a run solves it: from its warm-start
         // parent's optimal basis (found as the run finds it), against cold
-        let parents: Vec<Vec<Vec<usize>>> = ids
+        let parents: Vec<WarmBases> = ids
             .iter()
             .map(|id| warm_bases(&prep, &grid, *id, Solver::Fast, &|_| None))
             .collect();
@@ -217,8 +217,7 @@ fn per_design_stages(c: &mut Criterion) {
                                 &names,
                                 *id,
                                 &times,
-                                solver,
-                                WarmStart::Off,
+                                SolveOptions::new(solver),
                             ));
                         }
                     })
@@ -265,21 +264,24 @@ fn peak_bounds(c: &mut Criterion) {
         });
         // the parents' bases, found as the run finds them (with or without
         // the peak bound: each its own)
-        let parents: Vec<Vec<Vec<usize>>> = ids
+        let parents: Vec<WarmBases> = ids
             .iter()
             .map(|id| {
                 let Some(parent) = grid.warm_parent(*id) else {
-                    return Vec::new();
+                    return WarmBases::default();
                 };
                 let mut p = grid.point(parent);
                 if label == "without_peak" {
                     p.peaks.clear();
                 }
-                solve_design(&prep, &p, &fast.warm(WarmStart::Root))
-                    .ok()
-                    .and_then(|r| r.basis)
-                    .into_iter()
-                    .collect()
+                WarmBases {
+                    design: solve_design(&prep, &p, &fast.warm(WarmStart::Root))
+                        .ok()
+                        .and_then(|r| r.basis)
+                        .into_iter()
+                        .collect(),
+                    then: Vec::new(),
+                }
             })
             .collect();
         g.bench_function(format!("warm_from_parent_32_designs/{label}"), |b| {

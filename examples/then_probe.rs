@@ -51,9 +51,10 @@ fn main() {
             *status.entry(t.status.as_str()).or_insert(0) += 1;
         }
     }
+    let (sum_with, sum_without) = (with.iter().sum::<f64>(), without.iter().sum::<f64>());
     let (a, b) = (median(&mut with), median(&mut without));
     println!(
-        "{} designs ({}): median {:.3} ms with the second stage, {:.3} ms without: the second LP {:.2}x the first; rounds median {}, max {}; rows median {}, max {}; second LP status {status:?}",
+        "{} designs ({}): median {:.3} ms with the second stage, {:.3} ms without: the second LP {:.2}x the first; rounds median {}, max {}; rows median {}, max {}; second LP status {status:?}; total {:.3} s with, {:.3} s without ({:.2}x)",
         with.len(),
         solver.name(),
         1e3 * a,
@@ -63,5 +64,8 @@ fn main() {
         rounds.last().unwrap_or(&0.0),
         median(&mut rows),
         rows.last().unwrap_or(&0.0),
+        sum_with,
+        sum_without,
+        sum_with / sum_without,
     );
 }

@@ -151,13 +151,15 @@ fn warm_starts_reach_the_reference_optimum() {
     let spec = reordered();
     let grid = Grid::new(&spec, 10_000_000).unwrap();
     let prep = prepare(&spec, &grid).unwrap();
-    let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> = Default::default();
+    let mut bases: std::collections::HashMap<u64, qsweep::core::design::DesignBases> =
+        Default::default();
     let mut warm = 0;
     for id in 0..grid.count {
         let point = grid.point(id);
         let starts = warm_bases(&prep, &grid, id, Solver::Fast, &|p| bases.get(&p).cloned());
         let start = warm_start(Solver::Fast, &starts);
-        let r = solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
+        let mut r =
+            solve_design(&prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
         let c = solve_design(&prep, &point, &SolveOptions::reference()).unwrap();
         assert_eq!(r.status, c.status, "design {id}");
         let (g, gc) = (r.gamma.unwrap(), c.gamma.unwrap());
@@ -167,7 +169,7 @@ fn warm_starts_reach_the_reference_optimum() {
         );
         assert_eq!(r.feasible, c.feasible);
         warm += (r.solved_by == SolvedBy::Warm) as usize;
-        bases.insert(id, r.basis);
+        bases.insert(id, r.take_bases());
     }
     // most designs are solved from their parent's basis
     assert!(warm * 2 > grid.count as usize, "{warm} of {}", grid.count);

@@ -18,8 +18,8 @@ use super::records::{
 };
 use super::{RunError, atomic_write, content_hash};
 use crate::core::design::{
-    DesignPoint, DesignResult, PreparedPlant, SolveOptions, SolvedBy, Solver, WarmStart,
-    limit_gamma, reduce_design, solve_design, verify, verify_tail,
+    DesignBases, DesignPoint, DesignResult, PreparedPlant, SolveOptions, SolvedBy, Solver,
+    WarmBases, WarmStart, limit_gamma, reduce_design, solve_design, verify, verify_tail,
 };
 use crate::core::lp::SolveStatus;
 use crate::core::plant::ChannelNames;
@@ -314,24 +314,24 @@ impl StageTimes {
 pub struct Evaluated {
     /// The row (its status and feasibility among them); its gamma_limit is filled in by the run (per bound set).
     pub row: DesignRow,
-    /// The LP's optimal basis, for the design's warm-start children.
-    pub basis: Option<Vec<usize>>,
+    /// The LPs' optimal bases, for the design's warm-start children.
+    pub bases: DesignBases,
 }
 
-/// One row: solved from `warm` ([`basis_of`]), verified and formatted.
-/// Never fails: any trouble is the row's status.
+/// One row: solved with `opts` (its solver and warm starts:
+/// [`warm_bases`]), verified and formatted. Never fails: any trouble is
+/// the row's status.
 pub fn evaluate(
     prep: &PreparedPlant,
     grid: &Grid,
     names: &ChannelNames,
     id: u64,
     times: &StageTimes,
-    solver: Solver,
-    warm: WarmStart<'_>,
+    opts: SolveOptions<'_>,
 ) -> Evaluated {
     let t0 = Instant::now();
     let point = grid.point(id);
-    let solved = solve_design(prep, &point, &SolveOptions::new(solver).warm(warm));
+    let solved = solve_design(prep, &point, &opts);
     if let Ok(r) = &solved {
         match r.solved_by {
             SolvedBy::Fallback => {
@@ -345,13 +345,13 @@ pub fn evaluate(
     }
     StageTimes::add(&times.design_lp, t0);
     let axis_values = grid.values(id).iter().map(|v| fmt_num(*v)).collect();
-    let mut basis = None;
+    let mut bases = DesignBases::default();
     let mut reduced = Reduced::default();
     let mut margins = MarginCells::default();
     let mut then = point.then.as_ref().map(|_| ThenCells::default());
     let (status, gamma, feasible, tail_ok, binding, order) = match solved {
         Ok(mut r) => {
-            basis = r.basis.take();
+            bases = r.take_bases();
             if then.is_some() {
                 then = Some(ThenCells::of(&r));
             }
@@ -416,7 +416,7 @@ pub fn evaluate(
             margins,
             then,
         },
-        basis,
+        bases,
     }
 }
 
@@ -441,13 +441,9 @@ pub fn reduced_cells(
 /// How a design starts, given its warm predecessors' optimal bases
 /// ([`warm_bases`]): from the first of them that reaches its optimum, or
 /// cold (a root, or no predecessor has one); always cold (`Off`) on
-/// clarabel.
-pub fn warm_start(solver: Solver, bases: &[Vec<usize>]) -> WarmStart<'_> {
-    match (solver, bases.is_empty()) {
-        (Solver::Clarabel, _) => WarmStart::Off,
-        (Solver::Fast, false) => WarmStart::FromFirst(bases),
-        (Solver::Fast, true) => WarmStart::Root,
-    }
+/// clarabel. (The second stage's: [`SolveOptions::warm_from`].)
+pub fn warm_start(solver: Solver, bases: &WarmBases) -> WarmStart<'_> {
+    SolveOptions::new(solver).warm_from(bases).warm
 }
 
 /// The optimal bases that start design `id` ([`Grid::warm_predecessors`]
@@ -457,16 +453,28 @@ pub fn warm_bases(
     grid: &Grid,
     id: u64,
     solver: Solver,
-    known: &dyn Fn(u64) -> Option<Option<Vec<usize>>>,
-) -> Vec<Vec<usize>> {
+    known: &dyn Fn(u64) -> Option<DesignBases>,
+) -> WarmBases {
     if solver == Solver::Clarabel {
-        return Vec::new();
+        return WarmBases::default();
     }
     let mut memo = std::collections::HashMap::new();
-    grid.warm_predecessors(id)
+    let found: Vec<DesignBases> = grid
+        .warm_predecessors(id)
         .into_iter()
-        .filter_map(|p| basis_with(prep, grid, p, solver, known, &mut memo))
-        .collect()
+        .map(|p| basis_with(prep, grid, p, solver, known, &mut memo))
+        .collect();
+    gather(found)
+}
+
+/// The predecessors' bases in order, each LP's that exist.
+fn gather(found: Vec<DesignBases>) -> WarmBases {
+    let mut w = WarmBases::default();
+    for b in found {
+        w.design.extend(b.design);
+        w.then.extend(b.then);
+    }
+    w
 }
 
 /// The optimal basis that design `id`'s own solve ends with, found by
@@ -480,10 +488,10 @@ pub fn basis_of(
     grid: &Grid,
     id: u64,
     solver: Solver,
-    known: &dyn Fn(u64) -> Option<Option<Vec<usize>>>,
-) -> Option<Vec<usize>> {
+    known: &dyn Fn(u64) -> Option<DesignBases>,
+) -> DesignBases {
     if solver == Solver::Clarabel {
-        return None;
+        return DesignBases::default();
     }
     basis_with(
         prep,
@@ -501,9 +509,9 @@ fn basis_with(
     grid: &Grid,
     id: u64,
     solver: Solver,
-    known: &dyn Fn(u64) -> Option<Option<Vec<usize>>>,
-    memo: &mut std::collections::HashMap<u64, Option<Vec<usize>>>,
-) -> Option<Vec<usize>> {
+    known: &dyn Fn(u64) -> Option<DesignBases>,
+    memo: &mut std::collections::HashMap<u64, DesignBases>,
+) -> DesignBases {
     if let Some(b) = known(id).or_else(|| memo.get(&id).cloned()) {
         return b;
     }
@@ -517,18 +525,22 @@ fn basis_with(
         path.push(p);
     }
     for &d in path.iter().rev() {
-        let bases: Vec<Vec<usize>> = grid
+        let found: Vec<DesignBases> = grid
             .warm_predecessors(d)
             .into_iter()
-            .filter_map(|p| basis_with(prep, grid, p, solver, known, memo))
+            .map(|p| basis_with(prep, grid, p, solver, known, memo))
             .collect();
-        let warm = warm_start(solver, &bases);
-        let basis = solve_design(prep, &grid.point(d), &SolveOptions::new(solver).warm(warm))
-            .ok()
-            .and_then(|r| r.basis);
+        let bases = gather(found);
+        let basis = solve_design(
+            prep,
+            &grid.point(d),
+            &SolveOptions::new(solver).warm_from(&bases),
+        )
+        .map(|mut r| r.take_bases())
+        .unwrap_or_default();
         memo.insert(d, basis);
     }
-    memo.get(&id).cloned().flatten()
+    memo.get(&id).cloned().unwrap_or_default()
 }
 
 /// Wall time a batch's parallel pass aims at ([`next_batch`]).
@@ -584,7 +596,7 @@ enum JobDone {
     /// Rows (None: not done, stopped) and the designs' bases.
     Rows(
         Vec<(u64, Option<(Evaluated, std::time::Duration)>)>,
-        std::collections::HashMap<u64, Option<Vec<usize>>>,
+        std::collections::HashMap<u64, DesignBases>,
     ),
 }
 
@@ -756,8 +768,7 @@ pub fn run_sweep(
     let mut interrupted = false;
     let mut last_sync = Instant::now();
     // optimal bases of the last two batches' designs (fast solver)
-    let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> =
-        std::collections::HashMap::new();
+    let mut bases: std::collections::HashMap<u64, DesignBases> = std::collections::HashMap::new();
     let mut previous_floor = 0u64;
     while ids.peek().is_some() {
         if stop.load(Ordering::SeqCst) {
@@ -803,7 +814,7 @@ pub fn run_sweep(
                 JobDone::Limit((*k).clone(), g)
             }
             Job::Tree(ids) => {
-                let mut local: std::collections::HashMap<u64, Option<Vec<usize>>> =
+                let mut local: std::collections::HashMap<u64, DesignBases> =
                     std::collections::HashMap::new();
                 let mut rows = Vec::with_capacity(ids.len());
                 for &id in ids.iter() {
@@ -818,10 +829,10 @@ pub fn run_sweep(
                     let known = |d: u64| local.get(&d).or_else(|| known_before.get(&d)).cloned();
                     let bases = warm_bases(prep, grid, id, cfg.solver, &known);
                     StageTimes::add(&times.design_lp, t);
-                    let warm = warm_start(cfg.solver, &bases);
-                    let mut e = evaluate(prep, grid, &names, id, &times, cfg.solver, warm);
+                    let opts = SolveOptions::new(cfg.solver).warm_from(&bases);
+                    let mut e = evaluate(prep, grid, &names, id, &times, opts);
                     if cfg.solver == Solver::Fast {
-                        local.insert(id, e.basis.take());
+                        local.insert(id, std::mem::take(&mut e.bases));
                     }
                     progress.advance(1);
                     rows.push((id, Some((e, t.elapsed()))));

@@ -288,6 +288,33 @@ pub enum Solver {
     Fast,
 }
 
+/// A solved design's optimal bases, for its warm-start children: its
+/// design LP's ([`DesignResult::basis`]) and its second LP's
+/// ([`SecondStageResult::basis`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DesignBases {
+    pub design: Option<Vec<usize>>,
+    pub then: Option<Vec<usize>>,
+}
+
+impl DesignResult {
+    /// The design's optimal bases, taken out of the result.
+    pub fn take_bases(&mut self) -> DesignBases {
+        DesignBases {
+            design: self.basis.take(),
+            then: self.then.as_mut().and_then(|t| t.basis.take()),
+        }
+    }
+}
+
+/// The bases that start one design: its warm predecessors' (in order),
+/// for the design LP and for the second stage.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct WarmBases {
+    pub design: Vec<Vec<usize>>,
+    pub then: Vec<Vec<usize>>,
+}
+
 /// How one design's LP is solved ([`solve_design`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveOptions<'a> {
@@ -296,6 +323,11 @@ pub struct SolveOptions<'a> {
     pub solver: Solver,
     /// Where the fast solver starts (clarabel ignores it).
     pub warm: WarmStart<'a>,
+    /// Where the fast solver starts the second stage (docs/conventions.md
+    /// §13): the first of these optimal bases of neighbouring designs'
+    /// second LPs ([`SecondStageResult::basis`]); cold when empty or when
+    /// it fails.
+    pub then_warm: &'a [Vec<usize>],
     /// Also the LP's dual bound ([`DesignResult::gamma_lower`]).
     pub dual_bound: bool,
 }
@@ -313,6 +345,7 @@ impl<'a> SolveOptions<'a> {
             certified: CERTIFIED,
             solver,
             warm: WarmStart::Off,
+            then_warm: &[],
             dual_bound: false,
         }
     }
@@ -323,12 +356,33 @@ impl<'a> SolveOptions<'a> {
     }
 
     /// Starting from `warm`.
-    pub fn warm<'b>(self, warm: WarmStart<'b>) -> SolveOptions<'b> {
+    pub fn warm<'b>(self, warm: WarmStart<'b>) -> SolveOptions<'b>
+    where
+        'a: 'b,
+    {
         SolveOptions {
             certified: self.certified,
             solver: self.solver,
             warm,
+            then_warm: self.then_warm,
             dual_bound: self.dual_bound,
+        }
+    }
+
+    /// The first LP from `warm`'s first basis that works and the second
+    /// stage from `warm.then`'s ([`WarmBases`]), on the fast path.
+    pub fn warm_from<'b>(self, warm: &'b WarmBases) -> SolveOptions<'b>
+    where
+        'a: 'b,
+    {
+        let from = match (self.solver, warm.design.is_empty()) {
+            (Solver::Clarabel, _) => WarmStart::Off,
+            (Solver::Fast, false) => WarmStart::FromFirst(&warm.design),
+            (Solver::Fast, true) => WarmStart::Root,
+        };
+        SolveOptions {
+            then_warm: &warm.then,
+            ..self.warm(from)
         }
     }
 
@@ -434,6 +488,7 @@ pub fn solve_design(
         certified,
         solver,
         warm,
+        then_warm,
         dual_bound,
     } = *opts;
     let n_var = prep.plant.q_entries() * (point.q_order + 1) + 1;
@@ -654,6 +709,7 @@ pub fn solve_design(
             gamma,
             &first_rows,
             &sol.duals,
+            then_warm.first().map(Vec::as_slice),
             (solver, certified),
         );
         if let Some(q) = q {
@@ -681,6 +737,7 @@ fn solve_second_stage(
     gamma: f64,
     first_rows: &[usize],
     first_duals: &[f64],
+    start: Option<&[usize]>,
     (solver, certified): (Solver, f64),
 ) -> (SecondStageResult, Option<Vec<f64>>) {
     let h = prep.plant.sample_time;
@@ -720,8 +777,11 @@ fn solve_second_stage(
         }
     }
     let mut last_by = SolvedBy::default();
-    let mut cold = true;
-    let generated = lp.solve_generated_with(&peaks, None, &rows, |l, basis| {
+    let first_q = &first.q;
+    let mut first_round = true;
+    let start = start.filter(|_| solver == Solver::Fast);
+    let generated = lp.solve_generated_with(&peaks, start, &rows, |l, basis| {
+        let first = std::mem::take(&mut first_round);
         // the fast path: each round by the simplex method, the first from
         // the first LP's optimum (q*, t at q*) whose duals pick the basis,
         // the others from the round before's basis (dual feasible: rows
@@ -731,14 +791,14 @@ fn solve_second_stage(
         // gamma*; a first round whose t* = 0 lies on a face of optima).
         if solver == Solver::Fast {
             let pivots = 8 * l.n_var + 100;
-            let warm = match basis {
-                Some(b) => l.solve_from_basis_within(b, certified, pivots),
-                None if std::mem::take(&mut cold) => {
-                    let (x0, z0) = first_stage_start(l, &first.q, first_duals);
-                    l.solve_from_point(&x0, &z0, certified, pivots)
-                }
-                None => None,
-            };
+            let warm = basis
+                .and_then(|b| l.solve_from_basis_within(b, certified, pivots))
+                .or_else(|| {
+                    first.then(|| {
+                        let (x0, z0) = first_stage_start(l, first_q, first_duals);
+                        l.solve_from_point(&x0, &z0, certified, pivots)
+                    })?
+                });
             if let Some((sol, b)) = warm {
                 last_by = SolvedBy::Warm;
                 return (sol, Some(b));
@@ -776,6 +836,7 @@ fn solve_second_stage(
         rounds: generated.rounds,
         iterations: sol.iterations,
         solved_by: last_by,
+        basis: generated.basis.clone(),
     };
     (stage, solved.then_some(sol.q))
 }

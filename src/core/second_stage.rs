@@ -104,6 +104,9 @@ pub struct SecondStageResult {
     pub iterations: u32,
     /// Who answered the last round.
     pub solved_by: super::design::SolvedBy,
+    /// The last round's optimal basis in full-LP rows (fast path), for
+    /// the design's warm-start children.
+    pub basis: Option<Vec<usize>>,
 }
 
 /// The design LP's rows with gamma fixed at `cap`: `b_i - a_iγ cap` on

@@ -282,7 +282,8 @@ pub fn solve_as_the_run_does(
 ) -> Vec<qsweep::core::design::DesignResult> {
     use qsweep::batch::runner::{warm_bases, warm_start};
     use qsweep::core::design::{SolveOptions, Solver, solve_design};
-    let mut bases: std::collections::HashMap<u64, Option<Vec<usize>>> = Default::default();
+    let mut bases: std::collections::HashMap<u64, qsweep::core::design::DesignBases> =
+        Default::default();
     let mut out = Vec::with_capacity(grid.count as usize);
     for id in 0..grid.count {
         let point = grid.point(id);
@@ -291,7 +292,7 @@ pub fn solve_as_the_run_does(
         let start = warm_start(Solver::Fast, &starts);
         let mut r =
             solve_design(prep, &point, &SolveOptions::new(Solver::Fast).warm(start)).unwrap();
-        bases.insert(id, r.basis.take());
+        bases.insert(id, r.take_bases());
         out.push(r);
     }
     out
