@@ -61,7 +61,7 @@ pub enum Command {
         #[arg(long)]
         ignore_controller: bool,
     },
-    /// Redraw frontier.svg and gamma.svg of a results directory from its
+    /// Redraw frontier.svg, gamma.svg (and then_peak.svg) of a results directory from its
     /// CSV tables, without solving.
     Plot {
         /// A results directory (with designs.csv and/or frontier.csv).
@@ -98,7 +98,8 @@ pub enum Command {
         /// Override a field: sweep-axis names (settle_time, steady_error,
         /// actuator_limit, peak, q_order), design fields (horizon,
         /// stabilizer, steady_state, tail_samples, frequencies,
-        /// polygon_sides, reduce, reduce_tolerance) or PAIR.FIELD (e.g.
+        /// polygon_sides, reduce, reduce_tolerance, then_minimize, then_gamma)
+        /// or PAIR.FIELD (e.g.
         /// d->u.upper, n->y1.peak).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,

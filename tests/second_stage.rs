@@ -332,6 +332,24 @@ fn the_shipped_second_stage_sweep() {
         }
     }
     assert!(compared > 100, "{compared} comparisons");
+    // then_peak.svg: the settle x actuator slice at the largest Q order,
+    // each cell's value the row's t*
+    let text = read_text(&fast.join("then_peak.svg"));
+    let doc = roxmltree::Document::parse(&text).expect("well-formed SVG");
+    let cells: Vec<_> = doc
+        .descendants()
+        .filter(|d| {
+            d.attribute("class").is_some_and(|c| c.starts_with("cell"))
+                && d.has_attribute("data-design")
+        })
+        .collect();
+    assert_eq!(cells.len(), 14 * 7);
+    for c in cells {
+        let id: usize = c.attribute("data-design").unwrap().parse().unwrap();
+        assert_eq!(id % 7, 6, "design {id}: the largest Q order");
+        let v: f64 = c.attribute("data-value").unwrap().parse().unwrap();
+        assert!((v - ta[id].unwrap()).abs() <= 1e-12 * v, "design {id}: {v}");
+    }
     for table in ["designs.csv", "frontier.csv"] {
         for (what, against) in [
             (

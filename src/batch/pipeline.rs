@@ -32,12 +32,13 @@ use crate::plot::{PlotOptions, plot_dir};
 use crate::spec::{DesignSpec, SpecError};
 
 /// The files a (whole, unsharded) run writes into its directory.
-pub const RUN_OUTPUTS: [&str; 5] = [
+pub const RUN_OUTPUTS: [&str; 6] = [
     "designs.csv",
     "run.json",
     "frontier.csv",
     "frontier.svg",
     "gamma.svg",
+    "then_peak.svg",
 ];
 
 /// How a run is to be carried out (the command line's options, resolved).
@@ -276,7 +277,9 @@ fn run_locked(
             Some(_) => written.clone(),
             None => RUN_OUTPUTS
                 .iter()
-                .filter(|n| !(keeps_grid && ["designs.csv", "gamma.svg"].contains(n)))
+                .filter(|n| {
+                    !(keeps_grid && ["designs.csv", "gamma.svg", "then_peak.svg"].contains(n))
+                })
                 .map(|n| n.to_string())
                 .collect(),
         };

@@ -5,6 +5,11 @@
 //! Colour: log10(gamma) clipped to [-1, 1] on a diverging scale, blue for
 //! gamma < 1 (bounds met with room), white at 1, red above; each cell
 //! prints its gamma and carries it as `data-gamma`.
+//!
+//! then_peak.svg (a sweep with a second stage, docs/conventions.md §13):
+//! the same slice coloured by t* (`then_peak`, the smallest peak reached)
+//! on log10(t*) over [0, 1] (1 to 10), white to dark, each cell carrying
+//! it as `data-value`; the black line is gamma.svg's (bounds met inside).
 
 use std::path::Path;
 
@@ -33,11 +38,47 @@ pub fn gamma_color(gamma: f64) -> String {
     format!("#{:02x}{:02x}{:02x}", mix(end.0), mix(end.1), mix(end.2))
 }
 
+/// What a map colours its cells by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeatValue {
+    /// gamma (gamma.svg).
+    Gamma,
+    /// t* of the second stage (then_peak.svg).
+    ThenPeak,
+}
+
+impl HeatValue {
+    fn column(self) -> &'static str {
+        match self {
+            Self::Gamma => "gamma",
+            Self::ThenPeak => "then_peak",
+        }
+    }
+
+    fn color(self, v: f64) -> String {
+        match self {
+            Self::Gamma => gamma_color(v),
+            Self::ThenPeak => peak_color(v),
+        }
+    }
+}
+
+/// A sequential colour for a peak t >= 1: white at 1 to dark green at 10
+/// and above, on log10(t).
+pub fn peak_color(t: f64) -> String {
+    let s = t.log10().clamp(0.0, 1.0);
+    let end = (0.0, 68.0, 27.0);
+    let mix = |a: f64| (255.0 + (a - 255.0) * s).round() as u8;
+    format!("#{:02x}{:02x}{:02x}", mix(end.0), mix(end.1), mix(end.2))
+}
+
 /// One cell of the map.
 struct Cell {
     xi: usize,
     yi: usize,
     gamma: Option<f64>,
+    /// The coloured value (gamma, or t*).
+    value: Option<f64>,
     status: String,
     design_id: String,
 }
@@ -48,6 +89,24 @@ pub fn gamma_svg(
     path: &Path,
     default_x: Option<&str>,
     opts: &HeatOptions,
+) -> Result<String, PlotError> {
+    heat_svg(path, default_x, opts, HeatValue::Gamma)
+}
+
+/// Whether designs.csv has a second stage's t* column.
+pub fn has_then_peak(path: &Path) -> bool {
+    csv::Reader::from_path(path)
+        .ok()
+        .and_then(|mut r| r.headers().ok().map(|h| h.iter().any(|c| c == "then_peak")))
+        .unwrap_or(false)
+}
+
+/// gamma.svg, or then_peak.svg, from designs.csv.
+pub fn heat_svg(
+    path: &Path,
+    default_x: Option<&str>,
+    opts: &HeatOptions,
+    value: HeatValue,
 ) -> Result<String, PlotError> {
     let file = path.display().to_string();
     let err = |m: String| PlotError::Input {
@@ -65,6 +124,10 @@ pub fn gamma_svg(
             .position(|h| h == "gamma")
             .ok_or_else(|| err("expected a column `gamma`".into()))?,
     );
+    let value_col = header
+        .iter()
+        .position(|h| h == value.column())
+        .ok_or_else(|| err(format!("expected a column `{}`", value.column())))?;
     let pick = |opt: &str, name: &str| -> Result<usize, PlotError> {
         axes.iter()
             .position(|a| a == name)
@@ -163,6 +226,7 @@ pub fn gamma_svg(
             xi: values[x].iter().position(|v| *v == xv).expect("seen"),
             yi: values[y].iter().position(|v| *v == yv).expect("seen"),
             gamma: rec.get(gamma).and_then(|s| s.parse().ok()),
+            value: rec.get(value_col).and_then(|s| s.parse().ok()),
             status: rec.get(status).unwrap_or("").to_string(),
             design_id: rec.get(0).unwrap_or("").to_string(),
         });
@@ -177,18 +241,27 @@ pub fn gamma_svg(
         .iter()
         .map(|(k, v)| format!("{} = {}", axes[*k], tick_label(*v)))
         .collect();
-    let title = format!("gamma over {} and {}", axes[x], axes[y]);
+    let title = match value {
+        HeatValue::Gamma => format!("gamma over {} and {}", axes[x], axes[y]),
+        HeatValue::ThenPeak => format!(
+            "the smallest peak t* of the second stage over {} and {}",
+            axes[x], axes[y]
+        ),
+    };
+    let legend = match value {
+        HeatValue::Gamma => "blue: bounds met (gamma <= 1, inside the black line), red: not met",
+        HeatValue::ThenPeak => {
+            "darker: a larger peak; bounds met inside the black line (gamma <= 1)"
+        }
+    };
     svg.text(left, 24.0, &title, 14.0, "start", "figure-title", None);
     svg.text(
         left,
         42.0,
         &if fixed_text.is_empty() {
-            "blue: bounds met (gamma <= 1, inside the black line), red: not met".to_string()
+            legend.to_string()
         } else {
-            format!(
-                "at {}; blue: bounds met (gamma <= 1, inside the black line), red: not met",
-                fixed_text.join(", ")
-            )
+            format!("at {}; {legend}", fixed_text.join(", "))
         },
         11.0,
         "start",
@@ -206,8 +279,8 @@ pub fn gamma_svg(
     for c in &cells {
         // y upwards: the largest value on top
         let (cx, cy) = (left + c.xi as f64 * cw, top + (ny - 1 - c.yi) as f64 * ch);
-        let (fill, class) = match (c.status.as_str(), c.gamma) {
-            ("solved", Some(g)) if g.is_finite() && g > 0.0 => (gamma_color(g), "cell"),
+        let (fill, class) = match (c.status.as_str(), c.value) {
+            ("solved", Some(g)) if g.is_finite() && g > 0.0 => (value.color(g), "cell"),
             _ => ("#bdbdbd".to_string(), "cell-unsolved"),
         };
         svg.rect(
@@ -217,20 +290,30 @@ pub fn gamma_svg(
             ch,
             &fill,
             &format!(
-                "class=\"{class}\" data-design=\"{}\" data-x=\"{}\" data-y=\"{}\" data-gamma=\"{}\" data-status=\"{}\" stroke=\"white\" stroke-width=\"0.5\"",
+                "class=\"{class}\" data-design=\"{}\" data-x=\"{}\" data-y=\"{}\" data-gamma=\"{}\"{} data-status=\"{}\" stroke=\"white\" stroke-width=\"0.5\"",
                 escape(&c.design_id),
                 values[x][c.xi],
                 values[y][c.yi],
                 c.gamma.map(|g| g.to_string()).unwrap_or_default(),
+                match value {
+                    HeatValue::Gamma => String::new(),
+                    HeatValue::ThenPeak => format!(
+                        " data-value=\"{}\"",
+                        c.value.map(|v| v.to_string()).unwrap_or_default()
+                    ),
+                },
                 escape(&c.status)
             ),
         );
         if cw >= 30.0 && ch >= 14.0 {
-            let label = match c.gamma {
+            let label = match c.value {
                 Some(g) if c.status == "solved" => format!("{}", super::svg::round_sig(g, 3)),
                 _ => c.status.chars().take(6).collect(),
             };
-            let dark = c.gamma.is_some_and(|g| g.log10().abs() > 0.6);
+            let dark = c.value.is_some_and(|g| match value {
+                HeatValue::Gamma => g.log10().abs() > 0.6,
+                HeatValue::ThenPeak => g.log10() > 0.6,
+            });
             svg.text_fill(
                 (cx + cw / 2.0, cy + ch / 2.0 + 3.5),
                 &label,
@@ -311,26 +394,38 @@ pub fn gamma_svg(
     let (bx, by, bh) = (left + w + 30.0, top, h.max(120.0));
     svg.open_group("colorbar", &[]);
     let steps = 40;
+    // t in [0, 1] from the top: gamma 10^(1 - 2t), t* 10^(1 - t)
+    let at = |t: f64| match value {
+        HeatValue::Gamma => 10f64.powf(1.0 - 2.0 * t),
+        HeatValue::ThenPeak => 10f64.powf(1.0 - t),
+    };
     for i in 0..steps {
-        let t = 1.0 - 2.0 * (i as f64 + 0.5) / steps as f64;
+        let t = (i as f64 + 0.5) / steps as f64;
         svg.rect(
             bx,
             by + i as f64 * bh / steps as f64,
             16.0,
             bh / steps as f64 + 0.3,
-            &gamma_color(10f64.powf(t)),
+            &value.color(at(t)),
             "",
         );
     }
-    for (g, label) in [
-        (10.0f64, ">= 10"),
-        (3.0, "3"),
-        (1.0, "1"),
-        (0.3, "0.3"),
-        (0.1, "<= 0.1"),
-    ] {
-        let t: f64 = g.log10();
-        let yy = by + (1.0 - t) / 2.0 * bh;
+    let ticks: &[(f64, &str)] = match value {
+        HeatValue::Gamma => &[
+            (10.0, ">= 10"),
+            (3.0, "3"),
+            (1.0, "1"),
+            (0.3, "0.3"),
+            (0.1, "<= 0.1"),
+        ],
+        HeatValue::ThenPeak => &[(10.0, ">= 10"), (5.0, "5"), (2.0, "2"), (1.0, "1")],
+    };
+    for &(g, label) in ticks {
+        let t = match value {
+            HeatValue::Gamma => (1.0 - g.log10()) / 2.0,
+            HeatValue::ThenPeak => 1.0 - g.log10(),
+        };
+        let yy = by + t * bh;
         svg.text(
             bx + 22.0,
             yy + 3.5,
@@ -341,14 +436,26 @@ pub fn gamma_svg(
             None,
         );
     }
-    svg.text(bx, by - 8.0, "gamma", 10.0, "start", "colorbar-title", None);
+    let name = match value {
+        HeatValue::Gamma => "gamma",
+        HeatValue::ThenPeak => "t*",
+    };
+    svg.text(bx, by - 8.0, name, 10.0, "start", "colorbar-title", None);
     svg.close_group();
     Ok(svg.finish(&title))
 }
 
 #[cfg(test)]
 mod tests {
-    use super::gamma_color;
+    use super::{gamma_color, peak_color};
+
+    #[test]
+    fn peak_colours_darken_from_one_to_ten() {
+        assert_eq!(peak_color(1.0), "#ffffff");
+        assert_eq!(peak_color(10.0), "#00441b");
+        assert_eq!(peak_color(50.0), "#00441b");
+        assert_ne!(peak_color(2.0), peak_color(5.0));
+    }
 
     #[test]
     fn colours_diverge_at_one() {

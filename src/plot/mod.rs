@@ -121,6 +121,18 @@ pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBu
     {
         pictures.push(("gamma.svg", svg));
     }
+    // a second stage's t* (docs/conventions.md §13)
+    if has_d
+        && heatmap::has_then_peak(&designs)
+        && let Some(svg) = keep(heatmap::heat_svg(
+            &designs,
+            minimized.as_deref(),
+            &opts.heat,
+            heatmap::HeatValue::ThenPeak,
+        ))?
+    {
+        pictures.push(("then_peak.svg", svg));
+    }
     let io = |p: &Path| {
         let path = p.display().to_string();
         move |source| PlotError::Io { path, source }
