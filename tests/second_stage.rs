@@ -516,3 +516,34 @@ fn the_cap_is_a_sweep_axis() {
         assert!(!out.exists(), "{what}: output written");
     }
 }
+
+/// `"peak"` on a plant with two measurements minimizes every entry of
+/// S_o: the four pairs, and the reported σ_max(S_o) within ny t* of the
+/// grid (max entry <= σ_max <= ny max entry), below the first LP's.
+#[test]
+fn the_mimo_peak_is_every_entry_of_the_output_sensitivity() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d");
+    let o = qsweep()
+        .arg("design")
+        .arg(sweep("quadruple_tank"))
+        .args(["--set", "then_minimize=peak", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    ok(&o);
+    let s = common::read_json(&out.join("summary.json"));
+    let t = &s["then"];
+    let pairs: Vec<&str> = t["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_str().unwrap())
+        .collect();
+    assert_eq!(pairs, ["n1->y1", "n2->y2", "n2->y1", "n1->y2"]);
+    let value = t["value"].as_f64().unwrap();
+    let ms = s["margins"]["ms"].as_f64().unwrap();
+    assert!(ms <= 2.0 * value * 1.01, "σ_max {ms} against t* {value}");
+    assert!(ms >= value * (std::f64::consts::PI / 16.0).cos() * (1.0 - 1e-9));
+    assert!(ms < t["first_stage_margins"]["ms"].as_f64().unwrap());
+}

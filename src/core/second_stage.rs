@@ -74,7 +74,7 @@ impl GammaCap {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SecondStage {
     /// The pairs whose largest |H| over the band [0, π/h] is minimized
-    /// (never empty; by default every sensitivity pair n_k -> y_k).
+    /// (never empty; by default every entry of S_o: docs/conventions.md §13).
     pub pairs: Vec<Pair>,
     pub cap: GammaCap,
 }

@@ -15,28 +15,40 @@ pub enum ThenMinimize {
     /// `"none"`: the design LP alone.
     #[default]
     None,
-    /// `"peak"`: the largest |S| of every measured output (the pairs
-    /// n_k -> y_k).
+    /// `"peak"`: the largest entry of the output sensitivity S_o, every
+    /// pair n_j -> (k-th measured output) (one measurement: n -> y, |S|).
     SensitivityPeak,
     /// `"PAIR.peak"` or a list of them.
     Pairs(Vec<Pair>),
 }
 
 impl ThenMinimize {
-    /// The pairs minimized: for `"peak"`, n_k -> (the k-th measured
-    /// output) for every measurement k (`measured`: indices into the plant
-    /// outputs; nu actuators).
+    /// The pairs minimized: for `"peak"`, every entry of S_o, n_j -> (the
+    /// k-th measured output) for every noise j and measurement k, the
+    /// diagonal ones first (`measured`: indices into the plant outputs; nu
+    /// actuators). With several measurements the largest entry bounds
+    /// σ_max(S_o) within a factor ny (max_jk |S_kj| <= σ_max(S_o) <= ny
+    /// max_jk |S_kj|); the diagonal alone does not (on the shipped
+    /// quadruple tank's base design it lowered max |S_kk| from 2.49 to 1.16
+    /// while σ_max(S_o) rose from 2.50 to 3.68).
     pub fn pairs(&self, nu: usize, measured: &[usize]) -> Vec<Pair> {
         match self {
             Self::None => Vec::new(),
-            Self::SensitivityPeak => measured
-                .iter()
-                .enumerate()
-                .map(|(k, &m)| Pair {
-                    input: nu + k,
-                    output: nu + m,
-                })
-                .collect(),
+            Self::SensitivityPeak => {
+                let entry = |k: usize, j: usize| Pair {
+                    input: nu + j,
+                    output: nu + measured[k],
+                };
+                let n = measured.len();
+                (0..n)
+                    .map(|k| entry(k, k))
+                    .chain(
+                        (0..n)
+                            .flat_map(|k| (0..n).filter(move |j| *j != k).map(move |j| (k, j)))
+                            .map(|(k, j)| entry(k, j)),
+                    )
+                    .collect()
+            }
             Self::Pairs(p) => p.clone(),
         }
     }
