@@ -258,7 +258,8 @@ fn table(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
 /// by both solvers with the same t* (1e-7); t* non-increasing along every
 /// loosening axis between designs that meet their bounds (cap 1 for both);
 /// every second-stage controller's exact ms within [t* cos(pi/p), 1.01 t*];
-/// and the committed results and golden baselines reproduced.
+/// the same rows at one thread and merged from shards; and the committed
+/// results and golden baselines reproduced.
 #[test]
 fn the_shipped_second_stage_sweep() {
     let dir = tempfile::tempdir().unwrap();
@@ -349,6 +350,26 @@ fn the_shipped_second_stage_sweep() {
         assert_eq!(id % 7, 6, "design {id}: the largest Q order");
         let v: f64 = c.attribute("data-value").unwrap().parse().unwrap();
         assert!((v - ta[id].unwrap()).abs() <= 1e-12 * v, "design {id}: {v}");
+    }
+    // each second stage starts from its warm-start parent's basis: the
+    // rows are the same at one thread and in shards
+    let (one, parts, merged) = (
+        dir.path().join("one"),
+        dir.path().join("parts"),
+        dir.path().join("merged"),
+    );
+    ok(&run(&["--threads", "1", "--quiet"], &sweep(name), &one));
+    for k in ["1/3", "2/3", "3/3"] {
+        ok(&run(&["--shard", k, "--quiet"], &sweep(name), &parts));
+    }
+    ok(&common::merge(&parts, &merged));
+    for d in [&one, &merged] {
+        assert_eq!(
+            read_text(&d.join("designs.csv")),
+            read_text(&fast.join("designs.csv")),
+            "{}",
+            d.display()
+        );
     }
     for table in ["designs.csv", "frontier.csv"] {
         for (what, against) in [
