@@ -220,12 +220,7 @@ impl DesignOutcome {
             return Value::Null;
         };
         let names = self.names();
-        let pairs: Vec<String> = self
-            .point
-            .then
-            .iter()
-            .flat_map(|s| s.pairs.iter().map(|p| p.label(&names)))
-            .collect();
+        let pairs = self.then_pair_labels();
         json!({
             "objective": self.spec.then_minimize.name(&names),
             "pairs": pairs,
@@ -240,6 +235,16 @@ impl DesignOutcome {
             "rounds": t.rounds,
             "first_stage_margins": self.first_margins.as_ref().map(margins_json),
         })
+    }
+
+    /// The labels of the pairs the second stage minimizes.
+    fn then_pair_labels(&self) -> Vec<String> {
+        let names = self.names();
+        self.point
+            .then
+            .iter()
+            .flat_map(|s| s.pairs.iter().map(|p| p.label(&names)))
+            .collect()
     }
 
     /// The first LP's controller's largest |H| over the second stage's
@@ -273,13 +278,7 @@ impl DesignOutcome {
         let Some(t) = &self.result.then else {
             return String::new();
         };
-        let names = self.names();
-        let pairs: Vec<String> = self
-            .point
-            .then
-            .iter()
-            .flat_map(|s| s.pairs.iter().map(|p| p.label(&names)))
-            .collect();
+        let pairs = self.then_pair_labels();
         let what = format!("the peak of {}", pairs.join(", "));
         let Some(value) = t.peak else {
             return format!(

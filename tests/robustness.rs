@@ -10,14 +10,14 @@ use std::path::Path;
 
 use proptest::prelude::*;
 
-use common::{derived_sweep, input_error, ok, plant, pole, qsweep, run, sweep};
+use common::{derived_sweep, input_error, ok, plant, pole, qsweep, run, step_lp, sweep};
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
 use qsweep::core::bounds::{BoundSpec, FrequencyGrid, Pair, PeakBound, Settling};
 use qsweep::core::design::{
     DesignPoint, DesignResult, PreparedPlant, SolveOptions, Solver, solve_design,
 };
-use qsweep::core::lp::{LpProblem, SolveStatus, SteadyState};
+use qsweep::core::lp::{SolveStatus, SteadyState};
 use qsweep::core::qparam::StabilizerKind;
 use qsweep::spec::DesignSpec;
 
@@ -37,18 +37,6 @@ fn check_rows(r: &DesignResult, what: &str) {
             "{what}: a polygon row exceeded by {ex}"
         );
     }
-}
-
-/// The step LP of a solved design (its rows without the peak rows).
-fn step_lp(prep: &PreparedPlant, point: &DesignPoint, r: &DesignResult) -> LpProblem {
-    LpProblem::assemble(
-        &prep.markov,
-        &r.expanded,
-        point.q_order,
-        point.horizon,
-        point.steady_state,
-    )
-    .unwrap()
 }
 
 /// gamma with the inscribed p-gon (the design's), with the exact cones

@@ -13,12 +13,14 @@ use std::path::Path;
 
 use proptest::prelude::*;
 
-use common::{assert_bad_design_input, ok, plant, pole, qsweep, read_text, root, run, sweep};
+use common::{
+    assert_bad_design_input, ok, plant, pole, qsweep, read_text, root, run, step_lp, sweep,
+};
 use qsweep::core::bounds::{BoundSpec, FrequencyGrid, Pair, Settling};
 use qsweep::core::design::{
     DesignPoint, DesignResult, PreparedPlant, SolveOptions, Solver, solve_design, verify,
 };
-use qsweep::core::lp::{LpProblem, SolveStatus, SteadyState};
+use qsweep::core::lp::{SolveStatus, SteadyState};
 use qsweep::core::qparam::StabilizerKind;
 use qsweep::core::second_stage::{GammaCap, SecondStage, capped_lp, gamma_of, peak_variable_rows};
 
@@ -69,18 +71,6 @@ fn then_point(m: usize, mode: SteadyState, settle: f64, cap: GammaCap) -> Design
             polygon_sides: SIDES,
         },
     }
-}
-
-/// The design's step LP (its rows without peak rows).
-fn step_lp(prep: &PreparedPlant, point: &DesignPoint, r: &DesignResult) -> LpProblem {
-    LpProblem::assemble(
-        &prep.markov,
-        &r.expanded,
-        point.q_order,
-        point.horizon,
-        point.steady_state,
-    )
-    .unwrap()
 }
 
 /// t* with the exact cones |S| <= t (clarabel SOCP), with the

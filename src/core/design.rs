@@ -776,7 +776,6 @@ fn solve_second_stage(
             rows.push(super::lp::peak::full_row_index(&peaks, n_step, (k, f, i)));
         }
     }
-    let mut last_by = SolvedBy::default();
     let first_q = &first.q;
     let mut first_round = true;
     let start = start.filter(|_| solver == Solver::Fast);
@@ -800,7 +799,6 @@ fn solve_second_stage(
                     })?
                 });
             if let Some((sol, b)) = warm {
-                last_by = SolvedBy::Warm;
                 return (sol, Some(b));
             }
             let sol = l.solve_to(certified);
@@ -811,10 +809,8 @@ fn solve_second_stage(
                     l.optimal_basis(&x, &sol.duals)
                 })
                 .flatten();
-            last_by = SolvedBy::Fallback;
             return (sol, basis);
         }
-        last_by = SolvedBy::Clarabel;
         (l.solve_to(certified), None)
     });
     let sol = generated.solution;
@@ -834,8 +830,6 @@ fn solve_second_stage(
         rows: generated.lp.n_rows() - n_step,
         full_rows: generated.full_rows - n_step,
         rounds: generated.rounds,
-        iterations: sol.iterations,
-        solved_by: last_by,
         basis: generated.basis.clone(),
     };
     (stage, solved.then_some(sol.q))

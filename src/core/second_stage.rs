@@ -100,10 +100,6 @@ pub struct SecondStageResult {
     pub full_rows: usize,
     /// LPs the constraint generation solved.
     pub rounds: usize,
-    /// Iterations (or pivots) of the last round.
-    pub iterations: u32,
-    /// Who answered the last round.
-    pub solved_by: super::design::SolvedBy,
     /// The last round's optimal basis in full-LP rows (fast path), for
     /// the design's warm-start children.
     pub basis: Option<Vec<usize>>,

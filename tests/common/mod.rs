@@ -313,3 +313,20 @@ pub fn assert_bad_design_input(dir: &Path, what: &str, text: &str, key: &str) {
     assert!(err.contains(key), "{what}: expected `{key}` in {err}");
     assert!(!out.exists(), "{what}: output written");
 }
+
+/// A solved design's step LP: its rows without peak rows (nor a second
+/// stage's), as `solve_design` assembles them.
+pub fn step_lp(
+    prep: &qsweep::core::design::PreparedPlant,
+    point: &qsweep::core::design::DesignPoint,
+    r: &qsweep::core::design::DesignResult,
+) -> qsweep::core::lp::LpProblem {
+    qsweep::core::lp::LpProblem::assemble(
+        &prep.markov,
+        &r.expanded,
+        point.q_order,
+        point.horizon,
+        point.steady_state,
+    )
+    .unwrap()
+}
