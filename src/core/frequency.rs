@@ -251,6 +251,23 @@ impl HessenbergResponse {
         Self::entries(sys, &[i], &[j])
     }
 
+    /// Every entry of `sys` ([`Self::matrix_at`]): the transfer matrix of
+    /// a system of high order (a controller of order 4 + 2 m) at many
+    /// frequencies for O(n^2) each after one O(n^3) reduction, where
+    /// [`StateSpace::eval`] factors `zI - A` at every z.
+    pub fn all(sys: &StateSpace) -> Self {
+        let outputs: Vec<usize> = (0..sys.c.nrows()).collect();
+        let inputs: Vec<usize> = (0..sys.b.ncols()).collect();
+        Self::entries(sys, &outputs, &inputs)
+    }
+
+    /// The entries of [`Self::at_all`] as a matrix (outputs x inputs).
+    pub fn matrix_at(&self, z: C64) -> DMatrix<C64> {
+        let v = self.at_all(z);
+        let outputs = v.len() / self.inputs.max(1);
+        DMatrix::from_row_slice(outputs, self.inputs, &v)
+    }
+
     /// The entries (output i, input j) of `sys` for every i of `outputs`
     /// and j of `inputs` ([`Self::at_all`]).
     pub fn entries(sys: &StateSpace, outputs: &[usize], inputs: &[usize]) -> Self {

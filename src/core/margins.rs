@@ -199,10 +199,13 @@ fn measured_path(plant: &GeneralizedPlant) -> StateSpace {
 }
 
 /// `S = 1/(1 + P C)` at one frequency, P from [`measured_path`], C the
-/// controller (input y + n, output u).
-fn sensitivity(p: &StateSpace, controller: &StateSpace, omega: f64, h: f64) -> C64 {
+/// controller (input y + n, output u), both in Hessenberg form
+/// ([`HessenbergResponse`]: O(n^2) per frequency, so that a controller of
+/// order 4 + 2 m at m = 150 costs what the grid's points cost, not one
+/// complex LU of its order at each).
+fn sensitivity(p: &HessenbergResponse, controller: &HessenbergResponse, omega: f64, h: f64) -> C64 {
     let z = C64::from_polar(1.0, omega * h);
-    let l = p.eval_siso(z) * controller.eval_siso(z);
+    let l = p.at(z) * controller.at(z);
     C64::new(1.0, 0.0) / (C64::new(1.0, 0.0) + l)
 }
 
@@ -216,8 +219,9 @@ pub fn margins_of_loop(plant: &GeneralizedPlant, controller: &StateSpace) -> Mar
     }
     let h = plant.sample_time;
     let omega = margin_grid(h);
-    let p = measured_path(plant);
-    let at = |om: f64| sensitivity(&p, controller, om, h);
+    let p = HessenbergResponse::new(&measured_path(plant), 0, 0);
+    let c = HessenbergResponse::new(controller, 0, 0);
+    let at = |om: f64| sensitivity(&p, &c, om, h);
     let s: Vec<C64> = omega.iter().map(|&om| at(om)).collect();
     margins_from(&omega, &s, &at)
 }

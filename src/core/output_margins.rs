@@ -18,6 +18,7 @@
 
 use nalgebra::{Complex, DMatrix};
 
+use super::frequency::HessenbergResponse;
 use super::lti::StateSpace;
 use super::margins::{Margins, margin_grid, peak};
 use super::plant::GeneralizedPlant;
@@ -195,9 +196,16 @@ fn margins_of(omega: &[f64], s: &[f64], t: &[f64], at: &dyn Fn(f64) -> (f64, f64
 /// `S_o = (I + P C)^-1` of the plant's measured path P = Cy (zI - A)^-1
 /// (-Bu) (ny×nu) and a controller C (nu×ny: input the measurements, output
 /// u) at ω.
-fn loop_sensitivity(p: &StateSpace, controller: &StateSpace, omega: f64, h: f64) -> CMat {
+/// Both in Hessenberg form ([`HessenbergResponse::all`]: O(n^2) per
+/// frequency).
+fn loop_sensitivity(
+    p: &HessenbergResponse,
+    controller: &HessenbergResponse,
+    omega: f64,
+    h: f64,
+) -> CMat {
     let z = C64::from_polar(1.0, omega * h);
-    let l = p.eval(z) * controller.eval(z);
+    let l = p.matrix_at(z) * controller.matrix_at(z);
     let ny = l.nrows();
     (CMat::identity(ny, ny) + l)
         .try_inverse()
@@ -216,7 +224,11 @@ pub fn output_margins_of_loop(plant: &GeneralizedPlant, controller: &StateSpace)
         DMatrix::zeros(plant.ny, plant.nu),
     )
     .expect("plant sizes");
-    let at = |om: f64| norms(&loop_sensitivity(&p, controller, om, h));
+    let (p, c) = (
+        HessenbergResponse::all(&p),
+        HessenbergResponse::all(controller),
+    );
+    let at = |om: f64| norms(&loop_sensitivity(&p, &c, om, h));
     let (s, t): (Vec<f64>, Vec<f64>) = omega.iter().map(|&om| at(om)).unzip();
     margins_of(&omega, &s, &t, &at)
 }
@@ -272,9 +284,20 @@ mod tests {
             .collect();
         let c = Controller::recover(&g, &s, &q);
         let p = StateSpace::new(g.a.clone(), -&g.bu, g.cy.clone(), DMatrix::zeros(2, 2)).unwrap();
+        let (ph, ch) = (HessenbergResponse::all(&p), HessenbergResponse::all(&c.sys));
         for &om in data.omega.iter().step_by(97) {
             let a = data.s_at(&q, om);
-            let b = loop_sensitivity(&p, &c.sys, om, g.sample_time);
+            let b = loop_sensitivity(&ph, &ch, om, g.sample_time);
+            // the Hessenberg route against one complex LU per system
+            let z = C64::from_polar(1.0, om * g.sample_time);
+            let lu = (CMat::identity(2, 2) + p.eval(z) * c.sys.eval(z))
+                .try_inverse()
+                .unwrap();
+            let err_lu = (&lu - &b).iter().map(|v| v.norm()).fold(0.0, f64::max);
+            assert!(
+                err_lu < 1e-11 * (1.0 + sigma_max(&b)),
+                "omega {om}: {err_lu}"
+            );
             let err = (&a - &b).iter().map(|v| v.norm()).fold(0.0, f64::max);
             assert!(err < 1e-9 * (1.0 + sigma_max(&b)), "omega {om}: {err}");
         }
