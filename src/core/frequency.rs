@@ -235,7 +235,11 @@ pub fn loop_response(
 /// every input column asked for.
 #[derive(Debug, Clone)]
 pub struct HessenbergResponse {
-    h: DMatrix<f64>,
+    /// Its order n.
+    n: usize,
+    /// `H = U' A U`, row-major, only the Hessenberg part (row r from
+    /// column r - 1 on) filled.
+    h: Vec<f64>,
     /// `U' b_j` of each input j asked for, one after the other.
     b: Vec<f64>,
     /// `c_i' U` of each output i asked for, one after the other.
@@ -278,7 +282,8 @@ impl HessenbergResponse {
             .collect();
         if n == 0 {
             return Self {
-                h: DMatrix::zeros(0, 0),
+                n: 0,
+                h: Vec::new(),
                 b: Vec::new(),
                 c: Vec::new(),
                 d,
@@ -295,7 +300,14 @@ impl HessenbergResponse {
             .iter()
             .flat_map(|&i| (sys.c.row(i) * &u).iter().copied().collect::<Vec<_>>())
             .collect();
+        let h = (0..n * n)
+            .map(|k| {
+                let (r, c) = (k / n, k % n);
+                if c + 1 >= r { h[(r, c)] } else { 0.0 }
+            })
+            .collect();
         Self {
+            n,
             h,
             b,
             c,
@@ -313,20 +325,25 @@ impl HessenbergResponse {
     /// Every entry asked for at z, output-major; NaN when `zI - A` is
     /// singular.
     pub fn at_all(&self, z: C64) -> Vec<C64> {
-        let n = self.h.nrows();
+        let n = self.n;
         let nin = self.inputs;
         if n == 0 {
             return self.d.iter().map(|v| C64::new(*v, 0.0)).collect();
         }
         let nan = || vec![C64::new(f64::NAN, f64::NAN); self.d.len()];
         // M = zI - H (upper Hessenberg), rhs X = U'B (column t at t n)
-        let mut m: Vec<C64> = (0..n * n)
-            .map(|k| {
-                let (r, c) = (k / n, k % n);
-                let v = C64::new(-self.h[(r, c)], 0.0);
-                if r == c { v + z } else { v }
-            })
-            .collect();
+        // (below the subdiagonal M stays 0 and is never read)
+        let mut m = vec![C64::new(0.0, 0.0); n * n];
+        for r in 0..n {
+            let from = r.saturating_sub(1);
+            for (mc, hc) in m[r * n + from..(r + 1) * n]
+                .iter_mut()
+                .zip(&self.h[r * n + from..(r + 1) * n])
+            {
+                *mc = C64::new(-hc, 0.0);
+            }
+            m[r * n + r] += z;
+        }
         let mut x: Vec<C64> = self.b.iter().map(|v| C64::new(*v, 0.0)).collect();
         for k in 0..n - 1 {
             // rows k and k+1 hold column k's nonzeros at and below the diagonal
