@@ -658,3 +658,40 @@ fn peak_bounds_on_mimo_pairs_hold_on_the_recovered_loop() {
     assert!(last > free.gamma.unwrap() + 0.1, "the bounds cost nothing");
     assert!(binding >= 4, "{binding} bounds reach M cos(pi/p)");
 }
+
+/// On the P+ tank's design LP at (settle 15 s, actuator 2, Q order 16)
+/// the interior point's normal equations lose definiteness before its
+/// stop (the point is `stalled`); that last iterate is certified as it is
+/// (within `CERTIFIED`, against clarabel's polished vertex), so the fast
+/// path answers instead of leaving the LP to clarabel.
+#[test]
+fn a_stalled_interior_point_is_certified_before_clarabel_is_asked() {
+    use qsweep::batch::grid::Grid;
+    use qsweep::batch::runner::prepare;
+    use qsweep::core::design::step_lp;
+    use qsweep::core::lp::CERTIFIED;
+    let mut spec =
+        qsweep::spec::DesignSpec::from_file(&common::sweep("quadruple_tank_nmp")).unwrap();
+    spec.set_all(&[
+        "q_order=16".into(),
+        "settle_time=15".into(),
+        "actuator_limit=2".into(),
+    ])
+    .unwrap();
+    let grid = Grid::new(&spec, 1 << 20).unwrap();
+    let prep = prepare(&spec, &grid).unwrap();
+    let lp = step_lp(&prep, &spec.point()).unwrap();
+    let plain = lp.dense().interior_point(1e-9, 1e-14, 80).unwrap();
+    assert!(plain.stalled && !plain.converged, "the case stalls");
+    let fast = lp
+        .solve_fast_screened(CERTIFIED)
+        .expect("the fast path answers");
+    let reference = lp.solve_to(CERTIFIED).gamma.unwrap();
+    let g = fast.gamma.unwrap();
+    assert!(
+        (g - reference).abs() <= 2.0 * CERTIFIED * reference.abs(),
+        "{g} vs clarabel {reference}"
+    );
+    let r = solve_design(&prep, &spec.point(), &SolveOptions::new(Solver::Fast)).unwrap();
+    assert_eq!(r.solved_by, qsweep::core::design::SolvedBy::Fast);
+}

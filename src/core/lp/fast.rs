@@ -55,11 +55,19 @@ impl LpProblem {
         };
         // the set-up (row scales, groups, packed rows) serves both rounds
         let mut setup = self.dense().ipm_setup();
+        let mut stalled = Vec::new();
         for (mu_stop, polish) in [(first, early), (1e-14, true)] {
-            let Some(p) = setup
+            let run = setup
                 .as_mut()
-                .and_then(|s| s.run(1e-9, mu_stop, 80, state.as_ref()))
-            else {
+                .and_then(|s| s.run(1e-9, mu_stop, 80, state.as_ref()));
+            let Some(p) = run.and_then(|p| {
+                if p.stalled {
+                    stalled.push(p);
+                    None
+                } else {
+                    Some(p)
+                }
+            }) else {
                 state = None;
                 continue;
             };
@@ -71,6 +79,19 @@ impl LpProblem {
                 .map(|(x, z, _)| (x, z));
             if let Some((x, z)) = found {
                 return (Some(LpSolution::solved(x, z, iterations)), state);
+            }
+        }
+        // a round whose normal equations lost definiteness before its stop
+        // ended at its last iterate: certified as it is (polished), before
+        // the caller goes to clarabel (the P+ quadruple tank's design LPs at
+        // Q order 16, ~1 s each by clarabel)
+        for p in stalled {
+            iterations += p.iterations;
+            let found = self
+                .finish_with(&p.x, &p.z, certified, true, true)
+                .filter(|(_, _, w)| *w <= certified);
+            if let Some((x, z, _)) = found {
+                return (Some(LpSolution::solved(x, z, iterations)), None);
             }
         }
         (None, state)

@@ -49,6 +49,11 @@ pub struct IpmPoint {
     pub iterations: u32,
     /// Relative gap and residuals below the tolerance.
     pub converged: bool,
+    /// Stopped because the normal equations lost positive definiteness to
+    /// working precision (weights z/s spanning about 1e-30..1e30 near an
+    /// optimum): the point is the last iterate, often near enough to an
+    /// optimum for the certificate.
+    pub stalled: bool,
     /// Where the method stopped (x, and slacks and duals of the scaled
     /// rows), to continue from with a smaller `mu_stop`.
     pub state: IpmState,
@@ -320,6 +325,7 @@ impl IpmSetup<'_> {
         };
         let bnorm = b.iter().fold(1.0f64, |a, v| a.max(v.abs()));
         let mut converged = false;
+        let mut stalled = false;
         let mut iterations = 0;
         let mut rp = vec![0.0; m];
         let mut rd = vec![0.0; k];
@@ -364,7 +370,13 @@ impl IpmSetup<'_> {
                 zs[i] = z[i] / s[i];
             }
             let nm = packed.gram(a, k, &rows.groups, |i| zs[i] * scale[i] * scale[i]);
-            let chol = Cholesky::new(nm)?;
+            let Some(chol) = Cholesky::new(nm) else {
+                if it == 0 {
+                    return None;
+                }
+                stalled = true;
+                break;
+            };
             let refine = if mu < REFINE_BELOW * pobj.abs().max(1.0) {
                 REFINE_STEPS
             } else {
@@ -444,6 +456,7 @@ impl IpmSetup<'_> {
             z: z.iter().zip(scale).map(|(z, s)| z * s).collect(),
             iterations,
             converged,
+            stalled,
             state: IpmState { x, s, z },
         })
     }
