@@ -1022,8 +1022,8 @@ impl DesignOutcome {
             .map(|g| format!("{g:.6}"))
             .unwrap_or_else(|| "inf".into());
         let tol = fmt_num(100.0 * self.spec.reduce_tolerance);
-        // max(1, (1 + tol) gamma) exceeds 1 for a feasible gamma above
-        // 1/(1 + tol): the criterion is met there without the bounds
+        // a design that misses its bounds (threshold (1 + tol) gamma) can
+        // still get a reduced controller that meets them
         let what = match r.reduced_gamma {
             Some(g) if g <= 1.0 + crate::core::design::FEASIBILITY_TOL => {
                 "still meets the bounds".to_string()

@@ -25,7 +25,8 @@ fn shipped(name: &str) -> DesignSpec {
 /// On every cell of both shipped grids: the unreduced controller's
 /// gamma-equivalent (its closed loop's Markov parameters against the LP's
 /// rows) equals the design's gamma to 1e-7 relative; the reduced
-/// controller meets the criterion and is no larger; and on every 9th cell
+/// controller meets the criterion (the bounds when gamma <= 1, within tol
+/// of gamma otherwise) and is no larger; and on every 9th cell
 /// the order below the reduced one fails it when evaluated by simulation
 /// (minimality), while the reduced loop's Markov responses equal the
 /// simulated ones (1e-9).
@@ -63,6 +64,19 @@ fn the_criterion_holds_on_every_shipped_cell() {
                 .reduced_gamma
                 .is_some_and(|g| g <= criterion.threshold());
             assert!(met, "{name} design {id}: reduced {:?}", red.reduced_gamma);
+            // a design that meets its bounds gets a reduced controller that
+            // meets them too (docs/conventions.md §8), else one within tol
+            // of its optimum
+            let bound = if gamma <= 1.0 {
+                1.0
+            } else {
+                (1.0 + tol) * gamma
+            };
+            assert!(
+                red.reduced_gamma.is_some_and(|g| g <= bound),
+                "{name} design {id}: gamma {gamma}, reduced {:?}",
+                red.reduced_gamma
+            );
             checked += 1;
             if id % 9 != 0 {
                 continue;

@@ -111,7 +111,8 @@ pub struct DesignSpec {
     /// (DESIGN.md §7; `qsweep design` always reduces).
     pub reduce: bool,
     /// `design.reduce_tolerance` (default 0.05): a reduced controller
-    /// meets the criterion at gamma-equivalent <= max(1, (1 + tol) gamma).
+    /// meets the criterion at gamma-equivalent <= 1 when gamma <= 1, else
+    /// <= (1 + tol) gamma.
     pub reduce_tolerance: f64,
     /// `design.gamma_limit` (default true): every row's gamma_limit (the
     /// m* LP, DESIGN.md §2) and the limit frontier are computed; false

@@ -10,8 +10,10 @@
 //! ([`balanced::residualize`]: matches C_s at z = 1). The controller of
 //! order `r = n_u + r_s` is `C_u + C_s,r`; the criterion ([`reduce`]) takes
 //! the smallest r whose loop with the plant is stable and whose
-//! gamma-equivalent over the design's own LP rows is at most
-//! `max(1, (1 + tol) gamma)`.
+//! gamma-equivalent over the design's own LP rows is at most the
+//! threshold: 1 when gamma <= 1 (the reduced controller meets the bounds
+//! whenever the design does), else `(1 + tol) gamma` (within tol of the
+//! optimum).
 
 pub mod balanced;
 pub mod lyapunov;
@@ -126,9 +128,16 @@ pub struct ReductionCriterion<'a> {
 }
 
 impl ReductionCriterion<'_> {
-    /// `max(1, (1 + tol) gamma)`.
+    /// 1 when gamma <= 1, else `(1 + tol) gamma` (docs/conventions.md §8):
+    /// a design that meets its bounds gets a reduced controller that meets
+    /// them too; one that does not, a reduced controller within tol of its
+    /// optimum.
     pub fn threshold(&self) -> f64 {
-        ((1.0 + self.tolerance) * self.gamma).max(1.0)
+        if self.gamma <= 1.0 {
+            1.0
+        } else {
+            (1.0 + self.tolerance) * self.gamma
+        }
     }
 
     /// The loop of `sys` with the plant: its gamma-equivalent from its
@@ -325,7 +334,7 @@ pub struct OrderTrial {
 pub struct Reduction {
     /// The order of the controller reduced.
     pub full_order: usize,
-    /// `max(1, (1 + tol) gamma)`.
+    /// 1 when gamma <= 1, else `(1 + tol) gamma`.
     pub threshold: f64,
     /// Every order tried, ascending from n_u, up to the first that meets
     /// the criterion (the full controller last when no reduced one does).
@@ -362,7 +371,7 @@ impl Reduction {
 }
 
 /// DESIGN.md §7's criterion: for r = n_u, n_u + 1, ... the first order
-/// whose loop is stable with gamma-equivalent <= `max(1, (1 + tol) gamma)`.
+/// whose loop is stable with gamma-equivalent <= [`ReductionCriterion::threshold`].
 /// Each order costs one closed loop of order n + r: its eigenvalues and
 /// Markov parameters to max(3N, last constrained sample).
 ///
