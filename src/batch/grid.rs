@@ -351,7 +351,7 @@ impl Grid {
     /// candidate pays where steps along one axis move the optimum far: on
     /// the mass-spring grid every warm start that stalls at the pivot limit
     /// (420 of 2710) is a step along the actuator limit, and the step along
-    /// the steady error starts 307 of 309 of them (`examples/stall_probe`).
+    /// the steady error starts 307 of 309 of them (`probes/stall_probe`).
     pub fn warm_predecessors(&self, id: u64) -> Vec<u64> {
         let Some(parent) = self.warm_parent(id) else {
             return Vec::new();

@@ -612,7 +612,7 @@ pub fn solve_design(
         // the peak rows that the same bounds at Q order WARM_COLUMNS - 2
         // needed (on the fast path, rounds of the dual simplex): the active
         // frequencies move little with the order. Measured on every 7th
-        // robustness cell's m* LP (examples/peak_probe, two alternating
+        // robustness cell's m* LP (probes/peak_probe, two alternating
         // runs): rounds median 7 -> 4, time 219 and 210 ms -> 190 and 127 ms
         let rows = if n_var > WARM_COLUMNS && start.is_none() {
             LpProblem::assemble(

@@ -77,7 +77,7 @@ impl IpmState {
     /// stall the method). None when `lp` is not such an LP.
     ///
     /// Measured on every 29th design of the robustness sweep at m* (the
-    /// rounds of `examples/peak_probe`): interior-point iterations 1070 ->
+    /// rounds of `probes/peak_probe`): interior-point iterations 1070 ->
     /// 763 at floor 0.1 (0.01: 867, 0.3: 739).
     pub fn extended_to(&self, lp: &DenseLp<'_>, floor: f64) -> Option<IpmState> {
         let (k, m) = (lp.n_var, lp.n_rows());
