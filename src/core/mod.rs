@@ -12,7 +12,6 @@ pub mod frequency;
 pub mod lp;
 pub mod lti;
 pub mod margins;
-pub mod output_margins;
 pub mod plant;
 pub mod qparam;
 pub mod reduction;

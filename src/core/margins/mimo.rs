@@ -18,11 +18,11 @@
 
 use nalgebra::{Complex, DMatrix};
 
-use super::frequency::HessenbergResponse;
-use super::lti::StateSpace;
-use super::margins::{Margins, margin_grid, peak};
-use super::plant::GeneralizedPlant;
-use super::qparam::QParameterization;
+use super::peak::{Margins, margin_grid, peak};
+use crate::core::frequency::HessenbergResponse;
+use crate::core::lti::StateSpace;
+use crate::core::plant::GeneralizedPlant;
+use crate::core::qparam::QParameterization;
 
 type C64 = Complex<f64>;
 type CMat = DMatrix<C64>;
