@@ -11,6 +11,7 @@
 pub mod batch;
 pub mod core;
 pub mod files;
+pub mod format;
 pub mod plot;
 pub mod report;
 pub mod spec;

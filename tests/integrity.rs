@@ -10,9 +10,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use common::*;
-use qsweep::batch::pipeline::{Phase, RunOptions, RunRequest, run_pipeline};
+use qsweep::batch::pipeline::{RunOptions, RunRequest, run_pipeline};
+use qsweep::batch::progress::{NoProgress, Phase, Progress};
 use qsweep::batch::records::RunManifest;
-use qsweep::batch::runner::Progress;
 
 fn manifest(dir: &Path) -> RunManifest {
     RunManifest::read(&dir.join("run.json")).expect("run.json")
@@ -292,7 +292,7 @@ fn a_run_stopped_in_the_frontier_is_not_complete_and_resume_finishes_it() {
     )
     .unwrap();
     let never = AtomicBool::new(false);
-    let outcome = run_pipeline(&resume, &qsweep::batch::runner::NoProgress, &never).unwrap();
+    let outcome = run_pipeline(&resume, &NoProgress, &never).unwrap();
     assert!(!outcome.interrupted && outcome.frontier.is_some());
     assert!(manifest(&out).complete);
     assert_eq!(

@@ -10,6 +10,7 @@ pub mod lock;
 pub mod merge;
 pub mod pipeline;
 pub mod plants;
+pub mod progress;
 pub mod records;
 pub mod runner;
 

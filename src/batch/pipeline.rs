@@ -22,10 +22,9 @@ use super::grid_rows::GridRows;
 use super::limits::LimitTable;
 use super::lock::RunDirLock;
 use super::plants::PreparedPlants;
+use super::progress::{Phase, Progress};
 use super::records::{FrontierManifest, RunManifest, content_hash, tool_version};
-use super::runner::{
-    MAX_THREADS, Progress, RunConfig, RunSummary, Shard, output_paths, run_sweep, schema,
-};
+use super::runner::{MAX_THREADS, RunConfig, RunSummary, Shard, output_paths, run_sweep, schema};
 use super::{RunError, atomic_write};
 use crate::core::design::Solver;
 use crate::plot::{PlotOptions, plot_dir};
@@ -160,14 +159,6 @@ impl RunRequest {
         }
         w
     }
-}
-
-/// The phases of a run, for a progress sink.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Phase {
-    Grid,
-    Frontier,
-    Pictures,
 }
 
 /// What a run did.

@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::core::lp::SolveStatus;
-use crate::report::fmt_num;
+use crate::format::fmt_num;
 
 /// designs.csv's columns after design_id and the axes.
 pub const DESIGN_COLUMNS: [&str; 13] = concat(

@@ -12,6 +12,7 @@ use rayon::prelude::*;
 use super::grid::Grid;
 use super::limits::LimitTable;
 pub use super::plants::PreparedPlants;
+use super::progress::Progress;
 use super::records::{
     AxisRecord, DesignRow, DesignSchema, Fnv64, GridManifest, MarginCells, Reduced, RunManifest,
     ShardRecord, StageSeconds, ThenCells, tool_version,
@@ -23,7 +24,7 @@ use crate::core::design::{
 };
 use crate::core::lp::SolveStatus;
 use crate::core::plant::ChannelNames;
-use crate::report::fmt_num;
+use crate::format::fmt_num;
 use crate::spec::{DesignSpec, core_error};
 
 pub use super::records::DESIGN_COLUMNS;
@@ -154,19 +155,6 @@ pub fn resolve_threads(threads: usize) -> usize {
         threads
     }
 }
-
-/// Progress reporting, implemented by the binary (indicatif) or not at all.
-pub trait Progress: Sync {
-    /// A new phase of the run begins.
-    fn phase(&self, _phase: super::pipeline::Phase) {}
-    fn start(&self, _total: u64, _done: u64) {}
-    fn advance(&self, _n: u64) {}
-    fn finish(&self) {}
-}
-
-/// No progress output.
-pub struct NoProgress;
-impl Progress for NoProgress {}
 
 /// What a run did.
 #[derive(Debug, Clone)]

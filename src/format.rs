@@ -1,0 +1,36 @@
+//! Numbers as the tables and pictures write them: the one formatter
+//! below every output (the batch records, the design report, the SVG
+//! labels), so that none of them imports another for it.
+
+/// A number in the shortest form that round-trips, in plain notation for
+/// magnitudes in `plain` and scientific notation otherwise (0 is `0`):
+/// the one number formatter of the tables ([`fmt_num`]) and the pictures'
+/// labels (`plot::svg::tick_label`).
+pub fn shortest(x: f64, plain: std::ops::Range<f64>) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if x.is_finite() && plain.contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// A table cell's number: [`shortest`], plain from 1e-5 to 1e16.
+pub fn fmt_num(x: f64) -> String {
+    shortest(x, 1e-5..1e16)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fmt_num;
+
+    #[test]
+    fn numbers_round_trip() {
+        for x in [0.1, 1.0 / 3.0, -2.5e-9, 1e20, 0.30000000000000004, 123.0] {
+            assert_eq!(fmt_num(x).parse::<f64>().unwrap(), x);
+        }
+        assert_eq!(fmt_num(0.35), "0.35");
+        assert_eq!(fmt_num(1e-7), "1e-7");
+    }
+}

@@ -1,0 +1,142 @@
+//! The source tree's structure: no module of src/ imports, directly or
+//! through others, a module that imports it back (an import circle), so
+//! that data flows one way between the layers (README "Layout"). Doc
+//! comments and test modules are not imports.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+/// Module path ("batch::runner") of every file under src/.
+fn modules(dir: &Path, prefix: &[String], out: &mut BTreeMap<String, String>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_stem().unwrap().to_string_lossy().to_string();
+        if path.is_dir() {
+            let mut p = prefix.to_vec();
+            p.push(name);
+            modules(&path, &p, out);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            let is_dir_module = name == "mod" || (prefix.is_empty() && name == "lib");
+            let mut p = prefix.to_vec();
+            if !is_dir_module {
+                p.push(name);
+            }
+            let code = std::fs::read_to_string(&path).unwrap();
+            out.insert(p.join("::"), code);
+        }
+    }
+}
+
+/// The modules `code` (of module `m`) refers to by `crate::` or `super::`
+/// paths, including those inside `use a::{b, c}` groups.
+fn references(m: &str, code: &str, known: &BTreeSet<String>) -> BTreeSet<String> {
+    let code = code.split("#[cfg(test)]").next().unwrap();
+    let code: String = code
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let mut paths: Vec<String> = Vec::new();
+    let text = code;
+    for start in ["crate::", "super::"] {
+        let mut from = 0;
+        while let Some(i) = text[from..].find(start) {
+            let i = from + i;
+            from = i + start.len();
+            if i > 0
+                && text[..i]
+                    .chars()
+                    .last()
+                    .is_some_and(|c| c.is_alphanumeric() || c == '_')
+            {
+                continue;
+            }
+            let rest = &text[i..];
+            let end = rest
+                .find(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
+                .unwrap_or(rest.len());
+            let head = rest[..end].trim_end_matches(':').to_string();
+            if rest[end..].starts_with('{') {
+                let close = rest[end..].find('}').unwrap_or(rest.len() - end);
+                for item in rest[end + 1..end + close].split(',') {
+                    let item = item.trim().split("::").next().unwrap_or("").trim();
+                    if !item.is_empty() {
+                        paths.push(format!("{head}::{item}"));
+                    }
+                }
+            }
+            paths.push(head);
+        }
+    }
+    let mut out = BTreeSet::new();
+    for p in paths {
+        let mut parts: Vec<&str> = p.split("::").collect();
+        let mut base: Vec<&str> = m.split("::").filter(|s| !s.is_empty()).collect();
+        if parts[0] == "crate" {
+            base.clear();
+            parts.remove(0);
+        } else {
+            // `super` is the parent module (of a file module and of a mod.rs alike)
+            while parts.first() == Some(&"super") {
+                base.pop();
+                parts.remove(0);
+            }
+        }
+        for k in (1..=parts.len()).rev() {
+            let cand: Vec<&str> = base
+                .iter()
+                .copied()
+                .chain(parts[..k].iter().copied())
+                .collect();
+            let cand = cand.join("::");
+            if known.contains(&cand) {
+                if cand != m && !m.starts_with(&format!("{cand}::")) && !cand.is_empty() {
+                    out.insert(cand);
+                }
+                break;
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn no_module_imports_a_module_that_imports_it_back() {
+    let mut mods = BTreeMap::new();
+    modules(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("src"),
+        &[],
+        &mut mods,
+    );
+    mods.remove("main");
+    let known: BTreeSet<String> = mods.keys().cloned().collect();
+    let edges: BTreeMap<String, BTreeSet<String>> = mods
+        .iter()
+        .map(|(m, code)| (m.clone(), references(m, code, &known)))
+        .collect();
+    // the modules each module reaches
+    let reach = |from: &str| {
+        let mut seen = BTreeSet::new();
+        let mut stack: Vec<String> = edges[from].iter().cloned().collect();
+        while let Some(m) = stack.pop() {
+            if seen.insert(m.clone()) {
+                stack.extend(edges.get(&m).into_iter().flatten().cloned());
+            }
+        }
+        seen
+    };
+    let mut circles = Vec::new();
+    for m in edges.keys() {
+        if reach(m).contains(m) {
+            circles.push(m.clone());
+        }
+    }
+    assert!(
+        edges["batch::pipeline"].contains("batch::runner"),
+        "the scan sees imports"
+    );
+    assert!(
+        circles.is_empty(),
+        "modules on an import circle: {circles:?}"
+    );
+}
