@@ -14,6 +14,7 @@ pub mod files;
 pub mod format;
 pub mod plot;
 pub mod report;
+pub mod run_dir;
 pub mod spec;
 
 /// Test support: property tests run with a fixed seed, so that `cargo test`

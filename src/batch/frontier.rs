@@ -2,6 +2,7 @@
 //! axes, the smallest feasible value of one axis, found by bisection on the
 //! monotonicity of gamma (docs/conventions.md §6) instead of the full grid.
 
+use crate::run_dir::FRONTIER_CSV;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
@@ -934,7 +935,7 @@ pub fn run_frontier(
 ) -> Result<Option<FrontierSummary>, super::RunError> {
     let started = std::time::Instant::now();
     let (out_dir, solver) = (cfg.out_dir.as_path(), cfg.solver);
-    let csv = out_dir.join("frontier.csv");
+    let csv = out_dir.join(FRONTIER_CSV);
     let threads = super::runner::resolve_threads(cfg.threads);
     let Some((rows, limit_lps)) = compute(
         plants,

@@ -3,6 +3,7 @@
 //! file is the one its run.part-K-of-N.json describes (its content hash),
 //! and that every design_id appears exactly once.
 
+use crate::run_dir::{DESIGNS_CSV, RUN_JSON};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::fs::File;
@@ -187,7 +188,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSumma
     check_parts(&parts)?;
     let first = &parts[0];
     let total = first.grid.grid_designs;
-    let csv_out = out_dir.join("designs.csv");
+    let csv_out = out_dir.join(DESIGNS_CSV);
     if csv_out.exists() && !force {
         return Err(RunError::Exists(format!(
             "{} exists: use --force to overwrite it",
@@ -291,7 +292,7 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSumma
         frontier: None,
         ..first.meta.clone()
     };
-    atomic_write(&out_dir.join("run.json"), &meta.to_bytes())?;
+    atomic_write(&out_dir.join(RUN_JSON), &meta.to_bytes())?;
     Ok(MergeSummary {
         csv: csv_out,
         rows: total,

@@ -13,6 +13,9 @@
 //! - run.json says `complete: true` only once every output of the run is
 //!   on disk; `--resume` finishes what is missing (grid rows, the frontier).
 
+use crate::run_dir::{
+    DESIGNS_CSV, FRONTIER_CSV, FRONTIER_SVG, GAMMA_SVG, RUN_JSON, RUN_OUTPUTS, THEN_PEAK_SVG,
+};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -29,16 +32,6 @@ use super::{RunError, atomic_write};
 use crate::core::design::Solver;
 use crate::plot::{PlotOptions, plot_dir};
 use crate::spec::{DesignSpec, SpecError};
-
-/// The files a (whole, unsharded) run writes into its directory.
-pub const RUN_OUTPUTS: [&str; 6] = [
-    "designs.csv",
-    "run.json",
-    "frontier.csv",
-    "frontier.svg",
-    "gamma.svg",
-    "then_peak.svg",
-];
 
 /// How a run is to be carried out (the command line's options, resolved).
 #[derive(Debug, Clone)]
@@ -148,14 +141,14 @@ impl RunRequest {
             let (csv, json) = output_paths(Path::new(""), Some(s));
             return vec![csv.display().to_string(), json.display().to_string()];
         }
-        let mut w = vec!["run.json".to_string()];
+        let mut w = vec![RUN_JSON.to_string()];
         if !o.frontier_only {
-            w.push("designs.csv".into());
-            w.push("gamma.svg".into());
+            w.push(DESIGNS_CSV.into());
+            w.push(GAMMA_SVG.into());
         }
         if self.frontier.is_some() {
-            w.push("frontier.csv".into());
-            w.push("frontier.svg".into());
+            w.push(FRONTIER_CSV.into());
+            w.push(FRONTIER_SVG.into());
         }
         w
     }
@@ -268,9 +261,7 @@ fn run_locked(
             Some(_) => written.clone(),
             None => RUN_OUTPUTS
                 .iter()
-                .filter(|n| {
-                    !(keeps_grid && ["designs.csv", "gamma.svg", "then_peak.svg"].contains(n))
-                })
+                .filter(|n| !(keeps_grid && [DESIGNS_CSV, GAMMA_SVG, THEN_PEAK_SVG].contains(n)))
                 .map(|n| n.to_string())
                 .collect(),
         };
@@ -295,7 +286,7 @@ fn run_locked(
             .iter()
             .filter(|n| dir.join(n).exists())
             // a frontier-only run adds its frontier to its run's run.json
-            .filter(|n| !(o.frontier_only && *n == "run.json" && same_run))
+            .filter(|n| !(o.frontier_only && *n == RUN_JSON && same_run))
             .collect();
         if !present.is_empty() {
             let names: Vec<&str> = present.iter().map(|s| s.as_str()).collect();

@@ -1,6 +1,7 @@
 //! `qsweep run`: solves every design of a grid in parallel and streams one
 //! CSV row per design, in design_id order, to disk. Resumable and shardable.
 
+use crate::run_dir::{DESIGNS_CSV, RUN_JSON};
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -591,7 +592,7 @@ enum JobDone {
 /// Output file names for a run or a shard.
 pub fn output_paths(dir: &Path, shard: Option<Shard>) -> (PathBuf, PathBuf) {
     match shard {
-        None => (dir.join("designs.csv"), dir.join("run.json")),
+        None => (dir.join(DESIGNS_CSV), dir.join(RUN_JSON)),
         Some(s) => (
             dir.join(format!("designs.{}.csv", s.stem())),
             dir.join(format!("run.{}.json", s.stem())),

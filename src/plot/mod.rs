@@ -9,6 +9,7 @@ pub mod responses;
 pub mod svg;
 pub mod table;
 
+use crate::run_dir::{DESIGNS_CSV, FRONTIER_CSV, FRONTIER_SVG, GAMMA_SVG, THEN_PEAK_SVG};
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
@@ -82,8 +83,8 @@ pub struct PlotOptions {
 /// is written to a temporary name and renamed. Returns the files written;
 /// an error when the directory has neither table.
 pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBuf>, PlotError> {
-    let designs = dir.join("designs.csv");
-    let frontier = dir.join("frontier.csv");
+    let designs = dir.join(DESIGNS_CSV);
+    let frontier = dir.join(FRONTIER_CSV);
     let has_d = designs.is_file() && !opts.skip_heatmap;
     let has_f = frontier.is_file() && !opts.skip_frontier;
     if !has_d && !has_f {
@@ -109,7 +110,7 @@ pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBu
             minimized = Some(f.value_axis.clone());
         }
         if let Some(svg) = keep(fig.map(|f| f.render()))? {
-            pictures.push(("frontier.svg", svg));
+            pictures.push((FRONTIER_SVG, svg));
         }
     }
     if has_d
@@ -119,7 +120,7 @@ pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBu
             &opts.heat,
         ))?
     {
-        pictures.push(("gamma.svg", svg));
+        pictures.push((GAMMA_SVG, svg));
     }
     // a second stage's t* (docs/conventions.md §13)
     if has_d
@@ -131,7 +132,7 @@ pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBu
             heatmap::HeatValue::ThenPeak,
         ))?
     {
-        pictures.push(("then_peak.svg", svg));
+        pictures.push((THEN_PEAK_SVG, svg));
     }
     let io = |p: &Path| {
         let path = p.display().to_string();
