@@ -3,9 +3,11 @@
 
 use std::path::PathBuf;
 
+use clap::builder::TypedValueParser as _;
 use clap::{Args, Parser, Subcommand};
 use qsweep::batch::grid::DEFAULT_MAX_DESIGNS;
 use qsweep::batch::pipeline::RunOptions;
+use qsweep::batch::runner::Shard;
 use qsweep::core::design::Solver;
 
 #[derive(Parser)]
@@ -107,8 +109,8 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
         /// The LP solver: "fast" or "clarabel" (see `run --help`).
-        #[arg(long, default_value = "fast", value_parser = ["fast", "clarabel"])]
-        solver: String,
+        #[arg(long, default_value = "fast", value_parser = solver_parser())]
+        solver: Solver,
         /// Print nothing on success.
         #[arg(long, short)]
         quiet: bool,
@@ -137,8 +139,8 @@ pub struct RunArgs {
     /// shard needs another's bases; more shards than trees leave some
     /// empty); default from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT,
     /// or JOB_COMPLETION_INDEX with QSWEEP_SHARD_COUNT, when set.
-    #[arg(long, value_name = "K/N")]
-    pub shard: Option<String>,
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub shard: Option<Shard>,
     /// Refuse grids with more designs than this.
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_DESIGNS)]
     pub max_designs: u64,
@@ -152,8 +154,8 @@ pub struct RunArgs {
     /// simplex method from a neighbouring design's optimal basis, else
     /// a dense interior point; certified; clarabel when it gives no
     /// certified optimum) or "clarabel" (the reference).
-    #[arg(long, default_value = "fast", value_parser = ["fast", "clarabel"])]
-    pub solver: String,
+    #[arg(long, default_value = "fast", value_parser = solver_parser())]
+    pub solver: Solver,
     /// No progress bar and no summary.
     #[arg(long, short)]
     pub quiet: bool,
@@ -170,12 +172,18 @@ impl RunArgs {
             shard: None,
             max_designs: self.max_designs,
             frontier_only: self.frontier_only,
-            solver: solver(&self.solver),
+            solver: self.solver,
         }
     }
 }
 
-/// A `--solver` value (clap has checked it).
-pub fn solver(name: &str) -> Solver {
-    Solver::parse(name).expect("clap checked the value")
+/// `--solver`: one of the solvers' names, listed in `--help`.
+fn solver_parser() -> impl clap::builder::TypedValueParser<Value = Solver> {
+    clap::builder::PossibleValuesParser::new([Solver::Fast.name(), Solver::Clarabel.name()])
+        .map(|name| Solver::parse(&name).expect("one of the listed names"))
+}
+
+/// `--shard K/N`.
+fn parse_shard(s: &str) -> Result<Shard, String> {
+    Shard::parse(s).ok_or_else(|| "expected K/N with 1 <= K <= N".to_string())
 }

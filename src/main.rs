@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::Parser;
-use cli::{Cli, Command, RunArgs, solver};
+use cli::{Cli, Command, RunArgs};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qsweep::batch::RunError;
 use qsweep::batch::compare::compare_with;
@@ -110,10 +110,8 @@ impl Progress for Bar {
 
 fn run_command(args: RunArgs) -> anyhow::Result<Exit> {
     let mut options = args.options();
-    options.shard = match &args.shard {
-        Some(s) => Some(Shard::parse(s).ok_or_else(|| {
-            RunError::Usage(format!("--shard {s}: expected K/N with 1 <= K <= N"))
-        })?),
+    options.shard = match args.shard {
+        Some(s) => Some(s),
         None => Shard::from_env(&|k| std::env::var(k).ok())?,
     };
     let req = RunRequest::load(&args.sweep, options)?;
@@ -208,14 +206,14 @@ fn run(cli: Cli) -> anyhow::Result<Exit> {
             sweep,
             set,
             out,
-            solver: name,
+            solver,
             quiet,
         } => {
             let mut spec = DesignSpec::from_file(&sweep)?;
             spec.set_all(&set)?;
             let dir =
                 out.unwrap_or_else(|| PathBuf::from("results").join(&spec.name).join("design"));
-            let outcome = DesignOutcome::compute(spec, solver(&name))?;
+            let outcome = DesignOutcome::compute(spec, solver)?;
             let written = outcome.write(&dir)?;
             if !quiet {
                 say(&outcome.human_summary());
