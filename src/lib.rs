@@ -10,6 +10,7 @@
 
 pub mod batch;
 pub mod core;
+pub mod error;
 pub mod files;
 pub mod format;
 pub mod plot;

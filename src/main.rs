@@ -12,62 +12,53 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use clap::Parser;
 use cli::{Cli, Command, RunArgs};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use qsweep::batch::RunError;
 use qsweep::batch::compare::compare_with;
 use qsweep::batch::merge::merge;
 use qsweep::batch::pipeline::{RunOptions, RunRequest, run_pipeline};
 use qsweep::batch::progress::Progress;
 use qsweep::batch::runner::Shard;
-use qsweep::plot::{PlotError, PlotOptions, plot_dir};
-use qsweep::report::{DesignError, DesignOutcome};
-use qsweep::spec::{DesignSpec, SpecError};
+use qsweep::error::Error;
+use qsweep::plot::{PlotOptions, plot_dir};
+use qsweep::report::DesignOutcome;
+use qsweep::spec::DesignSpec;
 
 /// Raised by Ctrl-C or SIGTERM; polled by the run between batches and
 /// bisection steps.
 static STOP: AtomicBool = AtomicBool::new(false);
 
-/// The process exit codes.
+/// The exit codes of a command that returns; an error exits with
+/// [`Error::exit_code`] (1 a failure such as I/O, 2 bad input: a one-line
+/// error naming the file and the key).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Exit {
     /// Done (a failed LP is a row status, not a failure).
     Success = 0,
-    /// Any other failure (I/O), or `compare` found a regression.
+    /// `compare` found a regression.
     Failure = 1,
-    /// Bad input: a one-line error naming the file and the key.
-    Input = 2,
     /// Stopped by Ctrl-C or SIGTERM; `--resume` continues.
     Interrupted = 130,
-}
-
-/// The exit code of an error: each library error knows whether it is bad
-/// input (2); anything else is a failure (1).
-fn exit_code(e: &anyhow::Error) -> u8 {
-    let code = if let Some(e) = e.downcast_ref::<RunError>() {
-        e.exit_code()
-    } else if let Some(e) = e.downcast_ref::<SpecError>() {
-        e.exit_code()
-    } else if let Some(e) = e.downcast_ref::<DesignError>() {
-        e.exit_code()
-    } else if let Some(e) = e.downcast_ref::<PlotError>() {
-        e.exit_code()
-    } else {
-        Exit::Failure as u8
-    };
-    if code == Exit::Input as u8 {
-        Exit::Input as u8
-    } else {
-        Exit::Failure as u8
-    }
 }
 
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(code) => ExitCode::from(code as u8),
         Err(e) => {
-            eprintln!("qsweep: error: {e:#}");
-            ExitCode::from(exit_code(&e))
+            eprintln!("qsweep: error: {}", chain(&e));
+            ExitCode::from(e.exit_code())
         }
     }
+}
+
+/// An error and its sources, `error: source: source`.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut source = e.source();
+    while let Some(c) = source {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        source = c.source();
+    }
+    s
 }
 
 /// Writes to stdout, ignoring a closed pipe (`qsweep ... | head`).
@@ -108,7 +99,7 @@ impl Progress for Bar {
     }
 }
 
-fn run_command(args: RunArgs) -> anyhow::Result<Exit> {
+fn run_command(args: RunArgs) -> Result<Exit, Error> {
     let mut options = args.options();
     options.shard = match args.shard {
         Some(s) => Some(s),
@@ -129,7 +120,8 @@ fn run_command(args: RunArgs) -> anyhow::Result<Exit> {
         if STOP.swap(true, Ordering::SeqCst) {
             std::process::exit(Exit::Interrupted as i32);
         }
-    })?;
+    })
+    .map_err(|e| Error::Other(format!("cannot handle Ctrl-C: {e}")))?;
     let outcome = run_pipeline(&req, &Bar::new(quiet), &STOP)?;
     if !quiet {
         say(&outcome.human_summary(&req.spec.name));
@@ -153,7 +145,7 @@ fn run_command(args: RunArgs) -> anyhow::Result<Exit> {
     Ok(Exit::Success)
 }
 
-fn run(cli: Cli) -> anyhow::Result<Exit> {
+fn run(cli: Cli) -> Result<Exit, Error> {
     match cli.command {
         Command::Run(args) => run_command(args),
         Command::Plan { sweep, max_designs } => {

@@ -39,16 +39,6 @@ pub enum DesignError {
     },
 }
 
-impl DesignError {
-    /// The process exit code: 2 for bad input, 1 for an I/O failure.
-    pub fn exit_code(&self) -> u8 {
-        match self {
-            Self::Spec(_) => 2,
-            Self::Io { .. } => 1,
-        }
-    }
-}
-
 /// A solved and verified design with what is needed to report it.
 pub struct DesignOutcome {
     pub spec: DesignSpec,

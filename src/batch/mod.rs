@@ -49,16 +49,6 @@ pub enum RunError {
     },
 }
 
-impl RunError {
-    /// The process exit code for this error.
-    pub fn exit_code(&self) -> u8 {
-        match self {
-            Self::Io { .. } => 1,
-            _ => 2,
-        }
-    }
-}
-
 pub use records::content_hash;
 
 /// Writes `bytes` to `path` through a temporary file in the same

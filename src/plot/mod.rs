@@ -52,16 +52,6 @@ impl PlotOptions {
     }
 }
 
-impl PlotError {
-    /// The process exit code: 2 for bad input, 1 for an I/O failure.
-    pub fn exit_code(&self) -> u8 {
-        match self {
-            Self::Io { .. } => 1,
-            _ => 2,
-        }
-    }
-}
-
 /// Axis choices for the figures of a results directory.
 #[derive(Debug, Clone, Default)]
 pub struct PlotOptions {

@@ -52,10 +52,6 @@ fn key_prefix(key: &str) -> String {
 
 impl SpecError {
     /// The process exit code of an input error: 2.
-    pub fn exit_code(&self) -> u8 {
-        2
-    }
-
     pub fn new(file: &str, key: impl Into<String>, message: impl Into<String>) -> Self {
         Self {
             file: file.to_string(),
