@@ -248,11 +248,12 @@ proptest! {
             return Ok(()); // an undetectable random plant: no design at all
         };
         let stop = AtomicBool::new(false);
-        let (rows, _) = frontier::compute(
-            &prep, &grid, &fs, &spec.channel_names(), 1, Solver::Clarabel,
-            &qsweep::batch::limits::LimitTable::new(false), None, &stop,
-        )
-        .unwrap();
+        let limits = qsweep::batch::limits::LimitTable::new(false);
+        let run = frontier::FrontierRun {
+            plants: &prep, grid: &grid, fs: &fs, solver: Solver::Clarabel,
+            limits: &limits, stop: &stop,
+        };
+        let (rows, _) = frontier::compute(&run, &spec.channel_names(), 1, None).unwrap();
         // the other axes in grid order: steady_error, actuator_limit, q_order
         let found = |err: f64, act: f64, m: f64| -> Option<usize> {
             let r = rows.iter().find(|r| r.others == [err, act, m]).expect("a row");

@@ -188,21 +188,36 @@ pub struct FrontierRow {
     limit_at: Option<f64>,
 }
 
+/// What every step of a frontier search needs: the plants, the grid, the
+/// `[frontier]` request, the solver, the run's m* answers and the stop
+/// flag (once set, no further LP is solved).
+#[derive(Clone, Copy)]
+pub struct FrontierRun<'a> {
+    pub plants: &'a PreparedPlants,
+    pub grid: &'a Grid,
+    pub fs: &'a FrontierSpec,
+    pub solver: Solver,
+    pub limits: &'a LimitTable,
+    pub stop: &'a AtomicBool,
+}
+
 /// The frontier of every combination of the other axes, in the grid's
 /// row-major order (the pushed axis left out), computed in parallel, with
 /// the limit frontier; returns the rows and the limit search's LPs.
-#[allow(clippy::too_many_arguments)]
 pub fn compute(
-    plants: &PreparedPlants,
-    grid: &Grid,
-    fs: &FrontierSpec,
+    run: &FrontierRun<'_>,
     names: &ChannelNames,
     threads: usize,
-    solver: Solver,
-    limits: &LimitTable,
     grid_rows: Option<&GridRows>,
-    stop: &AtomicBool,
 ) -> Option<(Vec<FrontierRow>, u64)> {
+    let FrontierRun {
+        plants,
+        grid,
+        fs,
+        solver,
+        stop,
+        ..
+    } = *run;
     let others = others_of(grid, fs);
     let sizes: Vec<usize> = others.iter().map(|k| grid.axes[*k].values.len()).collect();
     let combos: usize = sizes.iter().product();
@@ -305,9 +320,7 @@ pub fn compute(
         }
     }
     let mut rows: Vec<FrontierRow> = done.into_iter().map(|r| r.expect("searched")).collect();
-    let limit_lps = limit_frontier(
-        plants, grid, fs, &others, &mut rows, &pool, solver, limits, stop,
-    );
+    let limit_lps = limit_frontier(run, &others, &mut rows, &pool);
     if stop.load(Ordering::SeqCst) {
         return None;
     }
@@ -346,18 +359,20 @@ fn bisection_level(p: usize, n: usize) -> usize {
 /// solved. No limit frontier when the pushed axis sets the Q order.
 /// Once `stop` is set, no further LP is solved (the rows are then not
 /// used).
-#[allow(clippy::too_many_arguments)]
 fn limit_frontier(
-    plants: &PreparedPlants,
-    grid: &Grid,
-    fs: &FrontierSpec,
+    run: &FrontierRun<'_>,
     others: &[usize],
     rows: &mut [FrontierRow],
     pool: &rayon::ThreadPool,
-    solver: Solver,
-    limits: &LimitTable,
-    stop: &AtomicBool,
 ) -> u64 {
+    let FrontierRun {
+        plants,
+        grid,
+        fs,
+        solver,
+        limits,
+        stop,
+    } = *run;
     let is_q = |k: usize| {
         grid.axes[k]
             .targets
@@ -435,9 +450,7 @@ fn limit_frontier(
             .par_iter()
             .map(|(key, values, upper)| {
                 let known_at = |v: f64| known.get(&(key.clone(), v.to_bits())).copied();
-                limit_search(
-                    plants, grid, fs, others, values, *upper, solver, limits, &known_at, stop,
-                )
+                limit_search(run, others, values, *upper, &known_at)
             })
             .collect()
     });
@@ -534,19 +547,21 @@ fn point_with(
 /// already solved (by value). A failed limit LP gives no verdict
 /// ([`bisect`]; at the loosest value: no limit frontier).
 /// Returns (value, LPs solved here).
-#[allow(clippy::too_many_arguments)]
 fn limit_search(
-    plants: &PreparedPlants,
-    grid: &Grid,
-    fs: &FrontierSpec,
+    run: &FrontierRun<'_>,
     others: &[usize],
     other_values: &[f64],
     upper: Option<i64>,
-    solver: Solver,
-    limits: &LimitTable,
     known: &dyn Fn(f64) -> Option<Option<f64>>,
-    stop: &AtomicBool,
 ) -> (Option<f64>, u64) {
+    let FrontierRun {
+        plants,
+        grid,
+        fs,
+        solver,
+        limits,
+        stop,
+    } = *run;
     // the plant value is one of the other axes'
     let prep = plants.at(grid, &values_with(grid, fs, others, other_values, fs.lo));
     let (n_idx, value_of) = candidates(fs, prep.plant.sample_time);
@@ -922,32 +937,19 @@ pub struct FrontierSummary {
 /// atomically (the caller, `batch::pipeline`, decides what may be
 /// overwritten). None when `stop` was set before it finished (nothing is
 /// written then).
-#[allow(clippy::too_many_arguments)]
+/// `run.solver` is the run's (`cfg.solver`).
 pub fn run_frontier(
     spec: &DesignSpec,
-    grid: &Grid,
-    plants: &PreparedPlants,
-    fs: &FrontierSpec,
+    run: &FrontierRun<'_>,
     cfg: &super::runner::RunConfig,
-    limits: &LimitTable,
     grid_rows: Option<&GridRows>,
-    stop: &AtomicBool,
 ) -> Result<Option<FrontierSummary>, super::RunError> {
     let started = std::time::Instant::now();
-    let (out_dir, solver) = (cfg.out_dir.as_path(), cfg.solver);
+    let (grid, fs, plants) = (run.grid, run.fs, run.plants);
+    let out_dir = cfg.out_dir.as_path();
     let csv = out_dir.join(FRONTIER_CSV);
     let threads = super::runner::resolve_threads(cfg.threads);
-    let Some((rows, limit_lps)) = compute(
-        plants,
-        grid,
-        fs,
-        &spec.channel_names(),
-        threads,
-        solver,
-        limits,
-        grid_rows,
-        stop,
-    ) else {
+    let Some((rows, limit_lps)) = compute(run, &spec.channel_names(), threads, grid_rows) else {
         return Ok(None);
     };
     std::fs::create_dir_all(out_dir).map_err(|source| super::RunError::Io {
@@ -1113,17 +1115,16 @@ mod tests {
     fn a_raised_stop_flag_ends_the_frontier_without_rows() {
         let (spec, grid, prep, fs) = tank();
         let stop = AtomicBool::new(true);
-        let r = compute(
-            &prep,
-            &grid,
-            &fs,
-            &spec.channel_names(),
-            1,
-            Solver::Fast,
-            &LimitTable::new(false),
-            None,
-            &stop,
-        );
+        let limits = LimitTable::new(false);
+        let run = FrontierRun {
+            plants: &prep,
+            grid: &grid,
+            fs: &fs,
+            solver: Solver::Fast,
+            limits: &limits,
+            stop: &stop,
+        };
+        let r = compute(&run, &spec.channel_names(), 1, None);
         assert!(r.is_none());
     }
 }

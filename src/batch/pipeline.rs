@@ -19,7 +19,7 @@ use crate::run_dir::{
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use super::frontier::{FrontierSpec, FrontierSummary, run_frontier};
+use super::frontier::{FrontierRun, FrontierSpec, FrontierSummary, run_frontier};
 use super::grid::Grid;
 use super::grid_rows::GridRows;
 use super::limits::LimitTable;
@@ -27,7 +27,9 @@ use super::lock::RunDirLock;
 use super::plants::PreparedPlants;
 use super::progress::{Phase, Progress};
 use super::records::{FrontierManifest, RunManifest, content_hash, tool_version};
-use super::runner::{MAX_THREADS, RunConfig, RunSummary, Shard, output_paths, run_sweep, schema};
+use super::runner::{
+    MAX_THREADS, RunConfig, RunSummary, Shard, SweepInput, output_paths, run_sweep, schema,
+};
 use super::{RunError, atomic_write};
 use crate::core::design::Solver;
 use crate::plot::{PlotOptions, plot_dir};
@@ -332,16 +334,14 @@ fn run_locked(
     };
     if !o.frontier_only {
         progress.phase(Phase::Grid);
-        let summary = run_sweep(
-            &req.spec,
-            &req.sweep_bytes,
-            &req.grid,
-            &plants,
-            &cfg,
-            &limits,
-            progress,
-            stop,
-        )?;
+        let input = SweepInput {
+            spec: &req.spec,
+            spec_bytes: &req.sweep_bytes,
+            grid: &req.grid,
+            plants: &plants,
+            limits: &limits,
+        };
+        let summary = run_sweep(&input, &cfg, progress, stop)?;
         let interrupted = summary.interrupted;
         outcome.grid = Some(summary);
         if interrupted {
@@ -391,17 +391,15 @@ fn run_locked(
                 let (csv, _) = output_paths(dir, None);
                 GridRows::open(&csv, hash, &schema(&req.grid), req.grid.count)
             });
-        let Some(f) = run_frontier(
-            &req.spec,
-            &req.grid,
-            &plants,
+        let run = FrontierRun {
+            plants: &plants,
+            grid: &req.grid,
             fs,
-            &cfg,
-            &limits,
-            grid_rows.as_ref(),
+            solver: cfg.solver,
+            limits: &limits,
             stop,
-        )?
-        else {
+        };
+        let Some(f) = run_frontier(&req.spec, &run, &cfg, grid_rows.as_ref())? else {
             outcome.interrupted = true;
             return Ok(outcome);
         };

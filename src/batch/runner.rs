@@ -615,19 +615,32 @@ pub fn prepare(spec: &DesignSpec, grid: &Grid) -> Result<PreparedPlant, RunError
         .map_err(|e| RunError::Spec(core_error(spec, &e)))
 }
 
+/// What a grid run works on: the sweep and its file's bytes (hashed into
+/// the manifest), its grid, its prepared plants and the run's m* answers.
+#[derive(Clone, Copy)]
+pub struct SweepInput<'a> {
+    pub spec: &'a DesignSpec,
+    pub spec_bytes: &'a [u8],
+    pub grid: &'a Grid,
+    pub plants: &'a PreparedPlants,
+    pub limits: &'a LimitTable,
+}
+
 /// Runs the sweep. `stop` is polled between batches (Ctrl-C, SIGTERM): the
 /// rows finished by then are on disk and `--resume` continues from them.
-#[allow(clippy::too_many_arguments)]
 pub fn run_sweep(
-    spec: &DesignSpec,
-    spec_bytes: &[u8],
-    grid: &Grid,
-    plants: &PreparedPlants,
+    input: &SweepInput<'_>,
     cfg: &RunConfig,
-    limits: &LimitTable,
     progress: &dyn Progress,
     stop: &AtomicBool,
 ) -> Result<RunSummary, RunError> {
+    let SweepInput {
+        spec,
+        spec_bytes,
+        grid,
+        plants,
+        limits,
+    } = *input;
     let started = Instant::now();
     let hash = content_hash(spec_bytes);
     let names = spec.channel_names();

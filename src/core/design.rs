@@ -700,15 +700,18 @@ pub fn solve_design(
     if let (Some(then), Some(step), Some(gamma)) = (&point.then, &step, result.gamma)
         && result.status == SolveStatus::Solved
     {
+        let first = FirstLp {
+            result: &result,
+            gamma,
+            rows: &first_rows,
+            duals: &sol.duals,
+        };
         let (stage, q) = solve_second_stage(
             prep,
             point,
             then,
             step,
-            &result,
-            gamma,
-            &first_rows,
-            &sol.duals,
+            &first,
             then_warm.first().map(Vec::as_slice),
             (solver, certified),
         );
@@ -720,6 +723,16 @@ pub fn solve_design(
     Ok(result)
 }
 
+/// The first LP's answer, as the second stage starts from it: the design,
+/// its gamma*, the peak rows its last round kept and its duals.
+#[derive(Clone, Copy)]
+struct FirstLp<'a> {
+    result: &'a DesignResult,
+    gamma: f64,
+    rows: &'a [usize],
+    duals: &'a [f64],
+}
+
 /// The second LP of a solved design (docs/conventions.md §13): the step
 /// LP `step` with gamma fixed at the cap ([`capped_lp`]), the first LP's
 /// peak bounds, and the t rows of every pair of `then`, by constraint
@@ -727,19 +740,21 @@ pub fn solve_design(
 /// every side at the frequency where each pair's |H| of the first
 /// answer is largest (which bounds t from the first round). Returns the
 /// stage's record and, when solved, its taps.
-#[allow(clippy::too_many_arguments)]
 fn solve_second_stage(
     prep: &PreparedPlant,
     point: &DesignPoint,
     then: &SecondStage,
     step: &LpProblem,
-    first: &DesignResult,
-    gamma: f64,
-    first_rows: &[usize],
-    first_duals: &[f64],
+    first_lp: &FirstLp<'_>,
     start: Option<&[usize]>,
     (solver, certified): (Solver, f64),
 ) -> (SecondStageResult, Option<Vec<f64>>) {
+    let FirstLp {
+        result: first,
+        gamma,
+        rows: first_rows,
+        duals: first_duals,
+    } = *first_lp;
     let h = prep.plant.sample_time;
     let cap = then.cap.cap(gamma);
     let lp = capped_lp(step, cap);

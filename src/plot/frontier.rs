@@ -213,7 +213,7 @@ impl FrontierFigure {
                 .map(|s| format!(", one line per {s}"))
                 .unwrap_or_default()
         );
-        svg.text(left, 24.0, &title, 14.0, "start", "figure-title", None);
+        svg.text(left, 24.0, &title, 14.0, "start", "figure-title");
         svg.text(
             left,
             42.0,
@@ -224,9 +224,7 @@ impl FrontierFigure {
             },
             11.0,
             "start",
-            "figure-subtitle",
-            None,
-        );
+            "figure-subtitle");
         // common ranges
         let all_x: Vec<f64> = self
             .panels
@@ -374,7 +372,6 @@ impl FrontierFigure {
             10.0,
             "start",
             "legend-text",
-            None,
         );
         svg.finish(&title)
     }

@@ -254,7 +254,7 @@ pub fn heat_svg(
             "darker: a larger peak; bounds met inside the black line (gamma <= 1)"
         }
     };
-    svg.text(left, 24.0, &title, 14.0, "start", "figure-title", None);
+    svg.text(left, 24.0, &title, 14.0, "start", "figure-title");
     svg.text(
         left,
         42.0,
@@ -266,7 +266,6 @@ pub fn heat_svg(
         11.0,
         "start",
         "figure-subtitle",
-        None,
     );
     svg.open_group(
         "heatmap",
@@ -361,7 +360,6 @@ pub fn heat_svg(
             9.0,
             "middle",
             "xtick",
-            None,
         );
     }
     for (i, v) in values[y].iter().enumerate() {
@@ -379,16 +377,14 @@ pub fn heat_svg(
         11.0,
         "middle",
         "xlabel",
-        None,
     );
-    svg.text(
+    svg.text_vertical(
         left - 55.0,
         top + h / 2.0,
         &axes[y],
         11.0,
         "middle",
         "ylabel",
-        Some(-90.0),
     );
     // colour bar
     let (bx, by, bh) = (left + w + 30.0, top, h.max(120.0));
@@ -426,21 +422,13 @@ pub fn heat_svg(
             HeatValue::ThenPeak => 1.0 - g.log10(),
         };
         let yy = by + t * bh;
-        svg.text(
-            bx + 22.0,
-            yy + 3.5,
-            label,
-            9.0,
-            "start",
-            "colorbar-tick",
-            None,
-        );
+        svg.text(bx + 22.0, yy + 3.5, label, 9.0, "start", "colorbar-tick");
     }
     let name = match value {
         HeatValue::Gamma => "gamma",
         HeatValue::ThenPeak => "t*",
     };
-    svg.text(bx, by - 8.0, name, 10.0, "start", "colorbar-title", None);
+    svg.text(bx, by - 8.0, name, 10.0, "start", "colorbar-title");
     svg.close_group();
     Ok(svg.finish(&title))
 }

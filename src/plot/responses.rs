@@ -391,7 +391,7 @@ impl ResponsesFigure {
                 0.0
             };
         let mut svg = Svg::new(width, height);
-        svg.text(left, 24.0, &self.title, 14.0, "start", "figure-title", None);
+        svg.text(left, 24.0, &self.title, 14.0, "start", "figure-title");
         let t_end = *self.time.last().expect("samples");
         let t_n = self
             .time
@@ -410,7 +410,6 @@ impl ResponsesFigure {
             11.0,
             "start",
             "figure-subtitle",
-            None,
         );
         let (x0, x1, xt) = nice_range(0.0, t_end, 6);
         let x1 = if xt.len() > 1 && x1 > t_end {
@@ -590,15 +589,7 @@ impl ResponsesFigure {
         svg.close_group();
         if t_n.is_finite() && t_n <= x1 {
             let (hx, _) = panel.at(t_n, 0.0);
-            svg.text(
-                hx + 3.0,
-                y + 11.0,
-                "N",
-                10.0,
-                "start",
-                "horizon-label",
-                None,
-            );
+            svg.text(hx + 3.0, y + 11.0, "N", 10.0, "start", "horizon-label");
         }
         svg.close_group();
     }

@@ -243,10 +243,14 @@ impl Svg {
         );
     }
 
-    /// Text; `anchor` is start, middle or end; `rotate` in degrees about
-    /// the anchor point.
-    #[allow(clippy::too_many_arguments)]
-    pub fn text(
+    /// Text; `anchor` is start, middle or end.
+    pub fn text(&mut self, x: f64, y: f64, content: &str, size: f64, anchor: &str, class: &str) {
+        self.text_element((x, y, None), content, size, anchor, class);
+    }
+
+    /// Text turned by -90 degrees about its anchor point (read bottom to
+    /// top: a y axis' label).
+    pub fn text_vertical(
         &mut self,
         x: f64,
         y: f64,
@@ -254,7 +258,18 @@ impl Svg {
         size: f64,
         anchor: &str,
         class: &str,
-        rotate: Option<f64>,
+    ) {
+        self.text_element((x, y, Some(-90.0)), content, size, anchor, class);
+    }
+
+    /// A `<text>` at (x, y), turned by `rotate` degrees about that point.
+    fn text_element(
+        &mut self,
+        (x, y, rotate): (f64, f64, Option<f64>),
+        content: &str,
+        size: f64,
+        anchor: &str,
+        class: &str,
     ) {
         let rot = rotate
             .map(|r| format!(" transform=\"rotate({} {} {})\"", px(r), px(x), px(y)))
@@ -380,15 +395,7 @@ impl Panel {
             } else {
                 tick_label(t)
             };
-            svg.text(
-                px_,
-                self.y + self.h + 15.0,
-                &label,
-                10.0,
-                "middle",
-                "xtick",
-                None,
-            );
+            svg.text(px_, self.y + self.h + 15.0, &label, 10.0, "middle", "xtick");
         }
         for &t in labels.y_ticks {
             let py = self.sy.map(t);
@@ -425,7 +432,6 @@ impl Panel {
             12.0,
             "middle",
             "panel-title",
-            None,
         );
         svg.text(
             self.x + self.w / 2.0,
@@ -434,18 +440,9 @@ impl Panel {
             11.0,
             "middle",
             "xlabel",
-            None,
         );
         let (lx, ly) = (self.x - 42.0, self.y + self.h / 2.0);
-        svg.text(
-            lx,
-            ly,
-            labels.y_label,
-            11.0,
-            "middle",
-            "ylabel",
-            Some(-90.0),
-        );
+        svg.text_vertical(lx, ly, labels.y_label, 11.0, "middle", "ylabel");
     }
 }
 
@@ -456,15 +453,7 @@ pub fn legend(svg: &mut Svg, x: f64, y: f64, entries: &[(Stroke, &str)]) {
     for (i, (s, label)) in entries.iter().enumerate() {
         let yy = y + 14.0 * i as f64;
         svg.line(x, yy, x + 22.0, yy, *s, "legend-line");
-        svg.text(
-            x + 28.0,
-            yy + 3.5,
-            label,
-            10.0,
-            "start",
-            "legend-text",
-            None,
-        );
+        svg.text(x + 28.0, yy + 3.5, label, 10.0, "start", "legend-text");
     }
     svg.close_group();
 }
@@ -499,7 +488,7 @@ mod tests {
     #[test]
     fn text_is_escaped() {
         let mut s = Svg::new(10.0, 10.0);
-        s.text(0.0, 0.0, "d->u <&>", 10.0, "start", "t", None);
+        s.text(0.0, 0.0, "d->u <&>", 10.0, "start", "t");
         let doc = s.finish("a & b");
         assert!(doc.contains("d-&gt;u &lt;&amp;&gt;"));
         assert!(doc.contains("<title>a &amp; b</title>"));
