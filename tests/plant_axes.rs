@@ -270,7 +270,7 @@ fn assert_bad_run(dir: &Path, file: &Path, key: &str, also: &str) {
 fn bad_plant_axes_are_one_line_errors_that_write_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let cases: [(&str, &str, &str); 6] = [
+    let cases: [(&str, &str, &str); 8] = [
         (
             "\"plant.mass\" = [1, 2]\n",
             "sweep.\"plant.mass\"",
@@ -296,6 +296,18 @@ fn bad_plant_axes_are_one_line_errors_that_write_nothing() {
             "mix = { values = [1, 2], sets = [\"plant.sample_time\", \"q_order\"] }\n",
             "sweep.mix.sets",
             "plant values only",
+        ),
+        // one axis writing one field twice: the last entry would win and
+        // the axis' column would mislabel the rows
+        (
+            "twice = { values = [2, 3], sets = [\"plant.m2\", { field = \"plant.m2\", scale = 2 }] }\n",
+            "sweep.twice.sets",
+            "`plant.m2` and `2*plant.m2` set the same field",
+        ),
+        (
+            "twice = { values = [2, 3], sets = [\"d->u.upper\", \"d->u.upper\"] }\n",
+            "sweep.twice.sets",
+            "set the same field",
         ),
     ];
     for (i, (axis, key, also)) in cases.iter().enumerate() {

@@ -195,6 +195,48 @@ impl DesignSpec {
     }
 }
 
+/// Where an axis' errors point: the sweep file and `sweep.NAME`, with a
+/// sub-key when there is one (`sweep.NAME.step`).
+struct AxisKey<'a> {
+    file: &'a str,
+    key: String,
+}
+
+impl AxisKey<'_> {
+    fn err(&self, k: &str, m: String) -> SpecError {
+        let key = if k.is_empty() {
+            self.key.clone()
+        } else {
+            format!("{}.{k}", self.key)
+        };
+        SpecError::new(self.file, key, m)
+    }
+
+    fn num(&self, k: &str, x: &Value) -> Result<f64, SpecError> {
+        let f = match x {
+            Value::Float(f) => *f,
+            Value::Integer(i) => *i as f64,
+            _ => return Err(self.err(k, format!("expected a number, got {}", type_name(x)))),
+        };
+        if !f.is_finite() {
+            return Err(self.err(k, format!("expected a finite number, got {f}")));
+        }
+        Ok(f)
+    }
+
+    fn list(&self, k: &str, x: &Value) -> Result<Vec<f64>, SpecError> {
+        let a = x.as_array().ok_or_else(|| {
+            self.err(
+                k,
+                format!("expected an array of numbers, got {}", type_name(x)),
+            )
+        })?;
+        a.iter().map(|e| self.num(k, e)).collect()
+    }
+}
+
+/// One `[sweep]` entry: its values, what they set, and every check of
+/// both against the sweep file.
 fn read_axis(
     spec: &DesignSpec,
     name: &str,
@@ -213,134 +255,35 @@ fn read_axis(
             "an axis name may hold letters, digits and _ - . > only (it becomes a CSV column)",
         ));
     }
-    let err = |k: &str, m: String| {
-        let key = if k.is_empty() {
-            key.clone()
-        } else {
-            format!("{key}.{k}")
-        };
-        SpecError::new(&spec.file, key, m)
+    let r = AxisKey {
+        file: &spec.file,
+        key,
     };
-    let num = |k: &str, x: &Value| -> Result<f64, SpecError> {
-        let f = match x {
-            Value::Float(f) => *f,
-            Value::Integer(i) => *i as f64,
-            _ => return Err(err(k, format!("expected a number, got {}", type_name(x)))),
-        };
-        if !f.is_finite() {
-            return Err(err(k, format!("expected a finite number, got {f}")));
-        }
-        Ok(f)
-    };
-    let list = |k: &str, x: &Value| -> Result<Vec<f64>, SpecError> {
-        let a = x.as_array().ok_or_else(|| {
-            err(
-                k,
-                format!("expected an array of numbers, got {}", type_name(x)),
-            )
-        })?;
-        a.iter().map(|e| num(k, e)).collect()
-    };
-    let (values, sets_value) = match v {
-        Value::Array(_) => (list("", v)?, None),
-        Value::Table(t) => {
-            for k in t.keys() {
-                if !["values", "start", "stop", "step", "count", "sets"].contains(&k.as_str()) {
-                    return Err(err(
-                        k,
-                        "unknown key (expected values, or start/stop with step or count; and optionally sets)".into(),
-                    ));
-                }
-            }
-            let values = if let Some(vs) = t.get("values") {
-                if t.contains_key("start")
-                    || t.contains_key("stop")
-                    || t.contains_key("step")
-                    || t.contains_key("count")
-                {
-                    return Err(err(
-                        "values",
-                        "give either values or a range (start, stop, step or count), not both"
-                            .into(),
-                    ));
-                }
-                list("values", vs)?
-            } else {
-                let start = num(
-                    "start",
-                    t.get("start").ok_or_else(|| {
-                        err(
-                            "start",
-                            "missing: a range needs start, stop and step or count".into(),
-                        )
-                    })?,
-                )?;
-                let stop = num(
-                    "stop",
-                    t.get("stop").ok_or_else(|| {
-                        err(
-                            "stop",
-                            "missing: a range needs start, stop and step or count".into(),
-                        )
-                    })?,
-                )?;
-                if stop < start {
-                    return Err(err(
-                        "stop",
-                        format!("expected stop >= start ({start}), got {stop}"),
-                    ));
-                }
-                match (t.get("step"), t.get("count")) {
-                    (Some(s), None) => {
-                        let step = num("step", s)?;
-                        if step <= 0.0 {
-                            return Err(err(
-                                "step",
-                                format!("expected a positive step, got {step}"),
-                            ));
-                        }
-                        // counted before anything is allocated
-                        let n = ((stop - start) / step + 1e-9).floor() + 1.0;
-                        if n.is_nan() || n > max_designs as f64 {
-                            return Err(err(
-                                "step",
-                                format!(
-                                    "the range has {} values, more than the cap of {max_designs} designs (raise it with --max-designs)",
-                                    if n.is_finite() && n < 1e19 {
-                                        format!("{n}")
-                                    } else {
-                                        "more than 10^19".into()
-                                    }
-                                ),
-                            ));
-                        }
-                        range_step(start, stop, step)
-                    }
-                    (None, Some(c)) => {
-                        let c = match c {
-                            Value::Integer(i) if *i >= 1 => *i as usize,
-                            _ => return Err(err("count", "expected a positive integer".into())),
-                        };
-                        if c == 1 && stop != start {
-                            return Err(err("count", "count = 1 needs start = stop".into()));
-                        }
-                        if c as u64 > max_designs {
-                            return Err(err(
-                                "count",
-                                format!(
-                                    "{c} values, more than the cap of {max_designs} designs (raise it with --max-designs)"
-                                ),
-                            ));
-                        }
-                        range_count(start, stop, c)
-                    }
-                    _ => return Err(err("", "a range needs exactly one of step or count".into())),
-                }
-            };
-            (values, t.get("sets"))
-        }
+    let (values, sets_value) = axis_values(&r, v, max_designs)?;
+    check_values(&r, &values, max_designs)?;
+    let (targets, sets) = axis_targets(&r, spec, name, sets_value)?;
+    let integer = check_targets(&r, spec, &targets, &values)?;
+    Ok(Axis {
+        name: name.to_string(),
+        values,
+        integer,
+        targets,
+        sets,
+    })
+}
+
+/// An axis' values (a list, `values`, or a range by step or count, counted
+/// before anything is allocated) and its `sets` entry, if any.
+fn axis_values<'v>(
+    r: &AxisKey<'_>,
+    v: &'v Value,
+    max_designs: u64,
+) -> Result<(Vec<f64>, Option<&'v Value>), SpecError> {
+    let t = match v {
+        Value::Array(_) => return Ok((r.list("", v)?, None)),
+        Value::Table(t) => t,
         _ => {
-            return Err(err(
+            return Err(r.err(
                 "",
                 format!(
                     "expected an array of values or a table, got {}",
@@ -349,11 +292,114 @@ fn read_axis(
             ));
         }
     };
+    for k in t.keys() {
+        if !["values", "start", "stop", "step", "count", "sets"].contains(&k.as_str()) {
+            return Err(r.err(
+                k,
+                "unknown key (expected values, or start/stop with step or count; and optionally sets)".into(),
+            ));
+        }
+    }
+    let values = if let Some(vs) = t.get("values") {
+        if t.contains_key("start")
+            || t.contains_key("stop")
+            || t.contains_key("step")
+            || t.contains_key("count")
+        {
+            return Err(r.err(
+                "values",
+                "give either values or a range (start, stop, step or count), not both".into(),
+            ));
+        }
+        r.list("values", vs)?
+    } else {
+        range_values(r, t, max_designs)?
+    };
+    Ok((values, t.get("sets")))
+}
+
+/// The values of a range: start, stop and one of step or count.
+fn range_values(
+    r: &AxisKey<'_>,
+    t: &toml::map::Map<String, Value>,
+    max_designs: u64,
+) -> Result<Vec<f64>, SpecError> {
+    let start = r.num(
+        "start",
+        t.get("start").ok_or_else(|| {
+            r.err(
+                "start",
+                "missing: a range needs start, stop and step or count".into(),
+            )
+        })?,
+    )?;
+    let stop = r.num(
+        "stop",
+        t.get("stop").ok_or_else(|| {
+            r.err(
+                "stop",
+                "missing: a range needs start, stop and step or count".into(),
+            )
+        })?,
+    )?;
+    if stop < start {
+        return Err(r.err(
+            "stop",
+            format!("expected stop >= start ({start}), got {stop}"),
+        ));
+    }
+    match (t.get("step"), t.get("count")) {
+        (Some(s), None) => {
+            let step = r.num("step", s)?;
+            if step <= 0.0 {
+                return Err(r.err("step", format!("expected a positive step, got {step}")));
+            }
+            // counted before anything is allocated
+            let n = ((stop - start) / step + 1e-9).floor() + 1.0;
+            if n.is_nan() || n > max_designs as f64 {
+                return Err(r.err(
+                    "step",
+                    format!(
+                        "the range has {} values, more than the cap of {max_designs} designs (raise it with --max-designs)",
+                        if n.is_finite() && n < 1e19 {
+                            format!("{n}")
+                        } else {
+                            "more than 10^19".into()
+                        }
+                    ),
+                ));
+            }
+            Ok(range_step(start, stop, step))
+        }
+        (None, Some(c)) => {
+            let c = match c {
+                Value::Integer(i) if *i >= 1 => *i as usize,
+                _ => return Err(r.err("count", "expected a positive integer".into())),
+            };
+            if c == 1 && stop != start {
+                return Err(r.err("count", "count = 1 needs start = stop".into()));
+            }
+            if c as u64 > max_designs {
+                return Err(r.err(
+                    "count",
+                    format!(
+                        "{c} values, more than the cap of {max_designs} designs (raise it with --max-designs)"
+                    ),
+                ));
+            }
+            Ok(range_count(start, stop, c))
+        }
+        _ => Err(r.err("", "a range needs exactly one of step or count".into())),
+    }
+}
+
+/// The values are not empty, within the cap, and each given once.
+fn check_values(r: &AxisKey<'_>, values: &[f64], max_designs: u64) -> Result<(), SpecError> {
     if values.is_empty() {
-        return Err(err("", "the axis has no values".into()));
+        return Err(r.err("", "the axis has no values".into()));
     }
     if values.len() as u64 > max_designs {
-        return Err(err(
+        return Err(r.err(
             "",
             format!(
                 "the axis has {} values, more than the cap of {max_designs} designs (raise it with --max-designs)",
@@ -362,20 +408,28 @@ fn read_axis(
         ));
     }
     // a value given twice would give two rows with the same key
-    let mut sorted = values.clone();
+    let mut sorted = values.to_vec();
     sorted.sort_by(f64::total_cmp);
     if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
-        return Err(err(
-            "",
-            format!("the value {} appears more than once", w[0]),
-        ));
+        return Err(r.err("", format!("the value {} appears more than once", w[0])));
     }
+    Ok(())
+}
+
+/// What an axis sets, and how each is written in run.json (`sets`): its
+/// `sets` entries, or the fields its name sets by default.
+fn axis_targets(
+    r: &AxisKey<'_>,
+    spec: &DesignSpec,
+    name: &str,
+    sets_value: Option<&Value>,
+) -> Result<(Vec<Target>, Vec<String>), SpecError> {
     let mut targets = Vec::new();
     let mut sets = Vec::new();
     match sets_value {
         Some(sv) => {
             let arr = sv.as_array().filter(|a| !a.is_empty()).ok_or_else(|| {
-                err(
+                r.err(
                     "sets",
                     "expected a non-empty array of fields such as \"d->u.upper\"".into(),
                 )
@@ -388,17 +442,17 @@ fn read_axis(
                     },
                     Value::Table(t) => {
                         let f = t.get("field").and_then(Value::as_str).ok_or_else(|| {
-                            err(
+                            r.err(
                                 "sets",
                                 "expected { field = \"PAIR.FIELD\", scale = number }".into(),
                             )
                         })?;
                         let sc = match t.get("scale") {
                             None => 1.0,
-                            Some(x) => num("sets", x)?,
+                            Some(x) => r.num("sets", x)?,
                         };
                         if t.keys().any(|k| k != "field" && k != "scale") {
-                            return Err(err(
+                            return Err(r.err(
                                 "sets",
                                 "expected only field and scale in a sets entry".into(),
                             ));
@@ -406,13 +460,13 @@ fn read_axis(
                         (f.to_string(), sc)
                     }
                     _ => {
-                        return Err(err(
+                        return Err(r.err(
                             "sets",
                             format!("expected a string or a table, got {}", type_name(e)),
                         ));
                     }
                 };
-                let t = resolve_field(spec, &field, scale).map_err(|m| err("sets", m))?;
+                let t = resolve_field(spec, &field, scale).map_err(|m| r.err("sets", m))?;
                 sets.push(if scale == 1.0 {
                     field
                 } else {
@@ -423,11 +477,33 @@ fn read_axis(
         }
         None => {
             let (t, s) =
-                named_targets(spec, name).map_err(|m| err("", format!("{m}; give `sets`")))?;
+                named_targets(spec, name).map_err(|m| r.err("", format!("{m}; give `sets`")))?;
             targets = t;
             sets = s;
         }
     }
+    // one field written twice by one axis: the last entry would win and
+    // the axis' column would mislabel the rows
+    for (k, t) in targets.iter().enumerate() {
+        if let Some(u) = targets[..k].iter().position(|u| t.same_field(u)) {
+            return Err(r.err(
+                "sets",
+                format!("`{}` and `{}` set the same field", sets[u], sets[k]),
+            ));
+        }
+    }
+    Ok((targets, sets))
+}
+
+/// The values against what they set: plant values alone and each giving a
+/// plant, integers for integer fields, caps r >= 1, grid sizes in range,
+/// positive peaks. Returns whether the axis is an integer axis.
+fn check_targets(
+    r: &AxisKey<'_>,
+    spec: &DesignSpec,
+    targets: &[Target],
+    values: &[f64],
+) -> Result<bool, SpecError> {
     let plant_keys: Vec<(&PlantKey, f64)> = targets
         .iter()
         .filter_map(|t| match t {
@@ -437,24 +513,24 @@ fn read_axis(
         .collect();
     if !plant_keys.is_empty() {
         if plant_keys.len() != targets.len() {
-            return Err(err(
+            return Err(r.err(
                 "sets",
                 "an axis that sets a plant value (plant.NAME) sets plant values only".into(),
             ));
         }
         // every value, alone on the base plant, must give a plant
-        for &v in &values {
+        for &v in values {
             let written: Vec<(&PlantKey, f64)> =
                 plant_keys.iter().map(|(k, sc)| (*k, sc * v)).collect();
             spec.plant_with(&written)
-                .map_err(|e| err("", format!("value {v}: {}: {}", e.key, e.message)))?;
+                .map_err(|e| r.err("", format!("value {v}: {}: {}", e.key, e.message)))?;
             for (k, h) in &written {
                 if **k != PlantKey::SampleTime {
                     continue;
                 }
                 for b in &spec.bounds {
                     if let Some(Err(issue)) = b.peak.map(|p| p.validate(*h)) {
-                        return Err(err(
+                        return Err(r.err(
                             "",
                             format!(
                                 "value {v}: sample time {h}: {}.{}: {}",
@@ -469,40 +545,40 @@ fn read_axis(
     let integer = targets.iter().any(Target::is_integer);
     if integer {
         if targets.iter().any(|t| matches!(t, Target::Bound { .. })) {
-            return Err(err(
+            return Err(r.err(
                 "sets",
                 "an axis cannot set both an integer design field and a bound".into(),
             ));
         }
-        for x in &values {
+        for x in values {
             if *x < 0.0 || x.fract() != 0.0 {
-                return Err(err("", format!("expected non-negative integers, got {x}")));
+                return Err(r.err("", format!("expected non-negative integers, got {x}")));
             }
         }
     }
     if targets.contains(&Target::ThenGamma)
         && let Some(x) = values.iter().find(|x| !(x.is_finite() && **x >= 1.0))
     {
-        return Err(err(
+        return Err(r.err(
             "",
             format!("expected caps r >= 1 (gamma <= r gamma*), got {x}"),
         ));
     }
-    for t in &targets {
+    for t in targets {
         let least = match t {
             Target::Frequencies => 2.0,
             Target::PolygonSides => 3.0,
             _ => continue,
         };
         if let Some(x) = values.iter().find(|x| **x < least) {
-            return Err(err("", format!("expected at least {least}, got {x}")));
+            return Err(r.err("", format!("expected at least {least}, got {x}")));
         }
         let most = match t {
             Target::Frequencies => super::MAX_FREQUENCIES,
             _ => super::MAX_POLYGON_SIDES,
         };
         if let Some(x) = values.iter().find(|x| **x > most as f64) {
-            return Err(err("", format!("expected at most {most}, got {x}")));
+            return Err(r.err("", format!("expected at most {most}, got {x}")));
         }
     }
     if let Some(Target::Bound { scale, .. }) = targets.iter().find(|t| {
@@ -517,18 +593,12 @@ fn read_axis(
         .iter()
         .find(|x| (*scale * **x).is_nan() || *scale * **x <= 0.0)
     {
-        return Err(err(
+        return Err(r.err(
             "",
             format!("a peak bound must be positive, got {}", scale * x),
         ));
     }
-    Ok(Axis {
-        name: name.to_string(),
-        values,
-        integer,
-        targets,
-        sets,
-    })
+    Ok(integer)
 }
 
 /// The fields a name sets by default (an axis without `sets`, or a
