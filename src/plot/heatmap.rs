@@ -101,13 +101,117 @@ pub fn has_then_peak(path: &Path) -> bool {
         .unwrap_or(false)
 }
 
-/// gamma.svg, or then_peak.svg, from designs.csv.
+/// gamma.svg, or then_peak.svg, from designs.csv: the slice of the grid
+/// ([`read_slice`]) drawn as cells, the feasibility boundary, the axes and
+/// the colour bar.
 pub fn heat_svg(
     path: &Path,
     default_x: Option<&str>,
     opts: &HeatOptions,
     value: HeatValue,
 ) -> Result<String, PlotError> {
+    let slice = read_slice(path, default_x, opts, value)?;
+    let HeatSlice {
+        axes,
+        x,
+        y,
+        values,
+        fixed,
+        cells,
+    } = &slice;
+    let (x, y) = (*x, *y);
+    let (nx, ny) = (values[x].len(), values[y].len());
+    let cw = (640.0 / nx as f64).clamp(14.0, 60.0);
+    let ch = (420.0 / ny as f64).clamp(14.0, 40.0);
+    let (left, top) = (90.0, 70.0);
+    let (w, h) = (cw * nx as f64, ch * ny as f64);
+    let mut svg = Svg::new(left + w + 150.0, top + h + 70.0);
+    let at = Layout {
+        left,
+        top,
+        cw,
+        ch,
+        w,
+        h,
+        ny,
+    };
+    let fixed_text: Vec<String> = fixed
+        .iter()
+        .map(|(k, v)| format!("{} = {}", axes[*k], tick_label(*v)))
+        .collect();
+    let title = match value {
+        HeatValue::Gamma => format!("gamma over {} and {}", axes[x], axes[y]),
+        HeatValue::ThenPeak => format!(
+            "the smallest peak t* of the second stage over {} and {}",
+            axes[x], axes[y]
+        ),
+    };
+    let legend = match value {
+        HeatValue::Gamma => "blue: bounds met (gamma <= 1, inside the black line), red: not met",
+        HeatValue::ThenPeak => {
+            "darker: a larger peak; bounds met inside the black line (gamma <= 1)"
+        }
+    };
+    svg.text(left, 24.0, &title, 14.0, "start", "figure-title");
+    svg.text(
+        left,
+        42.0,
+        &if fixed_text.is_empty() {
+            legend.to_string()
+        } else {
+            format!("at {}; {legend}", fixed_text.join(", "))
+        },
+        11.0,
+        "start",
+        "figure-subtitle",
+    );
+    svg.open_group(
+        "heatmap",
+        &[
+            ("data-x-axis", axes[x].clone()),
+            ("data-y-axis", axes[y].clone()),
+            ("data-fixed", fixed_text.join(", ")),
+        ],
+    );
+    draw_cells(&mut svg, &slice, &at, value);
+    svg.close_group();
+    draw_boundary(&mut svg, cells, &at);
+    draw_axes(&mut svg, &slice, &at);
+    draw_colorbar(&mut svg, &at, value);
+    Ok(svg.finish(&title))
+}
+
+/// The map's slice of designs.csv: the axes, the two plotted (x, y), every
+/// axis' sorted values, the other axes' fixed values, and the cells.
+struct HeatSlice {
+    axes: Vec<String>,
+    x: usize,
+    y: usize,
+    values: Vec<Vec<f64>>,
+    fixed: Vec<(usize, f64)>,
+    cells: Vec<Cell>,
+}
+
+/// The cells' geometry: the plot area's corner, a cell's width and height,
+/// the area's width and height, and the number of rows.
+struct Layout {
+    left: f64,
+    top: f64,
+    cw: f64,
+    ch: f64,
+    w: f64,
+    h: f64,
+    ny: usize,
+}
+
+/// Reads the slice of designs.csv that the map draws (two passes: the
+/// axes' values, then the cells at the fixed values of the other axes).
+fn read_slice(
+    path: &Path,
+    default_x: Option<&str>,
+    opts: &HeatOptions,
+    value: HeatValue,
+) -> Result<HeatSlice, PlotError> {
     let file = path.display().to_string();
     let err = |m: String| PlotError::Input {
         file: file.clone(),
@@ -231,51 +335,29 @@ pub fn heat_svg(
             design_id: rec.get(0).unwrap_or("").to_string(),
         });
     }
-    let (nx, ny) = (values[x].len(), values[y].len());
-    let cw = (640.0 / nx as f64).clamp(14.0, 60.0);
-    let ch = (420.0 / ny as f64).clamp(14.0, 40.0);
-    let (left, top) = (90.0, 70.0);
-    let (w, h) = (cw * nx as f64, ch * ny as f64);
-    let mut svg = Svg::new(left + w + 150.0, top + h + 70.0);
-    let fixed_text: Vec<String> = fixed
-        .iter()
-        .map(|(k, v)| format!("{} = {}", axes[*k], tick_label(*v)))
-        .collect();
-    let title = match value {
-        HeatValue::Gamma => format!("gamma over {} and {}", axes[x], axes[y]),
-        HeatValue::ThenPeak => format!(
-            "the smallest peak t* of the second stage over {} and {}",
-            axes[x], axes[y]
-        ),
-    };
-    let legend = match value {
-        HeatValue::Gamma => "blue: bounds met (gamma <= 1, inside the black line), red: not met",
-        HeatValue::ThenPeak => {
-            "darker: a larger peak; bounds met inside the black line (gamma <= 1)"
-        }
-    };
-    svg.text(left, 24.0, &title, 14.0, "start", "figure-title");
-    svg.text(
+    Ok(HeatSlice {
+        axes,
+        x,
+        y,
+        values,
+        fixed,
+        cells,
+    })
+}
+
+/// The cells, coloured by `value`, with their data attributes and (where
+/// they fit) their labels.
+fn draw_cells(svg: &mut Svg, slice: &HeatSlice, at: &Layout, value: HeatValue) {
+    let (values, x, y) = (&slice.values, slice.x, slice.y);
+    let Layout {
         left,
-        42.0,
-        &if fixed_text.is_empty() {
-            legend.to_string()
-        } else {
-            format!("at {}; {legend}", fixed_text.join(", "))
-        },
-        11.0,
-        "start",
-        "figure-subtitle",
-    );
-    svg.open_group(
-        "heatmap",
-        &[
-            ("data-x-axis", axes[x].clone()),
-            ("data-y-axis", axes[y].clone()),
-            ("data-fixed", fixed_text.join(", ")),
-        ],
-    );
-    for c in &cells {
+        top,
+        cw,
+        ch,
+        ny,
+        ..
+    } = *at;
+    for c in &slice.cells {
         // y upwards: the largest value on top
         let (cx, cy) = (left + c.xi as f64 * cw, top + (ny - 1 - c.yi) as f64 * ch);
         let (fill, class) = match (c.status.as_str(), c.value) {
@@ -322,9 +404,19 @@ pub fn heat_svg(
             );
         }
     }
-    svg.close_group();
-    // the feasibility boundary: edges between a cell with gamma <= 1 and a
-    // neighbour with gamma > 1 (or unsolved)
+}
+
+/// The feasibility boundary: edges between a cell with gamma <= 1 and a
+/// neighbour with gamma > 1 (or unsolved).
+fn draw_boundary(svg: &mut Svg, cells: &[Cell], at: &Layout) {
+    let Layout {
+        left,
+        top,
+        cw,
+        ch,
+        ny,
+        ..
+    } = *at;
     let feasible = |xi: usize, yi: usize| -> Option<bool> {
         cells
             .iter()
@@ -333,7 +425,7 @@ pub fn heat_svg(
     };
     svg.open_group("boundary", &[]);
     let edge = super::svg::Stroke::solid("#111", 2.0);
-    for c in &cells {
+    for c in cells {
         if feasible(c.xi, c.yi) != Some(true) {
             continue;
         }
@@ -352,6 +444,20 @@ pub fn heat_svg(
         }
     }
     svg.close_group();
+}
+
+/// The tick labels and the axis names.
+fn draw_axes(svg: &mut Svg, slice: &HeatSlice, at: &Layout) {
+    let (axes, values, x, y) = (&slice.axes, &slice.values, slice.x, slice.y);
+    let Layout {
+        left,
+        top,
+        cw,
+        ch,
+        w,
+        h,
+        ny,
+    } = *at;
     for (i, v) in values[x].iter().enumerate() {
         svg.text(
             left + (i as f64 + 0.5) * cw,
@@ -386,6 +492,13 @@ pub fn heat_svg(
         "middle",
         "ylabel",
     );
+}
+
+/// The colour bar right of the map, with its ticks and name.
+fn draw_colorbar(svg: &mut Svg, at: &Layout, value: HeatValue) {
+    let Layout {
+        left, top, w, h, ..
+    } = *at;
     // colour bar
     let (bx, by, bh) = (left + w + 30.0, top, h.max(120.0));
     svg.open_group("colorbar", &[]);
@@ -430,7 +543,6 @@ pub fn heat_svg(
     };
     svg.text(bx, by - 8.0, name, 10.0, "start", "colorbar-title");
     svg.close_group();
-    Ok(svg.finish(&title))
 }
 
 #[cfg(test)]
