@@ -285,65 +285,19 @@ impl FrontierFigure {
                 Stroke::solid("#444", 1.0),
             );
             for l in lines {
-                let col = color(l.series_value);
-                let series_attr = l
-                    .series_value
-                    .map(|v| {
-                        format!(
-                            "{}={}",
-                            self.series_axis.as_deref().unwrap_or(""),
-                            tick_label(v)
-                        )
-                    })
-                    .unwrap_or_default();
-                svg.open_group("series", &[("data-series", series_attr)]);
-                for run in runs(&l.points) {
-                    let pts: Vec<(f64, f64)> = run.iter().map(|(x, v)| panel.at(*x, *v)).collect();
-                    svg.polyline(&pts, Stroke::solid(col, 1.8), "frontier", "");
-                }
-                for &(x, v) in &l.points {
-                    match v {
-                        Some(v) => {
-                            let (a, b) = panel.at(x, v);
-                            svg.circle(
-                                a,
-                                b,
-                                3.0,
-                                col,
-                                "point",
-                                &format!("data-x=\"{x}\" data-value=\"{v}\""),
-                            );
-                        }
-                        None => {
-                            let (a, _) = panel.at(x, y1);
-                            let row = series_values
-                                .iter()
-                                .position(|s| *s == l.series_value)
-                                .unwrap_or(0);
-                            svg.cross(
-                                a,
-                                py0 + 6.0 + 7.0 * row as f64,
-                                3.0,
-                                col,
-                                "infeasible",
-                                &format!("data-x=\"{x}\""),
-                            );
-                        }
-                    }
-                }
-                svg.close_group();
+                let row = series_values
+                    .iter()
+                    .position(|s| *s == l.series_value)
+                    .unwrap_or(0);
+                self.draw_series(
+                    &mut svg,
+                    &panel,
+                    l,
+                    color(l.series_value),
+                    (py0 + 6.0 + 7.0 * row as f64, y1),
+                );
             }
-            let mut drawn_limits: Vec<Vec<(f64, Option<f64>)>> = Vec::new();
-            for l in lines {
-                if l.limit.iter().any(|p| p.1.is_some()) && !drawn_limits.contains(&l.limit) {
-                    for run in runs(&l.limit) {
-                        let pts: Vec<(f64, f64)> =
-                            run.iter().map(|(x, v)| panel.at(*x, *v)).collect();
-                        svg.polyline(&pts, Stroke::dashed("#000", 1.6, "7 4"), "limit", "");
-                    }
-                    drawn_limits.push(l.limit.clone());
-                }
-            }
+            draw_limits(&mut svg, &panel, lines);
             svg.close_group();
         }
         let lx = left + cols as f64 * (pw + gx) - gx + 24.0;
@@ -374,6 +328,75 @@ impl FrontierFigure {
             "legend-text",
         );
         svg.finish(&title)
+    }
+
+    /// One series of a panel: its frontier as polylines with a point per
+    /// value, and a cross at `marker_y` (its row of the band above the
+    /// data, `y1` the band's value) where it is infeasible in range.
+    fn draw_series(
+        &self,
+        svg: &mut Svg,
+        panel: &Panel,
+        l: &Line,
+        col: &str,
+        (marker_y, y1): (f64, f64),
+    ) {
+        let series_attr = l
+            .series_value
+            .map(|v| {
+                format!(
+                    "{}={}",
+                    self.series_axis.as_deref().unwrap_or(""),
+                    tick_label(v)
+                )
+            })
+            .unwrap_or_default();
+        svg.open_group("series", &[("data-series", series_attr)]);
+        for run in runs(&l.points) {
+            let pts: Vec<(f64, f64)> = run.iter().map(|(x, v)| panel.at(*x, *v)).collect();
+            svg.polyline(&pts, Stroke::solid(col, 1.8), "frontier", "");
+        }
+        for &(x, v) in &l.points {
+            match v {
+                Some(v) => {
+                    let (a, b) = panel.at(x, v);
+                    svg.circle(
+                        a,
+                        b,
+                        3.0,
+                        col,
+                        "point",
+                        &format!("data-x=\"{x}\" data-value=\"{v}\""),
+                    );
+                }
+                None => {
+                    let (a, _) = panel.at(x, y1);
+                    svg.cross(
+                        a,
+                        marker_y,
+                        3.0,
+                        col,
+                        "infeasible",
+                        &format!("data-x=\"{x}\""),
+                    );
+                }
+            }
+        }
+        svg.close_group();
+    }
+}
+
+/// The limit lines of a panel's series (each distinct one once), dashed.
+fn draw_limits(svg: &mut Svg, panel: &Panel, lines: &[Line]) {
+    let mut drawn_limits: Vec<Vec<(f64, Option<f64>)>> = Vec::new();
+    for l in lines {
+        if l.limit.iter().any(|p| p.1.is_some()) && !drawn_limits.contains(&l.limit) {
+            for run in runs(&l.limit) {
+                let pts: Vec<(f64, f64)> = run.iter().map(|(x, v)| panel.at(*x, *v)).collect();
+                svg.polyline(&pts, Stroke::dashed("#000", 1.6, "7 4"), "limit", "");
+            }
+            drawn_limits.push(l.limit.clone());
+        }
     }
 }
 
