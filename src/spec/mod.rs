@@ -186,26 +186,7 @@ impl DesignSpec {
             }
         })?;
         let mut top = Reader::new(file, "", &root);
-        let name: String = top.req("name")?;
-        if name.is_empty()
-            || !name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
-        {
-            return Err(top.err(
-                "name",
-                format!("expected letters, digits, `-` or `_`, got \"{name}\""),
-            ));
-        }
-        if name.len() > MAX_NAME {
-            return Err(top.err(
-                "name",
-                format!(
-                    "expected at most {MAX_NAME} characters (it names the results folder), got {}",
-                    name.len()
-                ),
-            ));
-        }
+        let name = read_name(&mut top)?;
         let plant = read_plant(&mut top.table("plant")?)?;
         let plant_table = root
             .get("plant")
@@ -255,58 +236,7 @@ impl DesignSpec {
             Some(v) => then::read_gamma(v).map_err(|m| dr.err("then_gamma", m))?,
         };
         dr.finish()?;
-        let br = top.table("bounds")?;
-        let mut bounds = Vec::new();
-        for (label, v) in br.table.iter() {
-            let key = br.path_of(label);
-            let pair =
-                Pair::parse(label, &names).map_err(|m| SpecError::new(file, key.clone(), m))?;
-            if bounds.iter().any(|b: &PairSpec| b.pair == pair) {
-                return Err(SpecError::new(file, key, "the pair is bounded twice"));
-            }
-            let t = v
-                .as_table()
-                .ok_or_else(|| SpecError::new(file, key.clone(), expected("a table", v)))?;
-            let mut pr = Reader::new(file, &key, t);
-            let peak: Option<f64> = pr.opt("peak")?;
-            let band: Option<Vec<f64>> = pr.opt("peak_band")?;
-            let band = match band {
-                None => None,
-                Some(_) if peak.is_none() => {
-                    return Err(pr.err("peak_band", "a band needs a `peak` on the pair"));
-                }
-                Some(b) if b.len() == 2 => Some((b[0], b[1])),
-                Some(b) => {
-                    return Err(pr.err(
-                        "peak_band",
-                        format!("expected [lo, hi] in rad/s, got {} numbers", b.len()),
-                    ));
-                }
-            };
-            let stepless = ["action", "reject", "samples"]
-                .iter()
-                .all(|k| !t.contains_key(*k));
-            let bound = if peak.is_some() && stepless {
-                BoundSpec::Free
-            } else {
-                read_bound(&mut pr)?
-            };
-            pr.finish()?;
-            bounds.push(PairSpec {
-                label: label.to_string(),
-                pair,
-                bound,
-                peak: peak.map(|peak| PeakBound { peak, band }),
-            });
-        }
-        if bounds.is_empty() {
-            return Err(SpecError::new(
-                file,
-                "bounds",
-                "expected at least one bounded pair",
-            ));
-        }
-        bounds.sort_by_key(|b| b.pair);
+        let bounds = read_bounds(file, &top.table("bounds")?, &names)?;
         let sweep = top.opt_table("sweep")?;
         let frontier = top.opt_table("frontier")?;
         let baselines = match top.raw("baseline") {
@@ -615,6 +545,92 @@ impl DesignSpec {
         }
         self.check_fields()
     }
+}
+
+/// The sweep's `name`: letters, digits, `-` and `_`, at most
+/// `MAX_NAME` characters (it names the results folder).
+fn read_name(top: &mut Reader<'_>) -> Result<String, SpecError> {
+    let name: String = top.req("name")?;
+    if name.is_empty()
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Err(top.err(
+            "name",
+            format!("expected letters, digits, `-` or `_`, got \"{name}\""),
+        ));
+    }
+    if name.len() > MAX_NAME {
+        return Err(top.err(
+            "name",
+            format!(
+                "expected at most {MAX_NAME} characters (it names the results folder), got {}",
+                name.len()
+            ),
+        ));
+    }
+    Ok(name)
+}
+
+/// The `[bounds]` table: one entry per pair (each at most once), its step
+/// bound and its peak bound, sorted by pair.
+fn read_bounds(
+    file: &str,
+    br: &Reader<'_>,
+    names: &ChannelNames,
+) -> Result<Vec<PairSpec>, SpecError> {
+    let mut bounds = Vec::new();
+    for (label, v) in br.table.iter() {
+        let key = br.path_of(label);
+        let pair = Pair::parse(label, names).map_err(|m| SpecError::new(file, key.clone(), m))?;
+        if bounds.iter().any(|b: &PairSpec| b.pair == pair) {
+            return Err(SpecError::new(file, key, "the pair is bounded twice"));
+        }
+        let t = v
+            .as_table()
+            .ok_or_else(|| SpecError::new(file, key.clone(), expected("a table", v)))?;
+        let mut pr = Reader::new(file, &key, t);
+        let peak: Option<f64> = pr.opt("peak")?;
+        let band: Option<Vec<f64>> = pr.opt("peak_band")?;
+        let band = match band {
+            None => None,
+            Some(_) if peak.is_none() => {
+                return Err(pr.err("peak_band", "a band needs a `peak` on the pair"));
+            }
+            Some(b) if b.len() == 2 => Some((b[0], b[1])),
+            Some(b) => {
+                return Err(pr.err(
+                    "peak_band",
+                    format!("expected [lo, hi] in rad/s, got {} numbers", b.len()),
+                ));
+            }
+        };
+        let stepless = ["action", "reject", "samples"]
+            .iter()
+            .all(|k| !t.contains_key(*k));
+        let bound = if peak.is_some() && stepless {
+            BoundSpec::Free
+        } else {
+            read_bound(&mut pr)?
+        };
+        pr.finish()?;
+        bounds.push(PairSpec {
+            label: label.to_string(),
+            pair,
+            bound,
+            peak: peak.map(|peak| PeakBound { peak, band }),
+        });
+    }
+    if bounds.is_empty() {
+        return Err(SpecError::new(
+            file,
+            "bounds",
+            "expected at least one bounded pair",
+        ));
+    }
+    bounds.sort_by_key(|b| b.pair);
+    Ok(bounds)
 }
 
 impl sweep::DesignFields for DesignSpec {
