@@ -237,74 +237,13 @@ fn run_locked(
     let _lock = RunDirLock::acquire(dir)?;
     let hash = content_hash(&req.sweep_bytes);
     let (_, json_path) = output_paths(dir, o.shard);
-    let old = RunManifest::read(&json_path);
-    let written = req.written();
-    // an earlier run of the same sweep, tool and solver: `--frontier-only`
-    // adds its frontier to that run's manifest
-    let same_run = old.as_ref().is_some_and(|m| {
-        m.sweep_hash == hash
-            && m.tool == tool_version()
-            && m.solver.as_deref() == Some(o.solver.name())
-    });
-    // its finished grid, which `--frontier-only --force` keeps (it is what
-    // the sweep gives)
-    let keeps_grid = o.frontier_only
-        && same_run
-        && old.as_ref().is_some_and(|m| {
-            m.grid
-                .as_ref()
-                .is_some_and(|g| g.shard.is_none() && g.finished == g.designs)
-        });
-    let mut removed = Vec::new();
-    if o.force {
-        // every qsweep output this run does not rewrite, or rewrites later:
-        // nothing stale stays beside the new run's files
-        let mine: Vec<String> = match o.shard {
-            Some(_) => written.clone(),
-            None => RUN_OUTPUTS
-                .iter()
-                .filter(|n| !(keeps_grid && [DESIGNS_CSV, GAMMA_SVG, THEN_PEAK_SVG].contains(n)))
-                .map(|n| n.to_string())
-                .collect(),
-        };
-        for n in mine {
-            let p = dir.join(&n);
-            if p.is_file() {
-                std::fs::remove_file(&p).map_err(|source| RunError::Io {
-                    path: p.display().to_string(),
-                    source,
-                })?;
-                removed.push(p);
-            }
-        }
-    } else if !o.resume {
-        if o.frontier_only && old.is_some() && !same_run {
-            return Err(RunError::Exists(format!(
-                "{} holds the results of another sweep, solver or qsweep version: use --force to replace them",
-                json_path.display()
-            )));
-        }
-        let present: Vec<&String> = written
-            .iter()
-            .filter(|n| dir.join(n).exists())
-            // a frontier-only run adds its frontier to its run's run.json
-            .filter(|n| !(o.frontier_only && *n == RUN_JSON && same_run))
-            .collect();
-        if !present.is_empty() {
-            let names: Vec<&str> = present.iter().map(|s| s.as_str()).collect();
-            return Err(RunError::Exists(format!(
-                "{} already holds {} of a run: use --resume to continue it or --force to overwrite it",
-                dir.display(),
-                names.join(", ")
-            )));
-        }
-    } else if o.frontier_only && old.is_some() && !same_run {
-        // as a grid's resume checks (runner::check_resume)
-        return Err(RunError::Resume(format!(
-            "{}: the run was made from another sweep file, solver or qsweep version: use --force to start over",
-            json_path.display()
-        )));
-    }
+    let previous = Previous::of(req, &json_path, &hash);
+    let removed = clear_or_refuse(req, &json_path, &previous)?;
+    let Previous {
+        same_run,
+        keeps_grid,
+        ..
+    } = previous;
 
     let more_outputs = o.shard.is_none();
     let cfg = RunConfig {
@@ -381,16 +320,7 @@ fn run_locked(
         // an older one (the overwrite rules were applied above)
         // the grid's rows answer the candidates that are grid designs,
         // when designs.csv is whole and the manifest's (GridRows::open)
-        let grid_rows = manifest
-            .grid
-            .as_ref()
-            .filter(|g| g.shard.is_none() && g.finished == g.designs)
-            .filter(|g| g.designs == req.grid.count)
-            .and_then(|g| g.designs_hash.as_deref())
-            .and_then(|hash| {
-                let (csv, _) = output_paths(dir, None);
-                GridRows::open(&csv, hash, &schema(&req.grid), req.grid.count)
-            });
+        let grid_rows = whole_grid_rows(&manifest, req);
         let run = FrontierRun {
             plants: &plants,
             grid: &req.grid,
@@ -404,24 +334,7 @@ fn run_locked(
             return Ok(outcome);
         };
         let name = fs.name(&req.grid).to_string();
-        manifest.frontier = Some(FrontierManifest {
-            minimize: name.clone(),
-            combinations: f.rows,
-            verdicts: f
-                .counts
-                .iter()
-                .map(|(v, n)| (v.as_str().to_string(), *n))
-                .collect(),
-            lps: f.lps,
-            grid_lps: f.grid_lps,
-            lp_ratio: f.lps as f64 / f.grid_lps.max(1) as f64,
-            resolved_grid_lps: f.resolved_grid_lps,
-            lp_ratio_resolved: f.lps as f64 / f.resolved_grid_lps.max(1) as f64,
-            limit_lps: f.limit_lps,
-            read_from_grid: Some(f.read_from_grid),
-            wall_time_s: f.wall_seconds,
-            frontier_hash: Some(f.hash.clone()),
-        });
+        manifest.frontier = Some(frontier_manifest(&name, &f));
         atomic_write(&json_path, &manifest.to_bytes())?;
         outcome.frontier = Some((name, f));
     }
@@ -444,6 +357,154 @@ fn run_locked(
         .is_none_or(|g| g.finished == g.designs);
     atomic_write(&json_path, &manifest.to_bytes())?;
     Ok(outcome)
+}
+
+/// What the directory holds of an earlier run, for the overwrite rules.
+struct Previous {
+    /// Its manifest.
+    old: Option<RunManifest>,
+    /// Of the same sweep, tool and solver: `--frontier-only` adds its
+    /// frontier to that run's manifest.
+    same_run: bool,
+    /// Its finished grid, which `--frontier-only --force` keeps (it is
+    /// what the sweep gives).
+    keeps_grid: bool,
+}
+
+impl Previous {
+    fn of(req: &RunRequest, json_path: &Path, hash: &str) -> Self {
+        let o = &req.options;
+        let old = RunManifest::read(json_path);
+        // an earlier run of the same sweep, tool and solver: `--frontier-only`
+        // adds its frontier to that run's manifest
+        let same_run = old.as_ref().is_some_and(|m| {
+            m.sweep_hash == hash
+                && m.tool == tool_version()
+                && m.solver.as_deref() == Some(o.solver.name())
+        });
+        // its finished grid, which `--frontier-only --force` keeps (it is what
+        // the sweep gives)
+        let keeps_grid = o.frontier_only
+            && same_run
+            && old.as_ref().is_some_and(|m| {
+                m.grid
+                    .as_ref()
+                    .is_some_and(|g| g.shard.is_none() && g.finished == g.designs)
+            });
+        Self {
+            old,
+            same_run,
+            keeps_grid,
+        }
+    }
+}
+
+/// The overwrite rules: under `--force` every qsweep output this run does
+/// not rewrite (or rewrites later) removed, and returned; else a refusal
+/// where outputs of a run are present (`--resume` continues them) or
+/// belong to another sweep, solver or qsweep version.
+fn clear_or_refuse(
+    req: &RunRequest,
+    json_path: &Path,
+    previous: &Previous,
+) -> Result<Vec<PathBuf>, RunError> {
+    let (o, dir) = (&req.options, &req.out_dir);
+    let written = req.written();
+    let Previous {
+        old,
+        same_run,
+        keeps_grid,
+    } = previous;
+    let (same_run, keeps_grid) = (*same_run, *keeps_grid);
+    let mut removed = Vec::new();
+    if o.force {
+        // every qsweep output this run does not rewrite, or rewrites later:
+        // nothing stale stays beside the new run's files
+        let mine: Vec<String> = match o.shard {
+            Some(_) => written.clone(),
+            None => RUN_OUTPUTS
+                .iter()
+                .filter(|n| !(keeps_grid && [DESIGNS_CSV, GAMMA_SVG, THEN_PEAK_SVG].contains(n)))
+                .map(|n| n.to_string())
+                .collect(),
+        };
+        for n in mine {
+            let p = dir.join(&n);
+            if p.is_file() {
+                std::fs::remove_file(&p).map_err(|source| RunError::Io {
+                    path: p.display().to_string(),
+                    source,
+                })?;
+                removed.push(p);
+            }
+        }
+    } else if !o.resume {
+        if o.frontier_only && old.is_some() && !same_run {
+            return Err(RunError::Exists(format!(
+                "{} holds the results of another sweep, solver or qsweep version: use --force to replace them",
+                json_path.display()
+            )));
+        }
+        let present: Vec<&String> = written
+            .iter()
+            .filter(|n| dir.join(n).exists())
+            // a frontier-only run adds its frontier to its run's run.json
+            .filter(|n| !(o.frontier_only && *n == RUN_JSON && same_run))
+            .collect();
+        if !present.is_empty() {
+            let names: Vec<&str> = present.iter().map(|s| s.as_str()).collect();
+            return Err(RunError::Exists(format!(
+                "{} already holds {} of a run: use --resume to continue it or --force to overwrite it",
+                dir.display(),
+                names.join(", ")
+            )));
+        }
+    } else if o.frontier_only && old.is_some() && !same_run {
+        // as a grid's resume checks (runner::check_resume)
+        return Err(RunError::Resume(format!(
+            "{}: the run was made from another sweep file, solver or qsweep version: use --force to start over",
+            json_path.display()
+        )));
+    }
+    Ok(removed)
+}
+
+/// run.json's record of a finished frontier.
+fn frontier_manifest(name: &str, f: &FrontierSummary) -> FrontierManifest {
+    FrontierManifest {
+        minimize: name.to_string(),
+        combinations: f.rows,
+        verdicts: f
+            .counts
+            .iter()
+            .map(|(v, n)| (v.as_str().to_string(), *n))
+            .collect(),
+        lps: f.lps,
+        grid_lps: f.grid_lps,
+        lp_ratio: f.lps as f64 / f.grid_lps.max(1) as f64,
+        resolved_grid_lps: f.resolved_grid_lps,
+        lp_ratio_resolved: f.lps as f64 / f.resolved_grid_lps.max(1) as f64,
+        limit_lps: f.limit_lps,
+        read_from_grid: Some(f.read_from_grid),
+        wall_time_s: f.wall_seconds,
+        frontier_hash: Some(f.hash.clone()),
+    }
+}
+
+/// The grid's rows, for the frontier candidates that are grid designs:
+/// only when designs.csv is whole and the manifest's ([`GridRows::open`]).
+fn whole_grid_rows(manifest: &RunManifest, req: &RunRequest) -> Option<GridRows> {
+    let dir = &req.out_dir;
+    manifest
+        .grid
+        .as_ref()
+        .filter(|g| g.shard.is_none() && g.finished == g.designs)
+        .filter(|g| g.designs == req.grid.count)
+        .and_then(|g| g.designs_hash.as_deref())
+        .and_then(|hash| {
+            let (csv, _) = output_paths(dir, None);
+            GridRows::open(&csv, hash, &schema(&req.grid), req.grid.count)
+        })
 }
 
 impl RunOutcome {
