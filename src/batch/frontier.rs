@@ -12,7 +12,9 @@ use super::grid_rows::GridRows;
 use super::limits::LimitTable;
 use super::plants::PreparedPlants;
 use crate::core::bounds::settle_sample;
-use crate::core::design::{DesignPoint, DesignResult, SolveOptions, Solver, solve_design};
+use crate::core::design::{
+    DesignPoint, DesignResult, PreparedPlant, SolveOptions, Solver, solve_design,
+};
 use crate::core::lp::SolveStatus;
 use crate::core::plant::ChannelNames;
 use crate::spec::{DesignSpec, SpecError};
@@ -125,6 +127,50 @@ struct Probe {
 }
 
 impl Probe {
+    /// No answer: `failed` when there is no verdict (a stop, an error of
+    /// the numerics), else infeasible by construction.
+    fn unsolved(failed: bool) -> Self {
+        Self {
+            feasible: false,
+            failed,
+            gamma: None,
+            binding: String::new(),
+            solved: None,
+            from_grid: None,
+        }
+    }
+
+    /// The design LP of `point` (its first LP only: a verdict needs no
+    /// second stage).
+    fn solve(
+        prep: &PreparedPlant,
+        point: DesignPoint,
+        solver: Solver,
+        names: &ChannelNames,
+    ) -> Self {
+        match solve_design(prep, &point, &SolveOptions::new(solver)) {
+            Ok(r) => Probe {
+                feasible: r.feasible,
+                failed: matches!(
+                    r.status,
+                    SolveStatus::Numerical | SolveStatus::MaxIterations
+                ),
+                gamma: r.gamma.filter(|_| r.status == SolveStatus::Solved),
+                binding: r
+                    .binding()
+                    .iter()
+                    .map(|p| p.label(names))
+                    .collect::<Vec<_>>()
+                    .join(";"),
+                solved: Some(std::rc::Rc::new((point, r))),
+                from_grid: None,
+            },
+            // a design that cannot be met by construction is infeasible;
+            // any other error gives no verdict
+            Err(e) => Probe::unsolved(!matches!(e, crate::core::CoreError::Spec(_))),
+        }
+    }
+
     /// A grid design's answer from its row, as [`search`] reads a solve:
     /// gamma only when solved; a failure (`numerical`, `max_iterations`)
     /// gives no verdict, an `invalid_spec` row is infeasible.
@@ -650,14 +696,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
             .entry(i)
             .or_insert_with(|| {
                 if stop.load(Ordering::Relaxed) {
-                    return Probe {
-                        feasible: false,
-                        failed: true,
-                        gamma: None,
-                        binding: String::new(),
-                        solved: None,
-                        from_grid: None,
-                    };
+                    return Probe::unsolved(true);
                 }
                 // a grid design: the grid's answer (the same LP, bit for
                 // bit: the candidate's values are the grid's values)
@@ -671,34 +710,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
                 // second stage is solved once, below
                 let mut point = point_of(value_of(i));
                 point.then = None;
-                match solve_design(prep, &point, &SolveOptions::new(solver)) {
-                    Ok(r) => Probe {
-                        feasible: r.feasible,
-                        failed: matches!(
-                            r.status,
-                            SolveStatus::Numerical | SolveStatus::MaxIterations
-                        ),
-                        gamma: r.gamma.filter(|_| r.status == SolveStatus::Solved),
-                        binding: r
-                            .binding()
-                            .iter()
-                            .map(|p| p.label(names))
-                            .collect::<Vec<_>>()
-                            .join(";"),
-                        solved: Some(std::rc::Rc::new((point, r))),
-                        from_grid: None,
-                    },
-                    // a design that cannot be met by construction is
-                    // infeasible; any other error gives no verdict
-                    Err(e) => Probe {
-                        feasible: false,
-                        failed: !matches!(e, crate::core::CoreError::Spec(_)),
-                        gamma: None,
-                        binding: String::new(),
-                        solved: None,
-                        from_grid: None,
-                    },
-                }
+                Probe::solve(prep, point, solver, names)
             })
             .clone()
     };
@@ -779,13 +791,36 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         row.settle_sample = Some(settle_sample(value, prep.plant.sample_time));
     }
     row.gamma = at.gamma;
-    row.binding = at.binding;
+    row.binding = at.binding.clone();
     if let Some((reduced, margins, then)) = at.from_grid {
         row.reduced = reduced;
         row.margins = margins;
         row.then = then;
     }
-    // the frontier design with its second stage (docs/conventions.md §13)
+    design_cells(&mut row, prep, grid, &at, solver);
+    row.gamma_tighter = tighter.and_then(|p| p.gamma);
+    row.gamma_looser = looser;
+    row.verdict = if frontier == 0 {
+        Verdict::FeasibleAtMin
+    } else {
+        Verdict::Ok
+    };
+    row.limit_at = Some(value);
+    row.lps = cache.len() as u64;
+    row.read_from_grid = cache.values().filter(|p| p.from_grid.is_some()).count() as u64;
+    row
+}
+
+/// The frontier design's reduction, margins and second stage into `row`:
+/// solved here with its second stage (docs/conventions.md §13) when the
+/// grid has one, else from its probe (a grid row's cells are already in).
+fn design_cells(
+    row: &mut FrontierRow,
+    prep: &PreparedPlant,
+    grid: &Grid,
+    at: &Probe,
+    solver: Solver,
+) {
     let with_then = at.solved.as_ref().and_then(|solved| {
         let then = grid.base.then.as_ref()?;
         let point = DesignPoint {
@@ -807,17 +842,6 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
             row.reduced = reduced_cells(prep, &solved.0, r, tol);
         }
     }
-    row.gamma_tighter = tighter.and_then(|p| p.gamma);
-    row.gamma_looser = looser;
-    row.verdict = if frontier == 0 {
-        Verdict::FeasibleAtMin
-    } else {
-        Verdict::Ok
-    };
-    row.limit_at = Some(value);
-    row.lps = cache.len() as u64;
-    row.read_from_grid = cache.values().filter(|p| p.from_grid.is_some()).count() as u64;
-    row
 }
 
 /// The smallest feasible index in (lo, hi], by bisection, given `lo`
