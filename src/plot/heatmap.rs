@@ -204,6 +204,17 @@ struct Layout {
     ny: usize,
 }
 
+impl Layout {
+    /// The top-left corner of cell (xi, yi); y upwards: the largest value on
+    /// top.
+    fn corner(&self, xi: usize, yi: usize) -> (f64, f64) {
+        (
+            self.left + xi as f64 * self.cw,
+            self.top + (self.ny - 1 - yi) as f64 * self.ch,
+        )
+    }
+}
+
 /// Reads the slice of designs.csv that the map draws (two passes: the
 /// axes' values, then the cells at the fixed values of the other axes).
 fn read_slice(
@@ -349,17 +360,10 @@ fn read_slice(
 /// they fit) their labels.
 fn draw_cells(svg: &mut Svg, slice: &HeatSlice, at: &Layout, value: HeatValue) {
     let (values, x, y) = (&slice.values, slice.x, slice.y);
-    let Layout {
-        left,
-        top,
-        cw,
-        ch,
-        ny,
-        ..
-    } = *at;
+    let (cw, ch) = (at.cw, at.ch);
     for c in &slice.cells {
         // y upwards: the largest value on top
-        let (cx, cy) = (left + c.xi as f64 * cw, top + (ny - 1 - c.yi) as f64 * ch);
+        let (cx, cy) = at.corner(c.xi, c.yi);
         let (fill, class) = match (c.status.as_str(), c.value) {
             ("solved", Some(g)) if g.is_finite() && g > 0.0 => (value.color(g), "cell"),
             _ => ("#bdbdbd".to_string(), "cell-unsolved"),
@@ -409,14 +413,7 @@ fn draw_cells(svg: &mut Svg, slice: &HeatSlice, at: &Layout, value: HeatValue) {
 /// The feasibility boundary: edges between a cell with gamma <= 1 and a
 /// neighbour with gamma > 1 (or unsolved).
 fn draw_boundary(svg: &mut Svg, cells: &[Cell], at: &Layout) {
-    let Layout {
-        left,
-        top,
-        cw,
-        ch,
-        ny,
-        ..
-    } = *at;
+    let (cw, ch) = (at.cw, at.ch);
     let feasible = |xi: usize, yi: usize| -> Option<bool> {
         cells
             .iter()
@@ -429,7 +426,7 @@ fn draw_boundary(svg: &mut Svg, cells: &[Cell], at: &Layout) {
         if feasible(c.xi, c.yi) != Some(true) {
             continue;
         }
-        let (cx, cy) = (left + c.xi as f64 * cw, top + (ny - 1 - c.yi) as f64 * ch);
+        let (cx, cy) = at.corner(c.xi, c.yi);
         if c.xi > 0 && feasible(c.xi - 1, c.yi) == Some(false) {
             svg.line(cx, cy, cx, cy + ch, edge, "boundary-edge");
         }
