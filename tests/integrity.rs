@@ -111,7 +111,7 @@ fn resume_refuses_another_solver_or_tool_version() {
     assert_eq!(m.tool, format!("qsweep {}", env!("CARGO_PKG_VERSION")));
     let before = read(&out.join("designs.csv"));
     let err = input_error(&run(&["--resume", "--solver", "clarabel"], &s, &out));
-    assert!(err.contains("--solver fast"), "{err}");
+    assert!(err.contains("resume with --solver fast,"), "{err}");
     assert_eq!(read(&out.join("designs.csv")), before, "nothing touched");
     // another version of qsweep
     let text = String::from_utf8(read(&out.join("run.json"))).unwrap();

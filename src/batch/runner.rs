@@ -970,6 +970,12 @@ fn check_resume(
     grid: &Grid,
 ) -> Result<Option<Resumed>, RunError> {
     let bad = |m: String| RunError::Resume(m);
+    // reading or truncating designs.csv failed: an I/O error (exit 1), not
+    // a refusal
+    let io = |source: std::io::Error| RunError::Io {
+        path: csv_path.display().to_string(),
+        source,
+    };
     let head = schema.header_line();
     // only the header (or part of it) on disk: nothing finished yet
     let size = std::fs::metadata(csv_path).map_or(0, |m| m.len());
@@ -1003,18 +1009,17 @@ fn check_resume(
         )));
     }
     if meta.solver.as_deref() != Some(solver.name()) {
+        let recorded = meta.solver.as_deref().unwrap_or("(unrecorded)");
         return Err(bad(format!(
-            "{}: the run's rows were solved with --solver {}, not {}: resume with --solver {0}, or use --force to start over",
+            "{}: the run's rows were solved with --solver {recorded}, not {}: resume with --solver {recorded}, or use --force to start over",
             json_path.display(),
-            meta.solver.as_deref().unwrap_or("(unrecorded)"),
             solver.name()
         )));
     }
-    let f = File::open(csv_path).map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
+    let f = File::open(csv_path).map_err(io)?;
     let mut rd = BufReader::new(f);
     let mut line = Vec::new();
-    rd.read_until(b'\n', &mut line)
-        .map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
+    rd.read_until(b'\n', &mut line).map_err(io)?;
     if line != head {
         if no_rows {
             return Ok(None);
@@ -1033,9 +1038,7 @@ fn check_resume(
     let mut feasible = 0u64;
     loop {
         line.clear();
-        let n = rd
-            .read_until(b'\n', &mut line)
-            .map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
+        let n = rd.read_until(b'\n', &mut line).map_err(io)?;
         if n == 0 || line.last() != Some(&b'\n') {
             break; // end, or a torn last line: dropped
         }
@@ -1056,12 +1059,8 @@ fn check_resume(
         csv_hash.update(&line);
     }
     drop(rd);
-    let f = OpenOptions::new()
-        .write(true)
-        .open(csv_path)
-        .map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
-    f.set_len(valid_len)
-        .map_err(|e| bad(format!("{}: {e}", csv_path.display())))?;
+    let f = OpenOptions::new().write(true).open(csv_path).map_err(io)?;
+    f.set_len(valid_len).map_err(io)?;
     let mut f = f;
     f.seek(SeekFrom::End(0)).ok();
     f.sync_all().ok();
