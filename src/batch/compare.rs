@@ -163,8 +163,10 @@ impl Comparison {
     }
 }
 
+/// A cell's number: anything Rust reads as f64 but NaN (`nan` is not a
+/// value qsweep writes, and it compares unequal to itself).
 fn num(s: &str) -> Option<f64> {
-    s.parse().ok()
+    s.parse().ok().filter(|v: &f64| !v.is_nan())
 }
 
 fn close(a: f64, b: f64, rtol: f64, atol: f64) -> bool {
@@ -430,6 +432,26 @@ mod tests {
                 .any(|f| f.contains("monotonicity broken") && f.contains("q_order")),
             "{:?}",
             c.findings
+        );
+    }
+
+    /// A `nan` gamma cell is bad input (an error, exit 2), not a
+    /// regression (README: "a gamma or frontier cell is not a number").
+    #[test]
+    fn a_nan_cell_is_an_input_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = table(
+            dir.path(),
+            "a.csv",
+            &["0,0.5,4,solved,0.9,true,true,,6,0.8,5,0.95,2,1.5,3,40"],
+        );
+        let b = table(
+            dir.path(),
+            "b.csv",
+            &["0,0.5,4,solved,nan,true,true,,6,0.8,5,0.95,2,1.5,3,40"],
+        );
+        assert!(
+            matches!(compare(&a, &b, 1e-6, 1e-9), Err(RunError::Compare(m)) if m.contains("nan"))
         );
     }
 
