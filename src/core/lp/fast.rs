@@ -55,29 +55,28 @@ impl LpProblem {
         };
         // the set-up (row scales, groups, packed rows) serves both rounds
         let mut setup = self.dense().ipm_setup();
+        // an interior-point answer finished and certified within `certified`
+        let certify = |p: &super::ipm::IpmPoint, polish: bool| {
+            self.finish_with(&p.x, &p.z, certified, polish, true)
+                .filter(|(_, _, w)| *w <= certified)
+                .map(|(x, z, _)| (x, z))
+        };
         let mut stalled = Vec::new();
         for (mu_stop, polish) in [(first, early), (1e-14, true)] {
             let run = setup
                 .as_mut()
                 .and_then(|s| s.run(1e-9, mu_stop, 80, state.as_ref()));
-            let Some(p) = run.and_then(|p| {
-                if p.stalled {
-                    stalled.push(p);
-                    None
-                } else {
-                    Some(p)
+            let p = match run {
+                Some(p) if !p.stalled => p,
+                other => {
+                    stalled.extend(other);
+                    state = None;
+                    continue;
                 }
-            }) else {
-                state = None;
-                continue;
             };
             iterations += p.iterations;
             state = Some(p.state.clone());
-            let found = self
-                .finish_with(&p.x, &p.z, certified, polish, true)
-                .filter(|(_, _, w)| *w <= certified)
-                .map(|(x, z, _)| (x, z));
-            if let Some((x, z)) = found {
+            if let Some((x, z)) = certify(&p, polish) {
                 return (Some(LpSolution::solved(x, z, iterations)), state);
             }
         }
@@ -87,10 +86,7 @@ impl LpProblem {
         // Q order 16, ~1 s each by clarabel)
         for p in stalled {
             iterations += p.iterations;
-            let found = self
-                .finish_with(&p.x, &p.z, certified, true, true)
-                .filter(|(_, _, w)| *w <= certified);
-            if let Some((x, z, _)) = found {
+            if let Some((x, z)) = certify(&p, true) {
                 return (Some(LpSolution::solved(x, z, iterations)), None);
             }
         }
