@@ -10,8 +10,9 @@ use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
+use qsweep::batch::evaluate::{StageTimes, evaluate};
 use qsweep::batch::grid::Grid;
-use qsweep::batch::runner::{StageTimes, evaluate, gamma_limit, prepare, warm_bases, warm_start};
+use qsweep::batch::runner::{gamma_limit, prepare, warm_bases, warm_start};
 use qsweep::core::design::{
     PreparedPlant, SolveOptions, Solver, WarmBases, WarmStart, reduce_design, solve_design, verify,
     verify_tail,

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use clap::builder::TypedValueParser as _;
 use clap::{Args, Parser, Subcommand};
+use qsweep::app::run::RunOptions;
 use qsweep::batch::grid::DEFAULT_MAX_DESIGNS;
-use qsweep::batch::pipeline::RunOptions;
 use qsweep::batch::runner::Shard;
 use qsweep::core::design::Solver;
 

@@ -7,9 +7,9 @@
 
 use thiserror::Error;
 
+use crate::app::design::DesignError;
 use crate::batch::RunError;
 use crate::plot::PlotError;
-use crate::report::DesignError;
 use crate::spec::SpecError;
 
 /// What a command can fail with.

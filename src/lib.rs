@@ -3,19 +3,19 @@
 //! FIR Q (the method of the thesis "Controller Synthesis by Linear
 //! Programming"; conventions in docs/conventions.md).
 //!
-//! Layers: [`core`] holds the numerics and knows nothing of files;
-//! [`spec`] reads sweep files; [`report`] writes the outputs of a design;
-//! [`plot`] draws them as SVG;
-//! [`batch`] expands grids and runs them in parallel.
+//! Layers, each importing only the ones below it: [`core`] holds the
+//! numerics and knows nothing of files; [`spec`] reads sweep files into
+//! designs; [`records`] owns the file formats and the run directory;
+//! [`batch`] expands grids and solves them in parallel (frontier, shards,
+//! merge, compare) and [`plot`] draws records as SVG; [`app`] holds the
+//! commands; [`error`] maps any command's error to its exit code.
 
+pub mod app;
 pub mod batch;
 pub mod core;
 pub mod error;
-pub mod files;
-pub mod format;
 pub mod plot;
-pub mod report;
-pub mod run_dir;
+pub mod records;
 pub mod spec;
 
 /// Test support: property tests run with a fixed seed, so that `cargo test`

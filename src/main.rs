@@ -12,14 +12,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use clap::Parser;
 use cli::{Cli, Command, RunArgs};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use qsweep::app::design::DesignOutcome;
+use qsweep::app::plot::plot_dir;
+use qsweep::app::run::{RunOptions, RunRequest, run_pipeline};
 use qsweep::batch::compare::compare_with;
 use qsweep::batch::merge::merge;
-use qsweep::batch::pipeline::{RunOptions, RunRequest, run_pipeline};
 use qsweep::batch::progress::Progress;
 use qsweep::batch::runner::Shard;
 use qsweep::error::Error;
-use qsweep::plot::{PlotOptions, plot_dir};
-use qsweep::report::DesignOutcome;
+use qsweep::plot::PlotOptions;
 use qsweep::spec::DesignSpec;
 
 /// Raised by Ctrl-C or SIGTERM; polled by the run between batches and

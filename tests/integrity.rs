@@ -10,9 +10,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use common::*;
-use qsweep::batch::pipeline::{RunOptions, RunRequest, run_pipeline};
+use qsweep::app::run::{RunOptions, RunRequest, run_pipeline};
 use qsweep::batch::progress::{NoProgress, Phase, Progress};
-use qsweep::batch::records::RunManifest;
+use qsweep::records::manifest::RunManifest;
 
 fn manifest(dir: &Path) -> RunManifest {
     RunManifest::read(&dir.join("run.json")).expect("run.json")

@@ -100,8 +100,8 @@ fn references(m: &str, code: &str, known: &BTreeSet<String>) -> BTreeSet<String>
     out
 }
 
-#[test]
-fn no_module_imports_a_module_that_imports_it_back() {
+/// Every module of src/ (but the binary's main.rs) with the modules it imports.
+fn import_graph() -> BTreeMap<String, BTreeSet<String>> {
     let mut mods = BTreeMap::new();
     modules(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("src"),
@@ -110,10 +110,14 @@ fn no_module_imports_a_module_that_imports_it_back() {
     );
     mods.remove("main");
     let known: BTreeSet<String> = mods.keys().cloned().collect();
-    let edges: BTreeMap<String, BTreeSet<String>> = mods
-        .iter()
+    mods.iter()
         .map(|(m, code)| (m.clone(), references(m, code, &known)))
-        .collect();
+        .collect()
+}
+
+#[test]
+fn no_module_imports_a_module_that_imports_it_back() {
+    let edges = import_graph();
     // the modules each module reaches
     let reach = |from: &str| {
         let mut seen = BTreeSet::new();
@@ -132,11 +136,49 @@ fn no_module_imports_a_module_that_imports_it_back() {
         }
     }
     assert!(
-        edges["batch::pipeline"].contains("batch::runner"),
+        edges["app::run"].contains("batch::runner"),
         "the scan sees imports"
     );
     assert!(
         circles.is_empty(),
         "modules on an import circle: {circles:?}"
+    );
+}
+
+/// The layers, lowest first (README "Layout"): a module imports only
+/// modules of its own top-level module or of a lower layer; batch and plot
+/// share a layer and do not import each other.
+const LAYERS: [&[&str]; 6] = [
+    &["core"],
+    &["spec"],
+    &["records"],
+    &["batch", "plot"],
+    &["app"],
+    &["error", "cli"],
+];
+
+#[test]
+fn data_flows_down_the_layers() {
+    let layer = |m: &str| {
+        let top = m.split("::").next().unwrap();
+        LAYERS.iter().position(|l| l.contains(&top))
+    };
+    let mut upward = Vec::new();
+    for (m, deps) in import_graph() {
+        if m.is_empty() {
+            continue; // lib.rs declares every module
+        }
+        let from = layer(&m).unwrap_or_else(|| panic!("{m}: a top-level module without a layer"));
+        let top = m.split("::").next().unwrap();
+        for d in deps {
+            let to = layer(&d).unwrap_or_else(|| panic!("{d}: a top-level module without a layer"));
+            if d.split("::").next().unwrap() != top && to >= from {
+                upward.push(format!("{m} -> {d}"));
+            }
+        }
+    }
+    assert!(
+        upward.is_empty(),
+        "imports up or across a layer: {upward:?}"
     );
 }

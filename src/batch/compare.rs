@@ -9,10 +9,10 @@ use super::RunError;
 /// Axes along which a larger value is looser (gamma and frontiers must not
 /// get worse along them).
 use super::frontier::LOOSENING_AXES as LOOSENING;
-use super::records::DesignSchema;
+use crate::records::designs::DesignSchema;
+use crate::records::designs::{CONTROLLER_COLUMNS, THEN_COLUMNS};
 /// Columns after the axes of a frontier table.
-use super::records::FRONTIER_COLUMNS as FRONTIER_TAIL;
-use super::records::{CONTROLLER_COLUMNS, THEN_COLUMNS};
+use crate::records::frontier::FRONTIER_COLUMNS as FRONTIER_TAIL;
 
 /// The columns of each table kind that hold a number or nothing (and
 /// every one of [`CONTROLLER_COLUMNS`]).

@@ -2,7 +2,7 @@
 //! axes, the smallest feasible value of one axis, found by bisection on the
 //! monotonicity of gamma (docs/conventions.md §6) instead of the full grid.
 
-use crate::run_dir::FRONTIER_CSV;
+use crate::records::run_dir::FRONTIER_CSV;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
@@ -831,16 +831,17 @@ fn design_cells(
         Some(std::rc::Rc::new((point, r)))
     });
     if let Some(solved) = with_then.as_ref().or(at.solved.as_ref()) {
-        let r = &solved.1;
-        if row.then.is_some() {
-            row.then = Some(ThenCells::of(r));
-        }
-        if r.status == SolveStatus::Solved && !r.q.is_empty() {
-            row.margins = MarginCells::of(&prep.frequency.margins(&r.q));
-        }
-        if let Some(tol) = grid.reduce {
-            row.reduced = reduced_cells(prep, &solved.0, r, tol);
-        }
+        let cells = ControllerCells::of(
+            prep,
+            &solved.0,
+            &solved.1,
+            row.then.is_some(),
+            grid.reduce,
+            None,
+        );
+        row.then = cells.then;
+        row.margins = cells.margins;
+        row.reduced = cells.reduced;
     }
 }
 
@@ -885,9 +886,10 @@ fn bisect(mut lo: i64, mut hi: i64, mut decide: impl FnMut(i64) -> Option<bool>)
     hi
 }
 
-pub use super::records::FRONTIER_COLUMNS;
-use super::records::{DesignRow, FrontierRecord, MarginCells, Reduced, ThenCells, frontier_header};
-use super::runner::reduced_cells;
+use super::evaluate::ControllerCells;
+use crate::records::designs::{DesignRow, MarginCells, Reduced, ThenCells};
+pub use crate::records::frontier::FRONTIER_COLUMNS;
+use crate::records::frontier::{FrontierRecord, frontier_header};
 
 /// frontier.csv: the other axes, the frontier value (and its settle
 /// sample), gamma at the frontier and one step tighter and looser, the
@@ -958,7 +960,7 @@ pub struct FrontierSummary {
 }
 
 /// Computes the frontier and writes `frontier.csv` into `out_dir`
-/// atomically (the caller, `batch::pipeline`, decides what may be
+/// atomically (the caller, `app::run`, decides what may be
 /// overwritten). None when `stop` was set before it finished (nothing is
 /// written then).
 /// `run.solver` is the run's (`cfg.solver`).

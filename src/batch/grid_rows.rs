@@ -23,7 +23,8 @@ use std::io::{BufRead, BufReader, Seek, SeekFrom};
 use std::path::Path;
 use std::sync::Mutex;
 
-use super::records::{DesignRow, DesignSchema, Fnv64};
+use crate::records::designs::{DesignRow, DesignSchema};
+use crate::records::manifest::Fnv64;
 
 /// Rows per kept file offset: a row is found by a seek and at most
 /// ROW_BLOCK line reads; 10^7 designs keep 5 MB of offsets.
@@ -106,8 +107,9 @@ impl GridRows {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::batch::records::{MarginCells, Reduced, content_hash};
     use crate::core::lp::SolveStatus;
+    use crate::records::designs::{MarginCells, Reduced};
+    use crate::records::manifest::content_hash;
 
     fn row(id: u64) -> DesignRow {
         DesignRow {

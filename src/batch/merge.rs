@@ -3,16 +3,17 @@
 //! file is the one its run.part-K-of-N.json describes (its content hash),
 //! and that every design_id appears exactly once.
 
-use crate::run_dir::{DESIGNS_CSV, RUN_JSON};
+use crate::records::run_dir::{DESIGNS_CSV, RUN_JSON};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
-use super::pipeline::{create_dir_clean, remove_created};
-use super::records::{DesignSchema, Fnv64, GridManifest, RunManifest, tool_version};
 use super::{RunError, atomic_write};
+use crate::records::designs::DesignSchema;
+use crate::records::files::{create_dir_clean, remove_created};
+use crate::records::manifest::{Fnv64, GridManifest, RunManifest, tool_version};
 
 /// What a merge did.
 #[derive(Debug, Clone)]
@@ -231,14 +232,14 @@ pub fn merge(dirs: &[PathBuf], out_dir: &Path, force: bool) -> Result<MergeSumma
     let header = header.expect("at least one part");
     let created = create_dir_clean(out_dir)?;
     // the output directory is a run directory: one process at a time
-    let _lock = match super::lock::RunDirLock::acquire(out_dir) {
+    let _lock = match crate::records::lock::RunDirLock::acquire(out_dir) {
         Ok(l) => l,
         Err(e) => {
             remove_created(&created);
-            return Err(e);
+            return Err(e.into());
         }
     };
-    let tmp = out_dir.join(".designs.csv.tmp");
+    let tmp = crate::records::files::temp_path(&out_dir.join(DESIGNS_CSV));
     let result = write_merged(&parts, &mut readers, &header, &tmp, total);
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp);
@@ -371,7 +372,7 @@ fn write_merged(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::batch::records::{ShardRecord, content_hash};
+    use crate::records::manifest::{ShardRecord, content_hash};
 
     /// Writes shard `index` of `count` holding the rows `ids` of a grid of
     /// `total` designs over one axis, with its manifest.
@@ -443,7 +444,7 @@ mod tests {
         part(d.path(), 1, 1, &[0, 1], 2, "fast");
         let out = d.path().join("out");
         std::fs::create_dir(&out).unwrap();
-        let held = crate::batch::lock::RunDirLock::acquire(&out).unwrap();
+        let held = crate::records::lock::RunDirLock::acquire(&out).unwrap();
         let e = merged(d.path()).expect_err("in use");
         assert!(matches!(e, RunError::Busy(_)), "{e}");
         assert!(!out.join("designs.csv").exists());

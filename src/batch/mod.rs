@@ -2,22 +2,21 @@
 //! Knows files and threads; the numerics below it do not.
 
 pub mod compare;
+pub mod evaluate;
 pub mod frontier;
 pub mod grid;
 pub mod grid_rows;
 pub mod limits;
-pub mod lock;
 pub mod merge;
-pub mod pipeline;
 pub mod plants;
 pub mod progress;
-pub mod records;
 pub mod runner;
 
 use std::path::Path;
 
 use thiserror::Error;
 
+use crate::records::RecordError;
 use crate::spec::SpecError;
 
 /// Errors of a run, merge or compare. All but `Io` are
@@ -49,13 +48,25 @@ pub enum RunError {
     },
 }
 
-pub use records::content_hash;
+pub use crate::records::manifest::content_hash;
+
+impl From<RecordError> for RunError {
+    /// Keeps the kind: a held directory is `Busy`, failing I/O is `Io`; a
+    /// record that is not what it should be is a refusal to resume from it.
+    fn from(e: RecordError) -> Self {
+        match e {
+            RecordError::Io { path, source } => Self::Io { path, source },
+            RecordError::Busy(m) => Self::Busy(m),
+            e @ RecordError::Input { .. } => Self::Resume(e.to_string()),
+        }
+    }
+}
 
 /// Writes `bytes` to `path` through a temporary file in the same
 /// directory and a rename, so readers see the old or the new file, never
 /// a partial one.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), RunError> {
-    crate::files::atomic_write(path, bytes).map_err(|(p, source)| RunError::Io {
+    crate::records::files::atomic_write(path, bytes).map_err(|(p, source)| RunError::Io {
         path: p.display().to_string(),
         source,
     })

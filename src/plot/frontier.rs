@@ -7,7 +7,7 @@
 
 use super::PlotError;
 use super::svg::{AxisLabels, Panel, Stroke, Svg, legend, nice_range, tick_label};
-use super::table::{Table, distinct};
+use crate::records::table::{Table, distinct};
 
 /// `--x` and `--series` of `qsweep plot` (None: the defaults).
 #[derive(Debug, Clone, Default)]

@@ -15,7 +15,7 @@ use std::path::Path;
 
 use super::PlotError;
 use super::svg::{Svg, escape, tick_label};
-use super::table::{designs_axes, distinct};
+use crate::records::table::{designs_axes, distinct};
 
 /// `--heat-x`, `--heat-y` and `--at AXIS=VALUE` of `qsweep plot`.
 #[derive(Debug, Clone, Default)]
@@ -230,7 +230,7 @@ fn read_slice(
     };
     let open = || csv::Reader::from_path(path).map_err(|e| err(e.to_string()));
     let mut rd = open()?;
-    let header = super::table::header_of(&mut rd, &file)?;
+    let header = crate::records::table::header_of(&mut rd, &file)?;
     let axes = designs_axes(&header, &file)?;
     let (status, gamma) = (
         header.iter().position(|h| h == "status").expect("checked"),

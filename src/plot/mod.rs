@@ -7,12 +7,10 @@ pub mod frontier;
 pub mod heatmap;
 pub mod responses;
 pub mod svg;
-pub mod table;
-
-use crate::run_dir::{DESIGNS_CSV, FRONTIER_CSV, FRONTIER_SVG, GAMMA_SVG, THEN_PEAK_SVG};
-use std::path::{Path, PathBuf};
 
 use thiserror::Error;
+
+use crate::records::RecordError;
 
 pub use frontier::FrontierOptions;
 pub use heatmap::HeatOptions;
@@ -32,6 +30,21 @@ pub enum PlotError {
         #[source]
         source: std::io::Error,
     },
+}
+
+impl From<RecordError> for PlotError {
+    /// Keeps the kind: failing I/O is `Io`, a table that is not what it
+    /// should be is `Input`.
+    fn from(e: RecordError) -> Self {
+        match e {
+            RecordError::Io { path, source } => Self::Io { path, source },
+            RecordError::Input { file, message } => Self::Input { file, message },
+            e @ RecordError::Busy(_) => Self::Input {
+                file: String::new(),
+                message: e.to_string(),
+            },
+        }
+    }
 }
 
 impl PlotOptions {
@@ -66,74 +79,4 @@ pub struct PlotOptions {
     /// axis, a grid of one axis, too many panels) instead of failing:
     /// `qsweep run` draws what applies; `qsweep plot` reports it.
     pub lenient: bool,
-}
-
-/// Draws frontier.svg (from frontier.csv) and gamma.svg (from designs.csv) of a
-/// results directory into `out` (default: the directory itself). Each file
-/// is written to a temporary name and renamed. Returns the files written;
-/// an error when the directory has neither table.
-pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBuf>, PlotError> {
-    let designs = dir.join(DESIGNS_CSV);
-    let frontier = dir.join(FRONTIER_CSV);
-    let has_d = designs.is_file() && !opts.skip_heatmap;
-    let has_f = frontier.is_file() && !opts.skip_frontier;
-    if !has_d && !has_f {
-        return Err(PlotError::Input {
-            file: dir.display().to_string(),
-            message: "no designs.csv or frontier.csv to plot (run `qsweep run` first)".into(),
-        });
-    }
-    let mut pictures = Vec::new();
-    let mut minimized = None;
-    let keep = |r: Result<String, PlotError>| -> Result<Option<String>, PlotError> {
-        match r {
-            Ok(svg) => Ok(Some(svg)),
-            Err(e @ PlotError::Io { .. }) => Err(e),
-            Err(e) if !opts.lenient => Err(e),
-            Err(_) => Ok(None),
-        }
-    };
-    if has_f {
-        let ft = table::Table::read(&frontier)?;
-        let fig = frontier::FrontierFigure::new(&ft, &opts.frontier);
-        if let Ok(f) = &fig {
-            minimized = Some(f.value_axis.clone());
-        }
-        if let Some(svg) = keep(fig.map(|f| f.render()))? {
-            pictures.push((FRONTIER_SVG, svg));
-        }
-    }
-    if has_d
-        && let Some(svg) = keep(heatmap::gamma_svg(
-            &designs,
-            minimized.as_deref(),
-            &opts.heat,
-        ))?
-    {
-        pictures.push((GAMMA_SVG, svg));
-    }
-    // a second stage's t* (docs/conventions.md §13)
-    if has_d
-        && heatmap::has_then_peak(&designs)
-        && let Some(svg) = keep(heatmap::heat_svg(
-            &designs,
-            minimized.as_deref(),
-            &opts.heat,
-            heatmap::HeatValue::ThenPeak,
-        ))?
-    {
-        pictures.push((THEN_PEAK_SVG, svg));
-    }
-    let io = |p: &Path| {
-        let path = p.display().to_string();
-        move |source| PlotError::Io { path, source }
-    };
-    std::fs::create_dir_all(out).map_err(io(out))?;
-    let mut written = Vec::new();
-    for (name, svg) in pictures {
-        let dest = out.join(name);
-        crate::files::atomic_write(&dest, svg.as_bytes()).map_err(|(p, e)| io(&p)(e))?;
-        written.push(dest);
-    }
-    Ok(written)
 }

@@ -99,7 +99,7 @@ impl ResponsesFigure {
             message: m,
         };
         let mut rd = csv::Reader::from_reader(bytes);
-        let header = super::table::header_of(&mut rd, source)?;
+        let header = crate::records::table::header_of(&mut rd, source)?;
         if header.len() < 2 || header[0] != "sample" || header[1] != "time" {
             return Err(err("expected the columns sample,time,<pair>,...".into()));
         }
@@ -183,7 +183,7 @@ impl ResponsesFigure {
             message: m,
         };
         let mut rd = csv::Reader::from_reader(bytes);
-        let header = super::table::header_of(&mut rd, source)?;
+        let header = crate::records::table::header_of(&mut rd, source)?;
         if header.first().map(String::as_str) != Some("omega") || header.len() < 2 {
             return Err(err("expected the columns omega,<curve>,...".into()));
         }

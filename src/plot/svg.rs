@@ -69,7 +69,7 @@ fn clean(x: f64, step: f64) -> f64 {
 /// A tick label: the shortest decimal that round-trips, scientific
 /// notation for very large or small magnitudes.
 pub fn tick_label(x: f64) -> String {
-    crate::format::shortest(x, 1e-4..1e6)
+    crate::records::format::shortest(x, 1e-4..1e6)
 }
 
 /// `x` rounded to `digits` significant digits (for labels: 0.9500000000000001

@@ -1,7 +1,7 @@
 //! The names of a run directory's files, in one place: every writer and
 //! reader of a run (the runner, the frontier, the pipeline, merge, the
 //! pictures) names them from here. The lock file is
-//! [`crate::batch::lock::LOCK_FILE`].
+//! [`crate::records::lock::LOCK_FILE`].
 
 /// Every grid design's row.
 pub const DESIGNS_CSV: &str = "designs.csv";

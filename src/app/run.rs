@@ -13,26 +13,28 @@
 //! - run.json says `complete: true` only once every output of the run is
 //!   on disk; `--resume` finishes what is missing (grid rows, the frontier).
 
-use crate::run_dir::{
+use crate::records::run_dir::{
     DESIGNS_CSV, FRONTIER_CSV, FRONTIER_SVG, GAMMA_SVG, RUN_JSON, RUN_OUTPUTS, THEN_PEAK_SVG,
 };
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use super::frontier::{FrontierRun, FrontierSpec, FrontierSummary, run_frontier};
-use super::grid::Grid;
-use super::grid_rows::GridRows;
-use super::limits::LimitTable;
-use super::lock::RunDirLock;
-use super::plants::PreparedPlants;
-use super::progress::{Phase, Progress};
-use super::records::{FrontierManifest, RunManifest, content_hash, tool_version};
-use super::runner::{
+use crate::app::plot::plot_dir;
+use crate::batch::frontier::{FrontierRun, FrontierSpec, FrontierSummary, run_frontier};
+use crate::batch::grid::Grid;
+use crate::batch::grid_rows::GridRows;
+use crate::batch::limits::LimitTable;
+use crate::batch::plants::PreparedPlants;
+use crate::batch::progress::{Phase, Progress};
+use crate::batch::runner::{
     MAX_THREADS, RunConfig, RunSummary, Shard, SweepInput, output_paths, run_sweep, schema,
 };
-use super::{RunError, atomic_write};
+use crate::batch::{RunError, atomic_write};
 use crate::core::design::Solver;
-use crate::plot::{PlotOptions, plot_dir};
+use crate::plot::PlotOptions;
+use crate::records::files::{create_dir_clean, remove_created};
+use crate::records::lock::RunDirLock;
+use crate::records::manifest::{FrontierManifest, RunManifest, content_hash, tool_version};
 use crate::spec::{DesignSpec, SpecError};
 
 /// How a run is to be carried out (the command line's options, resolved).
@@ -60,7 +62,7 @@ impl Default for RunOptions {
             force: false,
             resume: false,
             shard: None,
-            max_designs: super::grid::DEFAULT_MAX_DESIGNS,
+            max_designs: crate::batch::grid::DEFAULT_MAX_DESIGNS,
             frontier_only: false,
             solver: Solver::Fast,
         }
@@ -179,38 +181,6 @@ pub struct RunOutcome {
     pub removed: Vec<PathBuf>,
 }
 
-/// Creates `dir` and any missing parents, returning those it created
-/// (innermost first); on failure removes them, so that a refused run leaves
-/// no empty folder behind.
-pub fn create_dir_clean(dir: &Path) -> Result<Vec<PathBuf>, RunError> {
-    let mut missing = Vec::new();
-    let mut p = Some(dir);
-    while let Some(d) = p {
-        if d.as_os_str().is_empty() || d.exists() {
-            break;
-        }
-        missing.push(d.to_path_buf());
-        p = d.parent();
-    }
-    match std::fs::create_dir_all(dir) {
-        Ok(()) => Ok(missing),
-        Err(source) => {
-            remove_created(&missing);
-            Err(RunError::Io {
-                path: dir.display().to_string(),
-                source,
-            })
-        }
-    }
-}
-
-/// Removes the (empty) directories [`create_dir_clean`] created.
-pub fn remove_created(created: &[PathBuf]) {
-    for d in created {
-        let _ = std::fs::remove_dir(d);
-    }
-}
-
 /// Runs a checked request: the grid (unless `--frontier-only`), the
 /// frontier, run.json and the pictures. `stop` is polled between batches
 /// of the grid and between bisection steps of the frontier.
@@ -297,17 +267,7 @@ fn run_locked(
     let mut manifest = RunManifest::read(&json_path)
         // (not when --force removed that run's grid)
         .filter(|_| !o.frontier_only || (same_run && (keeps_grid || !o.force)))
-        .unwrap_or_else(|| RunManifest {
-            tool: tool_version(),
-            sweep_file: req.spec.file.clone(),
-            sweep_hash: hash.clone(),
-            name: req.spec.name.clone(),
-            solver: Some(o.solver.name().into()),
-            gamma_limit: super::records::gamma_limit_label(&req.spec),
-            complete: false,
-            grid: None,
-            frontier: None,
-        });
+        .unwrap_or_else(|| RunManifest::of_sweep(&req.spec, &hash, o.solver.name()));
     if o.frontier_only {
         manifest.complete = false;
         manifest.frontier = None;

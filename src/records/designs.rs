@@ -4,12 +4,8 @@
 //! and run.json ([`RunManifest`], serde). Every writer and reader of a run
 //! directory (runner, resume, merge, compare, plot) goes through these.
 
-use std::collections::BTreeMap;
-
-use serde::{Deserialize, Serialize};
-
 use crate::core::lp::SolveStatus;
-use crate::format::fmt_num;
+use crate::records::format::fmt_num;
 
 /// designs.csv's columns after design_id and the axes.
 pub const DESIGN_COLUMNS: [&str; 13] = concat(
@@ -62,7 +58,7 @@ impl ThenCells {
         }
     }
 
-    fn cells(&self) -> [String; 3] {
+    pub(crate) fn cells(&self) -> [String; 3] {
         let opt = |x: Option<f64>| x.map(fmt_num).unwrap_or_default();
         [
             self.status
@@ -100,7 +96,7 @@ impl ThenCells {
 }
 
 /// `a` then `b` (C = A + B, checked at compile time).
-const fn concat<const A: usize, const B: usize, const C: usize>(
+pub(crate) const fn concat<const A: usize, const B: usize, const C: usize>(
     a: [&'static str; A],
     b: [&'static str; B],
 ) -> [&'static str; C] {
@@ -118,65 +114,6 @@ const fn concat<const A: usize, const B: usize, const C: usize>(
     out
 }
 
-/// frontier.csv's columns after the axes, the frontier value and (for
-/// settle_time) settle_sample.
-pub const FRONTIER_COLUMNS: [&str; 14] = concat(
-    [
-        "gamma",
-        "gamma_tighter",
-        "gamma_looser",
-        "binding",
-        "lps",
-        "verdict",
-        "gamma_limit",
-        "limit_value",
-    ],
-    CONTROLLER_COLUMNS,
-);
-
-/// frontier.csv's header: the other axes, the pushed axis, `settle_sample`
-/// for a settle-time frontier, then [`FRONTIER_COLUMNS`] (and
-/// [`THEN_COLUMNS`] with a second stage).
-pub fn frontier_header(others: &[String], pushed: &str, settle: bool, then: bool) -> Vec<String> {
-    let mut h = others.to_vec();
-    h.push(pushed.to_string());
-    if settle {
-        h.push("settle_sample".into());
-    }
-    h.extend(FRONTIER_COLUMNS.iter().map(|c| c.to_string()));
-    if then {
-        h.extend(THEN_COLUMNS.iter().map(|c| c.to_string()));
-    }
-    h
-}
-
-/// One frontier.csv row, in [`frontier_header`]'s column order.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FrontierRecord<'a> {
-    /// The other axes' values.
-    pub others: &'a [f64],
-    /// The frontier value (None: infeasible in range).
-    pub value: Option<f64>,
-    /// `Some(k)` for a settle-time frontier (the column exists), with its
-    /// settle sample k (None when there is no frontier value).
-    pub settle_sample: Option<Option<usize>>,
-    pub gamma: Option<f64>,
-    pub gamma_tighter: Option<f64>,
-    pub gamma_looser: Option<f64>,
-    pub binding: &'a str,
-    pub lps: u64,
-    pub verdict: &'a str,
-    pub gamma_limit: Option<f64>,
-    pub limit_value: Option<f64>,
-    /// The frontier design's controller reduced (DESIGN.md §7), with
-    /// `design.reduce`.
-    pub reduced: Reduced,
-    /// The frontier design's margins (DESIGN.md §6).
-    pub margins: MarginCells,
-    /// The frontier design's second stage, when the sweep has one.
-    pub then: Option<ThenCells>,
-}
-
 /// A design's `reduced_order` and `reduced_gamma` cells (DESIGN.md §7):
 /// empty when `design.reduce` is off or the design has no controller;
 /// a reduced_gamma of None with an order is infinite (`inf`).
@@ -187,7 +124,7 @@ pub struct Reduced {
 }
 
 impl Reduced {
-    fn cells(&self) -> [String; 2] {
+    pub(crate) fn cells(&self) -> [String; 2] {
         match self.order {
             None => [String::new(), String::new()],
             Some(o) => [
@@ -230,7 +167,7 @@ impl MarginCells {
         }
     }
 
-    fn cells(&self) -> [String; 4] {
+    pub(crate) fn cells(&self) -> [String; 4] {
         let inf = |x: Option<f64>| x.map(fmt_num).unwrap_or_else(|| "inf".into());
         match self.values {
             None => Default::default(),
@@ -269,32 +206,6 @@ impl MarginCells {
             )),
             no_loop_margins: false,
         })
-    }
-}
-
-impl FrontierRecord<'_> {
-    /// The row's fields.
-    pub fn to_record(&self) -> Vec<String> {
-        let opt = |x: Option<f64>| x.map(fmt_num).unwrap_or_default();
-        let mut rec: Vec<String> = self.others.iter().map(|v| fmt_num(*v)).collect();
-        rec.push(opt(self.value));
-        if let Some(k) = self.settle_sample {
-            rec.push(k.map(|k| k.to_string()).unwrap_or_default());
-        }
-        rec.push(opt(self.gamma));
-        rec.push(opt(self.gamma_tighter));
-        rec.push(opt(self.gamma_looser));
-        rec.push(self.binding.to_string());
-        rec.push(self.lps.to_string());
-        rec.push(self.verdict.to_string());
-        rec.push(opt(self.gamma_limit));
-        rec.push(opt(self.limit_value));
-        rec.extend(self.reduced.cells());
-        rec.extend(self.margins.cells());
-        if let Some(t) = &self.then {
-            rec.extend(t.cells());
-        }
-        rec
     }
 }
 
@@ -520,202 +431,9 @@ impl DesignSchema {
     }
 }
 
-/// FNV-1a, 64 bits, fed piece by piece: the content hash of sweep files
-/// and of designs.csv, as `fnv1a64:<16 hex digits>`.
-#[derive(Debug, Clone, Copy)]
-pub struct Fnv64(u64);
-
-impl Default for Fnv64 {
-    fn default() -> Self {
-        Self(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv64 {
-    pub fn update(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.0 ^= u64::from(*b);
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-
-    pub fn hex(&self) -> String {
-        format!("fnv1a64:{:016x}", self.0)
-    }
-}
-
-/// FNV-1a 64 of `bytes` ([`Fnv64`]).
-pub fn content_hash(bytes: &[u8]) -> String {
-    let mut h = Fnv64::default();
-    h.update(bytes);
-    h.hex()
-}
-
-/// The tool's name and version as run.json's `tool` records it.
-pub fn tool_version() -> String {
-    format!("qsweep {}", env!("CARGO_PKG_VERSION"))
-}
-
-/// One axis in run.json.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct AxisRecord {
-    pub name: String,
-    pub count: usize,
-    /// Every value, or the first and last of an axis of over 1000.
-    pub values: Vec<f64>,
-    pub sets: Vec<String>,
-}
-
-/// A shard in run.json.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ShardRecord {
-    pub index: u64,
-    pub count: u64,
-}
-
-/// Thread-seconds per stage of a grid run.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct StageSeconds {
-    pub design_lp: f64,
-    pub verification: f64,
-    pub gamma_limit: f64,
-    /// Controller reduction (`design.reduce`).
-    #[serde(default)]
-    pub reduction: f64,
-    /// The margins (ms, mt, gm, pm) of every solved design.
-    #[serde(default)]
-    pub margins: f64,
-    pub format: f64,
-}
-
-/// run.json's figures of the grid (absent in a frontier-only run).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct GridManifest {
-    pub axes: Vec<AxisRecord>,
-    pub grid_designs: u64,
-    pub shard: Option<ShardRecord>,
-    /// Designs this run (or shard) covers.
-    pub designs: u64,
-    /// Rows on disk.
-    pub finished: u64,
-    pub resumed_from: u64,
-    pub status_counts: BTreeMap<String, u64>,
-    pub feasible: u64,
-    pub wall_time_s: f64,
-    pub designs_per_second: f64,
-    pub threads: usize,
-    pub fast_fallbacks: u64,
-    pub warm_started: u64,
-    pub design_median_us: Option<f64>,
-    pub stage_seconds: StageSeconds,
-    /// Thread time of the batches' parallel passes over threads x their
-    /// wall time (1: no worker waited at a batch's end); absent in a merge.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub parallel_efficiency: Option<f64>,
-    /// Content hash ([`Fnv64`]) of the designs.csv (or part file) on disk,
-    /// once every row is there.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub designs_hash: Option<String>,
-    /// The part files a `qsweep merge` joined.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub merged_from: Option<Vec<String>>,
-}
-
-/// run.json's figures of the frontier.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FrontierManifest {
-    pub minimize: String,
-    pub combinations: usize,
-    pub verdicts: BTreeMap<String, usize>,
-    pub lps: u64,
-    pub grid_lps: u64,
-    pub lp_ratio: f64,
-    pub resolved_grid_lps: u64,
-    pub lp_ratio_resolved: f64,
-    pub limit_lps: u64,
-    /// Of `lps`, the design LPs the grid's rows answered (designs.csv read
-    /// back: [`super::grid_rows::GridRows`]); absent in older manifests.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub read_from_grid: Option<u64>,
-    pub wall_time_s: f64,
-    /// Content hash of frontier.csv.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub frontier_hash: Option<String>,
-}
-
-/// run.json's and summary.json's label of gamma_limit in a design with
-/// peak bounds (DESIGN.md §6).
-pub const GAMMA_LIMIT_UPPER_BOUND: &str = "upper bound of the limit: gamma at m* with peak bounds, which involve every tap, so no finite Q order is exact (DESIGN.md §6)";
-
-/// The label of gamma_limit for a sweep (None: gamma_limit is the exact
-/// limit over every stable Q).
-pub fn gamma_limit_label(spec: &crate::spec::DesignSpec) -> Option<String> {
-    spec.bounds
-        .iter()
-        .any(|b| b.peak.is_some())
-        .then(|| GAMMA_LIMIT_UPPER_BOUND.to_string())
-}
-
-/// run.json (or run.part-K-of-N.json): what a run directory holds, of
-/// which sweep, made by which tool and solver, and whether it is complete.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunManifest {
-    /// `qsweep <version>`.
-    pub tool: String,
-    pub sweep_file: String,
-    /// Content hash of the sweep file ([`content_hash`]).
-    pub sweep_hash: String,
-    pub name: String,
-    /// The LP solver of every LP of the run (`fast`, `clarabel`).
-    #[serde(default)]
-    pub solver: Option<String>,
-    /// True once every output of the run is on disk (the grid's rows, the
-    /// frontier, the pictures).
-    #[serde(default)]
-    pub complete: bool,
-    /// What gamma_limit is, when it is not the exact limit: with peak
-    /// bounds, an upper bound of it ([`GAMMA_LIMIT_UPPER_BOUND`]; absent
-    /// otherwise).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gamma_limit: Option<String>,
-    #[serde(flatten)]
-    pub grid: Option<GridManifest>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub frontier: Option<FrontierManifest>,
-}
-
-impl RunManifest {
-    /// The manifest as written: pretty JSON with sorted keys and a final
-    /// newline.
-    pub fn to_bytes(&self) -> Vec<u8> {
-        // through a Value: its maps sort the keys, whatever the field order
-        let v = serde_json::to_value(self).expect("serializable");
-        let mut b = serde_json::to_vec_pretty(&v).expect("json");
-        b.push(b'\n');
-        b
-    }
-
-    /// Reads a manifest; None when missing or not a qsweep run.json.
-    pub fn read(path: &std::path::Path) -> Option<Self> {
-        let b = std::fs::read(path).ok()?;
-        serde_json::from_slice(&b).ok()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn fnv_reference_values() {
-        // FNV-1a 64 test vectors (Fowler/Noll/Vo): "" and "a"
-        assert_eq!(content_hash(b""), "fnv1a64:cbf29ce484222325");
-        assert_eq!(content_hash(b"a"), "fnv1a64:af63dc4c8601ec8c");
-        let mut h = Fnv64::default();
-        h.update(b"fo");
-        h.update(b"obar");
-        assert_eq!(h.hex(), content_hash(b"foobar"));
-    }
 
     fn row() -> DesignRow {
         DesignRow {
@@ -812,24 +530,5 @@ mod tests {
         ); // ms
         assert!(s.parse_line("7,0.35,solved,0.5,true,,,,,,2,1,,3").is_none()); // gm
         assert!(DesignSchema::from_header(&["design_id".into(), "status".into()]).is_none());
-    }
-
-    #[test]
-    fn a_frontier_only_manifest_has_no_grid_fields() {
-        let m = RunManifest {
-            tool: tool_version(),
-            sweep_file: "s.toml".into(),
-            sweep_hash: content_hash(b"x"),
-            name: "s".into(),
-            solver: Some("fast".into()),
-            gamma_limit: None,
-            complete: false,
-            grid: None,
-            frontier: None,
-        };
-        let text = String::from_utf8(m.to_bytes()).unwrap();
-        assert!(!text.contains("grid_designs"), "{text}");
-        let back: RunManifest = serde_json::from_str(&text).unwrap();
-        assert_eq!(back, m);
     }
 }

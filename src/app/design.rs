@@ -1,15 +1,14 @@
 //! `qsweep design`: one design solved, verified and written out
 //! (summary.json, responses.csv, controller.json).
 
-use crate::files::write_temp;
-use crate::format::fmt_num;
+use crate::records::files::write_temp;
+use crate::records::format::fmt_num;
 use std::path::{Path, PathBuf};
 
 use nalgebra::DMatrix;
 use serde_json::{Value, json};
 use thiserror::Error;
 
-use crate::batch::records::GAMMA_LIMIT_UPPER_BOUND;
 use crate::core::baseline::{BaselineResult, evaluate, pid, state_feedback, state_feedback_gains};
 use crate::core::design::{
     DesignPoint, DesignResult, PreparedPlant, SolveOptions, SolvedBy, Solver, Verification,
@@ -23,6 +22,7 @@ use crate::core::qparam::StabilizerKind;
 use crate::core::reduction::{OrderTrial, Reduction};
 use crate::core::second_stage::CAP_ROOM;
 use crate::plot::responses::ResponsesFigure;
+use crate::records::manifest::GAMMA_LIMIT_UPPER_BOUND;
 use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 
 /// Errors of `qsweep design`: bad input (exit code 2) or failing output.

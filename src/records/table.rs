@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use super::PlotError;
+use super::RecordError;
 
 /// A whole CSV table of strings.
 #[derive(Debug, Clone)]
@@ -14,17 +14,17 @@ pub struct Table {
 }
 
 impl Table {
-    pub fn read(path: &Path) -> Result<Self, PlotError> {
+    pub fn read(path: &Path) -> Result<Self, RecordError> {
         let file = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| PlotError::Io {
+        let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
             path: file.clone(),
             source,
         })?;
         Self::parse(&bytes, &file)
     }
 
-    pub fn parse(bytes: &[u8], file: &str) -> Result<Self, PlotError> {
-        let err = |m: String| PlotError::Input {
+    pub fn parse(bytes: &[u8], file: &str) -> Result<Self, RecordError> {
+        let err = |m: String| RecordError::Input {
             file: file.to_string(),
             message: m,
         };
@@ -47,8 +47,8 @@ impl Table {
     }
 
     /// The column `name`, or an error naming the file.
-    pub fn need(&self, name: &str) -> Result<usize, PlotError> {
-        self.col(name).ok_or_else(|| PlotError::Input {
+    pub fn need(&self, name: &str) -> Result<usize, RecordError> {
+        self.col(name).ok_or_else(|| RecordError::Input {
             file: self.file.clone(),
             message: format!("expected a column `{name}`"),
         })
@@ -64,10 +64,10 @@ impl Table {
 pub fn header_of<R: std::io::Read>(
     rd: &mut csv::Reader<R>,
     file: &str,
-) -> Result<Vec<String>, PlotError> {
+) -> Result<Vec<String>, RecordError> {
     Ok(rd
         .headers()
-        .map_err(|e| PlotError::Input {
+        .map_err(|e| RecordError::Input {
             file: file.to_string(),
             message: e.to_string(),
         })?
@@ -77,10 +77,10 @@ pub fn header_of<R: std::io::Read>(
 }
 
 /// Axis columns of designs.csv: between `design_id` and `status`.
-pub fn designs_axes(header: &[String], file: &str) -> Result<Vec<String>, PlotError> {
-    match crate::batch::records::DesignSchema::from_header(header) {
+pub fn designs_axes(header: &[String], file: &str) -> Result<Vec<String>, RecordError> {
+    match crate::records::designs::DesignSchema::from_header(header) {
         Some(s) if !s.axes.is_empty() => Ok(s.axes),
-        _ => Err(PlotError::Input {
+        _ => Err(RecordError::Input {
             file: file.to_string(),
             message: "expected designs.csv columns design_id,<axes>,status,...".into(),
         }),

@@ -8,7 +8,7 @@ use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use super::RunError;
+use super::RecordError;
 
 /// The lock file's name inside a run directory.
 pub const LOCK_FILE: &str = ".qsweep.lock";
@@ -24,13 +24,13 @@ pub struct RunDirLock {
 impl RunDirLock {
     /// Takes the lock of `dir` (which must exist) without waiting.
     ///
-    /// Refused with [`RunError::Busy`] when another process holds it. A
+    /// Refused with [`RecordError::Busy`] when another process holds it. A
     /// lock file removed by its previous holder between our open and our
     /// lock is detected (the path no longer names the locked file) and the
     /// lock is taken again on the new file.
-    pub fn acquire(dir: &Path) -> Result<Self, RunError> {
+    pub fn acquire(dir: &Path) -> Result<Self, RecordError> {
         let path = dir.join(LOCK_FILE);
-        let io = |source| RunError::Io {
+        let io = |source| RecordError::Io {
             path: path.display().to_string(),
             source,
         };
@@ -53,7 +53,7 @@ impl RunDirLock {
                     } else {
                         format!("qsweep process {holder}")
                     };
-                    return Err(RunError::Busy(format!(
+                    return Err(RecordError::Busy(format!(
                         "{} is in use by {who} (lock {}): wait for it to finish or stop it",
                         dir.display(),
                         path.display()
@@ -70,7 +70,7 @@ impl RunDirLock {
             file.flush().map_err(io)?;
             return Ok(Self { file, path });
         }
-        Err(RunError::Busy(format!(
+        Err(RecordError::Busy(format!(
             "{}: its lock file keeps changing: another process is using the directory",
             dir.display()
         )))
@@ -108,7 +108,7 @@ mod tests {
         let first = RunDirLock::acquire(dir.path()).unwrap();
         let second = RunDirLock::acquire(dir.path());
         match second {
-            Err(RunError::Busy(m)) => {
+            Err(RecordError::Busy(m)) => {
                 assert!(m.contains(&std::process::id().to_string()), "{m}");
                 assert!(m.contains(&dir.path().display().to_string()), "{m}");
             }

@@ -6,15 +6,23 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Writes `bytes` to `.NAME.tmp` beside `path`, synced to disk; returns
-/// the temporary file's path for [`std::fs::rename`] onto `path` (several
-/// files can be written first and renamed together).
-pub fn write_temp(path: &Path, bytes: &[u8]) -> Result<PathBuf, (PathBuf, std::io::Error)> {
+use super::RecordError;
+
+/// The temporary file beside `path` that its writer renames onto it:
+/// `.NAME.tmp`.
+pub fn temp_path(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    path.with_file_name(format!(".{name}.tmp"))
+}
+
+/// Writes `bytes` to `.NAME.tmp` beside `path`, synced to disk; returns
+/// the temporary file's path for [`std::fs::rename`] onto `path` (several
+/// files can be written first and renamed together).
+pub fn write_temp(path: &Path, bytes: &[u8]) -> Result<PathBuf, (PathBuf, std::io::Error)> {
+    let tmp = temp_path(path);
     let write = || -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -31,6 +39,38 @@ pub fn write_temp(path: &Path, bytes: &[u8]) -> Result<PathBuf, (PathBuf, std::i
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), (PathBuf, std::io::Error)> {
     let tmp = write_temp(path, bytes)?;
     std::fs::rename(&tmp, path).map_err(|e| (path.to_path_buf(), e))
+}
+
+/// Creates `dir` and any missing parents, returning those it created
+/// (innermost first); on failure removes them, so that a refused run leaves
+/// no empty folder behind.
+pub fn create_dir_clean(dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
+    let mut missing = Vec::new();
+    let mut p = Some(dir);
+    while let Some(d) = p {
+        if d.as_os_str().is_empty() || d.exists() {
+            break;
+        }
+        missing.push(d.to_path_buf());
+        p = d.parent();
+    }
+    match std::fs::create_dir_all(dir) {
+        Ok(()) => Ok(missing),
+        Err(source) => {
+            remove_created(&missing);
+            Err(RecordError::Io {
+                path: dir.display().to_string(),
+                source,
+            })
+        }
+    }
+}
+
+/// Removes the (empty) directories [`create_dir_clean`] created.
+pub fn remove_created(created: &[PathBuf]) {
+    for d in created {
+        let _ = std::fs::remove_dir(d);
+    }
 }
 
 #[cfg(test)]
