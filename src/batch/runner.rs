@@ -385,72 +385,118 @@ pub struct SweepInput<'a> {
     pub limits: &'a LimitTable,
 }
 
-/// Runs the sweep. `stop` is polled between batches (Ctrl-C, SIGTERM): the
-/// rows finished by then are on disk and `--resume` continues from them.
-pub fn run_sweep(
-    input: &SweepInput<'_>,
-    cfg: &RunConfig,
-    progress: &dyn Progress,
-    stop: &AtomicBool,
-) -> Result<RunSummary, RunError> {
-    let SweepInput {
-        spec,
-        spec_bytes,
-        grid,
-        plants,
-        limits,
-    } = *input;
-    let started = Instant::now();
-    let hash = content_hash(spec_bytes);
-    let names = spec.channel_names();
-    let shard = cfg.shard.unwrap_or(Shard { index: 1, count: 1 });
-    let total = shard.len(grid);
-    let (csv_path, json_path) = output_paths(&cfg.out_dir, cfg.shard);
-    let schema = schema(grid);
-    let head = schema.header_line();
-    let io = |p: &Path| {
-        let path = p.display().to_string();
-        move |source| RunError::Io { path, source }
-    };
+/// designs.csv and run.json of a grid run as they are written: the open
+/// table, the rows finished (kept by a resume or solved now), their status
+/// counts and the content hash of the bytes written so far.
+struct GridOutput {
+    csv_path: PathBuf,
+    json_path: PathBuf,
+    file: File,
+    done: u64,
+    resumed_from: u64,
+    counts: Counts,
+    feasible: u64,
+    csv_hash: Fnv64,
+    last_sync: Instant,
+}
 
-    let mut counts = Counts::new();
-    let mut feasible = 0u64;
-    // what may be overwritten is the pipeline's decision
-    // (app::run::run_pipeline): here, continue or start afresh
-    let exists = csv_path.exists() || json_path.exists();
-    let mut done = 0u64;
-    let resumed = if exists && cfg.resume {
-        check_resume(
-            &csv_path, &json_path, &hash, cfg.solver, &schema, shard, grid,
-        )?
-    } else {
-        None
-    };
-    // the content hash of designs.csv as written so far
-    let mut csv_hash = Fnv64::default();
-    if let Some(r) = resumed {
-        done = r.kept;
-        counts = r.counts;
-        feasible = r.feasible;
-        csv_hash = r.hash;
-    } else {
-        // truncates an earlier file; run.json is replaced just below
-        let mut f = File::create(&csv_path).map_err(io(&csv_path))?;
-        f.write_all(&head).map_err(io(&csv_path))?;
-        f.sync_all().map_err(io(&csv_path))?;
-        csv_hash.update(&head);
+impl GridOutput {
+    /// Continues an interrupted run's designs.csv (`--resume`, checked by
+    /// [`check_resume`]) or starts it afresh with its header (truncating
+    /// an earlier file; what may be overwritten is the pipeline's decision,
+    /// `app::run::run_pipeline`).
+    fn open(input: &SweepInput<'_>, cfg: &RunConfig, hash: &str) -> Result<Self, RunError> {
+        let shard = cfg.shard.unwrap_or(Shard { index: 1, count: 1 });
+        let (csv_path, json_path) = output_paths(&cfg.out_dir, cfg.shard);
+        let schema = schema(input.grid);
+        let exists = csv_path.exists() || json_path.exists();
+        let resumed = if exists && cfg.resume {
+            check_resume(
+                &csv_path, &json_path, hash, cfg.solver, &schema, shard, input.grid,
+            )?
+        } else {
+            None
+        };
+        let io = io_error(&csv_path);
+        let (done, counts, feasible, csv_hash) = match resumed {
+            Some(r) => (r.kept, r.counts, r.feasible, r.hash),
+            None => {
+                let head = schema.header_line();
+                let mut f = File::create(&csv_path).map_err(&io)?;
+                f.write_all(&head).map_err(&io)?;
+                f.sync_all().map_err(&io)?;
+                let mut h = Fnv64::default();
+                h.update(&head);
+                (0, Counts::new(), 0, h)
+            }
+        };
+        let file = OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
+            .map_err(&io)?;
+        Ok(Self {
+            csv_path,
+            json_path,
+            file,
+            done,
+            resumed_from: done,
+            counts,
+            feasible,
+            csv_hash,
+            last_sync: Instant::now(),
+        })
     }
-    let resumed_from = done;
-    let threads = resolve_threads(cfg.threads);
-    let times = StageTimes::default();
-    let meta = |complete: bool,
-                finished: u64,
-                counts: &Counts,
-                feasible: u64,
-                wall: f64,
-                designs_hash: Option<String>|
-     -> RunManifest {
-        let solved_now = finished - resumed_from;
+
+    /// Appends a batch's rows in design-id order, up to the first one not
+    /// finished (None: stopped); returns whether all were. Synced to disk
+    /// at least every two seconds.
+    fn append(
+        &mut self,
+        rows: Vec<Option<(SolveStatus, bool, Vec<u8>)>>,
+    ) -> Result<bool, RunError> {
+        let mut buf = Vec::new();
+        let mut all = true;
+        for r in rows {
+            let Some((s, f, line)) = r else {
+                all = false;
+                break;
+            };
+            *self.counts.entry(s).or_default() += 1;
+            self.feasible += f as u64;
+            buf.extend_from_slice(&line);
+            self.done += 1;
+        }
+        self.csv_hash.update(&buf);
+        let io = io_error(&self.csv_path);
+        self.file.write_all(&buf).map_err(&io)?;
+        if self.last_sync.elapsed().as_secs_f64() > 2.0 {
+            self.file.sync_data().map_err(&io)?;
+            self.last_sync = Instant::now();
+        }
+        Ok(all)
+    }
+
+    /// run.json of the run so far: `complete` as given, the wall time and,
+    /// at the run's end (`ended`) with every row in, designs.csv's content
+    /// hash.
+    fn manifest(
+        &self,
+        run: &GridRunContext<'_>,
+        complete: bool,
+        ended: bool,
+        wall: f64,
+    ) -> RunManifest {
+        let RunSetting {
+            input,
+            cfg,
+            hash,
+            threads,
+            total,
+        } = *run.setting;
+        let grid = input.grid;
+        let times = run.times;
+        let solved_now = self.done - self.resumed_from;
+        let all_rows = self.done == total;
         RunManifest {
             complete,
             grid: Some(GridManifest {
@@ -474,13 +520,18 @@ pub fn run_sweep(
                     count: s.count,
                 }),
                 designs: total,
-                finished,
-                resumed_from,
+                finished: self.done,
+                resumed_from: self.resumed_from,
                 status_counts: SolveStatus::ALL
                     .iter()
-                    .map(|s| (s.as_str().to_string(), counts.get(s).copied().unwrap_or(0)))
+                    .map(|s| {
+                        (
+                            s.as_str().to_string(),
+                            self.counts.get(s).copied().unwrap_or(0),
+                        )
+                    })
                     .collect(),
-                feasible,
+                feasible: self.feasible,
                 wall_time_s: wall,
                 designs_per_second: if wall > 0.0 {
                     solved_now as f64 / wall
@@ -493,51 +544,80 @@ pub fn run_sweep(
                 design_median_us: times.per_design.median().map(|s| s * 1e6),
                 stage_seconds: times.seconds(),
                 parallel_efficiency: times.parallel_efficiency(threads),
-                designs_hash,
+                designs_hash: (all_rows && ended).then(|| self.csv_hash.hex()),
                 merged_from: None,
             }),
-            ..RunManifest::of_sweep(spec, &hash, cfg.solver.name())
+            ..RunManifest::of_sweep(input.spec, hash, cfg.solver.name())
         }
-    };
-    atomic_write(
-        &json_path,
-        &meta(false, done, &counts, feasible, 0.0, None).to_bytes(),
-    )?;
+    }
+}
 
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| RunError::Io {
-            path: "thread pool".into(),
-            source: std::io::Error::other(e.to_string()),
-        })?;
-    let mut file = OpenOptions::new()
-        .append(true)
-        .open(&csv_path)
-        .map_err(io(&csv_path))?;
-    progress.start(total, done);
-    // designs per batch ([`next_batch`]), from the smallest up
-    let (smallest, largest) = batch_bounds(threads);
-    let mut batch = smallest;
-    let mut ids = shard.ids(grid).skip(done as usize).peekable();
-    let mut interrupted = false;
-    let mut last_sync = Instant::now();
-    // optimal bases of the last two batches' designs (fast solver)
-    let mut bases: std::collections::HashMap<u64, DesignBases> = std::collections::HashMap::new();
-    let mut previous_floor = 0u64;
-    while ids.peek().is_some() {
-        if stop.load(Ordering::SeqCst) {
-            interrupted = true;
-            break;
-        }
-        let chunk: Vec<u64> = ids.by_ref().take(batch as usize).collect();
-        // gamma_limit once per distinct bound set of the batch, and the
-        // designs tree by tree (each tree's in id order, parents first),
-        // all as one parallel pass: no barrier between the two kinds
+/// An I/O error on `path`.
+fn io_error(path: &Path) -> impl Fn(std::io::Error) -> RunError + use<> {
+    let path = path.display().to_string();
+    move |source| RunError::Io {
+        path: path.clone(),
+        source,
+    }
+}
+
+/// What stays fixed through a grid run.
+#[derive(Clone, Copy)]
+struct RunSetting<'a> {
+    input: &'a SweepInput<'a>,
+    cfg: &'a RunConfig,
+    /// The sweep file's content hash.
+    hash: &'a str,
+    threads: usize,
+    /// The designs of the run (of its shard).
+    total: u64,
+}
+
+/// A grid run's setting with what its batches share: the stage times,
+/// the stop flag and the progress display.
+struct GridRunContext<'a> {
+    setting: &'a RunSetting<'a>,
+    times: &'a StageTimes,
+    progress: &'a dyn Progress,
+    stop: &'a AtomicBool,
+}
+
+/// A batch solved: its rows in design-id order (None: skipped after a
+/// stop) with their time, its bound sets' gamma_limit and the designs'
+/// optimal bases.
+struct BatchDone {
+    rows: Vec<(u64, Option<(Evaluated, std::time::Duration)>)>,
+    limits: std::collections::HashMap<Vec<u64>, Option<f64>>,
+    bases: std::collections::HashMap<u64, DesignBases>,
+}
+
+impl GridRunContext<'_> {
+    /// Solves the designs `chunk` and the gamma_limit of each distinct
+    /// bound set among them, as one parallel pass on `pool`: no barrier
+    /// between the two kinds. Designs go tree by tree (each tree's in id
+    /// order, parents first, warm-started from `known` and from each
+    /// other), the costliest trees first, then the m* LPs, so that the
+    /// pass does not end with one thread on a long job.
+    fn solve_batch(
+        &self,
+        pool: &rayon::ThreadPool,
+        chunk: &[u64],
+        known_before: &std::collections::HashMap<u64, DesignBases>,
+    ) -> BatchDone {
+        let SweepInput {
+            spec,
+            grid,
+            plants,
+            limits,
+            ..
+        } = *self.setting.input;
+        let solver = self.setting.cfg.solver;
+        let times = self.times;
+        let names = spec.channel_names();
         let mut keys: Vec<(Vec<u64>, u64)> = Vec::new();
         let mut trees: Vec<(u64, Vec<u64>)> = Vec::new();
         let mut tree_slot = std::collections::HashMap::new();
-        for &id in &chunk {
+        for &id in chunk {
             let k = grid.limit_key(id);
             if keys.last().is_none_or(|(last, _)| *last != k) && !keys.iter().any(|(x, _)| *x == k)
             {
@@ -550,21 +630,18 @@ pub fn run_sweep(
             });
             trees[slot].1.push(id);
         }
-        // the longest jobs first, so that the pass does not end with one
-        // thread on a long job: the trees (a chain of designs each, cold
-        // above WARM_COLUMNS), costliest first, then the m* LPs
+        // trees: a chain of designs each, cold above WARM_COLUMNS
         trees.sort_by_cached_key(|(t, ids)| (std::cmp::Reverse(tree_cost(grid, ids)), *t));
         let jobs: Vec<Job> = trees
             .iter()
             .map(|(_, ids)| Job::Tree(ids))
             .chain(keys.iter().map(|(k, id)| Job::Limit(k, *id)))
             .collect();
-        let known_before = &bases;
         let run_job = |job: &Job| match job {
             Job::Limit(k, id) => {
                 let t = Instant::now();
                 let prep = plants.of(grid, *id);
-                let (g, _) = limits.gamma_limit(prep, grid.point(*id), cfg.solver);
+                let (g, _) = limits.gamma_limit(prep, grid.point(*id), solver);
                 StageTimes::add(&times.gamma_limit, t);
                 JobDone::Limit((*k).clone(), g)
             }
@@ -573,7 +650,7 @@ pub fn run_sweep(
                     std::collections::HashMap::new();
                 let mut rows = Vec::with_capacity(ids.len());
                 for &id in ids.iter() {
-                    if stop.load(Ordering::Relaxed) {
+                    if self.stop.load(Ordering::Relaxed) {
                         rows.push((id, None));
                         continue;
                     }
@@ -582,14 +659,14 @@ pub fn run_sweep(
                     // (plant axes are no warm axes): one plant
                     let prep = plants.of(grid, id);
                     let known = |d: u64| local.get(&d).or_else(|| known_before.get(&d)).cloned();
-                    let bases = warm_bases(prep, grid, id, cfg.solver, &known);
+                    let bases = warm_bases(prep, grid, id, solver, &known);
                     StageTimes::add(&times.design_lp, t);
-                    let opts = SolveOptions::new(cfg.solver).warm_from(&bases);
-                    let mut e = evaluate(prep, grid, &names, id, &times, opts);
-                    if cfg.solver == Solver::Fast {
+                    let opts = SolveOptions::new(solver).warm_from(&bases);
+                    let mut e = evaluate(prep, grid, &names, id, times, opts);
+                    if solver == Solver::Fast {
                         local.insert(id, std::mem::take(&mut e.bases));
                     }
-                    progress.advance(1);
+                    self.progress.advance(1);
                     rows.push((id, Some((e, t.elapsed()))));
                 }
                 JobDone::Rows(rows, local)
@@ -608,34 +685,38 @@ pub fn run_sweep(
                 .collect()
         });
         StageTimes::add(&times.pass_wall, pass);
-        batch = next_batch(chunk.len(), pass.elapsed(), smallest, largest);
-        let mut limits = std::collections::HashMap::new();
-        let mut evaluated = Vec::with_capacity(chunk.len());
-        let mut new_bases = std::collections::HashMap::new();
+        let mut done = BatchDone {
+            rows: Vec::with_capacity(chunk.len()),
+            limits: std::collections::HashMap::new(),
+            bases: std::collections::HashMap::new(),
+        };
         for d in done_jobs {
             match d {
                 JobDone::Limit(k, g) => {
-                    limits.insert(k, g);
+                    done.limits.insert(k, g);
                 }
                 JobDone::Rows(rows, local) => {
-                    evaluated.extend(rows);
-                    new_bases.extend(local);
+                    done.rows.extend(rows);
+                    done.bases.extend(local);
                 }
             }
         }
-        evaluated.sort_unstable_by_key(|(id, _)| *id);
-        // keep the bases of this batch and the one before (a parent is at
-        // most one stride of an axis back)
-        let floor = previous_floor;
-        bases.retain(|id, _| *id >= floor);
-        bases.extend(new_bases);
-        previous_floor = chunk[0];
-        let rows: Vec<Option<(SolveStatus, bool, Vec<u8>)>> = evaluated
+        done.rows.sort_unstable_by_key(|(id, _)| *id);
+        done
+    }
+
+    /// A solved batch's rows as designs.csv lines (each with its bound
+    /// set's gamma_limit), in design-id order; None for a skipped design.
+    fn format_rows(&self, batch: BatchDone) -> Vec<Option<(SolveStatus, bool, Vec<u8>)>> {
+        let grid = self.setting.input.grid;
+        let times = self.times;
+        batch
+            .rows
             .into_iter()
             .map(|(id, e)| {
                 e.map(|(mut e, spent)| {
                     let t = Instant::now();
-                    let limit = limits.get(&grid.limit_key(id)).copied().flatten();
+                    let limit = batch.limits.get(&grid.limit_key(id)).copied().flatten();
                     e.row.gamma_limit = limit;
                     let line = e.row.to_line();
                     StageTimes::add(&times.format, t);
@@ -643,55 +724,96 @@ pub fn run_sweep(
                     (e.row.status, e.row.feasible, line)
                 })
             })
-            .collect();
-        let mut buf = Vec::new();
-        for r in rows {
-            let Some((s, f, line)) = r else {
-                interrupted = true;
-                break;
-            };
-            *counts.entry(s).or_default() += 1;
-            feasible += f as u64;
-            buf.extend_from_slice(&line);
-            done += 1;
+            .collect()
+    }
+}
+
+/// Runs the sweep. `stop` is polled between batches (Ctrl-C, SIGTERM): the
+/// rows finished by then are on disk and `--resume` continues from them.
+pub fn run_sweep(
+    input: &SweepInput<'_>,
+    cfg: &RunConfig,
+    progress: &dyn Progress,
+    stop: &AtomicBool,
+) -> Result<RunSummary, RunError> {
+    let started = Instant::now();
+    let hash = content_hash(input.spec_bytes);
+    let shard = cfg.shard.unwrap_or(Shard { index: 1, count: 1 });
+    let setting = RunSetting {
+        input,
+        cfg,
+        hash: &hash,
+        threads: resolve_threads(cfg.threads),
+        total: shard.len(input.grid),
+    };
+    let times = StageTimes::default();
+    let run = GridRunContext {
+        setting: &setting,
+        times: &times,
+        progress,
+        stop,
+    };
+    let mut out = GridOutput::open(input, cfg, &hash)?;
+    atomic_write(
+        &out.json_path,
+        &out.manifest(&run, false, false, 0.0).to_bytes(),
+    )?;
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(setting.threads)
+        .build()
+        .map_err(|e| RunError::Io {
+            path: "thread pool".into(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+    progress.start(setting.total, out.done);
+    // designs per batch ([`next_batch`]), from the smallest up
+    let (smallest, largest) = batch_bounds(setting.threads);
+    let mut batch = smallest;
+    let mut ids = shard.ids(input.grid).skip(out.done as usize).peekable();
+    let mut interrupted = false;
+    // optimal bases of the last two batches' designs (fast solver)
+    let mut bases: std::collections::HashMap<u64, DesignBases> = std::collections::HashMap::new();
+    let mut previous_floor = 0u64;
+    while ids.peek().is_some() {
+        if stop.load(Ordering::SeqCst) {
+            interrupted = true;
+            break;
         }
-        csv_hash.update(&buf);
-        file.write_all(&buf).map_err(io(&csv_path))?;
-        if last_sync.elapsed().as_secs_f64() > 2.0 {
-            file.sync_data().map_err(io(&csv_path))?;
-            last_sync = Instant::now();
-        }
-        if interrupted {
+        let chunk: Vec<u64> = ids.by_ref().take(batch as usize).collect();
+        let pass = Instant::now();
+        let mut solved = run.solve_batch(&pool, &chunk, &bases);
+        batch = next_batch(chunk.len(), pass.elapsed(), smallest, largest);
+        // keep the bases of this batch and the one before (a parent is at
+        // most one stride of an axis back)
+        let floor = previous_floor;
+        bases.retain(|id, _| *id >= floor);
+        bases.extend(std::mem::take(&mut solved.bases));
+        previous_floor = chunk[0];
+        if !out.append(run.format_rows(solved))? {
+            interrupted = true;
             break;
         }
     }
-    file.sync_all().map_err(io(&csv_path))?;
+    out.file.sync_all().map_err(io_error(&out.csv_path))?;
     progress.finish();
     let wall = started.elapsed().as_secs_f64();
-    let all_rows = done == total;
-    let designs_hash = all_rows.then(|| csv_hash.hex());
+    let all_rows = out.done == setting.total;
     atomic_write(
-        &json_path,
-        &meta(
-            all_rows && !cfg.more_outputs,
-            done,
-            &counts,
-            feasible,
-            wall,
-            designs_hash,
-        )
-        .to_bytes(),
+        &out.json_path,
+        &out.manifest(&run, all_rows && !cfg.more_outputs, true, wall)
+            .to_bytes(),
     )?;
     Ok(RunSummary {
-        csv: csv_path,
-        json: json_path,
-        total,
-        finished: done,
-        resumed_from,
-        counts: counts.into_iter().collect(),
-        feasible,
+        csv: out.csv_path,
+        json: out.json_path,
+        total: setting.total,
+        finished: out.done,
+        resumed_from: out.resumed_from,
+        counts: out.counts.into_iter().collect(),
+        feasible: out.feasible,
         wall_seconds: wall,
-        threads,
+        threads: setting.threads,
         interrupted: interrupted && !all_rows,
     })
 }
