@@ -220,6 +220,31 @@ pub struct DesignResult {
 }
 
 impl DesignResult {
+    /// A design not solved (yet): no LP answer, status `invalid_spec`
+    /// until one is; `n_var` LP variables (the taps and gamma).
+    fn unsolved(n_var: usize) -> Self {
+        Self {
+            status: SolveStatus::InvalidSpec,
+            gamma: None,
+            feasible: false,
+            q: Vec::new(),
+            iterations: 0,
+            lp_rows: 0,
+            peak_rows: Vec::new(),
+            peak_rows_used: 0,
+            peak_rounds: 0,
+            lp_variables: n_var,
+            pairs: Vec::new(),
+            expanded: Vec::new(),
+            notes: Vec::new(),
+            invalid: None,
+            solved_by: SolvedBy::Clarabel,
+            basis: None,
+            gamma_lower: None,
+            then: None,
+        }
+    }
+
     pub fn binding(&self) -> Vec<Pair> {
         self.pairs
             .iter()
@@ -492,26 +517,7 @@ pub fn solve_design(
         dual_bound,
     } = *opts;
     let n_var = prep.plant.q_entries() * (point.q_order + 1) + 1;
-    let mut result = DesignResult {
-        status: SolveStatus::InvalidSpec,
-        gamma: None,
-        feasible: false,
-        q: Vec::new(),
-        iterations: 0,
-        lp_rows: 0,
-        peak_rows: Vec::new(),
-        peak_rows_used: 0,
-        peak_rounds: 0,
-        lp_variables: n_var,
-        pairs: Vec::new(),
-        expanded: Vec::new(),
-        notes: Vec::new(),
-        invalid: None,
-        solved_by: SolvedBy::Clarabel,
-        basis: None,
-        gamma_lower: None,
-        then: None,
-    };
+    let mut result = DesignResult::unsolved(n_var);
     if let Err(e) = check_bounds(point) {
         if !e.1.invalid_spec {
             return Err(CoreError::Spec(format!(
@@ -569,76 +575,16 @@ pub fn solve_design(
         result.basis = a.basis;
         (lp, a.solution)
     } else {
-        // constraint generation (DESIGN.md §6): each round from the
-        // previous round's optimal basis where the fast path keeps one
-        // (up to WARM_COLUMNS; above, rounds of interior points: at m*
-        // each from the round before's iterate, otherwise cold)
-        let mut last_by = SolvedBy::default();
-        // the rounds of an LP with more taps than the horizon has samples
-        // (gamma_limit's m*: no tail to screen) on the fast path: interior
-        // points, each from the previous round's last iterate
-        // (IpmState::extended_to)
-        let mut interior: Option<IpmState> = None;
-        let mut round = |l: &LpProblem, basis: Option<&[usize]>| {
-            if solver == Solver::Fast
-                && l.n_var > WARM_COLUMNS
-                && l.n_var - 2 > l.horizon
-                && basis.is_none()
-            {
-                let start = interior
-                    .as_ref()
-                    .and_then(|st| st.extended_to(&l.dense(), ROUND_START_FLOOR));
-                let (sol, last) = l.solve_fast_from(certified, start);
-                interior = last;
-                let (sol, by) = or_fallback(l, sol, certified);
-                last_by = by;
-                return (sol, None);
-            }
-            let from = match basis {
-                Some(b) => WarmStart::From(b),
-                None if l.n_var > WARM_COLUMNS => WarmStart::Off,
-                None => WarmStart::Root,
-            };
-            let a = solve_lp(l, solver, from, certified);
-            last_by = a.solved_by;
-            (a.solution, a.basis)
-        };
-        let start = match warm {
-            WarmStart::From(b) => Some(b),
-            WarmStart::FromFirst(bases) => bases.first().map(Vec::as_slice),
-            _ => None,
-        };
-        // a wide LP (above WARM_COLUMNS, e.g. gamma_limit's m*) starts with
-        // the peak rows that the same bounds at Q order WARM_COLUMNS - 2
-        // needed (on the fast path, rounds of the dual simplex): the active
-        // frequencies move little with the order. Measured on every 7th
-        // robustness cell's m* LP (probes/peak_probe, two alternating
-        // runs): rounds median 7 -> 4, time 219 and 210 ms -> 190 and 127 ms
-        let rows = if n_var > WARM_COLUMNS && start.is_none() {
-            LpProblem::assemble(
-                &prep.markov,
-                &result.expanded,
-                WARM_COLUMNS - 2,
-                point.horizon,
-                point.steady_state,
-            )?
-            .solve_generated(&peaks, None, &mut round)
-            .rows
-        } else {
-            Vec::new()
-        };
-        let generated = lp.solve_generated_with(&peaks, start, &rows, &mut round);
-        if warm != WarmStart::Off {
-            result.basis = generated.basis.clone();
-        }
-        result.lp_rows = generated.full_rows;
-        result.peak_rounds = generated.rounds;
-        result.peak_rows_used = generated.lp.n_rows() - lp.n_rows();
-        first_rows = generated.rows.clone();
-        // the path of the round that answered
-        result.solved_by = last_by;
-        result.peak_rows = peaks;
-        (generated.lp, generated.solution)
+        let (lp, sol, rows) = solve_with_peak_rows(
+            prep,
+            point,
+            lp,
+            peaks,
+            (solver, certified, warm),
+            &mut result,
+        )?;
+        first_rows = rows;
+        (lp, sol)
     };
     result.status = sol.status;
     result.iterations = sol.iterations;
@@ -646,56 +592,11 @@ pub fn solve_design(
     result.feasible =
         sol.status == SolveStatus::Solved && sol.gamma.is_some_and(|g| g <= 1.0 + FEASIBILITY_TOL);
     if dual_bound && sol.status == SolveStatus::Solved {
-        let bound = |sol: &LpSolution| {
-            let mut x = sol.q.clone();
-            x.extend(sol.gamma);
-            lp.certify(&x, &sol.duals)
-                .zip(sol.gamma)
-                .map(|((_, lower), g)| lower.min(g))
-        };
-        result.gamma_lower = bound(&sol);
-        // a polished vertex's basis duals may certify it more loosely than
-        // `certified`: then a bound from answers certified by their duals
-        let wide = match (result.gamma_lower, sol.gamma) {
-            (Some(lo), Some(g)) => (g - lo) > certified * lo.abs().max(1.0),
-            _ => true,
-        };
-        if wide {
-            let again = lp.solve_bound(certified);
-            if again.status == SolveStatus::Solved
-                && let Some(lo) = bound(&again)
-                && result.gamma_lower.is_none_or(|l| lo > l)
-            {
-                result.gamma_lower = Some(lo.min(sol.gamma.unwrap_or(lo)));
-            }
-        }
+        result.gamma_lower = dual_lower_bound(&lp, &sol, certified);
     }
-    result.q = sol.q;
+    result.q = sol.q.clone();
     if sol.status == SolveStatus::Solved {
-        let mut mass = vec![0.0; point.bounds.len()];
-        let mut share = vec![0.0; point.bounds.len()];
-        let mut hard = vec![0.0f64; point.bounds.len()];
-        for (meta, z) in lp.meta.iter().zip(&sol.duals) {
-            let z = z.max(0.0);
-            let width = (meta.bound.bound - meta.bound.desired).abs();
-            mass[meta.pair] += z;
-            share[meta.pair] += z * width;
-            if width == 0.0 {
-                hard[meta.pair] = hard[meta.pair].max(z);
-            }
-        }
-        let total: f64 = mass.iter().sum::<f64>().max(1.0);
-        result.pairs = point
-            .bounds
-            .iter()
-            .enumerate()
-            .map(|(i, (pair, _))| PairDual {
-                pair: *pair,
-                dual_mass: mass[i],
-                dual_share: share[i],
-                binding: share[i] > 1e-6 || hard[i] > 1e-6 * total,
-            })
-            .collect();
+        result.pairs = pair_duals(point, &lp, &sol);
     }
     if let (Some(then), Some(step), Some(gamma)) = (&point.then, &step, result.gamma)
         && result.status == SolveStatus::Solved
@@ -721,6 +622,150 @@ pub fn solve_design(
         result.then = Some(stage);
     }
     Ok(result)
+}
+
+/// The first LP of a design with peak rows, by constraint generation
+/// (docs/conventions.md §6): each round from the previous round's optimal
+/// basis where the fast path keeps one (up to WARM_COLUMNS; above, rounds
+/// of interior points: at m* each from the round before's iterate,
+/// otherwise cold). Fills `result`'s row counts, rounds, peak rows, basis
+/// and the path of the round that answered; returns the last round's LP,
+/// its solution and the peak rows it kept.
+fn solve_with_peak_rows(
+    prep: &PreparedPlant,
+    point: &DesignPoint,
+    lp: LpProblem,
+    peaks: Vec<PeakRows>,
+    (solver, certified, warm): (Solver, f64, WarmStart<'_>),
+    result: &mut DesignResult,
+) -> Result<(LpProblem, LpSolution, Vec<usize>), CoreError> {
+    let n_var = result.lp_variables;
+    // previous round's optimal basis where the fast path keeps one
+    // (up to WARM_COLUMNS; above, rounds of interior points: at m*
+    // each from the round before's iterate, otherwise cold)
+    let mut last_by = SolvedBy::default();
+    // the rounds of an LP with more taps than the horizon has samples
+    // (gamma_limit's m*: no tail to screen) on the fast path: interior
+    // points, each from the previous round's last iterate
+    // (IpmState::extended_to)
+    let mut interior: Option<IpmState> = None;
+    let mut round = |l: &LpProblem, basis: Option<&[usize]>| {
+        if solver == Solver::Fast
+            && l.n_var > WARM_COLUMNS
+            && l.n_var - 2 > l.horizon
+            && basis.is_none()
+        {
+            let start = interior
+                .as_ref()
+                .and_then(|st| st.extended_to(&l.dense(), ROUND_START_FLOOR));
+            let (sol, last) = l.solve_fast_from(certified, start);
+            interior = last;
+            let (sol, by) = or_fallback(l, sol, certified);
+            last_by = by;
+            return (sol, None);
+        }
+        let from = match basis {
+            Some(b) => WarmStart::From(b),
+            None if l.n_var > WARM_COLUMNS => WarmStart::Off,
+            None => WarmStart::Root,
+        };
+        let a = solve_lp(l, solver, from, certified);
+        last_by = a.solved_by;
+        (a.solution, a.basis)
+    };
+    let start = match warm {
+        WarmStart::From(b) => Some(b),
+        WarmStart::FromFirst(bases) => bases.first().map(Vec::as_slice),
+        _ => None,
+    };
+    // a wide LP (above WARM_COLUMNS, e.g. gamma_limit's m*) starts with
+    // the peak rows that the same bounds at Q order WARM_COLUMNS - 2
+    // needed (on the fast path, rounds of the dual simplex): the active
+    // frequencies move little with the order. Measured on every 7th
+    // robustness cell's m* LP (probes/peak_probe, two alternating
+    // runs): rounds median 7 -> 4, time 219 and 210 ms -> 190 and 127 ms
+    let rows = if n_var > WARM_COLUMNS && start.is_none() {
+        LpProblem::assemble(
+            &prep.markov,
+            &result.expanded,
+            WARM_COLUMNS - 2,
+            point.horizon,
+            point.steady_state,
+        )?
+        .solve_generated(&peaks, None, &mut round)
+        .rows
+    } else {
+        Vec::new()
+    };
+    let generated = lp.solve_generated_with(&peaks, start, &rows, &mut round);
+    if warm != WarmStart::Off {
+        result.basis = generated.basis.clone();
+    }
+    result.lp_rows = generated.full_rows;
+    result.peak_rounds = generated.rounds;
+    result.peak_rows_used = generated.lp.n_rows() - lp.n_rows();
+    // the path of the round that answered
+    result.solved_by = last_by;
+    result.peak_rows = peaks;
+    Ok((generated.lp, generated.solution, generated.rows))
+}
+
+/// The dual lower bound of a solved first LP's gamma (docs/conventions.md
+/// §7), capped at gamma: from the solution's duals, or, when a polished
+/// vertex's basis duals certify it more loosely than `certified`, from an
+/// answer certified by its duals ([`LpProblem::solve_bound`]).
+fn dual_lower_bound(lp: &LpProblem, sol: &LpSolution, certified: f64) -> Option<f64> {
+    let bound = |sol: &LpSolution| {
+        let mut x = sol.q.clone();
+        x.extend(sol.gamma);
+        lp.certify(&x, &sol.duals)
+            .zip(sol.gamma)
+            .map(|((_, lower), g)| lower.min(g))
+    };
+    let mut lower = bound(sol);
+    let wide = match (lower, sol.gamma) {
+        (Some(lo), Some(g)) => (g - lo) > certified * lo.abs().max(1.0),
+        _ => true,
+    };
+    if wide {
+        let again = lp.solve_bound(certified);
+        if again.status == SolveStatus::Solved
+            && let Some(lo) = bound(&again)
+            && lower.is_none_or(|l| lo > l)
+        {
+            lower = Some(lo.min(sol.gamma.unwrap_or(lo)));
+        }
+    }
+    lower
+}
+
+/// Each bounded pair's share of a solved LP's duals, and whether its
+/// bounds bind (summary.json's `binding`, designs.csv's `binding`).
+fn pair_duals(point: &DesignPoint, lp: &LpProblem, sol: &LpSolution) -> Vec<PairDual> {
+    let mut mass = vec![0.0; point.bounds.len()];
+    let mut share = vec![0.0; point.bounds.len()];
+    let mut hard = vec![0.0f64; point.bounds.len()];
+    for (meta, z) in lp.meta.iter().zip(&sol.duals) {
+        let z = z.max(0.0);
+        let width = (meta.bound.bound - meta.bound.desired).abs();
+        mass[meta.pair] += z;
+        share[meta.pair] += z * width;
+        if width == 0.0 {
+            hard[meta.pair] = hard[meta.pair].max(z);
+        }
+    }
+    let total: f64 = mass.iter().sum::<f64>().max(1.0);
+    point
+        .bounds
+        .iter()
+        .enumerate()
+        .map(|(i, (pair, _))| PairDual {
+            pair: *pair,
+            dual_mass: mass[i],
+            dual_share: share[i],
+            binding: share[i] > 1e-6 || hard[i] > 1e-6 * total,
+        })
+        .collect()
 }
 
 /// The first LP's answer, as the second stage starts from it: the design,
