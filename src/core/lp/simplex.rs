@@ -126,18 +126,16 @@ impl DenseLp<'_> {
     pub fn simplex(
         &self,
         cols: &[usize],
-        mut basis: Vec<usize>,
+        basis: Vec<usize>,
         max_pivots: usize,
     ) -> Result<Vertex, SimplexStop> {
-        let b = &self.b;
         let n = self.n_var;
-        let m = self.n_rows();
         let k = cols.len();
         let g = cols
             .iter()
             .position(|&j| j == n - 1)
             .ok_or(SimplexStop::Unbounded)?;
-        if basis.len() != k || basis.iter().any(|&i| i >= m) {
+        if basis.len() != k || basis.iter().any(|&i| i >= self.n_rows()) {
             return Err(SimplexStop::Singular);
         }
         // the rows restricted to the columns in use, row-major m x k
@@ -145,41 +143,15 @@ impl DenseLp<'_> {
         let ar: &[f64] = if k == n {
             self.a
         } else {
-            restricted = (0..m)
+            restricted = (0..self.n_rows())
                 .flat_map(|i| cols.iter().map(move |&j| (i, j)))
                 .map(|(i, j)| self.a[i * n + j])
                 .collect();
             &restricted
         };
-        let row = |i: usize| -> &[f64] { &ar[i * k..(i + 1) * k] };
-        let dot = |u: &[f64], v: &[f64]| -> f64 { u.iter().zip(v).map(|(a, b)| a * b).sum() };
-        let rnorm: Vec<f64> = (0..m).map(|i| dot(row(i), row(i)).sqrt()).collect();
-        let mut in_basis = vec![false; m];
-        for &i in &basis {
-            if in_basis[i] {
-                return Err(SimplexStop::Singular);
-            }
-            in_basis[i] = true;
-        }
-        // binv = A_B^-1, column-major k x k: column c is binv[c*k..(c+1)*k]
-        let invert = |basis: &[usize]| -> Result<Vec<f64>, SimplexStop> {
-            let ab = DMatrix::from_fn(k, k, |r, c| ar[basis[r] * k + c]);
-            let inv = ab.try_inverse().ok_or(SimplexStop::Singular)?;
-            if inv.iter().all(|v| v.is_finite()) {
-                Ok(inv.as_slice().to_vec())
-            } else {
-                Err(SimplexStop::Singular)
-            }
-        };
-        let mut binv = invert(&basis)?;
-        let mut fresh = true;
-        let mut since_refactor = 0usize;
+        let mut st = Tableau::new(ar, self.b, k, basis)?;
         let mut cvec = vec![0.0; k];
         cvec[g] = -1.0;
-        let mut slack = vec![0.0; m];
-        let mut xv = vec![0.0; k];
-        let mut zb = vec![0.0; k];
-        let mut w = vec![0.0; k];
         // phase A: a shifted cost for which the start is dual feasible,
         // until primal feasible; phase B: the true cost (None)
         let mut shifted: Option<Vec<f64>> = None;
@@ -187,56 +159,10 @@ impl DenseLp<'_> {
         // pivots, plus the passes that only shift the cost or refactorize
         for _ in 0..2 * max_pivots + 8 {
             let bland = pivots as usize >= 2 * k;
-            // x = A_B^-1 b_B, z_B = A_B^-T c: from the updated inverse, or
-            // by LU solves (backward stable) on a freshly factorized basis
-            let cost = shifted.as_deref().unwrap_or(&cvec);
-            if fresh {
-                let ab = DMatrix::from_fn(k, k, |r, c| ar[basis[r] * k + c]);
-                let bb = DVector::from_iterator(k, basis.iter().map(|i| b[*i]));
-                let xs = ab.clone().lu().solve(&bb).ok_or(SimplexStop::Singular)?;
-                let zs = ab
-                    .transpose()
-                    .lu()
-                    .solve(&DVector::from_column_slice(cost))
-                    .ok_or(SimplexStop::Singular)?;
-                xv.copy_from_slice(xs.as_slice());
-                zb.copy_from_slice(zs.as_slice());
-            } else {
-                xv.iter_mut().for_each(|v| *v = 0.0);
-                for (c, &i) in basis.iter().enumerate() {
-                    let col = &binv[c * k..(c + 1) * k];
-                    xv.iter_mut().zip(col).for_each(|(x, a)| *x += a * b[i]);
-                }
-                for c in 0..k {
-                    zb[c] = dot(&binv[c * k..(c + 1) * k], cost);
-                }
-            }
-            let zb_max = zb.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            let xnorm = xv.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            // most violated row (Bland: the first violated one, late on)
-            let mut enter: Option<(usize, f64)> = None;
-            for i in 0..m {
-                if rnorm[i] == 0.0 {
-                    continue;
-                }
-                if in_basis[i] {
-                    // active by construction (its residual is rounding)
-                    slack[i] = 0.0;
-                    continue;
-                }
-                slack[i] = b[i] - dot(row(i), &xv);
-                let viol = -slack[i] / b[i].abs().max(1.0).max(rnorm[i] * xnorm);
-                if viol > 1e-12 && enter.is_none_or(|(_, w)| viol > w && !bland) {
-                    enter = Some((i, viol));
-                }
-            }
-            // most negative basis dual (Bland: the first)
-            let mut negative: Option<(usize, f64)> = None;
-            for r in 0..k {
-                if zb[r] < -1e-9 * zb_max && negative.is_none_or(|(_, v)| zb[r] < v && !bland) {
-                    negative = Some((r, zb[r]));
-                }
-            }
+            st.vertex(shifted.as_deref().unwrap_or(&cvec))?;
+            let zb_max = st.zb.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let enter = st.most_violated(bland);
+            let mut negative = st.most_negative_dual(bland, zb_max);
             if shifted.is_some() {
                 if enter.is_none() {
                     shifted = None; // primal feasible: back to the true cost
@@ -244,125 +170,302 @@ impl DenseLp<'_> {
                 }
                 negative = None; // dual feasible for c~ by construction
             } else if enter.is_some() && negative.is_some() {
-                // c~ = -A_B' |z_B|: the basis is dual feasible for c~
-                let mut s = vec![0.0; k];
-                for (r, &i) in basis.iter().enumerate() {
-                    let zabs = zb[r].abs().max(1e-12 * zb_max);
-                    s.iter_mut().zip(row(i)).for_each(|(sj, a)| *sj -= a * zabs);
-                }
-                shifted = Some(s);
+                shifted = Some(st.shifted_cost(zb_max));
                 continue;
             }
             let (leaving, entering) = match (enter, negative) {
-                (None, None) if fresh => {
+                (None, None) if st.fresh => {
                     let mut x = vec![0.0; n];
                     for (c, &col) in cols.iter().enumerate() {
-                        x[col] = xv[c];
+                        x[col] = st.xv[c];
                     }
-                    let mut z = vec![0.0; m];
-                    for (r, &i) in basis.iter().enumerate() {
-                        z[i] = zb[r].max(0.0);
+                    let mut z = vec![0.0; st.m];
+                    for (r, &i) in st.basis.iter().enumerate() {
+                        z[i] = st.zb[r].max(0.0);
                     }
                     return Ok(Vertex {
                         x,
                         z,
-                        basis,
+                        basis: st.basis,
                         pivots,
                     });
                 }
                 (None, None) => {
                     // confirm from a fresh factorization of the sorted basis
-                    basis.sort_unstable();
-                    binv = invert(&basis)?;
-                    fresh = true;
-                    since_refactor = 0;
+                    st.basis.sort_unstable();
+                    st.refactor()?;
                     continue;
                 }
-                (Some((j, _)), None) => {
-                    // dual simplex: row j enters; the ratio test on
-                    // z_B - t w, A_B' w = a_j, picks the row that leaves
-                    let aj = row(j);
-                    for c in 0..k {
-                        w[c] = dot(&binv[c * k..(c + 1) * k], aj);
-                    }
-                    let wmax_abs = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                    let mut leave: Option<(usize, f64)> = None;
-                    for r in 0..k {
-                        if w[r] > 1e-12 * wmax_abs {
-                            let t = zb[r].max(0.0) / w[r];
-                            if leave
-                                .is_none_or(|(lr, lt)| t < lt || (t == lt && basis[r] < basis[lr]))
-                            {
-                                leave = Some((r, t));
-                            }
-                        }
-                    }
-                    let (r, _) = leave.ok_or(SimplexStop::Infeasible)?;
-                    (r, j)
-                }
-                (None, Some((r, _))) => {
-                    // primal simplex: row r leaves along A_B d = -e_r
-                    // (d = -column r of A_B^-1); the ratio test on the
-                    // slacks picks the row that enters
-                    let d: Vec<f64> = binv[r * k..(r + 1) * k].iter().map(|v| -v).collect();
-                    let dnorm = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                    let mut enter: Option<(usize, f64)> = None;
-                    for i in 0..m {
-                        if rnorm[i] == 0.0 || in_basis[i] {
-                            continue;
-                        }
-                        let ad = dot(row(i), &d);
-                        if ad > 1e-12 * rnorm[i] * dnorm {
-                            let t = slack[i].max(0.0) / ad;
-                            if enter.is_none_or(|(ei, et)| t < et || (t == et && i < ei)) {
-                                enter = Some((i, t));
-                            }
-                        }
-                    }
-                    let (i, _) = enter.ok_or(SimplexStop::Unbounded)?;
-                    let ai = row(i);
-                    for c in 0..k {
-                        w[c] = dot(&binv[c * k..(c + 1) * k], ai);
-                    }
-                    (r, i)
-                }
+                (Some((j, _)), None) => (st.dual_ratio_test(j)?, j),
+                (None, Some((r, _))) => (r, st.primal_ratio_test(r)?),
                 (Some(_), Some(_)) => unreachable!("shifted above"),
             };
             if pivots as usize >= max_pivots {
                 return Err(SimplexStop::PivotLimit);
             }
-            // row `leaving` of A_B becomes a_entering, w = A_B^-T a_entering:
-            // column r of the inverse / w_r, the others minus w_c / w_r of it
-            let r = leaving;
-            let wr = w[r];
-            if !(wr.is_finite() && wr != 0.0) {
-                return Err(SimplexStop::Singular);
-            }
-            let pivot_col: Vec<f64> = binv[r * k..(r + 1) * k].iter().map(|v| v / wr).collect();
-            for c in 0..k {
-                if c == r {
-                    binv[c * k..(c + 1) * k].copy_from_slice(&pivot_col);
-                } else if w[c] != 0.0 {
-                    let f = w[c];
-                    binv[c * k..(c + 1) * k]
-                        .iter_mut()
-                        .zip(&pivot_col)
-                        .for_each(|(v, p)| *v -= f * p);
-                }
-            }
-            in_basis[basis[r]] = false;
-            in_basis[entering] = true;
-            basis[r] = entering;
+            st.pivot(leaving, entering)?;
             pivots += 1;
-            fresh = false;
-            since_refactor += 1;
-            if since_refactor >= REFACTOR_PIVOTS {
-                binv = invert(&basis)?;
-                fresh = true;
-                since_refactor = 0;
-            }
         }
         Err(SimplexStop::PivotLimit)
+    }
+}
+
+/// The simplex method's state over the rows `ar` (row-major m x k) and
+/// right-hand side `b`: the basis, the inverse of its matrix, the vertex
+/// and basis duals of the current cost, the slacks and the last pivot
+/// column.
+struct Tableau<'a> {
+    ar: &'a [f64],
+    b: &'a [f64],
+    m: usize,
+    k: usize,
+    /// Row norms (0: an empty row, never entering).
+    rnorm: Vec<f64>,
+    basis: Vec<usize>,
+    in_basis: Vec<bool>,
+    /// A_B^-1, column-major k x k: column c is binv[c*k..(c+1)*k].
+    binv: Vec<f64>,
+    /// Whether `binv` was factorized since the last pivot.
+    fresh: bool,
+    since_refactor: usize,
+    /// x = A_B^-1 b_B and z_B = A_B^-T c.
+    xv: Vec<f64>,
+    zb: Vec<f64>,
+    slack: Vec<f64>,
+    /// w = A_B^-T a_entering of the pivot under way.
+    w: Vec<f64>,
+}
+
+fn dot(u: &[f64], v: &[f64]) -> f64 {
+    u.iter().zip(v).map(|(a, b)| a * b).sum()
+}
+
+impl<'a> Tableau<'a> {
+    fn new(ar: &'a [f64], b: &'a [f64], k: usize, basis: Vec<usize>) -> Result<Self, SimplexStop> {
+        let m = b.len();
+        let rnorm: Vec<f64> = (0..m)
+            .map(|i| {
+                let r = &ar[i * k..(i + 1) * k];
+                dot(r, r).sqrt()
+            })
+            .collect();
+        let mut in_basis = vec![false; m];
+        for &i in &basis {
+            if in_basis[i] {
+                return Err(SimplexStop::Singular);
+            }
+            in_basis[i] = true;
+        }
+        let mut st = Self {
+            ar,
+            b,
+            m,
+            k,
+            rnorm,
+            basis,
+            in_basis,
+            binv: Vec::new(),
+            fresh: true,
+            since_refactor: 0,
+            xv: vec![0.0; k],
+            zb: vec![0.0; k],
+            slack: vec![0.0; m],
+            w: vec![0.0; k],
+        };
+        st.refactor()?;
+        Ok(st)
+    }
+
+    fn row(&self, i: usize) -> &'a [f64] {
+        &self.ar[i * self.k..(i + 1) * self.k]
+    }
+
+    /// Column c of A_B^-1.
+    fn binv_col(&self, c: usize) -> &[f64] {
+        &self.binv[c * self.k..(c + 1) * self.k]
+    }
+
+    /// A_B as a matrix.
+    fn basis_matrix(&self) -> DMatrix<f64> {
+        let k = self.k;
+        DMatrix::from_fn(k, k, |r, c| self.ar[self.basis[r] * k + c])
+    }
+
+    /// Factorizes the basis afresh: `binv` = A_B^-1.
+    fn refactor(&mut self) -> Result<(), SimplexStop> {
+        let inv = self
+            .basis_matrix()
+            .try_inverse()
+            .ok_or(SimplexStop::Singular)?;
+        if !inv.iter().all(|v| v.is_finite()) {
+            return Err(SimplexStop::Singular);
+        }
+        self.binv = inv.as_slice().to_vec();
+        self.fresh = true;
+        self.since_refactor = 0;
+        Ok(())
+    }
+
+    /// x = A_B^-1 b_B and z_B = A_B^-T `cost`: from the updated inverse, or
+    /// by LU solves (backward stable) on a freshly factorized basis.
+    fn vertex(&mut self, cost: &[f64]) -> Result<(), SimplexStop> {
+        let k = self.k;
+        if self.fresh {
+            let ab = self.basis_matrix();
+            let bb = DVector::from_iterator(k, self.basis.iter().map(|i| self.b[*i]));
+            let xs = ab.clone().lu().solve(&bb).ok_or(SimplexStop::Singular)?;
+            let zs = ab
+                .transpose()
+                .lu()
+                .solve(&DVector::from_column_slice(cost))
+                .ok_or(SimplexStop::Singular)?;
+            self.xv.copy_from_slice(xs.as_slice());
+            self.zb.copy_from_slice(zs.as_slice());
+        } else {
+            let mut xv = std::mem::take(&mut self.xv);
+            xv.iter_mut().for_each(|v| *v = 0.0);
+            for (c, &i) in self.basis.iter().enumerate() {
+                let col = self.binv_col(c);
+                xv.iter_mut()
+                    .zip(col)
+                    .for_each(|(x, a)| *x += a * self.b[i]);
+            }
+            self.xv = xv;
+            for c in 0..k {
+                self.zb[c] = dot(self.binv_col(c), cost);
+            }
+        }
+        Ok(())
+    }
+
+    /// The slacks at x, and the most violated row relative to its scale
+    /// (Bland: the first violated one).
+    fn most_violated(&mut self, bland: bool) -> Option<(usize, f64)> {
+        let xnorm = self.xv.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut enter: Option<(usize, f64)> = None;
+        for i in 0..self.m {
+            if self.rnorm[i] == 0.0 {
+                continue;
+            }
+            if self.in_basis[i] {
+                // active by construction (its residual is rounding)
+                self.slack[i] = 0.0;
+                continue;
+            }
+            self.slack[i] = self.b[i] - dot(self.row(i), &self.xv);
+            let viol = -self.slack[i] / self.b[i].abs().max(1.0).max(self.rnorm[i] * xnorm);
+            if viol > 1e-12 && enter.is_none_or(|(_, w)| viol > w && !bland) {
+                enter = Some((i, viol));
+            }
+        }
+        enter
+    }
+
+    /// The most negative basis dual (Bland: the first).
+    fn most_negative_dual(&self, bland: bool, zb_max: f64) -> Option<(usize, f64)> {
+        let mut negative: Option<(usize, f64)> = None;
+        for r in 0..self.k {
+            let z = self.zb[r];
+            if z < -1e-9 * zb_max && negative.is_none_or(|(_, v)| z < v && !bland) {
+                negative = Some((r, z));
+            }
+        }
+        negative
+    }
+
+    /// c~ = -A_B' |z_B|: a cost for which the basis is dual feasible.
+    fn shifted_cost(&self, zb_max: f64) -> Vec<f64> {
+        let mut s = vec![0.0; self.k];
+        for (r, &i) in self.basis.iter().enumerate() {
+            let zabs = self.zb[r].abs().max(1e-12 * zb_max);
+            s.iter_mut()
+                .zip(self.row(i))
+                .for_each(|(sj, a)| *sj -= a * zabs);
+        }
+        s
+    }
+
+    /// Dual simplex: row j enters; the ratio test on z_B - t w,
+    /// A_B' w = a_j, picks the basis position that leaves.
+    fn dual_ratio_test(&mut self, j: usize) -> Result<usize, SimplexStop> {
+        let aj = self.row(j);
+        for c in 0..self.k {
+            self.w[c] = dot(self.binv_col(c), aj);
+        }
+        let w = &self.w;
+        let wmax_abs = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut leave: Option<(usize, f64)> = None;
+        for r in 0..self.k {
+            if w[r] > 1e-12 * wmax_abs {
+                let t = self.zb[r].max(0.0) / w[r];
+                if leave
+                    .is_none_or(|(lr, lt)| t < lt || (t == lt && self.basis[r] < self.basis[lr]))
+                {
+                    leave = Some((r, t));
+                }
+            }
+        }
+        leave.map(|(r, _)| r).ok_or(SimplexStop::Infeasible)
+    }
+
+    /// Primal simplex: basis position r leaves along A_B d = -e_r (d =
+    /// -column r of A_B^-1); the ratio test on the slacks picks the row
+    /// that enters.
+    fn primal_ratio_test(&mut self, r: usize) -> Result<usize, SimplexStop> {
+        let d: Vec<f64> = self.binv_col(r).iter().map(|v| -v).collect();
+        let dnorm = d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut enter: Option<(usize, f64)> = None;
+        for i in 0..self.m {
+            if self.rnorm[i] == 0.0 || self.in_basis[i] {
+                continue;
+            }
+            let ad = dot(self.row(i), &d);
+            if ad > 1e-12 * self.rnorm[i] * dnorm {
+                let t = self.slack[i].max(0.0) / ad;
+                if enter.is_none_or(|(ei, et)| t < et || (t == et && i < ei)) {
+                    enter = Some((i, t));
+                }
+            }
+        }
+        let (i, _) = enter.ok_or(SimplexStop::Unbounded)?;
+        let ai = self.row(i);
+        for c in 0..self.k {
+            self.w[c] = dot(self.binv_col(c), ai);
+        }
+        Ok(i)
+    }
+
+    /// Row `leaving` of A_B becomes a_entering, w = A_B^-T a_entering:
+    /// column r of the inverse / w_r, the others minus w_c / w_r of it;
+    /// refactorized every [`REFACTOR_PIVOTS`] pivots.
+    fn pivot(&mut self, leaving: usize, entering: usize) -> Result<(), SimplexStop> {
+        let k = self.k;
+        let r = leaving;
+        let wr = self.w[r];
+        if !(wr.is_finite() && wr != 0.0) {
+            return Err(SimplexStop::Singular);
+        }
+        let pivot_col: Vec<f64> = self.binv_col(r).iter().map(|v| v / wr).collect();
+        for c in 0..k {
+            if c == r {
+                self.binv[c * k..(c + 1) * k].copy_from_slice(&pivot_col);
+            } else if self.w[c] != 0.0 {
+                let f = self.w[c];
+                self.binv[c * k..(c + 1) * k]
+                    .iter_mut()
+                    .zip(&pivot_col)
+                    .for_each(|(v, p)| *v -= f * p);
+            }
+        }
+        self.in_basis[self.basis[r]] = false;
+        self.in_basis[entering] = true;
+        self.basis[r] = entering;
+        self.fresh = false;
+        self.since_refactor += 1;
+        if self.since_refactor >= REFACTOR_PIVOTS {
+            self.refactor()?;
+        }
+        Ok(())
     }
 }
 
