@@ -349,83 +349,15 @@ impl LpProblem {
     where
         F: FnMut(&LpProblem, Option<&[usize]>) -> (LpSolution, Option<Vec<usize>>),
     {
-        let full_rows = self.n_rows() + peaks.iter().map(PeakRows::n_rows).sum::<usize>();
-        let mut lp = self.clone();
-        let mut have: HashSet<PeakRowId> = HashSet::new();
-        let mut basis: Option<Vec<usize>> = None;
-        let mut stride = 64usize;
-        let n_step = self.n_rows();
-        // the peak rows in the order they join: row n_step + j is order[j]
-        let mut order: Vec<PeakRowId> = Vec::new();
-        let add = |lp: &mut LpProblem,
-                   have: &mut HashSet<PeakRowId>,
-                   order: &mut Vec<PeakRowId>,
-                   id: PeakRowId| {
-            if have.insert(id) {
-                peaks[id.0].push_row(lp, id.1, id.2);
-                order.push(id);
-                true
-            } else {
-                false
-            }
-        };
+        let mut generation = Generation::new(self, peaks);
+        let n_step = generation.n_step;
         for id in rows.iter().filter_map(|&r| peak_row_of(peaks, n_step, r)) {
-            add(&mut lp, &mut have, &mut order, id);
+            generation.add(id);
         }
-        if let Some(b) = start {
-            let ids: Option<Vec<Option<PeakRowId>>> = b
-                .iter()
-                .map(|&r| {
-                    if r < n_step {
-                        Some(None)
-                    } else {
-                        peak_row_of(peaks, n_step, r).map(Some)
-                    }
-                })
-                .collect();
-            if let Some(ids) = ids {
-                let mut local = Vec::with_capacity(b.len());
-                for (&r, id) in b.iter().zip(&ids) {
-                    match id {
-                        None => local.push(r),
-                        Some(id) => {
-                            add(&mut lp, &mut have, &mut order, *id);
-                            let j = order.iter().position(|o| o == id).expect("added");
-                            local.push(n_step + j);
-                        }
-                    }
-                }
-                basis = Some(local);
-            }
-        }
-        let to_full = |b: &[usize], order: &[PeakRowId]| -> Vec<usize> {
-            b.iter()
-                .map(|&r| {
-                    if r < n_step {
-                        r
-                    } else {
-                        full_row_index(peaks, n_step, order[r - n_step])
-                    }
-                })
-                .collect()
-        };
-        let done = |lp: LpProblem,
-                    solution: LpSolution,
-                    rounds: usize,
-                    basis: Option<Vec<usize>>,
-                    order: &[PeakRowId]| GeneratedSolution {
-            lp,
-            solution,
-            rounds,
-            full_rows,
-            basis,
-            rows: order
-                .iter()
-                .map(|id| full_row_index(peaks, n_step, *id))
-                .collect(),
-        };
+        let mut basis = start.and_then(|b| generation.local_basis(b));
+        let mut stride = 64usize;
         for round in 1..=MAX_ROUNDS {
-            let (sol, b) = inner(&lp, basis.as_deref());
+            let (sol, b) = inner(&generation.lp, basis.as_deref());
             basis = b;
             match sol.status {
                 SolveStatus::Solved => {}
@@ -436,76 +368,16 @@ impl LpProblem {
                 SolveStatus::Unbounded | SolveStatus::Numerical | SolveStatus::MaxIterations
                     if stride > 0 && !peaks.is_empty() =>
                 {
-                    for (k, pk) in peaks.iter().enumerate() {
-                        let nf = pk.data.omega.len();
-                        for f in (0..nf).filter(|f| f % stride.max(1) == 0 || *f == nf - 1) {
-                            for i in 0..pk.sides {
-                                add(&mut lp, &mut have, &mut order, (k, f, i));
-                            }
-                        }
-                    }
+                    generation.add_every(stride);
                     stride = if stride == 1 { 0 } else { stride / 4 };
                     basis = None;
                     continue;
                 }
-                _ => return done(lp, sol, round, None, &order),
+                _ => return generation.done(sol, round, None),
             }
-            let mut x = sol.q.clone();
-            x.extend(sol.gamma);
-            let xnorm = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            let cap = 2 * lp.n_var;
-            let mut added = false;
-            for (k, pk) in peaks.iter().enumerate() {
-                let at_t;
-                let pk = if pk.variable {
-                    at_t = pk.at_peak(sol.gamma.unwrap_or(f64::NAN));
-                    &at_t
-                } else {
-                    pk
-                };
-                let nf = pk.data.omega.len();
-                let ex: Vec<(usize, usize, f64)> = pk
-                    .data
-                    .h_all(&sol.q)
-                    .into_iter()
-                    .map(|h| pk.worst_sides(h))
-                    .collect();
-                let tol = |f: usize| {
-                    let b = pk.apothem() + pk.data.w[f].norm();
-                    1e-12 * b.max(1.0).max(pk.data.r_norm(f) * xnorm)
-                };
-                if !(0..nf).any(|f| ex[f].2 > tol(f)) {
-                    continue;
-                }
-                let violated: Vec<usize> = (0..nf).filter(|&f| ex[f].2 > tol(f)).collect();
-                let peak_at = |f: usize| {
-                    (f == 0 || ex[f].2 >= ex[f - 1].2) && (f + 1 == nf || ex[f].2 >= ex[f + 1].2)
-                };
-                let mut by_excess = violated;
-                // local maxima first, then by excess
-                by_excess.sort_by(|&a, &b| {
-                    peak_at(b)
-                        .cmp(&peak_at(a))
-                        .then(ex[b].2.total_cmp(&ex[a].2))
-                });
-                let mut n_added = 0;
-                for f in by_excess {
-                    if n_added >= cap {
-                        break;
-                    }
-                    let (i, j, _) = ex[f];
-                    if add(&mut lp, &mut have, &mut order, (k, f, i)) {
-                        n_added += 1;
-                    }
-                    if peak_at(f) && add(&mut lp, &mut have, &mut order, (k, f, j)) {
-                        n_added += 1;
-                    }
-                }
-                added |= n_added > 0;
-            }
-            if !added {
-                let basis = basis.as_deref().map(|b| to_full(b, &order));
-                return done(lp, sol, round, basis, &order);
+            if !generation.add_violated(&sol) {
+                let basis = basis.as_deref().map(|b| generation.to_full(b));
+                return generation.done(sol, round, basis);
             }
         }
         // the rounds ran out: every row
@@ -515,10 +387,185 @@ impl LpProblem {
             lp,
             solution: sol,
             rounds: MAX_ROUNDS + 1,
-            full_rows,
+            full_rows: generation.full_rows,
             // the full LP's rows are the full-LP indices
             basis,
-            rows: (n_step..full_rows).collect(),
+            rows: (generation.n_step..generation.full_rows).collect(),
+        }
+    }
+}
+
+/// Constraint generation under way ([`LpProblem::solve_generated_with`]):
+/// the step LP with the peak rows added so far, in the order they joined
+/// (row `n_step + j` is `order[j]`).
+struct Generation<'p> {
+    peaks: &'p [PeakRows],
+    lp: LpProblem,
+    n_step: usize,
+    /// The full LP's row count (every peak row).
+    full_rows: usize,
+    have: HashSet<PeakRowId>,
+    order: Vec<PeakRowId>,
+}
+
+impl<'p> Generation<'p> {
+    fn new(step: &LpProblem, peaks: &'p [PeakRows]) -> Self {
+        Self {
+            peaks,
+            lp: step.clone(),
+            n_step: step.n_rows(),
+            full_rows: step.n_rows() + peaks.iter().map(PeakRows::n_rows).sum::<usize>(),
+            have: HashSet::new(),
+            order: Vec::new(),
+        }
+    }
+
+    /// Adds peak row `id` unless it is in; whether it was added.
+    fn add(&mut self, id: PeakRowId) -> bool {
+        if self.have.insert(id) {
+            self.peaks[id.0].push_row(&mut self.lp, id.1, id.2);
+            self.order.push(id);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// A basis of the full LP (`b`, full-LP row indices) in this LP's
+    /// indices, adding the peak rows it holds; None when one is no peak
+    /// row.
+    fn local_basis(&mut self, b: &[usize]) -> Option<Vec<usize>> {
+        let (peaks, n_step) = (self.peaks, self.n_step);
+        let ids: Vec<Option<PeakRowId>> = b
+            .iter()
+            .map(|&r| {
+                if r < n_step {
+                    Some(None)
+                } else {
+                    peak_row_of(peaks, n_step, r).map(Some)
+                }
+            })
+            .collect::<Option<_>>()?;
+        let mut local = Vec::with_capacity(b.len());
+        for (&r, id) in b.iter().zip(&ids) {
+            match id {
+                None => local.push(r),
+                Some(id) => {
+                    self.add(*id);
+                    let j = self.order.iter().position(|o| o == id).expect("added");
+                    local.push(n_step + j);
+                }
+            }
+        }
+        Some(local)
+    }
+
+    /// A basis of this LP in full-LP row indices.
+    fn to_full(&self, b: &[usize]) -> Vec<usize> {
+        b.iter()
+            .map(|&r| {
+                if r < self.n_step {
+                    r
+                } else {
+                    full_row_index(self.peaks, self.n_step, self.order[r - self.n_step])
+                }
+            })
+            .collect()
+    }
+
+    /// Every side at every `stride`-th frequency (and the last) of every
+    /// peak bound.
+    fn add_every(&mut self, stride: usize) {
+        for (k, pk) in self.peaks.iter().enumerate() {
+            let nf = pk.data.omega.len();
+            for f in (0..nf).filter(|f| f % stride.max(1) == 0 || *f == nf - 1) {
+                for i in 0..pk.sides {
+                    self.add((k, f, i));
+                }
+            }
+        }
+    }
+
+    /// The rows a solution violates, per peak bound at most 2 n_var: at
+    /// each violated frequency its worst side (and at a local maximum of
+    /// the excess the second worst), local maxima first, then by excess.
+    /// Whether any row was added.
+    fn add_violated(&mut self, sol: &LpSolution) -> bool {
+        let mut x = sol.q.clone();
+        x.extend(sol.gamma);
+        let xnorm = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let cap = 2 * self.lp.n_var;
+        let mut added = false;
+        for (k, pk) in self.peaks.iter().enumerate() {
+            let at_t;
+            let pk = if pk.variable {
+                at_t = pk.at_peak(sol.gamma.unwrap_or(f64::NAN));
+                &at_t
+            } else {
+                pk
+            };
+            let nf = pk.data.omega.len();
+            let ex: Vec<(usize, usize, f64)> = pk
+                .data
+                .h_all(&sol.q)
+                .into_iter()
+                .map(|h| pk.worst_sides(h))
+                .collect();
+            let tol = |f: usize| {
+                let b = pk.apothem() + pk.data.w[f].norm();
+                1e-12 * b.max(1.0).max(pk.data.r_norm(f) * xnorm)
+            };
+            if !(0..nf).any(|f| ex[f].2 > tol(f)) {
+                continue;
+            }
+            let violated: Vec<usize> = (0..nf).filter(|&f| ex[f].2 > tol(f)).collect();
+            let peak_at = |f: usize| {
+                (f == 0 || ex[f].2 >= ex[f - 1].2) && (f + 1 == nf || ex[f].2 >= ex[f + 1].2)
+            };
+            let mut by_excess = violated;
+            // local maxima first, then by excess
+            by_excess.sort_by(|&a, &b| {
+                peak_at(b)
+                    .cmp(&peak_at(a))
+                    .then(ex[b].2.total_cmp(&ex[a].2))
+            });
+            let mut n_added = 0;
+            for f in by_excess {
+                if n_added >= cap {
+                    break;
+                }
+                let (i, j, _) = ex[f];
+                if self.add((k, f, i)) {
+                    n_added += 1;
+                }
+                if peak_at(f) && self.add((k, f, j)) {
+                    n_added += 1;
+                }
+            }
+            added |= n_added > 0;
+        }
+        added
+    }
+
+    /// The answer of the round that ended the generation.
+    fn done(
+        self,
+        solution: LpSolution,
+        rounds: usize,
+        basis: Option<Vec<usize>>,
+    ) -> GeneratedSolution {
+        let rows = self
+            .order
+            .iter()
+            .map(|id| full_row_index(self.peaks, self.n_step, *id))
+            .collect();
+        GeneratedSolution {
+            lp: self.lp,
+            solution,
+            rounds,
+            full_rows: self.full_rows,
+            basis,
+            rows,
         }
     }
 }
