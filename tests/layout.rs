@@ -182,3 +182,89 @@ fn data_flows_down_the_layers() {
         "imports up or across a layer: {upward:?}"
     );
 }
+
+/// Every file under src/ with its text.
+fn sources(dir: &Path, out: &mut Vec<(String, String)>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            sources(&path, out);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push((
+                path.display().to_string(),
+                std::fs::read_to_string(&path).unwrap(),
+            ));
+        }
+    }
+}
+
+/// The functions of rustfmt-formatted `code` with their length in lines,
+/// from the `fn` line to the closing brace at the same indentation.
+fn function_lengths(code: &str) -> Vec<(String, usize)> {
+    let lines: Vec<&str> = code.lines().collect();
+    let mut out = Vec::new();
+    for (i, line) in lines.iter().enumerate() {
+        let body = line.trim_start();
+        let indent = &line[..line.len() - body.len()];
+        let rest = [
+            "pub fn ",
+            "pub(crate) fn ",
+            "pub(super) fn ",
+            "fn ",
+            "const fn ",
+        ]
+        .iter()
+        .find_map(|p| body.strip_prefix(p));
+        let Some(rest) = rest else { continue };
+        let name: String = rest
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        // the signature ends with `{` (a body) or `;` (a declaration)
+        let Some(open) = (i..lines.len()).find(|&j| {
+            let l = lines[j].trim_end();
+            l.ends_with('{') || l.ends_with(';')
+        }) else {
+            continue;
+        };
+        if lines[open].trim_end().ends_with(';') {
+            continue;
+        }
+        let close = format!("{indent}}}");
+        if let Some(end) = (open + 1..lines.len()).find(|&j| lines[j] == close) {
+            out.push((name, end - i + 1));
+        }
+    }
+    out
+}
+
+#[test]
+fn no_function_is_longer_than_150_lines_and_none_takes_too_many_arguments() {
+    let mut files = Vec::new();
+    sources(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("src"),
+        &mut files,
+    );
+    let mut long = Vec::new();
+    let mut allowed = Vec::new();
+    let mut seen = 0;
+    for (file, code) in &files {
+        for (name, n) in function_lengths(code) {
+            seen += 1;
+            if n > 150 {
+                long.push(format!("{file}: {name} ({n} lines)"));
+            }
+        }
+        if code.contains("too_many_arguments") {
+            allowed.push(file.clone());
+        }
+    }
+    assert!(seen > 500, "the scan finds the functions ({seen})");
+    let sample = "impl A {\n    pub fn f(\n        x: u8,\n    ) -> u8 {\n        x\n    }\n}\n";
+    assert_eq!(function_lengths(sample), vec![("f".to_string(), 5)]);
+    assert!(long.is_empty(), "functions over 150 lines: {long:?}");
+    assert!(
+        allowed.is_empty(),
+        "clippy::too_many_arguments allowed in {allowed:?}"
+    );
+}

@@ -291,24 +291,81 @@ impl NewtonStep {
     }
 }
 
+/// Work vectors of a Newton solve (reused across iterations).
+struct NewtonScratch {
+    t: Vec<f64>,
+    rhs: Vec<f64>,
+    res: Vec<f64>,
+    adx: Vec<f64>,
+}
+
+/// One iteration's Newton system: the normal equations A'WA (factorized,
+/// W = Z S^-1 on the scaled rows) at the iterate (s, z) with residuals
+/// r_p = A x + s - b and r_d = c + A'z.
+struct NewtonSystem<'r, 'a> {
+    rows: &'r ScaledRows<'a>,
+    chol: &'r Cholesky,
+    s: &'r [f64],
+    z: &'r [f64],
+    /// z_i / s_i.
+    zs: &'r [f64],
+    rp: &'r [f64],
+    rd: &'r [f64],
+    /// Steps of iterative refinement.
+    refine: usize,
+}
+
+impl NewtonSystem<'_, '_> {
+    /// The step for one complementarity right-hand side r_c into `out`:
+    /// dx from (A'WA) dx = -r_d - (S A)' S^-1 (Z r_p - r_c), then
+    /// ds = -r_p - A dx and dz = S^-1 (Z r_p - r_c + Z A dx).
+    fn solve(&self, rc: &[f64], out: &mut NewtonStep, w: &mut NewtonScratch) {
+        let (s, z, rp, rows) = (self.s, self.z, self.rp, self.rows);
+        let m = s.len();
+        for i in 0..m {
+            w.t[i] = -(z[i] * rp[i] - rc[i]) / s[i];
+        }
+        w.rhs.iter_mut().zip(self.rd).for_each(|(h, v)| *h = -v);
+        rows.mul_t(&w.t, &mut w.rhs);
+        let dx = &mut out.dx;
+        dx.copy_from_slice(&w.rhs);
+        self.chol.solve_in_place(dx);
+        // iterative refinement against A'WA applied as products
+        // (the factor of a matrix whose weights span 1e-30..1e30 is
+        // accurate to far less than the products are: without it
+        // the dual residual stalls at 1e-6..1e-5 as mu -> 0):
+        // res = N dx - rhs, dx -= N^-1 res
+        for _ in 0..self.refine {
+            w.res.iter_mut().zip(&w.rhs).for_each(|(r, h)| *r = -h);
+            rows.mul_then_mul_t(dx, &mut w.adx, |i, p| self.zs[i] * p, &mut w.res);
+            self.chol.solve_in_place(&mut w.res);
+            dx.iter_mut().zip(&w.res).for_each(|(d, r)| *d -= r);
+        }
+        rows.mul(dx, &mut w.adx);
+        for i in 0..m {
+            out.ds[i] = -rp[i] - w.adx[i];
+            out.dz[i] = (z[i] * rp[i] - rc[i] + z[i] * w.adx[i]) / s[i];
+        }
+    }
+}
+
+/// The largest step in (0, 1] that keeps v + t dv >= 0.
+fn max_step(v: &[f64], dv: &[f64]) -> f64 {
+    v.iter()
+        .zip(dv)
+        .filter(|(_, d)| **d < 0.0)
+        .map(|(v, d)| -v / d)
+        .fold(1.0f64, f64::min)
+}
+
 impl IpmSetup<'_> {
-    /// [`DenseLp::interior_point_from`] on the prepared LP.
-    pub fn run(
-        &mut self,
-        tol: f64,
-        mu_stop: f64,
-        max_iter: u32,
-        start: Option<&IpmState>,
-    ) -> Option<IpmPoint> {
+    /// The iterate to start from: `start` when it fits the LP, else q = 0
+    /// with gamma just feasible where it can be, s and z positive.
+    fn starting_point(&self, start: Option<&IpmState>) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let lp = self.rows.lp;
         let (k, m, a) = (lp.n_var, lp.n_rows(), lp.a);
         let g = k - 1;
-        let rows = &self.rows;
-        let packed = &mut self.packed;
-        let b = &self.b;
-        let scale = &rows.scale;
-        // start: q = 0, gamma just feasible where it can be; s, z positive
-        let (mut x, mut s, mut z) = match start {
+        match start {
             Some(st) if st.x.len() == k && st.s.len() == m && st.z.len() == m => {
                 (st.x.clone(), st.s.clone(), st.z.clone())
             }
@@ -319,10 +376,30 @@ impl IpmSetup<'_> {
                     .map(|i| lp.b[i] / a[i * k + g])
                     .fold(f64::NEG_INFINITY, f64::max);
                 x[g] = if g0.is_finite() { g0 + 1.0 } else { 1.0 };
-                let s: Vec<f64> = (0..m).map(|i| (b[i] - rows.dot(i, &x)).max(1.0)).collect();
+                let s: Vec<f64> = (0..m)
+                    .map(|i| (self.b[i] - self.rows.dot(i, &x)).max(1.0))
+                    .collect();
                 (x, s, vec![1.0; m])
             }
-        };
+        }
+    }
+
+    /// [`DenseLp::interior_point_from`] on the prepared LP.
+    pub fn run(
+        &mut self,
+        tol: f64,
+        mu_stop: f64,
+        max_iter: u32,
+        start: Option<&IpmState>,
+    ) -> Option<IpmPoint> {
+        let (mut x, mut s, mut z) = self.starting_point(start);
+        let lp = self.rows.lp;
+        let (k, m, a) = (lp.n_var, lp.n_rows(), lp.a);
+        let g = k - 1;
+        let rows = &self.rows;
+        let packed = &mut self.packed;
+        let b = &self.b;
+        let scale = &rows.scale;
         let bnorm = b.iter().fold(1.0f64, |a, v| a.max(v.abs()));
         let mut converged = false;
         let mut stalled = false;
@@ -333,10 +410,12 @@ impl IpmSetup<'_> {
         // z_i / s_i, once per iteration (the weights and the refinement)
         let mut zs = vec![0.0; m];
         let mut rc = vec![0.0; m];
-        let mut adx = vec![0.0; m];
-        let mut t = vec![0.0; m];
-        let mut rhs = vec![0.0; k];
-        let mut res = vec![0.0; k];
+        let mut scratch = NewtonScratch {
+            t: vec![0.0; m],
+            rhs: vec![0.0; k],
+            res: vec![0.0; k],
+            adx: vec![0.0; m],
+        };
         let mut affine = NewtonStep::new(k, m);
         let mut step_c = NewtonStep::new(k, m);
         for it in 0..max_iter {
@@ -382,47 +461,22 @@ impl IpmSetup<'_> {
             } else {
                 0
             };
-            // solve for one right-hand side r_c into `out`
-            let mut newton = |rc: &[f64], out: &mut NewtonStep| {
-                // rhs = -r_d - (S A)' S^-1 (Z r_p - r_c)
-                for i in 0..m {
-                    t[i] = -(z[i] * rp[i] - rc[i]) / s[i];
-                }
-                rhs.iter_mut().zip(&rd).for_each(|(h, v)| *h = -v);
-                rows.mul_t(&t, &mut rhs);
-                let dx = &mut out.dx;
-                dx.copy_from_slice(&rhs);
-                chol.solve_in_place(dx);
-                // iterative refinement against A'WA applied as products
-                // (the factor of a matrix whose weights span 1e-30..1e30 is
-                // accurate to far less than the products are: without it
-                // the dual residual stalls at 1e-6..1e-5 as mu -> 0):
-                // res = N dx - rhs, dx -= N^-1 res
-                for _ in 0..refine {
-                    res.iter_mut().zip(&rhs).for_each(|(r, h)| *r = -h);
-                    rows.mul_then_mul_t(dx, &mut adx, |i, p| zs[i] * p, &mut res);
-                    chol.solve_in_place(&mut res);
-                    dx.iter_mut().zip(&res).for_each(|(d, r)| *d -= r);
-                }
-                rows.mul(dx, &mut adx);
-                for i in 0..m {
-                    out.ds[i] = -rp[i] - adx[i];
-                    out.dz[i] = (z[i] * rp[i] - rc[i] + z[i] * adx[i]) / s[i];
-                }
-            };
-            let step = |v: &[f64], dv: &[f64]| -> f64 {
-                v.iter()
-                    .zip(dv)
-                    .filter(|(_, d)| **d < 0.0)
-                    .map(|(v, d)| -v / d)
-                    .fold(1.0f64, f64::min)
+            let system = NewtonSystem {
+                rows,
+                chol: &chol,
+                s: &s,
+                z: &z,
+                zs: &zs,
+                rp: &rp,
+                rd: &rd,
+                refine,
             };
             for i in 0..m {
                 rc[i] = s[i] * z[i];
             }
-            newton(&rc, &mut affine);
+            system.solve(&rc, &mut affine, &mut scratch);
             let (ds_a, dz_a) = (&affine.ds, &affine.dz);
-            let (ap, ad) = (step(&s, ds_a), step(&z, dz_a));
+            let (ap, ad) = (max_step(&s, ds_a), max_step(&z, dz_a));
             let mu_aff = s
                 .iter()
                 .zip(ds_a)
@@ -434,11 +488,11 @@ impl IpmSetup<'_> {
             for i in 0..m {
                 rc[i] = s[i] * z[i] + ds_a[i] * dz_a[i] - sigma * mu;
             }
-            newton(&rc, &mut step_c);
+            system.solve(&rc, &mut step_c, &mut scratch);
             let NewtonStep { dx, ds, dz } = &step_c;
             let (ap, ad) = (
-                (0.99 * step(&s, ds)).min(1.0),
-                (0.99 * step(&z, dz)).min(1.0),
+                (0.99 * max_step(&s, ds)).min(1.0),
+                (0.99 * max_step(&z, dz)).min(1.0),
             );
             for (x, d) in x.iter_mut().zip(dx) {
                 *x += ap * d;
