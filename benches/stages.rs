@@ -112,21 +112,24 @@ fn per_design_stages(c: &mut Criterion) {
         g.bench_function("clarabel_certified_32_designs", |b| {
             b.iter(|| {
                 for lp in &lps {
-                    black_box(lp.solve());
+                    black_box(lp.solve_clarabel());
                 }
             })
         });
         g.bench_function("fast_certified_32_designs", |b| {
             b.iter(|| {
                 for lp in &lps {
-                    black_box(lp.solve_fast_screened(1e-8).or_else(|| Some(lp.solve())));
+                    black_box(
+                        lp.solve_fast_screened(1e-8)
+                            .or_else(|| Some(lp.solve_clarabel())),
+                    );
                 }
             })
         });
         g.bench_function("fast_unscreened_certified_32_designs", |b| {
             b.iter(|| {
                 for lp in &lps {
-                    black_box(lp.solve_fast(1e-8).or_else(|| Some(lp.solve())));
+                    black_box(lp.solve_fast(1e-8).or_else(|| Some(lp.solve_clarabel())));
                 }
             })
         });

@@ -65,7 +65,7 @@ fn complementary_duals_certify_the_m_star_lps_that_corrected_duals_cannot() {
         );
         let (g, lower) = lp.certify(&p.x, &z).unwrap();
         assert_eq!(g, xf);
-        let reference = lp.solve();
+        let reference = lp.solve_clarabel();
         assert_eq!(reference.status, SolveStatus::Solved);
         let optimum = reference.gamma.unwrap();
         assert!(

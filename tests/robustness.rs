@@ -49,7 +49,7 @@ fn sandwich(prep: &PreparedPlant, point: &DesignPoint, what: &str) -> Option<(f6
     let lp = step_lp(prep, point, &inner);
     let soc = lp.solve_with_peak_cones(&inner.peak_rows);
     let outer_rows: Vec<_> = inner.peak_rows.iter().map(|p| p.outer()).collect();
-    let outer = lp.solve_generated(&outer_rows, None, |l, _| (l.solve(), None));
+    let outer = lp.solve_generated(&outer_rows, None, |l, _| (l.solve_clarabel(), None));
     let (gi, gs, go) = (
         inner.gamma.unwrap(),
         soc.gamma.expect("the SOCP is solved where the inner LP is"),
@@ -174,7 +174,7 @@ fn shipped_cells_sandwich_the_cones_and_generation_is_exact() {
     );
     let every = step_lp(&prep, &point, &r).with_every_peak_row(&r.peak_rows);
     assert_eq!(every.n_rows(), r.lp_rows);
-    let g_all = every.solve().gamma.unwrap();
+    let g_all = every.solve_clarabel().gamma.unwrap();
     let g_gen = r.gamma.unwrap();
     assert!(
         (g_all - g_gen).abs() <= 1e-8 * g_all.abs().max(1.0),

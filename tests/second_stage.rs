@@ -89,8 +89,10 @@ fn at_cap(prep: &PreparedPlant, point: &DesignPoint, r: &DesignResult) -> (f64, 
     );
     let inner = peak_variable_rows(point.bounds.len(), SIDES, data);
     let soc = lp.solve_with_peak_cones(std::slice::from_ref(&inner));
-    let outer = lp.solve_generated(&[inner.outer()], None, |l, _| (l.solve(), None));
-    let full = lp.with_every_peak_row(std::slice::from_ref(&inner)).solve();
+    let outer = lp.solve_generated(&[inner.outer()], None, |l, _| (l.solve_clarabel(), None));
+    let full = lp
+        .with_every_peak_row(std::slice::from_ref(&inner))
+        .solve_clarabel();
     (
         soc.gamma.expect("the SOCP is solved where the inner LP is"),
         outer.solution.gamma.expect("the outer LP is a relaxation"),

@@ -298,20 +298,7 @@ pub fn check_peaks(point: &DesignPoint, h: f64) -> Result<(), (Pair, BoundIssue)
 /// The certificate width (relative, [`LpProblem::solve_to`]) every design
 /// LP and every m* LP (gamma_limit) is solved to.
 pub use super::lp::CERTIFIED;
-
-/// Which LP solver a design uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Solver {
-    /// clarabel (interior point, sparse), certified and polished: the
-    /// reference.
-    Clarabel,
-    /// The dense interior-point method on the normal equations
-    /// ([`LpProblem::solve_fast`]), certified and polished the same way;
-    /// clarabel on anything but a clean certified optimum. The default, as
-    /// on the command line.
-    #[default]
-    Fast,
-}
+pub use super::lp::solve::{LpAnswer, LpRequest, LpStart, SolvedBy, Solver, WarmStart};
 
 /// A solved design's optimal bases, for its warm-start children: its
 /// design LP's ([`DesignResult::basis`]) and its second LP's
@@ -437,18 +424,6 @@ impl Solver {
     }
 }
 
-/// Who answered a design's LP.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum SolvedBy {
-    #[default]
-    Clarabel,
-    Fast,
-    /// The fast path gave no certified optimum and clarabel answered.
-    Fallback,
-    /// The simplex method from a neighbouring design's optimal basis.
-    Warm,
-}
-
 /// The most LP columns (Q order + 2) for which the fast solver starts from
 /// a neighbour's basis; above, its pivots (O(m k) each, more of them on the
 /// larger, more degenerate LPs) cost more than the interior point. Measured
@@ -461,25 +436,6 @@ pub const WARM_COLUMNS: usize = 24;
 /// a wide LP's constraint-generation round from the round before
 /// ([`IpmState::extended_to`]).
 pub const ROUND_START_FLOOR: f64 = 0.1;
-
-/// How the fast solver starts on a design (clarabel ignores it).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum WarmStart<'a> {
-    /// Cold, and no basis wanted.
-    #[default]
-    Off,
-    /// Cold, and the optimal basis wanted for the design's neighbours.
-    Root,
-    /// From this optimal basis of a neighbouring design of the same LP
-    /// shape ([`LpProblem::solve_from_basis`]); cold (as `Root`) when that
-    /// fails.
-    From(&'a [usize]),
-    /// From the first of these optimal bases (neighbouring designs of the
-    /// same LP shape, in the order given) from which the simplex method
-    /// reaches a certified optimum within its pivot budget; cold (as
-    /// `Root`) when none does. With peak bounds, from the first only.
-    FromFirst(&'a [Vec<usize>]),
-}
 
 /// The step LP of a design point, without peak rows (2-19..2-21): its
 /// bounds expanded over the horizon and assembled at its Q order, as
@@ -570,7 +526,7 @@ pub fn solve_design(
     };
     let (lp, sol) = if peaks.is_empty() {
         result.lp_rows = lp.n_rows();
-        let a = solve_lp(&lp, solver, warm, certified);
+        let a = lp.solve(LpRequest::warm(solver, certified, warm));
         result.solved_by = a.solved_by;
         result.basis = a.basis;
         (lp, a.solution)
@@ -658,18 +614,21 @@ fn solve_with_peak_rows(
             let start = interior
                 .as_ref()
                 .and_then(|st| st.extended_to(&l.dense(), ROUND_START_FLOOR));
-            let (sol, last) = l.solve_fast_from(certified, start);
-            interior = last;
-            let (sol, by) = or_fallback(l, sol, certified);
-            last_by = by;
-            return (sol, None);
+            let a = l.solve(LpRequest {
+                solver,
+                certified,
+                start: LpStart::Iterate(start),
+            });
+            interior = a.iterate;
+            last_by = a.solved_by;
+            return (a.solution, None);
         }
         let from = match basis {
             Some(b) => WarmStart::From(b),
             None if l.n_var > WARM_COLUMNS => WarmStart::Off,
             None => WarmStart::Root,
         };
-        let a = solve_lp(l, solver, from, certified);
+        let a = l.solve(LpRequest::warm(solver, certified, from));
         last_by = a.solved_by;
         (a.solution, a.basis)
     };
@@ -728,7 +687,13 @@ fn dual_lower_bound(lp: &LpProblem, sol: &LpSolution, certified: f64) -> Option<
         _ => true,
     };
     if wide {
-        let again = lp.solve_bound(certified);
+        let again = lp
+            .solve(LpRequest {
+                solver: Solver::Clarabel,
+                certified,
+                start: LpStart::DualBound,
+            })
+            .solution;
         if again.status == SolveStatus::Solved
             && let Some(lo) = bound(&again)
             && lower.is_none_or(|l| lo > l)
@@ -848,30 +813,18 @@ fn solve_second_stage(
         // polish's basis for the next. The fast path's interior point
         // stalls on these LPs (a thin interior where the cap is near
         // gamma*; a first round whose t* = 0 lies on a face of optima).
-        if solver == Solver::Fast {
-            let pivots = 8 * l.n_var + 100;
-            let warm = basis
-                .and_then(|b| l.solve_from_basis_within(b, certified, pivots))
-                .or_else(|| {
-                    first.then(|| {
-                        let (x0, z0) = first_stage_start(l, first_q, first_duals);
-                        l.solve_from_point(&x0, &z0, certified, pivots)
-                    })?
-                });
-            if let Some((sol, b)) = warm {
-                return (sol, Some(b));
-            }
-            let sol = l.solve_to(certified);
-            let basis = (sol.status == SolveStatus::Solved)
-                .then(|| {
-                    let mut x = sol.q.clone();
-                    x.extend(sol.gamma);
-                    l.optimal_basis(&x, &sol.duals)
-                })
-                .flatten();
-            return (sol, basis);
-        }
-        (l.solve_to(certified), None)
+        let point =
+            (solver == Solver::Fast && first).then(|| first_stage_start(l, first_q, first_duals));
+        let a = l.solve(LpRequest {
+            solver,
+            certified,
+            start: LpStart::Simplex {
+                basis,
+                point: point.as_ref().map(|(x, z)| (x.as_slice(), z.as_slice())),
+                pivots: 8 * l.n_var + 100,
+            },
+        });
+        (a.solution, a.basis)
     });
     let sol = generated.solution;
     let solved = sol.status == SolveStatus::Solved;
@@ -915,57 +868,6 @@ fn first_stage_start(l: &LpProblem, q: &[f64], duals: &[f64]) -> (Vec<f64>, Vec<
     let mut z = duals.to_vec();
     z.resize(l.n_rows(), 0.0);
     (x, z)
-}
-
-/// One LP's answer from [`solve_lp`]: the solution, who answered, and an
-/// optimal basis when one was wanted and found.
-struct LpAnswer {
-    solution: LpSolution,
-    solved_by: SolvedBy,
-    basis: Option<Vec<usize>>,
-}
-
-/// One LP by `solver`: clarabel; or the fast path — the simplex method
-/// from `warm`'s basis, else the screened interior point, else clarabel
-/// — with an optimal basis for the neighbours when `warm` is not `Off`.
-fn solve_lp(lp: &LpProblem, solver: Solver, warm: WarmStart<'_>, certified: f64) -> LpAnswer {
-    let answer = |solution, solved_by, basis| LpAnswer {
-        solution,
-        solved_by,
-        basis,
-    };
-    match solver {
-        Solver::Clarabel => answer(lp.solve_to(certified), SolvedBy::Clarabel, None),
-        Solver::Fast => {
-            let from = match warm {
-                WarmStart::From(basis) => lp.solve_from_basis(basis, certified),
-                WarmStart::FromFirst(bases) => {
-                    bases.iter().find_map(|b| lp.solve_from_basis(b, certified))
-                }
-                _ => None,
-            };
-            if let Some((sol, basis)) = from {
-                return answer(sol, SolvedBy::Warm, Some(basis));
-            }
-            let (sol, by) = or_fallback(lp, lp.solve_fast_screened(certified), certified);
-            let basis = (warm != WarmStart::Off && sol.status == SolveStatus::Solved)
-                .then(|| {
-                    let mut x = sol.q.clone();
-                    x.extend(sol.gamma);
-                    lp.optimal_basis(&x, &sol.duals)
-                })
-                .flatten();
-            answer(sol, by, basis)
-        }
-    }
-}
-
-/// The fast path's answer, or clarabel's when the fast path gave none.
-fn or_fallback(lp: &LpProblem, fast: Option<LpSolution>, certified: f64) -> (LpSolution, SolvedBy) {
-    match fast {
-        Some(sol) => (sol, SolvedBy::Fast),
-        None => (lp.solve_to(certified), SolvedBy::Fallback),
-    }
 }
 
 /// One pair's behaviour beyond the horizon.

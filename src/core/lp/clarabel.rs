@@ -30,11 +30,11 @@ impl LpProblem {
     /// by 7e-5 at gamma = 0.467). When no attempt is certified, the
     /// narrowest certificate is accepted if below 1e-6, else the status is
     /// `numerical`.
-    pub fn solve(&self) -> LpSolution {
+    pub fn solve_clarabel(&self) -> LpSolution {
         self.solve_to(CERTIFIED)
     }
 
-    /// [`LpProblem::solve`], stopping at the first answer certified to
+    /// [`LpProblem::solve_clarabel`], stopping at the first answer certified to
     /// `certified` (relative): 1e-8 for designs; looser where a few digits
     /// suffice and the LP is large (gamma_limit at m*).
     pub fn solve_to(&self, certified: f64) -> LpSolution {
@@ -279,7 +279,7 @@ pub(crate) struct Attempt {
     pub(crate) short_step: bool,
 }
 
-/// The attempts of [`LpProblem::solve`], in order: the rows as assembled
+/// The attempts of [`LpProblem::solve_clarabel`], in order: the rows as assembled
 /// (fastest on the shipped grids), rows scaled to unit norm, no
 /// equilibration, a shorter step, and clarabel's default tolerance.
 pub(crate) const ATTEMPTS: [Attempt; 5] = [

@@ -12,7 +12,8 @@
 //!   basis, the screened tail);
 //! - [`ipm`]: the dense interior-point method on the normal equations;
 //! - [`peak`]: peak bounds' rows (DESIGN.md §6) and constraint generation;
-//! - [`simplex`]: the dense simplex method.
+//! - [`simplex`]: the dense simplex method;
+//! - [`solve`]: the one entry, [`LpProblem::solve`], that chooses among them.
 
 // dense linear algebra over rows and columns reads best with indices
 #![allow(clippy::needless_range_loop)]
@@ -28,6 +29,7 @@ pub mod gram;
 pub mod ipm;
 pub mod peak;
 pub mod simplex;
+pub mod solve;
 
 /// What the LP enforces beyond the horizon N (docs/conventions.md §5), with the
 /// bounds in force at sample N.
@@ -383,7 +385,7 @@ mod tests {
             assert!((lp.b[2 * k] - up[4] - ub).abs() < 1e-15);
             assert!((lp.b[2 * k + 1] - lo[4] + lb).abs() < 1e-15);
         }
-        let sol = lp.solve();
+        let sol = lp.solve_clarabel();
         assert_eq!(sol.status, SolveStatus::Solved);
         // four equations, four unknowns: the midpoints are reachable, gamma = 0
         let g = sol.gamma.unwrap();
@@ -416,7 +418,7 @@ mod tests {
         .expand(p, 4, 1.0);
         let lp =
             LpProblem::assemble(&md, &[low.clone(), high], 3, 4, SteadyState::Horizon).unwrap();
-        assert_eq!(lp.solve().status, SolveStatus::Infeasible);
+        assert_eq!(lp.solve_clarabel().status, SolveStatus::Infeasible);
         // the fast path gives no answer: the design falls back to clarabel
         assert!(lp.solve_fast(1e-8).is_none());
         let upper_only = BoundSpec::Samples(vec![RawBound {
@@ -433,7 +435,7 @@ mod tests {
             1.0,
         );
         let lp = LpProblem::assemble(&md, &[upper_only], 3, 4, SteadyState::Horizon).unwrap();
-        assert_eq!(lp.solve().status, SolveStatus::Unbounded);
+        assert_eq!(lp.solve_clarabel().status, SolveStatus::Unbounded);
         assert!(lp.solve_fast(1e-8).is_none());
     }
 
@@ -522,7 +524,7 @@ mod tests {
             SteadyState::Held { tail_samples: 57 },
         ] {
             let lp = mass_spring_lp(mode, 8);
-            let reference = lp.solve();
+            let reference = lp.solve_clarabel();
             // the fast path (dense interior point + certificate/polish) must
             // satisfy the same conditions and agree with clarabel
             let fast = lp.solve_fast(1e-8).expect("a certified fast optimum");
@@ -600,7 +602,7 @@ mod tests {
         let (g0, g1) = (reference.gamma.unwrap(), fast.gamma.unwrap());
         assert!((g0 - g1).abs() <= 2e-6 * g0.abs(), "{g0} vs {g1}");
         // and at m* no Q of order 8 does better
-        let g8 = mass_spring_lp(mode, 8).solve().gamma.unwrap();
+        let g8 = mass_spring_lp(mode, 8).solve_clarabel().gamma.unwrap();
         assert!(g1 <= g8 * (1.0 + 1e-8), "{g1} vs m = 8: {g8}");
     }
 
@@ -633,7 +635,7 @@ mod tests {
         let (warm, _) = lp.solve_fast_from(1e-8, Some(start));
         let warm = warm.expect("certified from the warm start");
         let cold = lp.solve_fast(1e-8).expect("certified cold");
-        let reference = lp.solve().gamma.expect("clarabel solves it");
+        let reference = lp.solve_clarabel().gamma.expect("clarabel solves it");
         for g in [warm.gamma.unwrap(), cold.gamma.unwrap()] {
             assert!(
                 (g - reference).abs() <= 2e-8 * reference.abs().max(1.0),
@@ -664,7 +666,7 @@ mod tests {
         let mode = SteadyState::Held { tail_samples: 57 };
         for m in [4, 8, 12, 19] {
             let lp = mass_spring_lp(mode, m);
-            let reference = lp.solve().gamma.expect("clarabel solves it");
+            let reference = lp.solve_clarabel().gamma.expect("clarabel solves it");
             let screened = lp.solve_fast_screened(1e-8).expect("certified");
             let g = screened.gamma.unwrap();
             assert!(
