@@ -9,10 +9,11 @@ use super::RunError;
 /// Axes along which a larger value is looser (gamma and frontiers must not
 /// get worse along them).
 use super::frontier::LOOSENING_AXES as LOOSENING;
+use crate::records::RecordError;
 use crate::records::designs::DesignSchema;
 use crate::records::designs::{CONTROLLER_COLUMNS, THEN_COLUMNS};
-/// Columns after the axes of a frontier table.
-use crate::records::frontier::FRONTIER_COLUMNS as FRONTIER_TAIL;
+use crate::records::frontier::FrontierSchema;
+use crate::records::table::TableStream;
 
 /// The columns of each table kind that hold a number or nothing (and
 /// every one of [`CONTROLLER_COLUMNS`]).
@@ -43,39 +44,19 @@ struct Table {
 
 fn read_table(path: &Path) -> Result<Table, RunError> {
     let bad = |m: String| RunError::Compare(format!("{}: {m}", path.display()));
-    let mut r = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
-    let header: Vec<String> = r
-        .headers()
-        .map_err(|e| bad(e.to_string()))?
-        .iter()
-        .map(String::from)
-        .collect();
-    let ends_with = |tail: &[&str]| {
-        header.len() > tail.len()
-            && header[header.len() - tail.len()..]
-                .iter()
-                .zip(tail)
-                .all(|(a, b)| a == b)
+    // a compare refuses what it cannot read (exit 2), naming the file
+    let record = |e: RecordError| match e {
+        RecordError::Io { source, .. } => bad(source.to_string()),
+        RecordError::Input { message, .. } => bad(message),
+        RecordError::Busy(m) => bad(m),
     };
-    // a second stage's columns end a frontier table
-    let then = usize::from(ends_with(&THEN_COLUMNS)) * THEN_COLUMNS.len();
-    let frontier_tail = header.len() >= then + FRONTIER_TAIL.len()
-        && header[..header.len() - then].ends_with(&FRONTIER_TAIL.map(String::from));
+    let mut r = TableStream::open(path).map_err(record)?;
+    let header = r.header.clone();
     let (kind, axes, value_col) = if let Some(s) = DesignSchema::from_header(&header) {
         (TableKind::Designs, s.axes, None)
-    } else if frontier_tail && header.len() > then + FRONTIER_TAIL.len() {
-        let mut end = header.len() - then - FRONTIER_TAIL.len();
-        if header[end - 1] == "settle_sample" {
-            end -= 1;
-        }
-        if end == 0 {
-            return Err(bad("not a qsweep table (no frontier column)".into()));
-        }
-        (
-            TableKind::Frontier,
-            header[..end - 1].to_vec(),
-            Some(end - 1),
-        )
+    } else if let Some(f) = FrontierSchema::from_header(&header) {
+        let col = f.value_column();
+        (TableKind::Frontier, f.others, Some(col))
     } else {
         return Err(bad(
             "not a qsweep designs.csv or frontier.csv (unknown columns)".into(),
@@ -87,7 +68,7 @@ fn read_table(path: &Path) -> Result<Table, RunError> {
         .collect();
     let mut rows = BTreeMap::new();
     for rec in r.records() {
-        let rec = rec.map_err(|e| bad(e.to_string()))?;
+        let rec = rec.map_err(record)?;
         let fields: Vec<String> = rec.iter().map(String::from).collect();
         if fields.len() != header.len() {
             return Err(bad("a row with the wrong number of fields".into()));

@@ -7,6 +7,7 @@
 
 use super::PlotError;
 use super::svg::{AxisLabels, Panel, Stroke, Svg, legend, nice_range, tick_label};
+use crate::records::frontier::FrontierSchema;
 use crate::records::table::{Table, distinct};
 
 /// `--x` and `--series` of `qsweep plot` (None: the defaults).
@@ -51,18 +52,15 @@ impl FrontierFigure {
     /// Reads frontier.csv's layout (`<other axes>,<value axis>[,settle_sample],gamma,...`)
     /// and chooses the axes; the limit line is its `limit_value` column.
     pub fn new(ft: &Table, opts: &FrontierOptions) -> Result<Self, PlotError> {
-        let gi = ft.need("gamma")?;
-        let vi = if gi >= 1 && ft.header[gi - 1] == "settle_sample" {
-            gi - 2
-        } else {
-            gi.checked_sub(1).ok_or_else(|| PlotError::Input {
-                file: ft.file.clone(),
-                message: "expected <axes>,<frontier value>,gamma,... columns".into(),
-            })?
-        };
+        let schema = FrontierSchema::from_header(&ft.header).ok_or_else(|| PlotError::Input {
+            file: ft.file.clone(),
+            message: "expected the columns of a frontier.csv: <axes>,<frontier value>,gamma,..."
+                .into(),
+        })?;
+        let vi = schema.value_column();
         let verdict = ft.need("verdict")?;
-        let value_axis = ft.header[vi].clone();
-        let others: Vec<String> = ft.header[..vi].to_vec();
+        let value_axis = schema.pushed.clone();
+        let others: Vec<String> = schema.others.clone();
         if others.is_empty() {
             return Err(PlotError::Input {
                 file: ft.file.clone(),

@@ -15,7 +15,7 @@ use std::path::Path;
 
 use super::PlotError;
 use super::svg::{Svg, escape, tick_label};
-use crate::records::table::{designs_axes, distinct};
+use crate::records::table::{TableStream, designs_axes, distinct};
 
 /// `--heat-x`, `--heat-y` and `--at AXIS=VALUE` of `qsweep plot`.
 #[derive(Debug, Clone, Default)]
@@ -95,10 +95,7 @@ pub fn gamma_svg(
 
 /// Whether designs.csv has a second stage's t* column.
 pub fn has_then_peak(path: &Path) -> bool {
-    csv::Reader::from_path(path)
-        .ok()
-        .and_then(|mut r| r.headers().ok().map(|h| h.iter().any(|c| c == "then_peak")))
-        .unwrap_or(false)
+    TableStream::open(path).is_ok_and(|t| t.col("then_peak").is_some())
 }
 
 /// gamma.svg, or then_peak.svg, from designs.csv: the slice of the grid
@@ -228,9 +225,9 @@ fn read_slice(
         file: file.clone(),
         message: m,
     };
-    let open = || csv::Reader::from_path(path).map_err(|e| err(e.to_string()));
+    let open = || TableStream::open(path);
     let mut rd = open()?;
-    let header = crate::records::table::header_of(&mut rd, &file)?;
+    let header = rd.header.clone();
     let axes = designs_axes(&header, &file)?;
     let (status, gamma) = (
         header.iter().position(|h| h == "status").expect("checked"),
@@ -289,7 +286,7 @@ fn read_slice(
     // first pass: the axes' values
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); axes.len()];
     for rec in rd.records() {
-        let rec = rec.map_err(|e| err(e.to_string()))?;
+        let rec = rec?;
         for (k, vals) in values.iter_mut().enumerate() {
             if let Some(v) = rec.get(k + 1).and_then(|s| s.parse::<f64>().ok())
                 && !vals.contains(&v)
@@ -328,8 +325,9 @@ fn read_slice(
     }
     // second pass: the slice
     let mut cells = Vec::new();
-    for rec in open()?.records() {
-        let rec = rec.map_err(|e| err(e.to_string()))?;
+    let mut second = open()?;
+    for rec in second.records() {
+        let rec = rec?;
         let num = |k: usize| rec.get(k + 1).and_then(|s| s.parse::<f64>().ok());
         if !fixed.iter().all(|(k, v)| num(*k) == Some(*v)) {
             continue;

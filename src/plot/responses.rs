@@ -8,6 +8,7 @@
 
 use super::PlotError;
 use super::svg::{AxisLabels, Panel, Stroke, Svg, legend, nice_range};
+use crate::records::table::TableStream;
 
 /// One pair's signals, sample by sample.
 #[derive(Debug, Clone)]
@@ -98,8 +99,8 @@ impl ResponsesFigure {
             file: source.to_string(),
             message: m,
         };
-        let mut rd = csv::Reader::from_reader(bytes);
-        let header = crate::records::table::header_of(&mut rd, source)?;
+        let mut rd = TableStream::from_bytes(bytes, source)?;
+        let header = rd.header.clone();
         if header.len() < 2 || header[0] != "sample" || header[1] != "time" {
             return Err(err("expected the columns sample,time,<pair>,...".into()));
         }
@@ -137,7 +138,7 @@ impl ResponsesFigure {
             })
             .collect();
         for (row, rec) in rd.records().enumerate() {
-            let rec = rec.map_err(|e| err(e.to_string()))?;
+            let rec = rec?;
             let num = |c: usize| -> Result<Option<f64>, PlotError> {
                 let s = rec.get(c).unwrap_or("");
                 if s.is_empty() {
@@ -182,8 +183,8 @@ impl ResponsesFigure {
             file: source.to_string(),
             message: m,
         };
-        let mut rd = csv::Reader::from_reader(bytes);
-        let header = crate::records::table::header_of(&mut rd, source)?;
+        let mut rd = TableStream::from_bytes(bytes, source)?;
+        let header = rd.header.clone();
         if header.first().map(String::as_str) != Some("omega") || header.len() < 2 {
             return Err(err("expected the columns omega,<curve>,...".into()));
         }
@@ -193,7 +194,7 @@ impl ResponsesFigure {
             .map(|h| (h.clone(), Vec::new()))
             .collect();
         for (row, rec) in rd.records().enumerate() {
-            let rec = rec.map_err(|e| err(e.to_string()))?;
+            let rec = rec?;
             let num = |c: usize| -> Result<f64, PlotError> {
                 rec.get(c)
                     .and_then(|v| v.parse::<f64>().ok())

@@ -1,5 +1,6 @@
 //! frontier.csv: its columns and one row ([`FrontierRecord`]), and the
-//! schema a reader finds them by ([`FrontierSchema`]).
+//! schema a reader finds them by ([`FrontierSchema`]): every reader of a
+//! frontier table (compare, the frontier picture) decodes it here.
 
 use super::designs::{CONTROLLER_COLUMNS, MarginCells, Reduced, THEN_COLUMNS, ThenCells, concat};
 use super::format::fmt_num;
@@ -86,5 +87,86 @@ impl FrontierRecord<'_> {
             rec.extend(t.cells());
         }
         rec
+    }
+}
+
+/// Where the columns of a frontier.csv are, from its header: the other
+/// axes, the pushed axis (the frontier value), `settle_sample` for a
+/// settle-time frontier, then [`FRONTIER_COLUMNS`] (and [`THEN_COLUMNS`]
+/// with a second stage), as [`frontier_header`] writes them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FrontierSchema {
+    /// The other axes, in column order (columns 0..others.len()).
+    pub others: Vec<String>,
+    /// The pushed axis; its column is `others.len()`.
+    pub pushed: String,
+    pub settle: bool,
+    pub then: bool,
+}
+
+impl FrontierSchema {
+    /// The schema of `header`; None when it is not a frontier.csv's
+    /// (the columns after the axes are not [`FRONTIER_COLUMNS`], or no
+    /// frontier column precedes them).
+    pub fn from_header(header: &[String]) -> Option<Self> {
+        let ends_with = |h: &[String], tail: &[&str]| {
+            h.len() >= tail.len()
+                && h[h.len() - tail.len()..]
+                    .iter()
+                    .zip(tail)
+                    .all(|(a, b)| a == b)
+        };
+        let then = ends_with(header, &THEN_COLUMNS);
+        let head = &header[..header.len() - if then { THEN_COLUMNS.len() } else { 0 }];
+        if !ends_with(head, &FRONTIER_COLUMNS) {
+            return None;
+        }
+        let mut end = head.len() - FRONTIER_COLUMNS.len();
+        let settle = end > 0 && head[end - 1] == "settle_sample";
+        if settle {
+            end -= 1;
+        }
+        let pushed = head[..end].last()?.clone();
+        Some(Self {
+            others: head[..end - 1].to_vec(),
+            pushed,
+            settle,
+            then,
+        })
+    }
+
+    /// The pushed axis' column.
+    pub fn value_column(&self) -> usize {
+        self.others.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_written_header_reads_back_and_others_are_refused() {
+        let others = vec!["actuator_limit".to_string(), "q_order".to_string()];
+        for (settle, then) in [(false, false), (true, false), (false, true), (true, true)] {
+            let h = frontier_header(&others, "settle_time", settle, then);
+            let s = FrontierSchema::from_header(&h).expect("a frontier header");
+            assert_eq!(s.others, others);
+            assert_eq!(
+                (s.pushed.as_str(), s.settle, s.then),
+                ("settle_time", settle, then)
+            );
+            assert_eq!(s.value_column(), 2);
+        }
+        let mut h = frontier_header(&others, "settle_time", true, false);
+        h.swap(4, 5); // gamma_tighter before gamma
+        assert_eq!(FrontierSchema::from_header(&h), None);
+        // no frontier column before the tail
+        let tail: Vec<String> = FRONTIER_COLUMNS.iter().map(|c| c.to_string()).collect();
+        assert_eq!(FrontierSchema::from_header(&tail), None);
+        let designs: Vec<String> = ["design_id", "q_order", "status"]
+            .map(String::from)
+            .to_vec();
+        assert_eq!(FrontierSchema::from_header(&designs), None);
     }
 }

@@ -1,5 +1,6 @@
-//! The CSV tables the plots read: small ones (frontier.csv) whole, large
-//! ones (designs.csv) streamed row by row.
+//! The one CSV reader of the tool's tables: small ones (frontier.csv,
+//! responses.csv) whole as a [`Table`], large ones (designs.csv) streamed
+//! row by row through a [`TableStream`]. Errors name the file.
 
 use std::path::Path;
 
@@ -24,20 +25,14 @@ impl Table {
     }
 
     pub fn parse(bytes: &[u8], file: &str) -> Result<Self, RecordError> {
-        let err = |m: String| RecordError::Input {
-            file: file.to_string(),
-            message: m,
-        };
-        let mut rd = csv::Reader::from_reader(bytes);
-        let header = header_of(&mut rd, file)?;
+        let mut stream = TableStream::from_bytes(bytes, file)?;
         let mut rows = Vec::new();
-        for r in rd.records() {
-            let r = r.map_err(|e| err(e.to_string()))?;
-            rows.push(r.iter().map(str::to_string).collect());
+        for r in stream.records() {
+            rows.push(r?.iter().map(str::to_string).collect());
         }
         Ok(Self {
             file: file.to_string(),
-            header,
+            header: stream.header,
             rows,
         })
     }
@@ -60,8 +55,62 @@ impl Table {
     }
 }
 
+/// A CSV table read row by row: its header, then its records.
+pub struct TableStream<R: std::io::Read> {
+    pub file: String,
+    pub header: Vec<String>,
+    reader: csv::Reader<R>,
+}
+
+impl TableStream<std::fs::File> {
+    /// Opens `path` and reads its header.
+    pub fn open(path: &Path) -> Result<Self, RecordError> {
+        let file = path.display().to_string();
+        let f = std::fs::File::open(path).map_err(|source| RecordError::Io {
+            path: file.clone(),
+            source,
+        })?;
+        Self::new(f, file)
+    }
+}
+
+impl<'b> TableStream<&'b [u8]> {
+    /// The table in `bytes` (read from `file`).
+    pub fn from_bytes(bytes: &'b [u8], file: &str) -> Result<Self, RecordError> {
+        Self::new(bytes, file.to_string())
+    }
+}
+
+impl<R: std::io::Read> TableStream<R> {
+    fn new(source: R, file: String) -> Result<Self, RecordError> {
+        let mut reader = csv::Reader::from_reader(source);
+        let header = header_of(&mut reader, &file)?;
+        Ok(Self {
+            file,
+            header,
+            reader,
+        })
+    }
+
+    /// The column `name`, if the header has it.
+    pub fn col(&self, name: &str) -> Option<usize> {
+        self.header.iter().position(|h| h == name)
+    }
+
+    /// The records after the header; an error names the file.
+    pub fn records(&mut self) -> impl Iterator<Item = Result<csv::StringRecord, RecordError>> + '_ {
+        let file = &self.file;
+        self.reader.records().map(move |r| {
+            r.map_err(|e| RecordError::Input {
+                file: file.clone(),
+                message: e.to_string(),
+            })
+        })
+    }
+}
+
 /// A CSV reader's header row, or an error naming the file.
-pub fn header_of<R: std::io::Read>(
+fn header_of<R: std::io::Read>(
     rd: &mut csv::Reader<R>,
     file: &str,
 ) -> Result<Vec<String>, RecordError> {
