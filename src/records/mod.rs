@@ -11,6 +11,7 @@ pub mod frontier;
 pub mod lock;
 pub mod manifest;
 pub mod run_dir;
+pub mod summary;
 pub mod table;
 
 use thiserror::Error;
