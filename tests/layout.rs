@@ -268,3 +268,41 @@ fn no_function_is_longer_than_150_lines_and_none_takes_too_many_arguments() {
         "clippy::too_many_arguments allowed in {allowed:?}"
     );
 }
+
+/// ARCHITECTURE.md draws the tree: it names every file under src/ (as the
+/// last component of its path, on a line of the tree), so that a new
+/// module cannot go undescribed.
+#[test]
+fn architecture_md_names_every_source_file() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let doc = std::fs::read_to_string(root.join("ARCHITECTURE.md")).unwrap();
+    let mut files = Vec::new();
+    sources(&root.join("src"), &mut files);
+    let src = root.join("src");
+    let mut missing = Vec::new();
+    for (file, _) in &files {
+        let rel = Path::new(file).strip_prefix(&src).unwrap();
+        // the file under its folder: each folder opens a block of the tree
+        let name = rel.file_name().unwrap().to_string_lossy().to_string();
+        let folder = rel
+            .parent()
+            .map(|p| p.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let folder_line = format!("{}/", folder.rsplit('/').next().unwrap_or_default());
+        let named = doc
+            .lines()
+            .any(|l| l.trim_start().starts_with(&format!("{name} ")))
+            && (folder.is_empty()
+                || doc
+                    .lines()
+                    .any(|l| l.trim_start().starts_with(&folder_line)));
+        if !named {
+            missing.push(rel.display().to_string());
+        }
+    }
+    assert!(files.len() > 60, "the scan finds the sources");
+    assert!(
+        missing.is_empty(),
+        "files ARCHITECTURE.md does not name: {missing:?}"
+    );
+}
