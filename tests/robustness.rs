@@ -396,6 +396,20 @@ fn bad_peak_input_is_refused_naming_the_key() {
         .unwrap();
     let err = input_error(&o);
     assert!(err.contains("bounds.\"n->y1\".peak"), "{err}");
+    // a value the file's field refuses: the message names the override
+    // the user typed, and the field it wrote
+    let o = qsweep()
+        .arg("design")
+        .arg(sweep("mass_spring_robust"))
+        .args(["--set", "peak=0", "--out"])
+        .arg(dir.path().join("d"))
+        .output()
+        .unwrap();
+    let err = input_error(&o);
+    assert!(
+        err.contains("--set peak=0: bounds.\"n->y1\".peak") && err.contains("got 0"),
+        "{err}"
+    );
     // a peak on a pair that has none
     let o = qsweep()
         .arg("design")
@@ -463,6 +477,42 @@ fn a_peak_only_pair_is_designed_and_drawn() {
         .map(|d| d.attribute("data-curve").unwrap().to_string())
         .collect();
     assert_eq!(bounds, ["d->y1", "n->y1"]);
+}
+
+/// summary.json's `peaks[].binding` says whether the peak rows bind, not
+/// the pair's step rows: a peak bound of 1e300 generates no row and binds
+/// nothing while n->y1's step bounds bind; a tight peak (1.3, where the
+/// sweep's frontier moves with M) binds.
+#[test]
+fn peak_binding_reports_the_peak_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/mass_spring_robust.toml");
+    let design = |peak: &str| {
+        let out = dir.path().join(format!("peak-{peak}"));
+        let o = qsweep()
+            .arg("design")
+            .arg(&s)
+            .args(["--set", &format!("peak={peak}"), "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        ok(&o);
+        common::read_json(&out.join("summary.json"))
+    };
+    let loose = design("1e300");
+    let p = &loose["peaks"][0];
+    assert_eq!(p["pair"], "n->y1");
+    assert_eq!(loose["lp"]["peak_rows_generated"], 0);
+    let step_binds = loose["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|q| q["pair"] == "n->y1" && q["binding"] == true);
+    assert!(step_binds, "n->y1's step rows bind: {}", loose["pairs"]);
+    assert_eq!(p["binding"], false, "{p}");
+    let tight = design("1.3");
+    assert_eq!(tight["status"], "solved");
+    assert_eq!(tight["peaks"][0]["binding"], true, "{}", tight["peaks"][0]);
 }
 
 /// Fast path against clarabel on every cell of the robustness sweep, each

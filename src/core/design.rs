@@ -10,7 +10,7 @@ use super::controller::{
 use super::frequency::PeakFrequencyCache;
 use super::lp::ipm::IpmState;
 use super::lp::peak::PeakRows;
-use super::lp::{LpProblem, LpSolution, SolveStatus, SteadyState};
+use super::lp::{LpProblem, LpSolution, RowKind, SolveStatus, SteadyState};
 use super::margins::LoopFrequencyData;
 use super::plant::{GeneralizedPlant, Plant};
 use super::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
@@ -177,6 +177,10 @@ pub struct PairDual {
     pub dual_share: f64,
     /// The pair limits gamma (the thesis's "critical bounds").
     pub binding: bool,
+    /// The pair's peak rows (docs/conventions.md §6) limit gamma: some of
+    /// them carry a dual above 1e-6 of the duals' total. False without
+    /// peak rows in the LP (none generated, or no peak bound).
+    pub peak_binding: bool,
 }
 
 /// The solved LP of one design.
@@ -710,8 +714,12 @@ fn pair_duals(point: &DesignPoint, lp: &LpProblem, sol: &LpSolution) -> Vec<Pair
     let mut mass = vec![0.0; point.bounds.len()];
     let mut share = vec![0.0; point.bounds.len()];
     let mut hard = vec![0.0f64; point.bounds.len()];
+    let mut peak = vec![0.0f64; point.bounds.len()];
     for (meta, z) in lp.meta.iter().zip(&sol.duals) {
         let z = z.max(0.0);
+        if let RowKind::Peak { .. } = meta.kind {
+            peak[meta.pair] = peak[meta.pair].max(z);
+        }
         let width = (meta.bound.bound - meta.bound.desired).abs();
         mass[meta.pair] += z;
         share[meta.pair] += z * width;
@@ -729,6 +737,7 @@ fn pair_duals(point: &DesignPoint, lp: &LpProblem, sol: &LpSolution) -> Vec<Pair
             dual_mass: mass[i],
             dual_share: share[i],
             binding: share[i] > 1e-6 || hard[i] > 1e-6 * total,
+            peak_binding: peak[i] > 1e-6 * total,
         })
         .collect()
 }

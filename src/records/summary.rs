@@ -70,6 +70,8 @@ pub struct PeakSummary {
     pub frequencies: usize,
     pub polygon_sides: usize,
     pub rows: usize,
+    /// The peak rows bind (a dual above 1e-6 of the total on one of
+    /// them); null when the LP was not solved.
     pub binding: Option<bool>,
     pub grid_max: Option<f64>,
     pub grid_max_omega: Option<f64>,

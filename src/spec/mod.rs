@@ -477,6 +477,7 @@ impl DesignSpec {
     /// VALUE is TOML (`19`, `0.5`, `"held"`); a bare word that is not
     /// TOML is taken as a string (`held`).
     pub fn set(&mut self, key: &str, value: &str) -> Result<(), SpecError> {
+        let raw = value;
         let value = &parse_set_value(value);
         let k = format!("--set {key}");
         let file = self.file.clone();
@@ -543,7 +544,15 @@ impl DesignSpec {
                     .for_horizon(self.horizon, self.tail_samples);
             }
         }
-        self.check_fields()
+        // the file passed these checks: what fails now is this override's
+        // doing, so the error names it (and the field it wrote)
+        self.check_fields().map_err(|e| {
+            SpecError::new(
+                &self.file,
+                format!("--set {key}={raw}"),
+                format!("{}: {}", e.key, e.message),
+            )
+        })
     }
 }
 

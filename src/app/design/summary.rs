@@ -193,7 +193,7 @@ impl DesignOutcome {
                     frequencies: pk.data.omega.len(),
                     polygon_sides: pk.sides,
                     rows: pk.n_rows(),
-                    binding: self.result.pairs.get(pk.pair).map(|d| d.binding),
+                    binding: self.result.pairs.get(pk.pair).map(|d| d.peak_binding),
                     grid_max: check.as_ref().map(|c| c.grid_max),
                     grid_max_omega: check.as_ref().map(|c| c.grid_omega),
                     row_excess: check.as_ref().map(|c| c.row_excess),
