@@ -314,6 +314,15 @@ fn plot_options_are_checked() {
     let text = read_text(&d.path().join("frontier.svg"));
     let doc = Document::parse(&text).unwrap();
     assert_eq!(descendants_of_class(doc.root(), "panel").len(), 4);
+    // a run with a header and no rows yet: said so, not "no values"
+    let started = tempfile::tempdir().unwrap();
+    let header = read_text(&root().join("results/mass_spring/designs.csv"));
+    let header = header.lines().next().unwrap();
+    std::fs::write(started.path().join("designs.csv"), format!("{header}\n")).unwrap();
+    let out = qsweep().arg("plot").arg(started.path()).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("the run has no rows yet"), "{err}");
     // nothing to plot
     let empty = tempfile::tempdir().unwrap();
     let out = qsweep().arg("plot").arg(empty.path()).output().unwrap();

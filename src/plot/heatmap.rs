@@ -285,8 +285,10 @@ fn read_slice(
     }
     // first pass: the axes' values
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); axes.len()];
+    let mut rows = 0usize;
     for rec in rd.records() {
         let rec = rec?;
+        rows += 1;
         for (k, vals) in values.iter_mut().enumerate() {
             if let Some(v) = rec.get(k + 1).and_then(|s| s.parse::<f64>().ok())
                 && !vals.contains(&v)
@@ -294,6 +296,13 @@ fn read_slice(
                 vals.push(v);
             }
         }
+    }
+    if rows == 0 {
+        return Err(err(
+            "the run has no rows yet (a run stopped before its first design finished): \
+             `qsweep run --resume` continues it"
+                .into(),
+        ));
     }
     for v in values.iter_mut() {
         *v = distinct(v.iter().copied());
