@@ -677,3 +677,139 @@ fn frontier_only_adds_to_its_own_run_and_refuses_another_solvers() {
     assert_eq!(read(&out.join("designs.csv")), designs);
     assert!(!out.join("frontier.csv").exists());
 }
+
+/// The files of `dir` whose name starts with a dot (temporary files).
+fn temporaries(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with('.') && n != ".qsweep.lock")
+        .collect()
+}
+
+/// `qsweep ARGS` with writes capped at `kib` KiB per file (as on a full
+/// disk: a write past the cap fails with EFBIG, SIGXFSZ ignored).
+fn capped(kib: u32, args: &[&std::ffi::OsStr]) -> std::process::Output {
+    let mut c = std::process::Command::new("bash");
+    c.arg("-c")
+        .arg(format!("trap '' XFSZ; ulimit -f {kib}; exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_qsweep"))
+        .args(args);
+    c.output().unwrap()
+}
+
+/// A picture that cannot be written (writes capped between the tables'
+/// sizes and the pictures') is an I/O error, not a warning: exit 1, no
+/// temporary file left, run.json not complete; `--resume` draws the
+/// pictures, and the run is then the uninterrupted run's, byte for byte.
+#[test]
+fn a_failed_picture_write_is_an_io_error_and_resume_draws_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = small_frontier_sweep(dir.path());
+    let whole = dir.path().join("whole");
+    let o = run(&["--quiet"], &s, &whole);
+    assert!(o.status.success());
+    let size = |n: &str| std::fs::metadata(whole.join(n)).unwrap().len();
+    let tables = size("designs.csv")
+        .max(size("frontier.csv"))
+        .max(size("run.json"));
+    let pictures = size("frontier.svg").min(size("gamma.svg"));
+    let kib = (tables / 1024 + 1) as u32;
+    assert!(u64::from(kib) * 1024 < pictures, "a cap between the sizes");
+    let out = dir.path().join("capped");
+    let o = capped(
+        kib,
+        &[
+            "run".as_ref(),
+            s.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+            "--quiet".as_ref(),
+        ],
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("File too large"));
+    assert_eq!(temporaries(&out), Vec::<String>::new());
+    assert!(!manifest(&out).complete);
+    assert!(out.join("designs.csv").exists() && out.join("frontier.csv").exists());
+    let o = run(&["--quiet", "--resume"], &s, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(manifest(&out).complete);
+    for f in ["designs.csv", "frontier.csv", "frontier.svg", "gamma.svg"] {
+        assert_eq!(read_text(&whole.join(f)), read_text(&out.join(f)), "{f}");
+    }
+}
+
+/// `qsweep run`, `design` and `plot` whose writes fail: exit 1, and
+/// neither a temporary file, nor a table without rows, nor a folder they
+/// created stays behind.
+#[test]
+fn failed_run_design_and_plot_writes_leave_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = small_sweep(dir.path());
+    let run_out = dir.path().join("runs/small");
+    let o = capped(
+        1,
+        &[
+            "run".as_ref(),
+            small.as_os_str(),
+            "--out".as_ref(),
+            run_out.as_os_str(),
+            "--quiet".as_ref(),
+        ],
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        !dir.path().join("runs").exists(),
+        "nothing of the run is left"
+    );
+    let s = Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/mass_spring.toml");
+    let out = dir.path().join("new/design");
+    let o = capped(
+        1,
+        &[
+            "design".as_ref(),
+            s.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ],
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        !dir.path().join("new").exists(),
+        "the folders it created are gone"
+    );
+    let pictures = dir.path().join("pictures/here");
+    let results = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/mass_spring");
+    let o = capped(
+        1,
+        &[
+            "plot".as_ref(),
+            results.as_os_str(),
+            "--out".as_ref(),
+            pictures.as_os_str(),
+        ],
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!dir.path().join("pictures").exists());
+}

@@ -7,6 +7,7 @@ use crate::plot::PlotError;
 use crate::plot::PlotOptions;
 use crate::plot::frontier::FrontierFigure;
 use crate::plot::heatmap::{HeatValue, gamma_svg, has_then_peak, heat_svg};
+use crate::records::files::{atomic_write, create_dir_clean, remove_created};
 use crate::records::run_dir::{DESIGNS_CSV, FRONTIER_CSV, FRONTIER_SVG, GAMMA_SVG, THEN_PEAK_SVG};
 use crate::records::table::Table;
 
@@ -64,11 +65,20 @@ pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBu
         let path = p.display().to_string();
         move |source| PlotError::Io { path, source }
     };
-    std::fs::create_dir_all(out).map_err(io(out))?;
+    let created = create_dir_clean(out).map_err(PlotError::from)?;
     let mut written = Vec::new();
     for (name, svg) in pictures {
         let dest = out.join(name);
-        crate::records::files::atomic_write(&dest, svg.as_bytes()).map_err(|(p, e)| io(&p)(e))?;
+        if let Err((p, e)) = atomic_write(&dest, svg.as_bytes()) {
+            // the folders this call created go, with what it wrote there
+            if !created.is_empty() {
+                for w in &written {
+                    let _ = std::fs::remove_file(w);
+                }
+                remove_created(&created);
+            }
+            return Err(io(&p)(e));
+        }
         written.push(dest);
     }
     Ok(written)

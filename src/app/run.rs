@@ -31,7 +31,7 @@ use crate::batch::runner::{
 };
 use crate::batch::{RunError, atomic_write};
 use crate::core::design::Solver;
-use crate::plot::PlotOptions;
+use crate::plot::{PlotError, PlotOptions};
 use crate::records::files::{create_dir_clean, remove_created};
 use crate::records::lock::RunDirLock;
 use crate::records::manifest::{FrontierManifest, RunManifest, content_hash, tool_version};
@@ -250,7 +250,13 @@ fn run_locked(
             plants: &plants,
             limits: &limits,
         };
-        let summary = run_sweep(&input, &cfg, progress, stop)?;
+        let summary = match run_sweep(&input, &cfg, progress, stop) {
+            Ok(s) => s,
+            Err(e) => {
+                discard_if_empty(dir, &cfg, &req.grid);
+                return Err(e);
+            }
+        };
         let interrupted = summary.interrupted;
         outcome.grid = Some(summary);
         if interrupted {
@@ -299,8 +305,11 @@ fn run_locked(
         outcome.frontier = Some((name, f));
     }
     progress.phase(Phase::Pictures);
-    // pictures of what was just written; a failure here is a bug in the
-    // plots, not in the results: a warning, and the run still succeeds
+    // pictures of what was just written. A picture that cannot be drawn
+    // from the tables is a bug in the plots, not in the results: a
+    // warning, and the run still succeeds. One that cannot be written is
+    // an I/O error: run.json stays incomplete (the data files are on
+    // disk), and `--resume` draws the pictures
     let opts = PlotOptions {
         skip_frontier: req.frontier.is_none(),
         skip_heatmap: o.frontier_only,
@@ -309,6 +318,7 @@ fn run_locked(
     };
     match plot_dir(dir, dir, &opts) {
         Ok(files) => outcome.pictures = files,
+        Err(PlotError::Io { path, source }) => return Err(RunError::Io { path, source }),
         Err(e) => outcome.plot_warning = Some(e.to_string()),
     }
     manifest.complete = manifest
@@ -317,6 +327,26 @@ fn run_locked(
         .is_none_or(|g| g.finished == g.designs);
     atomic_write(&json_path, &manifest.to_bytes())?;
     Ok(outcome)
+}
+
+/// After a grid run that failed (a write, most often): when it was not a
+/// resume and designs.csv holds no row (its header at most), its
+/// designs.csv and run.json are removed: nothing of the run is on disk
+/// that a next run would have to `--force` away. Rows already written
+/// stay, for `--resume`.
+fn discard_if_empty(dir: &Path, cfg: &RunConfig, grid: &Grid) {
+    if cfg.resume {
+        return;
+    }
+    let (csv_path, json_path) = output_paths(dir, cfg.shard);
+    let header = schema(grid).header_line();
+    let holds_rows = std::fs::read(&csv_path)
+        .map(|b| b.len() > header.len() || !header.starts_with(&b))
+        .unwrap_or(false);
+    if !holds_rows {
+        let _ = std::fs::remove_file(&csv_path);
+        let _ = std::fs::remove_file(&json_path);
+    }
 }
 
 /// What the directory holds of an earlier run, for the overwrite rules.

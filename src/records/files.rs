@@ -20,7 +20,8 @@ pub fn temp_path(path: &Path) -> PathBuf {
 
 /// Writes `bytes` to `.NAME.tmp` beside `path`, synced to disk; returns
 /// the temporary file's path for [`std::fs::rename`] onto `path` (several
-/// files can be written first and renamed together).
+/// files can be written first and renamed together). On failure the
+/// temporary file is removed and its path returned with the error.
 pub fn write_temp(path: &Path, bytes: &[u8]) -> Result<PathBuf, (PathBuf, std::io::Error)> {
     let tmp = temp_path(path);
     let write = || -> std::io::Result<()> {
@@ -30,7 +31,11 @@ pub fn write_temp(path: &Path, bytes: &[u8]) -> Result<PathBuf, (PathBuf, std::i
     };
     match write() {
         Ok(()) => Ok(tmp),
-        Err(e) => Err((tmp, e)),
+        Err(e) => {
+            // nothing partial stays behind
+            let _ = std::fs::remove_file(&tmp);
+            Err((tmp, e))
+        }
     }
 }
 
@@ -38,7 +43,10 @@ pub fn write_temp(path: &Path, bytes: &[u8]) -> Result<PathBuf, (PathBuf, std::i
 /// The error names the file it concerns.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), (PathBuf, std::io::Error)> {
     let tmp = write_temp(path, bytes)?;
-    std::fs::rename(&tmp, path).map_err(|e| (path.to_path_buf(), e))
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        (path.to_path_buf(), e)
+    })
 }
 
 /// Creates `dir` and any missing parents, returning those it created
@@ -85,5 +93,14 @@ mod tests {
         assert!(!d.path().join(".a.txt.tmp").exists());
         let (where_, _) = super::atomic_write(&d.path().join("no/such/dir/b"), b"x").unwrap_err();
         assert!(where_.ends_with(".b.tmp"));
+        // a rename that fails (onto a directory that is not empty): the
+        // destination is untouched and the temporary file removed
+        let busy = d.path().join("c");
+        std::fs::create_dir(&busy).unwrap();
+        std::fs::write(busy.join("inside"), "x").unwrap();
+        let (where_, _) = super::atomic_write(&busy, b"new").unwrap_err();
+        assert_eq!(where_, busy);
+        assert!(busy.join("inside").exists());
+        assert!(!d.path().join(".c.tmp").exists());
     }
 }

@@ -3,6 +3,8 @@
 //! and the write of them all.
 
 use super::*;
+use crate::records::RecordError;
+use crate::records::files::{create_dir_clean, remove_created};
 
 impl DesignOutcome {
     /// controller_reduced.json: the reduced controller in controller.json's
@@ -300,11 +302,23 @@ impl DesignOutcome {
     /// temporary name first, then all renamed, so a failure leaves no
     /// partial file under the final names.
     pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>, DesignError> {
+        let mut written = Written::default();
+        let result = self.write_files(dir, &mut written);
+        if result.is_err() {
+            written.undo();
+        }
+        result
+    }
+
+    /// [`DesignOutcome::write`]'s work: every file to its temporary name
+    /// first (what was made is kept in `written`, to be undone on
+    /// failure), then the stale outputs removed and the files renamed.
+    fn write_files(&self, dir: &Path, written: &mut Written) -> Result<Vec<PathBuf>, DesignError> {
         let io = |p: &Path| {
             let path = p.display().to_string();
             move |source| DesignError::Io { path, source }
         };
-        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        written.folders(dir)?;
         let mut files: Vec<(&str, Vec<u8>)> = Vec::new();
         let mut summary = serde_json::to_vec_pretty(&self.summary_json()).expect("json");
         summary.push(b'\n');
@@ -330,14 +344,29 @@ impl DesignOutcome {
             files.push(("frequency.csv", f));
         }
         if let Some(csv) = reduced {
-            std::fs::create_dir_all(dir.join("reduced")).map_err(io(&dir.join("reduced")))?;
+            written.folders(&dir.join("reduced"))?;
             files.push(("reduced/responses.csv", csv));
         }
-        let mut tmps = Vec::new();
         for (name, bytes) in &files {
-            let dest = dir.join(name);
-            let tmp = write_temp(&dest, bytes).map_err(|(p, e)| io(&p)(e))?;
-            tmps.push((tmp, dest));
+            written.temp(&dir.join(name), bytes)?;
+        }
+        // baselines/<name>/: built beside as .baselines.tmp, then swapped in
+        let bdir = dir.join("baselines");
+        let btmp = dir.join(".baselines.tmp");
+        let baselines = self.baseline_files();
+        let slugs: Vec<String> = baselines.iter().map(|b| b.0.clone()).collect();
+        if !baselines.is_empty() {
+            // what a write killed midway left
+            let _ = std::fs::remove_dir_all(&btmp);
+            written.staging = Some(btmp.clone());
+            for (slug, csv, svg) in baselines {
+                let d = btmp.join(slug);
+                std::fs::create_dir_all(&d).map_err(io(&d))?;
+                for (name, bytes) in [("responses.csv", csv), ("responses.svg", svg.into_bytes())] {
+                    let dest = d.join(name);
+                    std::fs::write(&dest, &bytes).map_err(io(&dest))?;
+                }
+            }
         }
         // stale outputs of an earlier design with a Q must not survive
         for stale in [
@@ -355,25 +384,73 @@ impl DesignOutcome {
                 }
             }
         }
-        // baselines/<name>/: replaced as a whole
-        let bdir = dir.join("baselines");
         if bdir.exists() {
             std::fs::remove_dir_all(&bdir).map_err(io(&bdir))?;
         }
-        for (slug, csv, svg) in self.baseline_files() {
-            let d = bdir.join(slug);
-            std::fs::create_dir_all(&d).map_err(io(&d))?;
-            for (name, bytes) in [("responses.csv", csv), ("responses.svg", svg.into_bytes())] {
-                let dest = d.join(name);
-                let tmp = write_temp(&dest, &bytes).map_err(|(p, e)| io(&p)(e))?;
-                tmps.push((tmp, dest));
-            }
-        }
         let mut out = Vec::new();
-        for (tmp, dest) in tmps {
-            std::fs::rename(&tmp, &dest).map_err(io(&dest))?;
+        for (tmp, dest) in std::mem::take(&mut written.temps) {
+            if let Err(e) = std::fs::rename(&tmp, &dest) {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(io(&dest)(e));
+            }
             out.push(dest);
         }
+        if written.staging.is_some() {
+            std::fs::rename(&btmp, &bdir).map_err(io(&bdir))?;
+            written.staging = None;
+            for slug in &slugs {
+                out.extend(["responses.csv", "responses.svg"].map(|n| bdir.join(slug).join(n)));
+            }
+        }
+        written.created.clear(); // kept: they now hold the design
         Ok(out)
+    }
+}
+
+/// What a design's write has made so far, to undo on failure: the folders
+/// it created, its temporary files, the baselines' staging folder.
+#[derive(Default)]
+struct Written {
+    created: Vec<Vec<PathBuf>>,
+    temps: Vec<(PathBuf, PathBuf)>,
+    staging: Option<PathBuf>,
+}
+
+impl Written {
+    /// Creates `dir` and its missing parents, remembering them.
+    fn folders(&mut self, dir: &Path) -> Result<(), DesignError> {
+        let made = create_dir_clean(dir).map_err(|e| match e {
+            RecordError::Io { path, source } => DesignError::Io { path, source },
+            other => DesignError::Io {
+                path: dir.display().to_string(),
+                source: std::io::Error::other(other.to_string()),
+            },
+        })?;
+        self.created.push(made);
+        Ok(())
+    }
+
+    /// `bytes` to `dest`'s temporary file, remembered for the rename.
+    fn temp(&mut self, dest: &Path, bytes: &[u8]) -> Result<(), DesignError> {
+        let tmp = write_temp(dest, bytes).map_err(|(p, source)| DesignError::Io {
+            path: p.display().to_string(),
+            source,
+        })?;
+        self.temps.push((tmp, dest.to_path_buf()));
+        Ok(())
+    }
+
+    /// Removes every temporary file, the staging folder and the (empty)
+    /// folders created, innermost first.
+    fn undo(&mut self) {
+        for (tmp, _) in self.temps.drain(..) {
+            let _ = std::fs::remove_file(tmp);
+        }
+        if let Some(s) = self.staging.take() {
+            let _ = std::fs::remove_dir_all(s);
+        }
+        for made in self.created.drain(..).rev() {
+            remove_created(&made);
+        }
     }
 }
