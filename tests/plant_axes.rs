@@ -186,6 +186,64 @@ fn a_sample_time_axis_resolves_each_frontier_in_its_own_samples() {
     assert!(found >= 2, "frontier values at both sample times: {rows:?}");
 }
 
+/// A settle time past the horizon (its steady band would start after
+/// sample N) is no design: `invalid_spec` in the grid, never a frontier
+/// value, and refused by `qsweep design` (exit 2, naming the key).
+#[test]
+fn a_settle_time_past_the_horizon_is_invalid_and_no_frontier_reports_it() {
+    let dir = tempfile::tempdir().unwrap();
+    // horizon 19: N h = 0.76 s at h = 0.04, 0.95 s at 0.05
+    let axes = "settle_time = [0.4, 0.6, 0.8]\nsteady_error = [0.05]\nactuator_limit = [2, 4]\nq_order = [8]\n";
+    let file = mass_spring(
+        dir.path(),
+        "past",
+        &[],
+        &format!("\"plant.sample_time\" = [0.04, 0.05, 0.07]\n{axes}"),
+    );
+    let out = dir.path().join("past");
+    ok(&run(&["--quiet"], &file, &out));
+    let (head, rows) = csv_rows(&out.join("designs.csv"));
+    let col = |n: &str| head.iter().position(|h| h == n).unwrap();
+    let mut past = 0;
+    for r in &rows {
+        let h: f64 = r[col("plant.sample_time")].parse().unwrap();
+        let t: f64 = r[col("settle_time")].parse().unwrap();
+        let beyond = (t / h + 1e-9).floor() > 19.0;
+        assert_eq!(r[col("status")] == "invalid_spec", beyond, "{r:?}");
+        past += beyond as usize;
+    }
+    assert_eq!(past, 2, "settle 0.8 s at h = 0.04, both actuator limits");
+    let (head, rows) = csv_rows(&out.join("frontier.csv"));
+    let col = |n: &str| head.iter().position(|h| h == n).unwrap();
+    for r in &rows {
+        if let Ok(k) = r[col("settle_sample")].parse::<usize>() {
+            assert!(k <= 19, "a frontier past the horizon: {r:?}");
+        }
+    }
+    let o = qsweep()
+        .arg("design")
+        .arg(&file)
+        .args([
+            "--set",
+            "plant.sample_time=0.04",
+            "--set",
+            "settle_time=0.8",
+            "--out",
+        ])
+        .arg(dir.path().join("d"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("settle_time")
+            && err.contains("after the horizon 19")
+            && err.lines().count() == 1,
+        "{err}"
+    );
+    assert!(!dir.path().join("d").exists());
+}
+
 /// `qsweep design FILE --out OUT --set ...`, asserted to succeed.
 fn design_with(file: &Path, out: &Path, sets: &[&str]) {
     let mut c = qsweep();

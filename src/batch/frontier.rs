@@ -514,11 +514,17 @@ type LimitKey = (Vec<u64>, u64);
 
 /// The candidate values of the pushed axis: a count and the value of each
 /// index (monotone: a larger index is looser).
-fn candidates(fs: &FrontierSpec, sample_time: f64) -> (i64, Box<dyn Fn(i64) -> f64 + Send + Sync>) {
+fn candidates(
+    fs: &FrontierSpec,
+    sample_time: f64,
+    horizon: usize,
+) -> (i64, Box<dyn Fn(i64) -> f64 + Send + Sync>) {
     match fs.resolution {
         Resolution::SettleSamples => {
             let k0 = settle_sample(fs.lo, sample_time) as i64;
-            let k1 = settle_sample(fs.hi, sample_time) as i64;
+            // a settle time past the horizon is no design (its steady band
+            // would start after sample N): the candidates stop at N
+            let k1 = (settle_sample(fs.hi, sample_time) as i64).min(horizon as i64);
             // k h rounded to the decimals of h, like the grid's axis values
             // (48 x 0.05 is 2.4, not 2.4000000000000004): a frontier point
             // that is a grid point is the same design, bit for bit
@@ -610,7 +616,11 @@ fn limit_search(
     } = *run;
     // the plant value is one of the other axes'
     let prep = plants.at(grid, &values_with(grid, fs, others, other_values, fs.lo));
-    let (n_idx, value_of) = candidates(fs, prep.plant.sample_time);
+    let horizon = point_with(grid, fs, others, other_values, fs.lo).horizon;
+    let (n_idx, value_of) = candidates(fs, prep.plant.sample_time, horizon);
+    if n_idx <= 0 {
+        return (None, 0);
+    }
     let mut lps = 0u64;
     let mut feasible = |i: i64| {
         let v = value_of(i);
@@ -687,7 +697,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     let point_of = |v: f64| point_with(grid, fs, others, &other_values, v);
     // the plant value is one of the other axes'
     let prep = plants.at(grid, &values_with(grid, fs, others, &other_values, fs.lo));
-    let (n_idx, value_of) = candidates(fs, prep.plant.sample_time);
+    let (n_idx, value_of) = candidates(fs, prep.plant.sample_time, point_of(fs.lo).horizon);
     let last = n_idx - 1;
     // every probe solved once (a probe is deterministic)
     let mut cache: std::collections::HashMap<i64, Probe> = std::collections::HashMap::new();
@@ -739,6 +749,9 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         (Some(f), Some(i)) if i >= f => Hints::default(),
         _ => hints,
     };
+    if last < 0 {
+        return row; // no candidate within the horizon
+    }
     let hi = match hints.feasible_at.filter(|f| (0..=last).contains(f)) {
         Some(f) => f,
         None => {
@@ -1006,7 +1019,8 @@ pub fn run_frontier(
             .iter()
             .map(|r| {
                 let values = values_with(grid, fs, &others_of(grid, fs), &r.others, fs.lo);
-                candidates(fs, plants.at(grid, &values).plant.sample_time)
+                let horizon = grid.point_at(&values).horizon;
+                candidates(fs, plants.at(grid, &values).plant.sample_time, horizon)
                     .0
                     .max(0) as u64
             })

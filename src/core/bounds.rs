@@ -415,6 +415,33 @@ impl BoundSpec {
         Ok(())
     }
 
+    /// A settle time at which the steady band starts after the horizon N
+    /// (settle sample `floor(T_s / h) > N`, docs/conventions.md §4): the
+    /// design could not promise what the bound asks (the band would never
+    /// be enforced), so it is an invalid design (`invalid_spec`), not an
+    /// LP without its band.
+    pub fn validate_settling(&self, horizon: usize, sample_time: f64) -> Result<(), BoundIssue> {
+        if let Self::Reject {
+            settling: Some(s), ..
+        } = self
+        {
+            let ks = settle_sample(s.settle_time, sample_time);
+            if ks > horizon {
+                return Err(BoundIssue {
+                    field: "settle_time",
+                    message: format!(
+                        "settle time {} s is sample {ks} at sample time {sample_time} s, \
+                         after the horizon {horizon}: its steady band would never be \
+                         enforced (raise design.horizon or lower the settle time)",
+                        s.settle_time
+                    ),
+                    invalid_spec: true,
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// Expands to rows on samples 0..=horizon (call [`validate`] first).
     ///
     /// [`validate`]: BoundSpec::validate

@@ -258,10 +258,13 @@ impl DesignResult {
     }
 }
 
-/// Checks a design point's bounds; the first problem found, with its pair.
-pub fn check_bounds(point: &DesignPoint) -> Result<(), (Pair, BoundIssue)> {
+/// Checks a design point's bounds, and that each settle time falls within
+/// the horizon at `sample_time`; the first problem found, with its pair.
+pub fn check_bounds(point: &DesignPoint, sample_time: f64) -> Result<(), (Pair, BoundIssue)> {
     for (pair, spec) in &point.bounds {
         spec.validate(point.horizon).map_err(|e| (*pair, e))?;
+        spec.validate_settling(point.horizon, sample_time)
+            .map_err(|e| (*pair, e))?;
     }
     Ok(())
 }
@@ -478,7 +481,7 @@ pub fn solve_design(
     } = *opts;
     let n_var = prep.plant.q_entries() * (point.q_order + 1) + 1;
     let mut result = DesignResult::unsolved(n_var);
-    if let Err(e) = check_bounds(point) {
+    if let Err(e) = check_bounds(point, prep.plant.sample_time) {
         if !e.1.invalid_spec {
             return Err(CoreError::Spec(format!(
                 "{}: {}: {}",

@@ -347,7 +347,11 @@ impl DesignSpec {
     pub fn validate(&self, allow_invalid_spec: bool) -> Result<(), SpecError> {
         self.check_fields()?;
         for b in &self.bounds {
-            if let Err(issue) = b.bound.validate(self.horizon) {
+            let checked = b.bound.validate(self.horizon).and_then(|()| {
+                b.bound
+                    .validate_settling(self.horizon, self.plant.sample_time)
+            });
+            if let Err(issue) = checked {
                 if issue.invalid_spec && allow_invalid_spec {
                     continue;
                 }
