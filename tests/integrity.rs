@@ -813,3 +813,29 @@ fn failed_run_design_and_plot_writes_leave_nothing_behind() {
     );
     assert!(!dir.path().join("pictures").exists());
 }
+
+/// `--frontier-only --force` on a complete run keeps its grid: run.json
+/// still describes designs.csv (its hash and counts), and the frontier is
+/// solved from the grid's rows, as the run's own frontier was: the same
+/// frontier.csv, byte for byte.
+#[test]
+fn frontier_only_force_on_a_complete_run_keeps_its_grid_and_its_frontier() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = small_frontier_sweep(dir.path());
+    let out = dir.path().join("r");
+    assert!(run(&["--quiet"], &s, &out).status.success());
+    let before = manifest(&out);
+    let frontier = read_text(&out.join("frontier.csv"));
+    let o = run(&["--quiet", "--frontier-only", "--force"], &s, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let after = manifest(&out);
+    let (g0, g1) = (before.grid.unwrap(), after.grid.as_ref().unwrap().clone());
+    assert_eq!(g1.designs_hash, g0.designs_hash);
+    assert!(g1.designs_hash.is_some());
+    assert_eq!(g1.status_counts, g0.status_counts);
+    assert!(after.complete);
+    assert_eq!(read_text(&out.join("frontier.csv")), frontier);
+    let f = after.frontier.unwrap();
+    assert_eq!(f.read_from_grid, before.frontier.unwrap().read_from_grid);
+    assert!(f.read_from_grid > Some(0));
+}

@@ -414,7 +414,12 @@ fn clear_or_refuse(
             Some(_) => written.clone(),
             None => RUN_OUTPUTS
                 .iter()
-                .filter(|n| !(keeps_grid && [DESIGNS_CSV, GAMMA_SVG, THEN_PEAK_SVG].contains(n)))
+                // a kept grid keeps its run.json too: its figures and
+                // designs.csv's hash describe the rows kept, and the new
+                // frontier reads them
+                .filter(|n| {
+                    !(keeps_grid && [DESIGNS_CSV, GAMMA_SVG, THEN_PEAK_SVG, RUN_JSON].contains(n))
+                })
                 .map(|n| n.to_string())
                 .collect(),
         };
