@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 use std::process::{Child, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use common::*;
@@ -838,4 +838,93 @@ fn frontier_only_force_on_a_complete_run_keeps_its_grid_and_its_frontier() {
     let f = after.frontier.unwrap();
     assert_eq!(f.read_from_grid, before.frontier.unwrap().read_from_grid);
     assert!(f.read_from_grid > Some(0));
+}
+
+/// A progress sink that counts the grid's finished designs and raises the
+/// stop flag once `after` of them finished.
+struct StopAfter<'a> {
+    stop: &'a AtomicBool,
+    after: u64,
+    seen: AtomicU64,
+}
+
+impl Progress for StopAfter<'_> {
+    fn advance(&self, n: u64) {
+        if self.seen.fetch_add(n, Ordering::SeqCst) + n >= self.after {
+            self.stop.store(true, Ordering::SeqCst);
+        }
+    }
+}
+
+/// Data lines of a file (0 when it is missing).
+fn lines_of(p: &Path) -> u64 {
+    std::fs::read_to_string(p).map_or(0, |t| t.lines().count() as u64)
+}
+
+/// A stop in the grid keeps every design finished by then, in designs.csv
+/// or, when it finished after a design the stop skipped, in the pending
+/// rows (with its gamma_limit, or marked to have it solved); `--resume`
+/// solves only the designs not finished and writes designs.csv as the
+/// uninterrupted run does, byte for byte, at one thread and at two.
+#[test]
+fn a_stop_in_the_grid_keeps_every_finished_design_and_resume_solves_only_the_rest() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = small_sweep(tmp.path());
+    let reference = tmp.path().join("reference");
+    ok(&run(&["--quiet"], &s, &reference));
+    let total = lines_of(&reference.join("designs.csv")) - 1;
+    for threads in [1, 2] {
+        let out = tmp.path().join(format!("out{threads}"));
+        let options = RunOptions {
+            out: Some(out.clone()),
+            threads,
+            ..RunOptions::default()
+        };
+        let req = RunRequest::load(&s, options.clone()).unwrap();
+        let stop = AtomicBool::new(false);
+        let first = StopAfter {
+            stop: &stop,
+            after: 5,
+            seen: AtomicU64::new(0),
+        };
+        let outcome = run_pipeline(&req, &first, &stop).unwrap();
+        assert!(outcome.interrupted, "{threads} threads");
+        let finished = first.seen.load(Ordering::SeqCst);
+        let kept = lines_of(&out.join("designs.csv")) - 1;
+        let pending = lines_of(&out.join(".designs.csv.pending"));
+        assert_eq!(
+            kept + pending,
+            finished,
+            "{threads} threads: every finished design kept"
+        );
+        assert!(finished < total);
+        let stop = AtomicBool::new(false);
+        let second = StopAfter {
+            stop: &stop,
+            after: u64::MAX,
+            seen: AtomicU64::new(0),
+        };
+        let req = RunRequest::load(
+            &s,
+            RunOptions {
+                resume: true,
+                ..options
+            },
+        )
+        .unwrap();
+        let outcome = run_pipeline(&req, &second, &stop).unwrap();
+        assert!(!outcome.interrupted);
+        assert_eq!(
+            second.seen.load(Ordering::SeqCst),
+            total - finished,
+            "{threads} threads: only the rest solved"
+        );
+        assert_eq!(
+            read_text(&out.join("designs.csv")),
+            read_text(&reference.join("designs.csv")),
+            "{threads} threads"
+        );
+        assert!(!out.join(".designs.csv.pending").exists());
+        assert!(manifest(&out).complete);
+    }
 }

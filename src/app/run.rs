@@ -143,7 +143,12 @@ impl RunRequest {
         let o = &self.options;
         if let Some(s) = o.shard {
             let (csv, json) = output_paths(Path::new(""), Some(s));
-            return vec![csv.display().to_string(), json.display().to_string()];
+            let pending = crate::records::run_dir::pending_rows_path(&csv);
+            return vec![
+                csv.display().to_string(),
+                json.display().to_string(),
+                pending.display().to_string(),
+            ];
         }
         let mut w = vec![RUN_JSON.to_string()];
         if !o.frontier_only {

@@ -1,7 +1,7 @@
 //! `qsweep run`: solves every design of a grid in parallel and streams one
 //! CSV row per design, in design_id order, to disk. Resumable and shardable.
 
-use crate::records::run_dir::{DESIGNS_CSV, RUN_JSON};
+use crate::records::run_dir::{DESIGNS_CSV, RUN_JSON, pending_rows_path};
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -21,7 +21,7 @@ use crate::core::design::{
     solve_design,
 };
 use crate::core::lp::SolveStatus;
-use crate::records::designs::DesignSchema;
+use crate::records::designs::{DesignRow, DesignSchema};
 use crate::records::manifest::{
     AxisRecord, Fnv64, GridManifest, RunManifest, ShardRecord, tool_version,
 };
@@ -341,6 +341,8 @@ enum Job<'a> {
 
 enum JobDone {
     Limit(Vec<u64>, Option<f64>),
+    /// A gamma_limit job a stop kept from starting.
+    Skipped,
     /// Rows (None: not done, stopped) and the designs' bases.
     Rows(
         Vec<(u64, Option<(Evaluated, std::time::Duration)>)>,
@@ -392,6 +394,10 @@ struct GridOutput {
     csv_path: PathBuf,
     json_path: PathBuf,
     file: File,
+    /// Rows finished after a design a stop skipped, by design id
+    /// (status, feasibility, line): kept in [`pending_rows_path`]'s file
+    /// until designs.csv reaches them.
+    pending: std::collections::BTreeMap<u64, Finished>,
     done: u64,
     resumed_from: u64,
     counts: Counts,
@@ -418,6 +424,8 @@ impl GridOutput {
             None
         };
         let io = io_error(&csv_path);
+        // pending rows are kept only by a resume of a checked run
+        let checked = resumed.is_some();
         let (done, counts, feasible, csv_hash) = match resumed {
             Some(r) => (r.kept, r.counts, r.feasible, r.hash),
             None => {
@@ -434,10 +442,20 @@ impl GridOutput {
             .append(true)
             .open(&csv_path)
             .map_err(&io)?;
+        let pending_path = pending_rows_path(&csv_path);
+        let pending = if checked {
+            read_pending(&pending_path, &schema, done)
+        } else {
+            Default::default()
+        };
+        if pending.is_empty() && pending_path.exists() {
+            std::fs::remove_file(&pending_path).map_err(io_error(&pending_path))?;
+        }
         Ok(Self {
             csv_path,
             json_path,
             file,
+            pending,
             done,
             resumed_from: done,
             counts,
@@ -447,33 +465,60 @@ impl GridOutput {
         })
     }
 
-    /// Appends a batch's rows in design-id order, up to the first one not
-    /// finished (None: stopped); returns whether all were. Synced to disk
-    /// at least every two seconds.
-    fn append(
-        &mut self,
-        rows: Vec<Option<(SolveStatus, bool, Vec<u8>)>>,
-    ) -> Result<bool, RunError> {
+    /// Appends a batch's rows (by design id, in id order) to designs.csv,
+    /// with the pending rows that fill in among them, up to the first
+    /// design not finished (None: skipped after a stop); the rows finished
+    /// after it go to the pending file, for `--resume`. Returns whether
+    /// every row was written. Synced to disk at least every two seconds.
+    fn append(&mut self, rows: Vec<(u64, Option<Finished>)>) -> Result<bool, RunError> {
         let mut buf = Vec::new();
+        let mut later = Vec::new();
         let mut all = true;
-        for r in rows {
-            let Some((s, f, line)) = r else {
-                all = false;
-                break;
-            };
-            *self.counts.entry(s).or_default() += 1;
-            self.feasible += f as u64;
-            buf.extend_from_slice(&line);
-            self.done += 1;
+        for (id, r) in rows {
+            let r = r.or_else(|| self.pending.remove(&id));
+            match r {
+                Some(f) if all && f.limit_known => {
+                    *self.counts.entry(f.row.status).or_default() += 1;
+                    self.feasible += f.row.feasible as u64;
+                    buf.extend_from_slice(&f.row.to_line());
+                    self.done += 1;
+                }
+                Some(f) => {
+                    all &= f.limit_known;
+                    later.push((id, f));
+                }
+                None => all = false,
+            }
         }
         self.csv_hash.update(&buf);
         let io = io_error(&self.csv_path);
         self.file.write_all(&buf).map_err(&io)?;
+        if !later.is_empty() {
+            self.pending.extend(later);
+            self.write_pending()?;
+        }
         if self.last_sync.elapsed().as_secs_f64() > 2.0 {
             self.file.sync_data().map_err(&io)?;
             self.last_sync = Instant::now();
         }
         Ok(all)
+    }
+
+    /// The pending rows' file, whole (or removed when none is left).
+    fn write_pending(&self) -> Result<(), RunError> {
+        let path = pending_rows_path(&self.csv_path);
+        if self.pending.is_empty() {
+            if path.exists() {
+                std::fs::remove_file(&path).map_err(io_error(&path))?;
+            }
+            return Ok(());
+        }
+        let mut bytes = Vec::new();
+        for f in self.pending.values() {
+            bytes.extend_from_slice(if f.limit_known { b"=," } else { b"?," });
+            bytes.extend_from_slice(&f.row.to_line());
+        }
+        atomic_write(&path, &bytes)
     }
 
     /// run.json of the run so far: `complete` as given, the wall time and,
@@ -552,6 +597,30 @@ impl GridOutput {
     }
 }
 
+/// The pending rows of a stopped run ([`pending_rows_path`]) after the
+/// `done` rows designs.csv keeps. Each line is `=,` (complete) or `?,`
+/// (its gamma_limit still to solve) and a designs.csv row of `schema`; a
+/// torn or foreign line is dropped (its design is solved again).
+fn read_pending(
+    path: &Path,
+    schema: &DesignSchema,
+    done: u64,
+) -> std::collections::BTreeMap<u64, Finished> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    text.split_inclusive('\n')
+        .filter(|l| l.ends_with('\n'))
+        .filter_map(|l| {
+            let (limit_known, line) = match l.split_at_checked(2)? {
+                ("=,", rest) => (true, rest),
+                ("?,", rest) => (false, rest),
+                _ => return None,
+            };
+            let row = schema.parse_line(line.trim_end_matches('\n'))?;
+            (row.design_id >= done).then_some((row.design_id, Finished { row, limit_known }))
+        })
+        .collect()
+}
+
 /// An I/O error on `path`.
 fn io_error(path: &Path) -> impl Fn(std::io::Error) -> RunError + use<> {
     let path = path.display().to_string();
@@ -593,7 +662,8 @@ struct BatchDone {
 
 impl GridRunContext<'_> {
     /// Solves the designs `chunk` and the gamma_limit of each distinct
-    /// bound set among them, as one parallel pass on `pool`: no barrier
+    /// bound set among them and among `limit_only` (pending rows whose
+    /// gamma_limit a stop left unsolved), as one parallel pass on `pool`: no barrier
     /// between the two kinds. Designs go tree by tree (each tree's in id
     /// order, parents first, warm-started from `known` and from each
     /// other), the costliest trees first, then the m* LPs, so that the
@@ -602,6 +672,7 @@ impl GridRunContext<'_> {
         &self,
         pool: &rayon::ThreadPool,
         chunk: &[u64],
+        limit_only: &[u64],
         known_before: &std::collections::HashMap<u64, DesignBases>,
     ) -> BatchDone {
         let SweepInput {
@@ -617,12 +688,14 @@ impl GridRunContext<'_> {
         let mut keys: Vec<(Vec<u64>, u64)> = Vec::new();
         let mut trees: Vec<(u64, Vec<u64>)> = Vec::new();
         let mut tree_slot = std::collections::HashMap::new();
-        for &id in chunk {
+        for &id in chunk.iter().chain(limit_only) {
             let k = grid.limit_key(id);
             if keys.last().is_none_or(|(last, _)| *last != k) && !keys.iter().any(|(x, _)| *x == k)
             {
                 keys.push((k, id));
             }
+        }
+        for &id in chunk {
             let t = grid.warm_tree(id);
             let slot = *tree_slot.entry(t).or_insert_with(|| {
                 trees.push((t, Vec::new()));
@@ -639,6 +712,10 @@ impl GridRunContext<'_> {
             .collect();
         let run_job = |job: &Job| match job {
             Job::Limit(k, id) => {
+                if self.stop.load(Ordering::Relaxed) {
+                    // not started: its rows wait for a resume
+                    return JobDone::Skipped;
+                }
                 let t = Instant::now();
                 let prep = plants.of(grid, *id);
                 let (g, _) = limits.gamma_limit(prep, grid.point(*id), solver);
@@ -695,6 +772,7 @@ impl GridRunContext<'_> {
                 JobDone::Limit(k, g) => {
                     done.limits.insert(k, g);
                 }
+                JobDone::Skipped => {}
                 JobDone::Rows(rows, local) => {
                     done.rows.extend(rows);
                     done.bases.extend(local);
@@ -705,24 +783,28 @@ impl GridRunContext<'_> {
         done
     }
 
-    /// A solved batch's rows as designs.csv lines (each with its bound
-    /// set's gamma_limit), in design-id order; None for a skipped design.
-    fn format_rows(&self, batch: BatchDone) -> Vec<Option<(SolveStatus, bool, Vec<u8>)>> {
+    /// A solved batch's rows, each with its bound set's gamma_limit when a
+    /// stop did not keep it from being solved, in design-id order; None
+    /// for a design skipped after a stop.
+    fn format_rows(&self, batch: BatchDone) -> Vec<(u64, Option<Finished>)> {
         let grid = self.setting.input.grid;
         let times = self.times;
         batch
             .rows
             .into_iter()
             .map(|(id, e)| {
-                e.map(|(mut e, spent)| {
+                let limit = batch.limits.get(&grid.limit_key(id)).copied();
+                let row = e.map(|(mut e, spent)| {
                     let t = Instant::now();
-                    let limit = batch.limits.get(&grid.limit_key(id)).copied().flatten();
-                    e.row.gamma_limit = limit;
-                    let line = e.row.to_line();
-                    StageTimes::add(&times.format, t);
+                    e.row.gamma_limit = limit.flatten();
                     times.per_design.record(spent + t.elapsed());
-                    (e.row.status, e.row.feasible, line)
-                })
+                    StageTimes::add(&times.format, t);
+                    Finished {
+                        row: e.row,
+                        limit_known: limit.is_some(),
+                    }
+                });
+                (id, row)
             })
             .collect()
     }
@@ -766,7 +848,7 @@ pub fn run_sweep(
             path: "thread pool".into(),
             source: std::io::Error::other(e.to_string()),
         })?;
-    progress.start(setting.total, out.done);
+    progress.start(setting.total, out.done + out.pending.len() as u64);
     // designs per batch ([`next_batch`]), from the smallest up
     let (smallest, largest) = batch_bounds(setting.threads);
     let mut batch = smallest;
@@ -781,8 +863,26 @@ pub fn run_sweep(
             break;
         }
         let chunk: Vec<u64> = ids.by_ref().take(batch as usize).collect();
+        // the pending rows of a stopped run are not solved again
+        let to_solve: Vec<u64> = chunk
+            .iter()
+            .copied()
+            .filter(|id| !out.pending.contains_key(id))
+            .collect();
+        let limit_only: Vec<u64> = chunk
+            .iter()
+            .copied()
+            .filter(|id| out.pending.get(id).is_some_and(|f| !f.limit_known))
+            .collect();
         let pass = Instant::now();
-        let mut solved = run.solve_batch(&pool, &chunk, &bases);
+        let mut solved = run.solve_batch(&pool, &to_solve, &limit_only, &bases);
+        for id in &limit_only {
+            if let Some(g) = solved.limits.get(&input.grid.limit_key(*id)) {
+                let f = out.pending.get_mut(id).expect("pending");
+                f.row.gamma_limit = *g;
+                f.limit_known = true;
+            }
+        }
         batch = next_batch(chunk.len(), pass.elapsed(), smallest, largest);
         // keep the bases of this batch and the one before (a parent is at
         // most one stride of an axis back)
@@ -790,11 +890,20 @@ pub fn run_sweep(
         bases.retain(|id, _| *id >= floor);
         bases.extend(std::mem::take(&mut solved.bases));
         previous_floor = chunk[0];
-        if !out.append(run.format_rows(solved))? {
+        let mut rows = run.format_rows(solved).into_iter().peekable();
+        let in_order: Vec<_> = chunk
+            .iter()
+            .map(|&id| match rows.peek() {
+                Some((r, _)) if *r == id => rows.next().expect("peeked"),
+                _ => (id, None), // pending: append fills it in
+            })
+            .collect();
+        if !out.append(in_order)? {
             interrupted = true;
             break;
         }
     }
+    out.write_pending()?;
     out.file.sync_all().map_err(io_error(&out.csv_path))?;
     progress.finish();
     let wall = started.elapsed().as_secs_f64();
@@ -819,6 +928,15 @@ pub fn run_sweep(
 }
 
 type Counts = std::collections::BTreeMap<SolveStatus, u64>;
+
+/// A design finished by a grid run: its row, and whether its gamma_limit
+/// is in (a stop can keep its bound set's m* LP from being solved; a
+/// resume solves it and fills the cell in).
+#[derive(Debug, Clone)]
+struct Finished {
+    row: DesignRow,
+    limit_known: bool,
+}
 
 /// What `--resume` keeps of an interrupted run.
 struct Resumed {

@@ -16,10 +16,26 @@ pub const GAMMA_SVG: &str = "gamma.svg";
 /// The second stage's t* heat map.
 pub const THEN_PEAK_SVG: &str = "then_peak.svg";
 
+/// Rows of a stopped grid run finished out of design-id order (after a
+/// design the stop skipped): `--resume` writes them in their place
+/// instead of solving them again ([`pending_rows_path`]).
+pub const PENDING_CSV: &str = ".designs.csv.pending";
+
+/// The pending rows' file beside a designs table (`designs.csv` or a
+/// shard's part): `.NAME.pending`.
+pub fn pending_rows_path(csv_path: &std::path::Path) -> std::path::PathBuf {
+    let name = csv_path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    csv_path.with_file_name(format!(".{name}.pending"))
+}
+
 /// The files a run writes into its directory (a shard writes its part
 /// files instead): what `--force` clears, and nothing else.
-pub const RUN_OUTPUTS: [&str; 6] = [
+pub const RUN_OUTPUTS: [&str; 7] = [
     DESIGNS_CSV,
+    PENDING_CSV,
     RUN_JSON,
     FRONTIER_CSV,
     FRONTIER_SVG,
