@@ -2,7 +2,8 @@
 //! axes, the smallest feasible value of one axis, found by bisection on the
 //! monotonicity of gamma (docs/conventions.md §6) instead of the full grid.
 
-use crate::records::run_dir::FRONTIER_CSV;
+use crate::records::format::fmt_num;
+use crate::records::run_dir::{FRONTIER_CSV, FRONTIER_PENDING};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
@@ -100,6 +101,13 @@ pub enum Verdict {
 }
 
 impl Verdict {
+    /// The verdict [`Verdict::as_str`] names.
+    pub fn parse(s: &str) -> Option<Self> {
+        [Self::Ok, Self::InfeasibleInRange, Self::FeasibleAtMin]
+            .into_iter()
+            .find(|v| v.as_str() == s)
+    }
+
     pub fn as_str(&self) -> &'static str {
         match self {
             Self::Ok => "ok",
@@ -190,7 +198,7 @@ impl Probe {
 }
 
 /// One frontier row.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct FrontierRow {
     /// Values of the other axes, in grid order.
     pub others: Vec<f64>,
@@ -255,6 +263,20 @@ pub fn compute(
     names: &ChannelNames,
     threads: usize,
     grid_rows: Option<&GridRows>,
+) -> Option<(Vec<FrontierRow>, u64)> {
+    compute_keeping(run, names, threads, grid_rows, &mut Vec::new())
+}
+
+/// [`compute`], starting from the rows of `done` (by combination of the
+/// other axes; a resumed frontier's finished rows) and filling it in wave
+/// by wave: after a stop `done` holds every row of the waves finished, for
+/// a resume to keep.
+pub fn compute_keeping(
+    run: &FrontierRun<'_>,
+    names: &ChannelNames,
+    threads: usize,
+    grid_rows: Option<&GridRows>,
+    done: &mut Vec<Option<FrontierRow>>,
 ) -> Option<(Vec<FrontierRow>, u64)> {
     let FrontierRun {
         plants,
@@ -331,9 +353,11 @@ pub fn compute(
         grid_rows,
         stop,
     };
-    let mut done: Vec<Option<FrontierRow>> = vec![None; combos];
+    done.resize(combos, None);
     for wave in 0..=last_wave {
-        let todo: Vec<usize> = (0..combos).filter(|&c| waves[c] == wave).collect();
+        let todo: Vec<usize> = (0..combos)
+            .filter(|&c| waves[c] == wave && done[c].is_none())
+            .collect();
         let found: Vec<(usize, FrontierRow)> = pool.install(|| {
             todo.par_iter()
                 .map(|&c| {
@@ -365,7 +389,7 @@ pub fn compute(
             done[c] = Some(r);
         }
     }
-    let mut rows: Vec<FrontierRow> = done.into_iter().map(|r| r.expect("searched")).collect();
+    let mut rows: Vec<FrontierRow> = done.iter().map(|r| r.clone().expect("searched")).collect();
     let limit_lps = limit_frontier(run, &others, &mut rows, &pool);
     if stop.load(Ordering::SeqCst) {
         return None;
@@ -907,6 +931,195 @@ use crate::records::frontier::{FrontierRecord, frontier_header};
 /// frontier.csv: the other axes, the frontier value (and its settle
 /// sample), gamma at the frontier and one step tighter and looser, the
 /// binding pairs, the LPs solved and the verdict.
+/// A row's frontier.csv record.
+fn record_of(r: &FrontierRow, settle: bool) -> FrontierRecord<'_> {
+    FrontierRecord {
+        others: &r.others,
+        value: r.value,
+        settle_sample: settle.then_some(r.settle_sample),
+        gamma: r.gamma,
+        gamma_tighter: r.gamma_tighter,
+        gamma_looser: r.gamma_looser,
+        binding: &r.binding,
+        lps: r.lps,
+        verdict: r.verdict.as_str(),
+        gamma_limit: r.gamma_limit,
+        limit_value: r.limit_value,
+        reduced: r.reduced,
+        margins: r.margins,
+        then: r.then,
+    }
+}
+
+/// The columns a frontier's finished rows file adds to frontier.csv's:
+/// the search's state a resume needs (the brackets it hands on).
+const PENDING_EXTRA: [&str; 4] = [
+    "read_from_grid",
+    "frontier_index",
+    "infeasible_below",
+    "limit_at",
+];
+
+/// The finished rows of a stopped frontier (`done`, by combination) as
+/// their file: `combo`, frontier.csv's columns, [`PENDING_EXTRA`].
+fn pending_rows(grid: &Grid, fs: &FrontierSpec, done: &[Option<FrontierRow>]) -> Vec<u8> {
+    let settle = fs.resolution == Resolution::SettleSamples;
+    let others: Vec<String> = others_of(grid, fs)
+        .iter()
+        .map(|&k| grid.axes[k].name.clone())
+        .collect();
+    let mut header = vec!["combo".to_string()];
+    header.extend(frontier_header(
+        &others,
+        fs.name(grid),
+        settle,
+        grid.base.then.is_some(),
+    ));
+    header.extend(PENDING_EXTRA.map(String::from));
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(&header).expect("in memory");
+    let opt = |x: Option<i64>| x.map(|v| v.to_string()).unwrap_or_default();
+    for (c, r) in done.iter().enumerate() {
+        let Some(r) = r else { continue };
+        let mut rec = vec![c.to_string()];
+        rec.extend(record_of(r, settle).to_record());
+        rec.push(r.read_from_grid.to_string());
+        rec.push(opt(r.frontier_index));
+        rec.push(opt(r.infeasible_below));
+        rec.push(r.limit_at.map(fmt_num).unwrap_or_default());
+        w.write_record(&rec).expect("in memory");
+    }
+    w.into_inner().expect("in memory")
+}
+
+/// The rows [`pending_rows`] wrote, by combination; empty when the file
+/// is missing or is not of this frontier (its header differs). A row that
+/// does not read back is dropped: its combination is searched again.
+fn read_pending_rows(
+    path: &std::path::Path,
+    grid: &Grid,
+    fs: &FrontierSpec,
+) -> Vec<Option<FrontierRow>> {
+    let Ok(bytes) = std::fs::read(path) else {
+        return Vec::new();
+    };
+    let expected = pending_rows(grid, fs, &[]);
+    let Ok(mut table) = crate::records::table::TableStream::from_bytes(&bytes, "") else {
+        return Vec::new();
+    };
+    let header = crate::records::table::TableStream::from_bytes(&expected, "")
+        .map(|t| t.header)
+        .unwrap_or_default();
+    if table.header != header {
+        return Vec::new();
+    }
+    let n_others = others_of(grid, fs).len();
+    let settle = fs.resolution == Resolution::SettleSamples;
+    let then = grid.base.then.is_some();
+    let mut done = Vec::new();
+    for rec in table.records() {
+        let Ok(rec) = rec else { break };
+        let fields: Vec<&str> = rec.iter().collect();
+        if let Some((c, row)) = parse_pending_row(&fields, n_others, settle, then) {
+            if done.len() <= c {
+                done.resize(c + 1, None);
+            }
+            done[c] = Some(row);
+        }
+    }
+    done
+}
+
+/// One line of [`pending_rows`] back into its combination and row.
+fn parse_pending_row(
+    f: &[&str],
+    n_others: usize,
+    settle: bool,
+    then: bool,
+) -> Option<(usize, FrontierRow)> {
+    let num = |s: &str| -> Option<Option<f64>> {
+        if s.is_empty() {
+            Some(None)
+        } else {
+            s.parse().ok().map(Some)
+        }
+    };
+    let int = |s: &str| -> Option<Option<i64>> {
+        if s.is_empty() {
+            Some(None)
+        } else {
+            s.parse().ok().map(Some)
+        }
+    };
+    let n = 1 + n_others + 1 + settle as usize + 14 + if then { 3 } else { 0 } + 4;
+    if f.len() != n {
+        return None;
+    }
+    let combo = f[0].parse().ok()?;
+    let others = f[1..=n_others]
+        .iter()
+        .map(|v| v.parse().ok())
+        .collect::<Option<Vec<f64>>>()?;
+    let mut i = n_others + 1;
+    let mut next = || {
+        i += 1;
+        f[i - 1]
+    };
+    let value = num(next())?;
+    let settle_sample = if settle {
+        let k = next();
+        if k.is_empty() {
+            None
+        } else {
+            Some(k.parse().ok()?)
+        }
+    } else {
+        None
+    };
+    let gamma = num(next())?;
+    let gamma_tighter = num(next())?;
+    let gamma_looser = num(next())?;
+    let binding = next().to_string();
+    let lps = next().parse().ok()?;
+    let verdict = Verdict::parse(next())?;
+    let gamma_limit = num(next())?;
+    let limit_value = num(next())?;
+    let reduced = Reduced::parse(next(), next())?;
+    let margins = MarginCells::parse([next(), next(), next(), next()])?;
+    let then = if then {
+        Some(ThenCells::parse([next(), next(), next()])?)
+    } else {
+        None
+    };
+    let read_from_grid = next().parse().ok()?;
+    let frontier_index = int(next())?;
+    let infeasible_below = int(next())?;
+    let limit_at = num(next())?;
+    Some((
+        combo,
+        FrontierRow {
+            others,
+            value,
+            settle_sample,
+            gamma,
+            gamma_tighter,
+            gamma_looser,
+            binding,
+            lps,
+            read_from_grid,
+            verdict,
+            gamma_limit,
+            limit_value,
+            reduced,
+            margins,
+            then,
+            frontier_index,
+            infeasible_below,
+            limit_at,
+        },
+    ))
+}
+
 pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
     let mut w = csv::Writer::from_writer(Vec::new());
     let others: Vec<String> = (0..grid.axes.len())
@@ -922,22 +1135,7 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
     ))
     .expect("in memory");
     for r in rows {
-        let rec = FrontierRecord {
-            others: &r.others,
-            value: r.value,
-            settle_sample: settle.then_some(r.settle_sample),
-            gamma: r.gamma,
-            gamma_tighter: r.gamma_tighter,
-            gamma_looser: r.gamma_looser,
-            binding: &r.binding,
-            lps: r.lps,
-            verdict: r.verdict.as_str(),
-            gamma_limit: r.gamma_limit,
-            limit_value: r.limit_value,
-            reduced: r.reduced,
-            margins: r.margins,
-            then: r.then,
-        };
+        let rec = record_of(r, settle);
         w.write_record(rec.to_record()).expect("in memory");
     }
     w.into_inner().expect("in memory")
@@ -988,7 +1186,19 @@ pub fn run_frontier(
     let out_dir = cfg.out_dir.as_path();
     let csv = out_dir.join(FRONTIER_CSV);
     let threads = super::runner::resolve_threads(cfg.threads);
-    let Some((rows, limit_lps)) = compute(run, &spec.channel_names(), threads, grid_rows) else {
+    let pending = out_dir.join(FRONTIER_PENDING);
+    // a resumed frontier keeps the rows its stopped run finished
+    let mut done = if cfg.resume {
+        read_pending_rows(&pending, grid, fs)
+    } else {
+        Vec::new()
+    };
+    let names = spec.channel_names();
+    let Some((rows, limit_lps)) = compute_keeping(run, &names, threads, grid_rows, &mut done)
+    else {
+        if done.iter().any(Option::is_some) {
+            super::atomic_write(&pending, &pending_rows(grid, fs, &done))?;
+        }
         return Ok(None);
     };
     std::fs::create_dir_all(out_dir).map_err(|source| super::RunError::Io {
@@ -997,6 +1207,12 @@ pub fn run_frontier(
     })?;
     let bytes = to_csv(grid, fs, &rows);
     super::atomic_write(&csv, &bytes)?;
+    if pending.exists() {
+        std::fs::remove_file(&pending).map_err(|source| super::RunError::Io {
+            path: pending.display().to_string(),
+            source,
+        })?;
+    }
     let lps = rows.iter().map(|r| r.lps).sum();
     let read_from_grid = rows.iter().map(|r| r.read_from_grid).sum();
     let combos = rows.len() as u64;
@@ -1166,5 +1382,52 @@ mod tests {
         };
         let r = compute(&run, &spec.channel_names(), 1, None);
         assert!(r.is_none());
+    }
+
+    /// The finished rows of a stopped frontier read back from their file
+    /// as they were, and a frontier resumed from the rows of its first
+    /// wave (the combinations at the ends of every loosening axis, as a
+    /// stop after that wave leaves them) ends as the uninterrupted one.
+    #[test]
+    fn a_resumed_frontier_keeps_its_finished_rows_and_ends_as_the_uninterrupted_one() {
+        let (spec, grid, prep, fs) = tank();
+        let stop = AtomicBool::new(false);
+        let limits = LimitTable::new(false);
+        let run = FrontierRun {
+            plants: &prep,
+            grid: &grid,
+            fs: &fs,
+            solver: Solver::Fast,
+            limits: &limits,
+            stop: &stop,
+        };
+        let names = spec.channel_names();
+        let (rows, _) = compute(&run, &names, 1, None).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(FRONTIER_PENDING);
+        let all: Vec<Option<FrontierRow>> = rows.iter().cloned().map(Some).collect();
+        std::fs::write(&path, pending_rows(&grid, &fs, &all)).unwrap();
+        assert_eq!(read_pending_rows(&path, &grid, &fs), all);
+        // the first wave: every loosening axis at one of its ends
+        let others = others_of(&grid, &fs);
+        let at_ends = |r: &FrontierRow| {
+            others.iter().zip(&r.others).all(|(&k, v)| {
+                let a = &grid.axes[k];
+                let lo = a.values.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = a.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                !LOOSENING_AXES.contains(&a.name.as_str()) || *v == lo || *v == hi
+            })
+        };
+        let first: Vec<Option<FrontierRow>> =
+            rows.iter().map(|r| at_ends(r).then(|| r.clone())).collect();
+        let kept = first.iter().flatten().count();
+        assert!(kept > 0 && kept < rows.len(), "{kept} of {}", rows.len());
+        std::fs::write(&path, pending_rows(&grid, &fs, &first)).unwrap();
+        let mut done = read_pending_rows(&path, &grid, &fs);
+        let (resumed, _) = compute_keeping(&run, &names, 1, None, &mut done).unwrap();
+        assert_eq!(to_csv(&grid, &fs, &resumed), to_csv(&grid, &fs, &rows));
+        // a file of another frontier is not read
+        std::fs::write(&path, "combo,x\n0,1\n").unwrap();
+        assert!(read_pending_rows(&path, &grid, &fs).is_empty());
     }
 }

@@ -69,7 +69,7 @@ impl ThenCells {
         ]
     }
 
-    fn parse(cells: [&str; 3]) -> Option<Self> {
+    pub(crate) fn parse(cells: [&str; 3]) -> Option<Self> {
         let status = match cells[0] {
             "" => None,
             s => Some(SolveStatus::ALL.iter().copied().find(|v| v.as_str() == s)?),
@@ -134,7 +134,7 @@ impl Reduced {
         }
     }
 
-    fn parse(order: &str, gamma: &str) -> Option<Self> {
+    pub(crate) fn parse(order: &str, gamma: &str) -> Option<Self> {
         if order.is_empty() {
             return gamma.is_empty().then_some(Self::default());
         }
@@ -178,7 +178,7 @@ impl MarginCells {
         }
     }
 
-    fn parse(cells: [&str; 4]) -> Option<Self> {
+    pub(crate) fn parse(cells: [&str; 4]) -> Option<Self> {
         if cells.iter().all(|c| c.is_empty()) {
             return Some(Self::default());
         }

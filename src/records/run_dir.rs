@@ -31,11 +31,16 @@ pub fn pending_rows_path(csv_path: &std::path::Path) -> std::path::PathBuf {
     csv_path.with_file_name(format!(".{name}.pending"))
 }
 
+/// The frontier rows a stopped frontier finished (in waves of its
+/// bisection order): `--resume` keeps them instead of searching again.
+pub const FRONTIER_PENDING: &str = ".frontier.csv.pending";
+
 /// The files a run writes into its directory (a shard writes its part
 /// files instead): what `--force` clears, and nothing else.
-pub const RUN_OUTPUTS: [&str; 7] = [
+pub const RUN_OUTPUTS: [&str; 8] = [
     DESIGNS_CSV,
     PENDING_CSV,
+    FRONTIER_PENDING,
     RUN_JSON,
     FRONTIER_CSV,
     FRONTIER_SVG,
