@@ -47,3 +47,33 @@ pub const RUN_OUTPUTS: [&str; 8] = [
     GAMMA_SVG,
     THEN_PEAK_SVG,
 ];
+/// The files of a design's directory (`qsweep design --out DIR`).
+pub mod design {
+    /// The design's record.
+    pub const SUMMARY_JSON: &str = "summary.json";
+    /// The recovered controller.
+    pub const CONTROLLER_JSON: &str = "controller.json";
+    /// The reduced controller.
+    pub const CONTROLLER_REDUCED_JSON: &str = "controller_reduced.json";
+    /// The step responses, LP-predicted and simulated.
+    pub const RESPONSES_CSV: &str = "responses.csv";
+    /// Their picture.
+    pub const RESPONSES_SVG: &str = "responses.svg";
+    /// The magnitudes of the loop's transfer functions.
+    pub const FREQUENCY_CSV: &str = "frequency.csv";
+    /// The reduced controller's responses.
+    pub const REDUCED_RESPONSES_CSV: &str = "reduced/responses.csv";
+    /// One folder per baseline controller, each with responses.csv and
+    /// responses.svg.
+    pub const BASELINES: &str = "baselines";
+    /// The outputs a design without a controller does not write, removed
+    /// when an earlier design left them.
+    pub const CONTROLLER_OUTPUTS: [&str; 6] = [
+        CONTROLLER_JSON,
+        CONTROLLER_REDUCED_JSON,
+        FREQUENCY_CSV,
+        RESPONSES_CSV,
+        RESPONSES_SVG,
+        REDUCED_RESPONSES_CSV,
+    ];
+}

@@ -5,6 +5,7 @@
 use super::*;
 use crate::records::RecordError;
 use crate::records::files::{create_dir_clean, remove_created};
+use crate::records::run_dir::design::*;
 
 impl DesignOutcome {
     /// controller_reduced.json: the reduced controller in controller.json's
@@ -219,7 +220,7 @@ impl DesignOutcome {
             );
             let svg = ResponsesFigure::from_csv(
                 &csv,
-                "responses.csv",
+                RESPONSES_CSV,
                 title,
                 self.point.horizon,
                 &[],
@@ -265,7 +266,7 @@ impl DesignOutcome {
         );
         let fig = ResponsesFigure::from_csv(
             csv,
-            "responses.csv",
+            RESPONSES_CSV,
             title,
             self.point.horizon,
             &binding,
@@ -275,15 +276,12 @@ impl DesignOutcome {
         let fig = match (reduced, self.reduced_label()) {
             (Some(r), Some(label)) => fig
                 .clone()
-                .with_overlay(r, "reduced/responses.csv", &label)
+                .with_overlay(r, REDUCED_RESPONSES_CSV, &label)
                 .unwrap_or(fig),
             _ => fig,
         };
         let fig = match frequency {
-            Some(f) => fig
-                .clone()
-                .with_magnitudes(f, "frequency.csv")
-                .unwrap_or(fig),
+            Some(f) => fig.clone().with_magnitudes(f, FREQUENCY_CSV).unwrap_or(fig),
             None => fig,
         };
         Some(fig.render())
@@ -322,36 +320,36 @@ impl DesignOutcome {
         let mut files: Vec<(&str, Vec<u8>)> = Vec::new();
         let mut summary = serde_json::to_vec_pretty(&self.summary_json()).expect("json");
         summary.push(b'\n');
-        files.push(("summary.json", summary));
+        files.push((SUMMARY_JSON, summary));
         if let Some(c) = self.controller_json() {
             let mut b = serde_json::to_vec_pretty(&c).expect("json");
             b.push(b'\n');
-            files.push(("controller.json", b));
+            files.push((CONTROLLER_JSON, b));
         }
         if let Some(c) = self.reduced_controller_json() {
             let mut b = serde_json::to_vec_pretty(&c).expect("json");
             b.push(b'\n');
-            files.push(("controller_reduced.json", b));
+            files.push((CONTROLLER_REDUCED_JSON, b));
         }
         let reduced = self.reduced_responses_csv();
         let frequency = self.frequency_csv();
         if let Some(csv) = self.responses_csv() {
             let svg = self.responses_svg(&csv, reduced.as_deref(), frequency.as_deref());
-            files.push(("responses.csv", csv));
-            files.extend(svg.map(|s| ("responses.svg", s.into_bytes())));
+            files.push((RESPONSES_CSV, csv));
+            files.extend(svg.map(|s| (RESPONSES_SVG, s.into_bytes())));
         }
         if let Some(f) = frequency {
-            files.push(("frequency.csv", f));
+            files.push((FREQUENCY_CSV, f));
         }
         if let Some(csv) = reduced {
-            written.folders(&dir.join("reduced"))?;
-            files.push(("reduced/responses.csv", csv));
+            written.folders(dir.join(REDUCED_RESPONSES_CSV).parent().unwrap_or(dir))?;
+            files.push((REDUCED_RESPONSES_CSV, csv));
         }
         for (name, bytes) in &files {
             written.temp(&dir.join(name), bytes)?;
         }
         // baselines/<name>/: built beside as .baselines.tmp, then swapped in
-        let bdir = dir.join("baselines");
+        let bdir = dir.join(BASELINES);
         let btmp = dir.join(".baselines.tmp");
         let baselines = self.baseline_files();
         let slugs: Vec<String> = baselines.iter().map(|b| b.0.clone()).collect();
@@ -362,21 +360,14 @@ impl DesignOutcome {
             for (slug, csv, svg) in baselines {
                 let d = btmp.join(slug);
                 std::fs::create_dir_all(&d).map_err(io(&d))?;
-                for (name, bytes) in [("responses.csv", csv), ("responses.svg", svg.into_bytes())] {
+                for (name, bytes) in [(RESPONSES_CSV, csv), (RESPONSES_SVG, svg.into_bytes())] {
                     let dest = d.join(name);
                     std::fs::write(&dest, &bytes).map_err(io(&dest))?;
                 }
             }
         }
         // stale outputs of an earlier design with a Q must not survive
-        for stale in [
-            "controller.json",
-            "controller_reduced.json",
-            "frequency.csv",
-            "responses.csv",
-            "responses.svg",
-            "reduced/responses.csv",
-        ] {
+        for stale in CONTROLLER_OUTPUTS {
             if !files.iter().any(|(n, _)| *n == stale) {
                 let p = dir.join(stale);
                 if p.exists() {
@@ -399,7 +390,7 @@ impl DesignOutcome {
             std::fs::rename(&btmp, &bdir).map_err(io(&bdir))?;
             written.staging = None;
             for slug in &slugs {
-                out.extend(["responses.csv", "responses.svg"].map(|n| bdir.join(slug).join(n)));
+                out.extend([RESPONSES_CSV, RESPONSES_SVG].map(|n| bdir.join(slug).join(n)));
             }
         }
         written.created.clear(); // kept: they now hold the design

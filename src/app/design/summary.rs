@@ -1,6 +1,9 @@
 //! summary.json of a design, as the typed record of records::summary.
 
 use super::*;
+use crate::records::run_dir::design::{
+    BASELINES, CONTROLLER_REDUCED_JSON, REDUCED_RESPONSES_CSV, RESPONSES_CSV,
+};
 
 impl DesignOutcome {
     /// summary.json's `then` (null without a second stage): what was
@@ -158,7 +161,7 @@ impl DesignOutcome {
                 .map(|(((name, b), dir), m)| BaselineSummary {
                     name: name.clone(),
                     margins: m.as_ref().map(MarginsSummary::from),
-                    responses: format!("baselines/{dir}/responses.csv"),
+                    responses: format!("{BASELINES}/{dir}/{RESPONSES_CSV}"),
                     stable: b.stable,
                     closed_loop_pole_max: b.pole_max,
                     gamma_equivalent: b.gamma_equivalent,
@@ -238,8 +241,8 @@ impl DesignOutcome {
             reduced_gamma: red.reduced_gamma,
             reduced_gamma_simulated: d.simulated.gamma_equivalent,
             margins: d.margins.as_ref().map(MarginsSummary::from),
-            controller: "controller_reduced.json".into(),
-            responses: "reduced/responses.csv".into(),
+            controller: CONTROLLER_REDUCED_JSON.into(),
+            responses: REDUCED_RESPONSES_CSV.into(),
         })))
     }
 }
