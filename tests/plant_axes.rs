@@ -143,11 +143,14 @@ fn a_load_mass_axis_gives_the_rows_of_each_load_run_alone() {
 #[test]
 fn a_sample_time_axis_resolves_each_frontier_in_its_own_samples() {
     let dir = tempfile::tempdir().unwrap();
-    let axes = "settle_time = [0.4, 0.5, 0.6, 0.8]\nsteady_error = [0.05]\nactuator_limit = [2, 4]\nq_order = [8]\n";
+    let axes = "settle_time = [0.4, 0.5, 0.6, 0.8, 1.1]\nsteady_error = [0.05]\nactuator_limit = [2, 4]\nq_order = [8]\n";
+    // horizon 30: settle 1.1 s lies within it at both sample times (a
+    // settle time past the horizon is no design)
+    let horizon = ("horizon = 19 ", "horizon = 30 ");
     let axis = mass_spring(
         dir.path(),
         "h",
-        &[],
+        &[horizon],
         &format!("\"plant.sample_time\" = [0.04, 0.05]\n{axes}"),
     );
     let out = dir.path().join("axis");
@@ -156,7 +159,10 @@ fn a_sample_time_axis_resolves_each_frontier_in_its_own_samples() {
         let alone = mass_spring(
             dir.path(),
             &format!("h{}", h.replace('.', "_")),
-            &[("sample_time = 0.05 ", &format!("sample_time = {h} "))],
+            &[
+                horizon,
+                ("sample_time = 0.05 ", &format!("sample_time = {h} ")),
+            ],
             axes,
         );
         let o = dir.path().join(format!("alone{h}"));

@@ -4,7 +4,10 @@
 
 use crate::records::format::fmt_num;
 use crate::records::run_dir::{FRONTIER_CSV, FRONTIER_PENDING};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::core::lp::solve::with_cancel;
 
 use rayon::prelude::*;
 
@@ -264,19 +267,21 @@ pub fn compute(
     threads: usize,
     grid_rows: Option<&GridRows>,
 ) -> Option<(Vec<FrontierRow>, u64)> {
-    compute_keeping(run, names, threads, grid_rows, &mut Vec::new())
+    compute_keeping(run, names, threads, grid_rows, &mut Vec::new(), None)
 }
 
 /// [`compute`], starting from the rows of `done` (by combination of the
 /// other axes; a resumed frontier's finished rows) and filling it in wave
 /// by wave: after a stop `done` holds every row of the waves finished, for
-/// a resume to keep.
+/// a resume to keep. The LPs run in `cancel`'s scope
+/// ([`with_cancel`]): a stop cuts them short.
 pub fn compute_keeping(
     run: &FrontierRun<'_>,
     names: &ChannelNames,
     threads: usize,
     grid_rows: Option<&GridRows>,
     done: &mut Vec<Option<FrontierRow>>,
+    cancel: Option<&Arc<AtomicBool>>,
 ) -> Option<(Vec<FrontierRow>, u64)> {
     let FrontierRun {
         plants,
@@ -378,7 +383,7 @@ pub fn compute_keeping(
                             hints.infeasible_at = Some(hints.infeasible_at.map_or(i, |h| h.max(i)));
                         }
                     }
-                    (c, search(&ctx, v, hints))
+                    (c, with_cancel(cancel, || search(&ctx, v, hints)))
                 })
                 .collect()
         });
@@ -390,7 +395,7 @@ pub fn compute_keeping(
         }
     }
     let mut rows: Vec<FrontierRow> = done.iter().map(|r| r.clone().expect("searched")).collect();
-    let limit_lps = limit_frontier(run, &others, &mut rows, &pool);
+    let limit_lps = limit_frontier(run, &others, &mut rows, &pool, cancel);
     if stop.load(Ordering::SeqCst) {
         return None;
     }
@@ -434,6 +439,7 @@ fn limit_frontier(
     others: &[usize],
     rows: &mut [FrontierRow],
     pool: &rayon::ThreadPool,
+    cancel: Option<&Arc<AtomicBool>>,
 ) -> u64 {
     let FrontierRun {
         plants,
@@ -481,7 +487,9 @@ fn limit_frontier(
                     return (None, false);
                 }
                 let prep = plants.at(grid, &values_with(grid, fs, others, &r.others, v));
-                limits.gamma_limit(prep, point_with(grid, fs, others, &r.others, v), solver)
+                with_cancel(cancel, || {
+                    limits.gamma_limit(prep, point_with(grid, fs, others, &r.others, v), solver)
+                })
             })
             .collect()
     });
@@ -1194,8 +1202,10 @@ pub fn run_frontier(
         Vec::new()
     };
     let names = spec.channel_names();
-    let Some((rows, limit_lps)) = compute_keeping(run, &names, threads, grid_rows, &mut done)
-    else {
+    let found = super::progress::with_stop_token(run.stop, |token| {
+        compute_keeping(run, &names, threads, grid_rows, &mut done, Some(token))
+    });
+    let Some((rows, limit_lps)) = found else {
         if done.iter().any(Option::is_some) {
             super::atomic_write(&pending, &pending_rows(grid, fs, &done))?;
         }
@@ -1424,7 +1434,7 @@ mod tests {
         assert!(kept > 0 && kept < rows.len(), "{kept} of {}", rows.len());
         std::fs::write(&path, pending_rows(&grid, &fs, &first)).unwrap();
         let mut done = read_pending_rows(&path, &grid, &fs);
-        let (resumed, _) = compute_keeping(&run, &names, 1, None, &mut done).unwrap();
+        let (resumed, _) = compute_keeping(&run, &names, 1, None, &mut done, None).unwrap();
         assert_eq!(to_csv(&grid, &fs, &resumed), to_csv(&grid, &fs, &rows));
         // a file of another frontier is not read
         std::fs::write(&path, "combo,x\n0,1\n").unwrap();

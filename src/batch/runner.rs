@@ -5,6 +5,7 @@ use crate::records::run_dir::{DESIGNS_CSV, RUN_JSON, pending_rows_path};
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -14,13 +15,14 @@ use super::evaluate::{Evaluated, StageTimes, evaluate};
 use super::grid::Grid;
 use super::limits::LimitTable;
 pub use super::plants::PreparedPlants;
-use super::progress::Progress;
+use super::progress::{Progress, with_stop_token};
 use super::{RunError, atomic_write, content_hash};
 use crate::core::design::{
     DesignBases, PreparedPlant, SolveOptions, Solver, WarmBases, WarmStart, limit_gamma,
     solve_design,
 };
 use crate::core::lp::SolveStatus;
+use crate::core::lp::solve::with_cancel;
 use crate::records::designs::{DesignRow, DesignSchema};
 use crate::records::manifest::{
     AxisRecord, Fnv64, GridManifest, RunManifest, ShardRecord, tool_version,
@@ -671,6 +673,7 @@ impl GridRunContext<'_> {
     fn solve_batch(
         &self,
         pool: &rayon::ThreadPool,
+        token: &Arc<AtomicBool>,
         chunk: &[u64],
         limit_only: &[u64],
         known_before: &std::collections::HashMap<u64, DesignBases>,
@@ -718,8 +721,14 @@ impl GridRunContext<'_> {
                 }
                 let t = Instant::now();
                 let prep = plants.of(grid, *id);
-                let (g, _) = limits.gamma_limit(prep, grid.point(*id), solver);
+                let (g, _) = with_cancel(Some(token), || {
+                    limits.gamma_limit(prep, grid.point(*id), solver)
+                });
                 StageTimes::add(&times.gamma_limit, t);
+                if self.stop.load(Ordering::SeqCst) {
+                    // cut short, or finished as the stop came: solved again
+                    return JobDone::Skipped;
+                }
                 JobDone::Limit((*k).clone(), g)
             }
             Job::Tree(ids) => {
@@ -739,7 +748,14 @@ impl GridRunContext<'_> {
                     let bases = warm_bases(prep, grid, id, solver, &known);
                     StageTimes::add(&times.design_lp, t);
                     let opts = SolveOptions::new(solver).warm_from(&bases);
-                    let mut e = evaluate(prep, grid, &names, id, times, opts);
+                    let mut e = with_cancel(Some(token), || {
+                        evaluate(prep, grid, &names, id, times, opts)
+                    });
+                    if self.stop.load(Ordering::SeqCst) {
+                        // cut short, or finished as the stop came: solved again
+                        rows.push((id, None));
+                        continue;
+                    }
                     if solver == Solver::Fast {
                         local.insert(id, std::mem::take(&mut e.bases));
                     }
@@ -853,56 +869,61 @@ pub fn run_sweep(
     let (smallest, largest) = batch_bounds(setting.threads);
     let mut batch = smallest;
     let mut ids = shard.ids(input.grid).skip(out.done as usize).peekable();
-    let mut interrupted = false;
-    // optimal bases of the last two batches' designs (fast solver)
-    let mut bases: std::collections::HashMap<u64, DesignBases> = std::collections::HashMap::new();
-    let mut previous_floor = 0u64;
-    while ids.peek().is_some() {
-        if stop.load(Ordering::SeqCst) {
-            interrupted = true;
-            break;
-        }
-        let chunk: Vec<u64> = ids.by_ref().take(batch as usize).collect();
-        // the pending rows of a stopped run are not solved again
-        let to_solve: Vec<u64> = chunk
-            .iter()
-            .copied()
-            .filter(|id| !out.pending.contains_key(id))
-            .collect();
-        let limit_only: Vec<u64> = chunk
-            .iter()
-            .copied()
-            .filter(|id| out.pending.get(id).is_some_and(|f| !f.limit_known))
-            .collect();
-        let pass = Instant::now();
-        let mut solved = run.solve_batch(&pool, &to_solve, &limit_only, &bases);
-        for id in &limit_only {
-            if let Some(g) = solved.limits.get(&input.grid.limit_key(*id)) {
-                let f = out.pending.get_mut(id).expect("pending");
-                f.row.gamma_limit = *g;
-                f.limit_known = true;
+    // the LPs under way stop with the run (with_stop_token)
+    let interrupted = with_stop_token(stop, |token| -> Result<bool, RunError> {
+        let mut interrupted = false;
+        // optimal bases of the last two batches' designs (fast solver)
+        let mut bases: std::collections::HashMap<u64, DesignBases> =
+            std::collections::HashMap::new();
+        let mut previous_floor = 0u64;
+        while ids.peek().is_some() {
+            if stop.load(Ordering::SeqCst) {
+                interrupted = true;
+                break;
+            }
+            let chunk: Vec<u64> = ids.by_ref().take(batch as usize).collect();
+            // the pending rows of a stopped run are not solved again
+            let to_solve: Vec<u64> = chunk
+                .iter()
+                .copied()
+                .filter(|id| !out.pending.contains_key(id))
+                .collect();
+            let limit_only: Vec<u64> = chunk
+                .iter()
+                .copied()
+                .filter(|id| out.pending.get(id).is_some_and(|f| !f.limit_known))
+                .collect();
+            let pass = Instant::now();
+            let mut solved = run.solve_batch(&pool, token, &to_solve, &limit_only, &bases);
+            for id in &limit_only {
+                if let Some(g) = solved.limits.get(&input.grid.limit_key(*id)) {
+                    let f = out.pending.get_mut(id).expect("pending");
+                    f.row.gamma_limit = *g;
+                    f.limit_known = true;
+                }
+            }
+            batch = next_batch(chunk.len(), pass.elapsed(), smallest, largest);
+            // keep the bases of this batch and the one before (a parent is at
+            // most one stride of an axis back)
+            let floor = previous_floor;
+            bases.retain(|id, _| *id >= floor);
+            bases.extend(std::mem::take(&mut solved.bases));
+            previous_floor = chunk[0];
+            let mut rows = run.format_rows(solved).into_iter().peekable();
+            let in_order: Vec<_> = chunk
+                .iter()
+                .map(|&id| match rows.peek() {
+                    Some((r, _)) if *r == id => rows.next().expect("peeked"),
+                    _ => (id, None), // pending: append fills it in
+                })
+                .collect();
+            if !out.append(in_order)? {
+                interrupted = true;
+                break;
             }
         }
-        batch = next_batch(chunk.len(), pass.elapsed(), smallest, largest);
-        // keep the bases of this batch and the one before (a parent is at
-        // most one stride of an axis back)
-        let floor = previous_floor;
-        bases.retain(|id, _| *id >= floor);
-        bases.extend(std::mem::take(&mut solved.bases));
-        previous_floor = chunk[0];
-        let mut rows = run.format_rows(solved).into_iter().peekable();
-        let in_order: Vec<_> = chunk
-            .iter()
-            .map(|&id| match rows.peek() {
-                Some((r, _)) if *r == id => rows.next().expect("peeked"),
-                _ => (id, None), // pending: append fills it in
-            })
-            .collect();
-        if !out.append(in_order)? {
-            interrupted = true;
-            break;
-        }
-    }
+        Ok(interrupted)
+    })?;
     out.write_pending()?;
     out.file.sync_all().map_err(io_error(&out.csv_path))?;
     progress.finish();

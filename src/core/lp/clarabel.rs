@@ -54,6 +54,9 @@ impl LpProblem {
         let mut last = LpSolution::unsolved(SolveStatus::Numerical);
         let mut best: Option<(LpSolution, f64)> = None;
         for attempt in ATTEMPTS {
+            if super::solve::cancelled() {
+                return LpSolution::unsolved(SolveStatus::Numerical);
+            }
             let (sol, width) = self.solve_with(attempt, certified, trust_vertex);
             iterations += sol.iterations;
             match sol.status {
@@ -151,6 +154,12 @@ impl LpProblem {
             Ok(s) => s,
             Err(_) => return (LpSolution::unsolved(SolveStatus::Numerical), f64::INFINITY),
         };
+        // a cancellation in scope stops clarabel at its next iteration
+        // (super::solve::with_cancel)
+        if let Some(flag) = super::solve::cancel_flag() {
+            solver
+                .set_termination_callback(move |_| flag.load(std::sync::atomic::Ordering::Relaxed));
+        }
         solver.solve();
         let sol = &solver.solution;
         let unscaled_z: Vec<f64> = sol.z.iter().zip(&scale).map(|(z, s)| z * s).collect();

@@ -419,6 +419,9 @@ impl IpmSetup<'_> {
         let mut affine = NewtonStep::new(k, m);
         let mut step_c = NewtonStep::new(k, m);
         for it in 0..max_iter {
+            if super::solve::cancelled() {
+                return None;
+            }
             iterations = it + 1;
             // A x and c + A'z in one pass
             rd.iter_mut().for_each(|v| *v = 0.0);

@@ -685,4 +685,27 @@ mod tests {
             assert!(screened.duals.iter().all(|z| *z >= 0.0));
         }
     }
+
+    /// An LP solved in a raised cancellation scope stops at once, on
+    /// either solver, without a solution and without falling back; the
+    /// same LP outside the scope (or with the flag down) is solved.
+    #[test]
+    fn a_raised_cancellation_stops_the_lp_and_a_lowered_one_does_not() {
+        use super::solve::{LpRequest, Solver, WarmStart, with_cancel};
+        use std::sync::Arc;
+        use std::sync::atomic::AtomicBool;
+        let lp = mass_spring_lp(SteadyState::Final, 12);
+        for solver in [Solver::Fast, Solver::Clarabel] {
+            let solve = || lp.solve(LpRequest::warm(solver, CERTIFIED, WarmStart::Off));
+            let raised = Arc::new(AtomicBool::new(true));
+            let cut = with_cancel(Some(&raised), solve);
+            assert_ne!(cut.solution.status, SolveStatus::Solved, "{solver:?}");
+            assert_eq!(cut.solution.iterations, 0, "{solver:?}");
+            let lowered = Arc::new(AtomicBool::new(false));
+            let whole = with_cancel(Some(&lowered), solve);
+            assert_eq!(whole.solution.status, SolveStatus::Solved, "{solver:?}");
+            // the scope ends with the call
+            assert_eq!(solve().solution.gamma, whole.solution.gamma);
+        }
+    }
 }
