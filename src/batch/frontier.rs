@@ -7,7 +7,7 @@ use crate::records::run_dir::{FRONTIER_CSV, FRONTIER_PENDING};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::core::lp::solve::with_cancel;
+use crate::core::lp::cancel::with_cancel;
 
 use rayon::prelude::*;
 

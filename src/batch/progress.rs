@@ -29,7 +29,7 @@ impl Progress for NoProgress {}
 
 /// Runs `f` with a token that follows `stop`: a watcher thread raises it
 /// (within 20 ms) once `stop` is raised. The LPs solved inside
-/// [`crate::core::lp::solve::with_cancel`] scopes of the token stop at
+/// [`crate::core::lp::cancel::with_cancel`] scopes of the token stop at
 /// their next iteration, so that a stop is not held up by a long LP (an
 /// m* LP may take seconds). The token is an `Arc`, which clarabel's
 /// callback needs; the watcher ends with `f`.

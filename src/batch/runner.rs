@@ -22,8 +22,9 @@ use crate::core::design::{
     solve_design,
 };
 use crate::core::lp::SolveStatus;
-use crate::core::lp::solve::with_cancel;
+use crate::core::lp::cancel::with_cancel;
 use crate::records::designs::{DesignRow, DesignSchema};
+use crate::records::format::fmt_num;
 use crate::records::manifest::{
     AxisRecord, Fnv64, GridManifest, RunManifest, ShardRecord, tool_version,
 };
@@ -400,6 +401,10 @@ struct GridOutput {
     /// (status, feasibility, line): kept in [`pending_rows_path`]'s file
     /// until designs.csv reaches them.
     pending: std::collections::BTreeMap<u64, Finished>,
+    /// gamma_limit values a stopped run finished for bound sets whose rows
+    /// it did not finish, by a design id of the set: kept in the pending
+    /// file (`L,` lines) so that a resume does not solve them again.
+    known_limits: std::collections::BTreeMap<u64, Option<f64>>,
     done: u64,
     resumed_from: u64,
     counts: Counts,
@@ -445,12 +450,12 @@ impl GridOutput {
             .open(&csv_path)
             .map_err(&io)?;
         let pending_path = pending_rows_path(&csv_path);
-        let pending = if checked {
+        let (pending, known_limits) = if checked {
             read_pending(&pending_path, &schema, done)
         } else {
             Default::default()
         };
-        if pending.is_empty() && pending_path.exists() {
+        if pending.is_empty() && known_limits.is_empty() && pending_path.exists() {
             std::fs::remove_file(&pending_path).map_err(io_error(&pending_path))?;
         }
         Ok(Self {
@@ -458,6 +463,7 @@ impl GridOutput {
             json_path,
             file,
             pending,
+            known_limits,
             done,
             resumed_from: done,
             counts,
@@ -509,7 +515,7 @@ impl GridOutput {
     /// The pending rows' file, whole (or removed when none is left).
     fn write_pending(&self) -> Result<(), RunError> {
         let path = pending_rows_path(&self.csv_path);
-        if self.pending.is_empty() {
+        if self.pending.is_empty() && self.known_limits.is_empty() {
             if path.exists() {
                 std::fs::remove_file(&path).map_err(io_error(&path))?;
             }
@@ -519,6 +525,10 @@ impl GridOutput {
         for f in self.pending.values() {
             bytes.extend_from_slice(if f.limit_known { b"=," } else { b"?," });
             bytes.extend_from_slice(&f.row.to_line());
+        }
+        for (id, g) in &self.known_limits {
+            let g = g.map(fmt_num).unwrap_or_default();
+            bytes.extend_from_slice(format!("L,{id},{g}\n").as_bytes());
         }
         atomic_write(&path, &bytes)
     }
@@ -600,27 +610,53 @@ impl GridOutput {
 }
 
 /// The pending rows of a stopped run ([`pending_rows_path`]) after the
-/// `done` rows designs.csv keeps. Each line is `=,` (complete) or `?,`
-/// (its gamma_limit still to solve) and a designs.csv row of `schema`; a
-/// torn or foreign line is dropped (its design is solved again).
+/// `done` rows designs.csv keeps, and its finished gamma_limit values.
+/// A row line is `=,` (complete) or `?,` (its gamma_limit still to solve)
+/// and a designs.csv row of `schema`; a value line is `L,<a design id of
+/// the bound set>,<gamma_limit or empty>`. A torn or foreign line is
+/// dropped (what it held is solved again).
 fn read_pending(
     path: &Path,
     schema: &DesignSchema,
     done: u64,
-) -> std::collections::BTreeMap<u64, Finished> {
+) -> (
+    std::collections::BTreeMap<u64, Finished>,
+    std::collections::BTreeMap<u64, Option<f64>>,
+) {
     let text = std::fs::read_to_string(path).unwrap_or_default();
-    text.split_inclusive('\n')
-        .filter(|l| l.ends_with('\n'))
-        .filter_map(|l| {
-            let (limit_known, line) = match l.split_at_checked(2)? {
-                ("=,", rest) => (true, rest),
-                ("?,", rest) => (false, rest),
-                _ => return None,
-            };
-            let row = schema.parse_line(line.trim_end_matches('\n'))?;
-            (row.design_id >= done).then_some((row.design_id, Finished { row, limit_known }))
-        })
-        .collect()
+    let mut rows = std::collections::BTreeMap::new();
+    let mut limits = std::collections::BTreeMap::new();
+    for l in text.split_inclusive('\n').filter(|l| l.ends_with('\n')) {
+        let Some((tag, rest)) = l.split_at_checked(2) else {
+            continue;
+        };
+        let rest = rest.trim_end_matches('\n');
+        match tag {
+            "=," | "?," => {
+                if let Some(row) = schema.parse_line(rest)
+                    && row.design_id >= done
+                {
+                    let limit_known = tag == "=,";
+                    rows.insert(row.design_id, Finished { row, limit_known });
+                }
+            }
+            "L," => {
+                let Some((id, g)) = rest.split_once(',') else {
+                    continue;
+                };
+                let g = if g.is_empty() {
+                    Some(None)
+                } else {
+                    g.parse().ok().map(Some)
+                };
+                if let (Ok(id), Some(g)) = (id.parse(), g) {
+                    limits.insert(id, g);
+                }
+            }
+            _ => {}
+        }
+    }
+    (rows, limits)
 }
 
 /// An I/O error on `path`.
@@ -676,6 +712,7 @@ impl GridRunContext<'_> {
         token: &Arc<AtomicBool>,
         chunk: &[u64],
         limit_only: &[u64],
+        known_limits: &std::collections::HashMap<Vec<u64>, Option<f64>>,
         known_before: &std::collections::HashMap<u64, DesignBases>,
     ) -> BatchDone {
         let SweepInput {
@@ -691,8 +728,13 @@ impl GridRunContext<'_> {
         let mut keys: Vec<(Vec<u64>, u64)> = Vec::new();
         let mut trees: Vec<(u64, Vec<u64>)> = Vec::new();
         let mut tree_slot = std::collections::HashMap::new();
+        let mut limits_known = std::collections::HashMap::new();
         for &id in chunk.iter().chain(limit_only) {
             let k = grid.limit_key(id);
+            if let Some(g) = known_limits.get(&k) {
+                limits_known.insert(k, *g);
+                continue;
+            }
             if keys.last().is_none_or(|(last, _)| *last != k) && !keys.iter().any(|(x, _)| *x == k)
             {
                 keys.push((k, id));
@@ -780,7 +822,7 @@ impl GridRunContext<'_> {
         StageTimes::add(&times.pass_wall, pass);
         let mut done = BatchDone {
             rows: Vec::with_capacity(chunk.len()),
-            limits: std::collections::HashMap::new(),
+            limits: limits_known,
             bases: std::collections::HashMap::new(),
         };
         for d in done_jobs {
@@ -894,7 +936,13 @@ pub fn run_sweep(
                 .filter(|id| out.pending.get(id).is_some_and(|f| !f.limit_known))
                 .collect();
             let pass = Instant::now();
-            let mut solved = run.solve_batch(&pool, token, &to_solve, &limit_only, &bases);
+            let known_limits: std::collections::HashMap<Vec<u64>, Option<f64>> = out
+                .known_limits
+                .iter()
+                .map(|(id, g)| (input.grid.limit_key(*id), *g))
+                .collect();
+            let mut solved =
+                run.solve_batch(&pool, token, &to_solve, &limit_only, &known_limits, &bases);
             for id in &limit_only {
                 if let Some(g) = solved.limits.get(&input.grid.limit_key(*id)) {
                     let f = out.pending.get_mut(id).expect("pending");
@@ -909,6 +957,16 @@ pub fn run_sweep(
             bases.retain(|id, _| *id >= floor);
             bases.extend(std::mem::take(&mut solved.bases));
             previous_floor = chunk[0];
+            // the bound sets' values finished here, by a design of each
+            let mut finished_limits = Vec::new();
+            for &id in &chunk {
+                let k = input.grid.limit_key(id);
+                if let Some(g) = solved.limits.get(&k)
+                    && !finished_limits.iter().any(|(_, key, _)| *key == k)
+                {
+                    finished_limits.push((id, k, *g));
+                }
+            }
             let mut rows = run.format_rows(solved).into_iter().peekable();
             let in_order: Vec<_> = chunk
                 .iter()
@@ -918,12 +976,18 @@ pub fn run_sweep(
                 })
                 .collect();
             if !out.append(in_order)? {
+                // what a resume would solve again for the rows left out
+                out.known_limits
+                    .extend(finished_limits.into_iter().map(|(id, _, g)| (id, g)));
                 interrupted = true;
                 break;
             }
         }
         Ok(interrupted)
     })?;
+    if out.done == setting.total {
+        out.known_limits.clear();
+    }
     out.write_pending()?;
     out.file.sync_all().map_err(io_error(&out.csv_path))?;
     progress.finish();
@@ -1089,7 +1153,6 @@ fn check_resume(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::records::format::fmt_num;
 
     fn env<'a>(vars: &'a [(&'a str, &'a str)]) -> impl Fn(&str) -> Option<String> + 'a {
         move |k| {

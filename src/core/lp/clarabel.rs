@@ -54,7 +54,7 @@ impl LpProblem {
         let mut last = LpSolution::unsolved(SolveStatus::Numerical);
         let mut best: Option<(LpSolution, f64)> = None;
         for attempt in ATTEMPTS {
-            if super::solve::cancelled() {
+            if super::cancel::cancelled() {
                 return LpSolution::unsolved(SolveStatus::Numerical);
             }
             let (sol, width) = self.solve_with(attempt, certified, trust_vertex);
@@ -155,8 +155,8 @@ impl LpProblem {
             Err(_) => return (LpSolution::unsolved(SolveStatus::Numerical), f64::INFINITY),
         };
         // a cancellation in scope stops clarabel at its next iteration
-        // (super::solve::with_cancel)
-        if let Some(flag) = super::solve::cancel_flag() {
+        // (super::cancel::with_cancel)
+        if let Some(flag) = super::cancel::cancel_flag() {
             solver
                 .set_termination_callback(move |_| flag.load(std::sync::atomic::Ordering::Relaxed));
         }

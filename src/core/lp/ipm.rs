@@ -419,7 +419,7 @@ impl IpmSetup<'_> {
         let mut affine = NewtonStep::new(k, m);
         let mut step_c = NewtonStep::new(k, m);
         for it in 0..max_iter {
-            if super::solve::cancelled() {
+            if super::cancel::cancelled() {
                 return None;
             }
             iterations = it + 1;

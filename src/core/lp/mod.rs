@@ -13,7 +13,8 @@
 //! - [`ipm`]: the dense interior-point method on the normal equations;
 //! - [`peak`]: peak bounds' rows (DESIGN.md §6) and constraint generation;
 //! - [`simplex`]: the dense simplex method;
-//! - [`solve`]: the one entry, [`LpProblem::solve`], that chooses among them.
+//! - [`solve`]: the one entry, [`LpProblem::solve`], that chooses among them;
+//! - [`cancel`]: a stop flag over the LPs under way ([`cancel::with_cancel`]).
 
 // dense linear algebra over rows and columns reads best with indices
 #![allow(clippy::needless_range_loop)]
@@ -21,6 +22,7 @@
 use super::bounds::{SampleBound, Side};
 
 pub mod assemble;
+pub mod cancel;
 pub mod certificate;
 pub mod cholesky;
 pub mod clarabel;
@@ -691,7 +693,8 @@ mod tests {
     /// same LP outside the scope (or with the flag down) is solved.
     #[test]
     fn a_raised_cancellation_stops_the_lp_and_a_lowered_one_does_not() {
-        use super::solve::{LpRequest, Solver, WarmStart, with_cancel};
+        use super::cancel::with_cancel;
+        use super::solve::{LpRequest, Solver, WarmStart};
         use std::sync::Arc;
         use std::sync::atomic::AtomicBool;
         let lp = mass_spring_lp(SteadyState::Final, 12);

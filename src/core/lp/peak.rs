@@ -359,6 +359,10 @@ impl LpProblem {
         for round in 1..=MAX_ROUNDS {
             let (sol, b) = inner(&generation.lp, basis.as_deref());
             basis = b;
+            // a cancelled round ends the generation (super::cancel::with_cancel)
+            if super::cancel::cancelled() {
+                return generation.done(sol, round, None);
+            }
             match sol.status {
                 SolveStatus::Solved => {}
                 // an unbounded relaxation may have a bounded full LP; one
