@@ -336,7 +336,7 @@ fn run_locked(
 
 /// After a grid run that failed (a write, most often): when it was not a
 /// resume and designs.csv holds no row (its header at most), its
-/// designs.csv and run.json are removed: nothing of the run is on disk
+/// designs.csv, run.json and pending rows are removed: nothing of the run is on disk
 /// that a next run would have to `--force` away. Rows already written
 /// stay, for `--resume`.
 fn discard_if_empty(dir: &Path, cfg: &RunConfig, grid: &Grid) {
@@ -349,8 +349,10 @@ fn discard_if_empty(dir: &Path, cfg: &RunConfig, grid: &Grid) {
         .map(|b| b.len() > header.len() || !header.starts_with(&b))
         .unwrap_or(false);
     if !holds_rows {
-        let _ = std::fs::remove_file(&csv_path);
-        let _ = std::fs::remove_file(&json_path);
+        let pending = crate::records::run_dir::pending_rows_path(&csv_path);
+        for p in [&csv_path, &json_path, &pending] {
+            let _ = std::fs::remove_file(p);
+        }
     }
 }
 

@@ -2,7 +2,7 @@
 //! axes, the smallest feasible value of one axis, found by bisection on the
 //! monotonicity of gamma (docs/conventions.md §6) instead of the full grid.
 
-use crate::records::format::fmt_num;
+use crate::records::format::{fmt_num, parse_cell};
 use crate::records::run_dir::{FRONTIER_CSV, FRONTIER_PENDING};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -968,9 +968,8 @@ const PENDING_EXTRA: [&str; 4] = [
     "limit_at",
 ];
 
-/// The finished rows of a stopped frontier (`done`, by combination) as
-/// their file: `combo`, frontier.csv's columns, [`PENDING_EXTRA`].
-fn pending_rows(grid: &Grid, fs: &FrontierSpec, done: &[Option<FrontierRow>]) -> Vec<u8> {
+/// The header of [`pending_rows`]' file.
+fn pending_header(grid: &Grid, fs: &FrontierSpec) -> Vec<String> {
     let settle = fs.resolution == Resolution::SettleSamples;
     let others: Vec<String> = others_of(grid, fs)
         .iter()
@@ -984,6 +983,14 @@ fn pending_rows(grid: &Grid, fs: &FrontierSpec, done: &[Option<FrontierRow>]) ->
         grid.base.then.is_some(),
     ));
     header.extend(PENDING_EXTRA.map(String::from));
+    header
+}
+
+/// The finished rows of a stopped frontier (`done`, by combination) as
+/// their file: `combo`, frontier.csv's columns, [`PENDING_EXTRA`].
+fn pending_rows(grid: &Grid, fs: &FrontierSpec, done: &[Option<FrontierRow>]) -> Vec<u8> {
+    let settle = fs.resolution == Resolution::SettleSamples;
+    let header = pending_header(grid, fs);
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(&header).expect("in memory");
     let opt = |x: Option<i64>| x.map(|v| v.to_string()).unwrap_or_default();
@@ -1011,14 +1018,10 @@ fn read_pending_rows(
     let Ok(bytes) = std::fs::read(path) else {
         return Vec::new();
     };
-    let expected = pending_rows(grid, fs, &[]);
     let Ok(mut table) = crate::records::table::TableStream::from_bytes(&bytes, "") else {
         return Vec::new();
     };
-    let header = crate::records::table::TableStream::from_bytes(&expected, "")
-        .map(|t| t.header)
-        .unwrap_or_default();
-    if table.header != header {
+    if table.header != pending_header(grid, fs) {
         return Vec::new();
     }
     let n_others = others_of(grid, fs).len();
@@ -1045,20 +1048,8 @@ fn parse_pending_row(
     settle: bool,
     then: bool,
 ) -> Option<(usize, FrontierRow)> {
-    let num = |s: &str| -> Option<Option<f64>> {
-        if s.is_empty() {
-            Some(None)
-        } else {
-            s.parse().ok().map(Some)
-        }
-    };
-    let int = |s: &str| -> Option<Option<i64>> {
-        if s.is_empty() {
-            Some(None)
-        } else {
-            s.parse().ok().map(Some)
-        }
-    };
+    let num = parse_cell::<f64>;
+    let int = parse_cell::<i64>;
     let n = 1 + n_others + 1 + settle as usize + 14 + if then { 3 } else { 0 } + 4;
     if f.len() != n {
         return None;

@@ -343,7 +343,8 @@ enum Job<'a> {
 }
 
 enum JobDone {
-    Limit(Vec<u64>, Option<f64>),
+    /// A bound set's gamma_limit, with the design id it was solved at.
+    Limit(Vec<u64>, u64, Option<f64>),
     /// A gamma_limit job a stop kept from starting.
     Skipped,
     /// Rows (None: not done, stopped) and the designs' bases.
@@ -402,9 +403,9 @@ struct GridOutput {
     /// until designs.csv reaches them.
     pending: std::collections::BTreeMap<u64, Finished>,
     /// gamma_limit values a stopped run finished for bound sets whose rows
-    /// it did not finish, by a design id of the set: kept in the pending
+    /// it did not finish, by bound set: kept in the pending
     /// file (`L,` lines) so that a resume does not solve them again.
-    known_limits: std::collections::BTreeMap<u64, Option<f64>>,
+    known_limits: LimitValues,
     done: u64,
     resumed_from: u64,
     counts: Counts,
@@ -463,7 +464,10 @@ impl GridOutput {
             json_path,
             file,
             pending,
-            known_limits,
+            known_limits: known_limits
+                .into_iter()
+                .map(|(id, g)| (input.grid.limit_key(id), (id, g)))
+                .collect(),
             done,
             resumed_from: done,
             counts,
@@ -526,7 +530,9 @@ impl GridOutput {
             bytes.extend_from_slice(if f.limit_known { b"=," } else { b"?," });
             bytes.extend_from_slice(&f.row.to_line());
         }
-        for (id, g) in &self.known_limits {
+        let mut known: Vec<&(u64, Option<f64>)> = self.known_limits.values().collect();
+        known.sort_by_key(|(id, _)| *id);
+        for (id, g) in known {
             let g = g.map(fmt_num).unwrap_or_default();
             bytes.extend_from_slice(format!("L,{id},{g}\n").as_bytes());
         }
@@ -689,12 +695,16 @@ struct GridRunContext<'a> {
     stop: &'a AtomicBool,
 }
 
+/// gamma_limit values by bound set ([`Grid::limit_key`]), each with a
+/// design id of its set (how the pending file names the set).
+type LimitValues = std::collections::HashMap<Vec<u64>, (u64, Option<f64>)>;
+
 /// A batch solved: its rows in design-id order (None: skipped after a
 /// stop) with their time, its bound sets' gamma_limit and the designs'
 /// optimal bases.
 struct BatchDone {
     rows: Vec<(u64, Option<(Evaluated, std::time::Duration)>)>,
-    limits: std::collections::HashMap<Vec<u64>, Option<f64>>,
+    limits: LimitValues,
     bases: std::collections::HashMap<u64, DesignBases>,
 }
 
@@ -712,7 +722,7 @@ impl GridRunContext<'_> {
         token: &Arc<AtomicBool>,
         chunk: &[u64],
         limit_only: &[u64],
-        known_limits: &std::collections::HashMap<Vec<u64>, Option<f64>>,
+        known_limits: &LimitValues,
         known_before: &std::collections::HashMap<u64, DesignBases>,
     ) -> BatchDone {
         let SweepInput {
@@ -731,8 +741,8 @@ impl GridRunContext<'_> {
         let mut limits_known = std::collections::HashMap::new();
         for &id in chunk.iter().chain(limit_only) {
             let k = grid.limit_key(id);
-            if let Some(g) = known_limits.get(&k) {
-                limits_known.insert(k, *g);
+            if let Some(known) = known_limits.get(&k) {
+                limits_known.insert(k, *known);
                 continue;
             }
             if keys.last().is_none_or(|(last, _)| *last != k) && !keys.iter().any(|(x, _)| *x == k)
@@ -771,7 +781,7 @@ impl GridRunContext<'_> {
                     // cut short, or finished as the stop came: solved again
                     return JobDone::Skipped;
                 }
-                JobDone::Limit((*k).clone(), g)
+                JobDone::Limit((*k).clone(), *id, g)
             }
             Job::Tree(ids) => {
                 let mut local: std::collections::HashMap<u64, DesignBases> =
@@ -827,8 +837,8 @@ impl GridRunContext<'_> {
         };
         for d in done_jobs {
             match d {
-                JobDone::Limit(k, g) => {
-                    done.limits.insert(k, g);
+                JobDone::Limit(k, id, g) => {
+                    done.limits.insert(k, (id, g));
                 }
                 JobDone::Skipped => {}
                 JobDone::Rows(rows, local) => {
@@ -844,14 +854,16 @@ impl GridRunContext<'_> {
     /// A solved batch's rows, each with its bound set's gamma_limit when a
     /// stop did not keep it from being solved, in design-id order; None
     /// for a design skipped after a stop.
-    fn format_rows(&self, batch: BatchDone) -> Vec<(u64, Option<Finished>)> {
+    fn format_rows(
+        &self,
+        rows: Vec<(u64, Option<(Evaluated, std::time::Duration)>)>,
+        limits: &LimitValues,
+    ) -> Vec<(u64, Option<Finished>)> {
         let grid = self.setting.input.grid;
         let times = self.times;
-        batch
-            .rows
-            .into_iter()
+        rows.into_iter()
             .map(|(id, e)| {
-                let limit = batch.limits.get(&grid.limit_key(id)).copied();
+                let limit = limits.get(&grid.limit_key(id)).map(|(_, g)| *g);
                 let row = e.map(|(mut e, spent)| {
                     let t = Instant::now();
                     e.row.gamma_limit = limit.flatten();
@@ -936,15 +948,16 @@ pub fn run_sweep(
                 .filter(|id| out.pending.get(id).is_some_and(|f| !f.limit_known))
                 .collect();
             let pass = Instant::now();
-            let known_limits: std::collections::HashMap<Vec<u64>, Option<f64>> = out
-                .known_limits
-                .iter()
-                .map(|(id, g)| (input.grid.limit_key(*id), *g))
-                .collect();
-            let mut solved =
-                run.solve_batch(&pool, token, &to_solve, &limit_only, &known_limits, &bases);
+            let mut solved = run.solve_batch(
+                &pool,
+                token,
+                &to_solve,
+                &limit_only,
+                &out.known_limits,
+                &bases,
+            );
             for id in &limit_only {
-                if let Some(g) = solved.limits.get(&input.grid.limit_key(*id)) {
+                if let Some((_, g)) = solved.limits.get(&input.grid.limit_key(*id)) {
                     let f = out.pending.get_mut(id).expect("pending");
                     f.row.gamma_limit = *g;
                     f.limit_known = true;
@@ -957,17 +970,12 @@ pub fn run_sweep(
             bases.retain(|id, _| *id >= floor);
             bases.extend(std::mem::take(&mut solved.bases));
             previous_floor = chunk[0];
-            // the bound sets' values finished here, by a design of each
-            let mut finished_limits = Vec::new();
-            for &id in &chunk {
-                let k = input.grid.limit_key(id);
-                if let Some(g) = solved.limits.get(&k)
-                    && !finished_limits.iter().any(|(_, key, _)| *key == k)
-                {
-                    finished_limits.push((id, k, *g));
-                }
-            }
-            let mut rows = run.format_rows(solved).into_iter().peekable();
+            // the bound sets' values, kept should the stop leave rows out
+            let finished_limits = std::mem::take(&mut solved.limits);
+            let mut rows = run
+                .format_rows(solved.rows, &finished_limits)
+                .into_iter()
+                .peekable();
             let in_order: Vec<_> = chunk
                 .iter()
                 .map(|&id| match rows.peek() {
@@ -977,8 +985,7 @@ pub fn run_sweep(
                 .collect();
             if !out.append(in_order)? {
                 // what a resume would solve again for the rows left out
-                out.known_limits
-                    .extend(finished_limits.into_iter().map(|(id, _, g)| (id, g)));
+                out.known_limits.extend(finished_limits);
                 interrupted = true;
                 break;
             }

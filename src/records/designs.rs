@@ -5,7 +5,7 @@
 //! directory (runner, resume, merge, compare, plot) goes through these.
 
 use crate::core::lp::SolveStatus;
-use crate::records::format::fmt_num;
+use crate::records::format::{fmt_num, parse_cell};
 
 /// designs.csv's columns after design_id and the axes.
 pub const DESIGN_COLUMNS: [&str; 13] = concat(
@@ -363,13 +363,7 @@ impl DesignSchema {
             return None;
         }
         let col = |k: usize| fields[self.columns[k]];
-        let opt_f64 = |s: &str| -> Option<Option<f64>> {
-            if s.is_empty() {
-                Some(None)
-            } else {
-                s.parse().ok().map(Some)
-            }
-        };
+        let opt_f64 = parse_cell::<f64>;
         let status = SolveStatus::ALL
             .iter()
             .copied()

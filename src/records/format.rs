@@ -21,6 +21,16 @@ pub fn fmt_num(x: f64) -> String {
     shortest(x, 1e-5..1e16)
 }
 
+/// A table cell read back: `Some(None)` for an empty cell, `Some(Some(v))`
+/// for a value, `None` when the cell is neither (not a `T`).
+pub fn parse_cell<T: std::str::FromStr>(s: &str) -> Option<Option<T>> {
+    if s.is_empty() {
+        Some(None)
+    } else {
+        s.parse().ok().map(Some)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::fmt_num;

@@ -3,7 +3,6 @@
 //! and the write of them all.
 
 use super::*;
-use crate::records::RecordError;
 use crate::records::files::{create_dir_clean, remove_created};
 use crate::records::run_dir::design::*;
 
@@ -410,13 +409,7 @@ struct Written {
 impl Written {
     /// Creates `dir` and its missing parents, remembering them.
     fn folders(&mut self, dir: &Path) -> Result<(), DesignError> {
-        let made = create_dir_clean(dir).map_err(|e| match e {
-            RecordError::Io { path, source } => DesignError::Io { path, source },
-            other => DesignError::Io {
-                path: dir.display().to_string(),
-                source: std::io::Error::other(other.to_string()),
-            },
-        })?;
+        let made = create_dir_clean(dir)?;
         self.created.push(made);
         Ok(())
     }

@@ -49,6 +49,20 @@ pub enum DesignError {
     },
 }
 
+impl From<crate::records::RecordError> for DesignError {
+    /// Keeps the kind: failing I/O is `Io` (a design writes records, it
+    /// reads none, so nothing else arises).
+    fn from(e: crate::records::RecordError) -> Self {
+        match e {
+            crate::records::RecordError::Io { path, source } => Self::Io { path, source },
+            other => Self::Io {
+                path: String::new(),
+                source: std::io::Error::other(other.to_string()),
+            },
+        }
+    }
+}
+
 /// A solved and verified design with what is needed to report it.
 pub struct DesignOutcome {
     pub spec: DesignSpec,
