@@ -155,7 +155,7 @@ fn per_design_stages(c: &mut Criterion) {
             })
         });
         g.finish();
-        // DESIGN.md §6 per design: ms, mt, gm, pm from the shared S data
+        // docs/conventions.md §9 per design: ms, mt, gm, pm from the shared S data
         let mut g = c.benchmark_group(format!("margins/{name}"));
         g.sample_size(10);
         g.bench_function("32_designs", |b| {
@@ -166,7 +166,7 @@ fn per_design_stages(c: &mut Criterion) {
             })
         });
         g.finish();
-        // DESIGN.md §7 per design: recovery, split, balancing and the
+        // docs/conventions.md §8 per design: recovery, split, balancing and the
         // closed loops of the orders tried (what `design.reduce` adds)
         let mut g = c.benchmark_group(format!("reduction/{name}"));
         g.sample_size(10);
@@ -238,7 +238,7 @@ fn per_design_stages(c: &mut Criterion) {
     }
 }
 
-/// DESIGN.md §6: the robustness sweep's design LPs (32 spread over its
+/// docs/conventions.md §10: the robustness sweep's design LPs (32 spread over its
 /// grid) with their peak bound and the same designs without it (`peaks`
 /// emptied), cold and from the warm-start parent's basis, fast path: the
 /// issue's "a design LP with one default peak bound at most 3x the same

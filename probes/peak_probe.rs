@@ -1,4 +1,4 @@
-//! The cost of peak bounds (DESIGN.md §6) on a sweep's grid: every design
+//! The cost of peak bounds (docs/conventions.md §10) on a sweep's grid: every design
 //! solved cold by the fast path with its peak bounds and without them
 //! (the same design, `peaks` emptied), and at m* (gamma_limit's LP): time
 //! per design (medians), the constraint-generation rounds and the peak

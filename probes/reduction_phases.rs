@@ -1,4 +1,4 @@
-//! Where a sweep's controller reduction (DESIGN.md §7) spends its time, per
+//! Where a sweep's controller reduction (docs/conventions.md §8) spends its time, per
 //! Q order: the controller's recovery, its split and balancing
 //! (`ReducibleController::new`: ordered Schur form, Sylvester equation,
 //! Gramians, SVD) and the whole reduction (those plus the trials of each

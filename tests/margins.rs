@@ -1,4 +1,4 @@
-//! Robustness margins (DESIGN.md §6) of the shipped sweeps' designs: the
+//! Robustness margins (docs/conventions.md §9) of the shipped sweeps' designs: the
 //! sweep's cells (from the shared S data) against the loop of the
 //! recovered controller with the plant, and `qsweep design`'s report.
 

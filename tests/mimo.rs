@@ -1,4 +1,4 @@
-//! Several actuators and measurements (DESIGN.md §8): random MIMO plants
+//! Several actuators and measurements (docs/conventions.md §11): random MIMO plants
 //! and the quadruple tank through the Q-parameterization, the LP, the
 //! recovered controller and its time simulation; the limit invariants;
 //! one actuator and one measurement written in the MIMO forms give the
@@ -112,7 +112,7 @@ proptest! {
     }
 }
 
-/// The quadruple tank's channel conventions (DESIGN.md §8): Bu = -B,
+/// The quadruple tank's channel conventions (docs/conventions.md §11): Bu = -B,
 /// Cy the two levels, the noises entering the measured rows, and at P+ a
 /// zero of the continuous plant near +0.0128 rad/s (det G(s) = 0 there,
 /// Johansson's value), at P- none in the right half-plane.
@@ -221,7 +221,7 @@ fn tank_prep(p: &QuadrupleTankParameters, kind: StabilizerKind) -> PreparedPlant
 
 /// On the quadruple tank (stable, so `none` is a stabilizer too), at both
 /// operating points: gamma at m* is the same for dlqr and L = K = 0
-/// (DESIGN.md §2: it does not depend on L, K), gamma is non-increasing in
+/// (docs/conventions.md §6: it does not depend on L, K), gamma is non-increasing in
 /// m and never below gamma_limit, and the fast path agrees with clarabel.
 #[test]
 fn quadruple_tank_limit_invariants() {
@@ -478,7 +478,7 @@ fn mimo_design_and_bad_input() {
 }
 
 /// Fast path against clarabel on every cell of the shipped MIMO sweeps
-/// (DESIGN.md §8; the flow-split sweep on each plant value's own plant), each design solved as the run solves it (from its
+/// (docs/conventions.md §11; the flow-split sweep on each plant value's own plant), each design solved as the run solves it (from its
 /// warm-start parent's basis; a cell it leaves to clarabel is clarabel's
 /// answer already), and compared with the committed designs.csv: the same status and feasibility, gamma within 1e-7
 /// relative; on the minimum-phase sweep gamma_limit of every 7th bound set
@@ -563,7 +563,7 @@ fn shipped_mimo_cells_agree_with_clarabel() {
     }
 }
 
-/// Peak bounds on single pairs of a MIMO plant (DESIGN.md §8: §6 applies
+/// Peak bounds on single pairs of a MIMO plant (docs/conventions.md §11: §6 applies
 /// to single pairs; H_ij = W_ij + Σ_ab R_ij^ab Q_ab): on the quadruple
 /// tank at P+, bounds on both diagonal entries of S_o and on one load pair.
 /// Both solvers agree, gamma grows as M tightens, and the plant closed by

@@ -280,7 +280,7 @@ proptest! {
 
 proptest! {
     #![proptest_config(common::seeded(24))]
-    /// DESIGN.md §7 on random plants, modes and Q orders: the recovered
+    /// docs/conventions.md §8 on random plants, modes and Q orders: the recovered
     /// controller's gamma-equivalent over the design's own rows equals its
     /// gamma (1e-7 relative), and the reduced controller is no larger,
     /// stable in the loop and meets max(1, 1.05 gamma).

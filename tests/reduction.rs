@@ -1,4 +1,4 @@
-//! Controller order reduction (DESIGN.md §7): the identity the criterion
+//! Controller order reduction (docs/conventions.md §8): the identity the criterion
 //! rests on over every shipped cell, minimality and the Markov responses
 //! against a simulation, and `qsweep design`'s reduced controller against
 //! the plant as its own difference equation.

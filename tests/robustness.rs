@@ -1,4 +1,4 @@
-//! Peak bounds (DESIGN.md §6): the rows hold at the LP's answer, the
+//! Peak bounds (docs/conventions.md §10): the rows hold at the LP's answer, the
 //! inscribed and circumscribed polygons sandwich the exact second-order
 //! cones, the constraint generation reaches the full LP's optimum, gamma
 //! is non-increasing in the peak, the margins respect the bound, the peak

@@ -167,7 +167,7 @@ const SHIPPED: [&str; 6] = [
     "quadruple_tank_split",
 ];
 
-/// The three quadruple-tank sweeps (DESIGN.md §8): two actuators, two
+/// The three quadruple-tank sweeps (docs/conventions.md §11): two actuators, two
 /// measurements (the flow-split sweep: one plant value per split).
 fn is_mimo(name: &str) -> bool {
     name.starts_with("quadruple_tank")

@@ -19,8 +19,8 @@ use crate::records::manifest::StageSeconds;
 
 /// The cells of a designs.csv or frontier.csv row that depend on a solved
 /// design's controller (its optimal Q): the second stage
-/// (docs/conventions.md §13), the margins (§6) and the reduced controller
-/// (§7). Empty where the design has none.
+/// (docs/conventions.md §13), the margins (§9) and the reduced controller
+/// (§8). Empty where the design has none.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ControllerCells {
     /// Some (possibly empty cells) when the sweep has a second stage.

@@ -30,7 +30,7 @@ pub struct Grid {
     /// `design.tail_samples` as written (None: 3N per design).
     pub tail_samples: Option<usize>,
     /// `design.reduce_tolerance` when `design.reduce` is on: every solved
-    /// design's controller is reduced (DESIGN.md §7).
+    /// design's controller is reduced (docs/conventions.md §8).
     pub reduce: Option<f64>,
     pub axes: Vec<Axis>,
     /// `strides[k]`: designs per step of axis k (row-major).

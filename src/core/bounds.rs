@@ -98,7 +98,7 @@ pub enum BoundSpec {
     Free,
 }
 
-/// A peak bound on a pair (DESIGN.md §6): `|H(e^{jwh})| <= peak` for w in
+/// A peak bound on a pair (docs/conventions.md §10): `|H(e^{jwh})| <= peak` for w in
 /// `band` (rad/s; None: [0, pi/h]). Larger is looser.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PeakBound {
@@ -150,12 +150,12 @@ impl PeakBound {
     }
 }
 
-/// Default of the design field `frequencies` (F, DESIGN.md §6).
+/// Default of the design field `frequencies` (F, docs/conventions.md §10).
 pub const DEFAULT_FREQUENCIES: usize = 1000;
-/// Default of the design field `polygon_sides` (p, DESIGN.md §6).
+/// Default of the design field `polygon_sides` (p, docs/conventions.md §10).
 pub const DEFAULT_POLYGON_SIDES: usize = 16;
 
-/// The grid of every peak bound's rows (DESIGN.md §6): F log-spaced
+/// The grid of every peak bound's rows (docs/conventions.md §10): F log-spaced
 /// frequencies (and 0) and the p-gon's sides.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FrequencyGrid {

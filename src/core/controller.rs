@@ -20,7 +20,7 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// (2-14) with the FIR Q as a block shift register (DESIGN.md §8:
+    /// (2-14) with the FIR Q as a block shift register (docs/conventions.md §11:
     /// x_Q = [e(k-1) .. e(k-m)], ny states per tap, A_Q the block
     /// down-shift, B_Q = [I; 0; ..], C_Q = [Q_1 .. Q_m], D_Q = Q_0):
     ///

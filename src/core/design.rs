@@ -31,7 +31,7 @@ pub struct PreparedPlant {
     pub stabilizer: Stabilizer,
     pub qparam: QParameterization,
     pub markov: MarkovData,
-    /// S's W and R on the margins' frequency grid (DESIGN.md §6).
+    /// S's W and R on the margins' frequency grid (docs/conventions.md §9).
     pub frequency: LoopFrequencyData,
     /// W and R of every peak-bounded pair on its grid, computed once
     /// (shared by clones).
@@ -55,7 +55,7 @@ impl PreparedPlant {
         })
     }
 
-    /// The rows of a design's peak bounds ([`PeakRows`], DESIGN.md §6):
+    /// The rows of a design's peak bounds ([`PeakRows`], docs/conventions.md §10):
     /// each bound's pair located in the design's bound list, its W and R
     /// from the cache.
     pub fn peak_rows(&self, point: &DesignPoint) -> Vec<PeakRows> {
@@ -101,7 +101,7 @@ pub struct DesignPoint {
     /// Step-response bounds per pair ([`BoundSpec::Free`] for a pair with
     /// a peak bound only).
     pub bounds: Vec<(Pair, BoundSpec)>,
-    /// Peak bounds (DESIGN.md §6), each on a pair of `bounds`.
+    /// Peak bounds (docs/conventions.md §10), each on a pair of `bounds`.
     pub peaks: Vec<(Pair, PeakBound)>,
     /// F and p of the peak rows.
     pub frequency_grid: FrequencyGrid,
@@ -123,7 +123,7 @@ impl DesignPoint {
     /// Names the LP this point assembles on `plant`: two points with the
     /// same fingerprint on plants with the same fingerprint have the same
     /// LP, hence the same answer. A settle time enters the LP only through
-    /// its settle sample `floor(t_s / h + 1e-9)` (DESIGN.md §2), so it is
+    /// its settle sample `floor(t_s / h + 1e-9)` (docs/conventions.md §4), so it is
     /// replaced by that sample first (0.3 and 0.30000000000000004 s at
     /// h = 0.05 are one LP); every other field, and every number of the
     /// plant (its matrices, sample time, outputs), counts bit for bit (its
@@ -192,9 +192,9 @@ pub struct DesignResult {
     pub feasible: bool,
     pub q: Vec<f64>,
     pub iterations: u32,
-    /// Rows of the LP: every step row and every peak row (DESIGN.md §6).
+    /// Rows of the LP: every step row and every peak row (docs/conventions.md §10).
     pub lp_rows: usize,
-    /// The design's peak bounds as LP rows (DESIGN.md §6), in the order of
+    /// The design's peak bounds as LP rows (docs/conventions.md §10), in the order of
     /// [`DesignPoint::peaks`].
     pub peak_rows: Vec<PeakRows>,
     /// Peak rows in the last round of constraint generation, and the LPs
@@ -960,7 +960,7 @@ pub fn verify_tail(
     Some((ok, prep.plant.order() + prep.plant.ny * (q.len() / nq - 1)))
 }
 
-/// DESIGN.md §7's criterion for a solved design: its own LP rows (the
+/// docs/conventions.md §8's criterion for a solved design: its own LP rows (the
 /// expanded bounds, the mode's final and held rows, the peak rows), its
 /// gamma and the
 /// tolerance. None without a gamma.
@@ -985,7 +985,7 @@ pub fn reduction_criterion<'a>(
     })
 }
 
-/// The controller of a solved design (2-14) reduced by DESIGN.md §7
+/// The controller of a solved design (2-14) reduced by docs/conventions.md §8
 /// ([`reduce`]): None when the design has no Q or gamma. `every_pole`:
 /// [`ReductionCriterion::every_pole`].
 pub fn reduce_design(

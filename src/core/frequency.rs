@@ -1,4 +1,4 @@
-//! Closed-loop pairs on the unit circle for peak bounds (DESIGN.md §6):
+//! Closed-loop pairs on the unit circle for peak bounds (docs/conventions.md §10):
 //! the peak rows' frequency grid, and `W_ij`, `R_ij = T12_i T21_j`
 //! evaluated exactly from the T realization (2-11) at those frequencies.
 
@@ -14,7 +14,7 @@ use super::qparam::QParameterization;
 
 pub type C64 = Complex<f64>;
 
-/// DESIGN.md §6's grid Ω in rad/s for sample time h, F = `frequencies`
+/// docs/conventions.md §10's grid Ω in rad/s for sample time h, F = `frequencies`
 /// and the band [lo, hi]: {0} ∪ {(π/h)·10^(-3 + 3k/(F-1)) : k = 0..F-1}
 /// restricted to [lo, hi], plus lo and hi themselves when not already in
 /// it (equal within 1e-12 relative), ascending.
@@ -38,7 +38,7 @@ pub fn peak_grid(h: f64, frequencies: usize, band: (f64, f64)) -> Vec<f64> {
 
 /// `W_ij(e^{jωh})` and `R_ij^ab(e^{jωh})` of one pair at the frequencies
 /// `omega` (rad/s): `H_ij = W_ij + Σ_ab R_ij^ab Q_ab` at each (one
-/// actuator and one measurement: `W + R Q`). DESIGN.md §8: `R_ij^ab =
+/// actuator and one measurement: `W + R Q`). docs/conventions.md §11: `R_ij^ab =
 /// T12[i,a] T21[b,j]`, entry e = a·ny + b of Q.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairFrequency {
@@ -166,7 +166,7 @@ impl PairFrequency {
 const LANES: usize = 8;
 
 /// W of a pair and `R^ab = T12[i,a] T21[b,j]` for every entry e = a·ny + b
-/// of Q (DESIGN.md §8) at one point z of the unit circle: one complex LU of
+/// of Q (docs/conventions.md §11) at one point z of the unit circle: one complex LU of
 /// `zI - A_T` with the columns of B_T of input j and of r_1..r_nu; T's
 /// outputs nz..nz + ny are e.
 pub(crate) fn w_r_entries(

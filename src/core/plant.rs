@@ -7,7 +7,7 @@ use super::CoreError;
 use super::lti::{StateSpace, TransferFunction, zoh};
 
 /// A discrete plant `x+ = A x + B v, y = C x + D v` with nu actuator
-/// inputs and named outputs, ny of them measured (DESIGN.md §2, §8). v is
+/// inputs and named outputs, ny of them measured (docs/conventions.md §2, §11). v is
 /// the plant input (= d - u in the rejection configuration).
 ///
 /// Dimensions: A n×n, B n×nu, C p×n, D p×nu; `output_names.len() == p`.
@@ -141,7 +141,7 @@ impl Plant {
     }
 
     /// The quadruple-tank process (Johansson, IEEE TCST 8(3), 2000),
-    /// linearized at the levels h1..h4 (DESIGN.md §8): states the level
+    /// linearized at the levels h1..h4 (docs/conventions.md §11): states the level
     /// deviations x1..x4 (cm), inputs the pump voltages v1, v2, outputs
     /// y1 = kc x1 and y2 = kc x2, both measured (in that order), with
     /// `T_i = (A_i / a_i) sqrt(2 h_i / g)`:
@@ -218,7 +218,7 @@ impl Plant {
     }
 }
 
-/// Parameters of the quadruple-tank process (Johansson 2000; DESIGN.md §8):
+/// Parameters of the quadruple-tank process (Johansson 2000; docs/conventions.md §11):
 /// tank areas A1..A4 (cm²), outlet areas a1..a4 (cm²), the level sensors'
 /// gain kc (V/cm), g (cm/s²), the operating levels h1..h4 (cm), the pump
 /// gains k1, k2 (cm³/Vs) and the flow splits γ1, γ2.
@@ -293,7 +293,7 @@ impl MassSpringParameters {
 }
 
 /// Names of the closed loop's channels: the exogenous inputs w and the
-/// performance outputs z (DESIGN.md §2, §8). With one actuator the names
+/// performance outputs z (docs/conventions.md §1, §11). With one actuator the names
 /// are `u` and `d`, with one measured output `n`; with several, u1..u_nu,
 /// d1..d_nu and n1..n_ny.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -323,7 +323,7 @@ impl ChannelNames {
     }
 }
 
-/// The generalized plant of the rejection configuration (DESIGN.md §1, §2,
+/// The generalized plant of the rejection configuration (docs/conventions.md §2,
 /// §8):
 ///
 /// ```text
@@ -360,7 +360,7 @@ pub struct GeneralizedPlant {
 }
 
 impl GeneralizedPlant {
-    /// The rejection configuration of `plant` (DESIGN.md §2, §8).
+    /// The rejection configuration of `plant` (docs/conventions.md §2, §11).
     pub fn rejection(plant: &Plant) -> Self {
         let s = &plant.sys;
         let n = s.order();

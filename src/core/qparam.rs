@@ -200,7 +200,7 @@ impl QParameterization {
 
 /// Step-response data of one (output i, input j) pair:
 /// `H_ij = W_ij + Σ_{a,b} R_ij^ab Q[a,b]` with `R_ij^ab = T12[i,a] T21[b,j]`
-/// and `W_ij = T11_ij` (DESIGN.md §1, §8). The entries (a, b) of a Q tap
+/// and `W_ij = T11_ij` (docs/conventions.md §3, §11). The entries (a, b) of a Q tap
 /// are indexed `e = a·ny + b` (row-major, the LP's column order); one
 /// actuator and one measurement have the single entry e = 0.
 #[derive(Debug, Clone, PartialEq)]

@@ -60,7 +60,7 @@ pub struct Magnitudes {
     pub omega: Vec<f64>,
     /// (name, |H| per frequency).
     pub curves: Vec<(String, Vec<f64>)>,
-    /// Peak bounds (DESIGN.md §6): (the curve bounded, M per frequency,
+    /// Peak bounds (docs/conventions.md §10): (the curve bounded, M per frequency,
     /// NaN outside its band), from the columns `peak:PAIR`.
     pub bounds: Vec<(String, Vec<f64>)>,
 }

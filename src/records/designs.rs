@@ -23,7 +23,7 @@ pub const DESIGN_COLUMNS: [&str; 13] = concat(
 
 /// The last columns of designs.csv and frontier.csv: what depends on the
 /// design's controller (its optimal Q) beyond gamma — the reduction
-/// (DESIGN.md §7) and the margins (§6). All numbers (`inf` for an infinite
+/// (docs/conventions.md §8) and the margins (§9). All numbers (`inf` for an infinite
 /// one) or empty.
 pub const CONTROLLER_COLUMNS: [&str; 6] =
     ["reduced_order", "reduced_gamma", "ms", "mt", "gm", "pm"];
@@ -114,7 +114,7 @@ pub(crate) const fn concat<const A: usize, const B: usize, const C: usize>(
     out
 }
 
-/// A design's `reduced_order` and `reduced_gamma` cells (DESIGN.md §7):
+/// A design's `reduced_order` and `reduced_gamma` cells (docs/conventions.md §8):
 /// empty when `design.reduce` is off or the design has no controller;
 /// a reduced_gamma of None with an order is infinite (`inf`).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -148,14 +148,14 @@ impl Reduced {
     }
 }
 
-/// A design's `ms`, `mt`, `gm`, `pm` cells (DESIGN.md §6): empty when the
+/// A design's `ms`, `mt`, `gm`, `pm` cells (docs/conventions.md §9): empty when the
 /// design has no controller; `inf` for a margin without a crossover.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct MarginCells {
     /// (ms, mt, gm, pm), gm and pm None when infinite.
     pub values: Option<(f64, f64, Option<f64>, Option<f64>)>,
     /// gm and pm are not defined (several actuators or measurements,
-    /// DESIGN.md §8): their cells are empty.
+    /// docs/conventions.md §11): their cells are empty.
     pub no_loop_margins: bool,
 }
 

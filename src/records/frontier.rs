@@ -55,10 +55,10 @@ pub struct FrontierRecord<'a> {
     pub verdict: &'a str,
     pub gamma_limit: Option<f64>,
     pub limit_value: Option<f64>,
-    /// The frontier design's controller reduced (DESIGN.md §7), with
+    /// The frontier design's controller reduced (docs/conventions.md §8), with
     /// `design.reduce`.
     pub reduced: Reduced,
-    /// The frontier design's margins (DESIGN.md §6).
+    /// The frontier design's margins (docs/conventions.md §9).
     pub margins: MarginCells,
     /// The frontier design's second stage, when the sweep has one.
     pub then: Option<ThenCells>,

@@ -129,8 +129,8 @@ pub struct FrontierManifest {
 }
 
 /// run.json's and summary.json's label of gamma_limit in a design with
-/// peak bounds (DESIGN.md §6).
-pub const GAMMA_LIMIT_UPPER_BOUND: &str = "upper bound of the limit: gamma at m* with peak bounds, which involve every tap, so no finite Q order is exact (DESIGN.md §6)";
+/// peak bounds (docs/conventions.md §10).
+pub const GAMMA_LIMIT_UPPER_BOUND: &str = "upper bound of the limit: gamma at m* with peak bounds, which involve every tap, so no finite Q order is exact (docs/conventions.md §10)";
 
 /// The label of gamma_limit for a sweep (None: gamma_limit is the exact
 /// limit over every stable Q).

@@ -77,7 +77,7 @@ pub struct PairSpec {
     /// The step-response bound ([`BoundSpec::Free`] when the pair has a
     /// peak bound only).
     pub bound: BoundSpec,
-    /// `peak` and `peak_band` (DESIGN.md §6).
+    /// `peak` and `peak_band` (docs/conventions.md §10).
     pub peak: Option<PeakBound>,
 }
 
@@ -104,18 +104,18 @@ pub struct DesignSpec {
     /// Last sample of the held tail as written; None means 3N.
     pub tail_samples: Option<usize>,
     /// `design.reduce`: every solved design of a sweep is also reduced
-    /// (DESIGN.md §7; `qsweep design` always reduces).
+    /// (docs/conventions.md §8; `qsweep design` always reduces).
     pub reduce: bool,
     /// `design.reduce_tolerance` (default 0.05): a reduced controller
     /// meets the criterion at gamma-equivalent <= 1 when gamma <= 1, else
     /// <= (1 + tol) gamma.
     pub reduce_tolerance: f64,
     /// `design.gamma_limit` (default true): every row's gamma_limit (the
-    /// m* LP, DESIGN.md §2) and the limit frontier are computed; false
+    /// m* LP, docs/conventions.md §6) and the limit frontier are computed; false
     /// leaves them empty (their LPs have nu·ny·(m* + 1) + 1 columns, the
-    /// cost of a MIMO sweep, DESIGN.md §8).
+    /// cost of a MIMO sweep, docs/conventions.md §11).
     pub gamma_limit: bool,
-    /// `design.frequencies` and `design.polygon_sides` (DESIGN.md §6).
+    /// `design.frequencies` and `design.polygon_sides` (docs/conventions.md §10).
     pub frequency_grid: FrequencyGrid,
     /// `design.then_minimize` (default `"none"`): the second stage's
     /// objective (docs/conventions.md §13).
@@ -275,7 +275,7 @@ impl DesignSpec {
         Ok(spec)
     }
 
-    /// Names of w and z (DESIGN.md §8): `d`, `n`, `u` (or numbered when
+    /// Names of w and z (docs/conventions.md §11): `d`, `n`, `u` (or numbered when
     /// there are several actuators or measurements), then the plant
     /// outputs.
     pub fn channel_names(&self) -> ChannelNames {

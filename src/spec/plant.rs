@@ -106,7 +106,7 @@ fn read_mass_spring(r: &mut Reader, sample_time: f64) -> Result<Plant, SpecError
     Plant::mass_spring(&p, sample_time).map_err(|e| r.err("model", e.to_string()))
 }
 
-/// `model = "quadruple_tank"` (DESIGN.md §8): `parameters` optional, each
+/// `model = "quadruple_tank"` (docs/conventions.md §11): `parameters` optional, each
 /// key defaulting to the paper's P- value; `measured` optional (both
 /// levels by default), a name or a list of y1, y2.
 fn read_quadruple_tank(r: &mut Reader, sample_time: f64) -> Result<Plant, SpecError> {
@@ -222,7 +222,7 @@ fn read_measured(r: &mut Reader, names: &[String]) -> Result<Option<Vec<usize>>,
 }
 
 pub(crate) fn check_output_name(r: &Reader, key: &str, name: &str) -> Result<(), SpecError> {
-    // u, d, n and u1, d2, n3, ..: the channel names (DESIGN.md §8)
+    // u, d, n and u1, d2, n3, ..: the channel names (docs/conventions.md §11)
     let channel =
         name.starts_with(['u', 'd', 'n']) && name[1..].chars().all(|c| c.is_ascii_digit());
     if name.is_empty() || channel || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
@@ -360,7 +360,7 @@ pub(crate) fn read_state_space(
 }
 
 /// `b`: a list of n numbers (one actuator), or n rows of nu numbers each
-/// (DESIGN.md §8).
+/// (docs/conventions.md §11).
 fn read_input_matrix(r: &mut Reader, n: usize) -> Result<DMatrix<f64>, SpecError> {
     let v = r.raw("b").ok_or_else(|| r.err("b", "missing (required)"))?;
     let shape = format!(

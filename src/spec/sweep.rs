@@ -604,7 +604,7 @@ fn check_targets(
 /// The fields a name sets by default (an axis without `sets`, or a
 /// `--set KEY=VALUE`): `settle_time` and `steady_error` every rejection
 /// bound's; `actuator_limit` every action bound on every actuator u_a
-/// (DESIGN.md §8), upper = +A and,
+/// (docs/conventions.md §11), upper = +A and,
 /// where a lower side exists, lower = -A; `q_order`, `horizon`,
 /// `tail_samples` the design field; `PAIR.FIELD` that field. Returns the
 /// targets and their descriptions, or what is wrong.
@@ -680,7 +680,7 @@ pub fn named_targets(spec: &DesignSpec, name: &str) -> Result<(Vec<Target>, Vec<
             }
         }
         "actuator_limit" => {
-            // every actuator u1..u_nu (outputs 0..nu of z, DESIGN.md §8)
+            // every actuator u1..u_nu (outputs 0..nu of z, docs/conventions.md §11)
             let nu = spec.plant.actuators();
             for (i, b) in spec.bounds.iter().enumerate() {
                 if let (true, BoundSpec::Action { lower, .. }) = (b.pair.output < nu, &b.bound) {

@@ -51,7 +51,7 @@ impl DesignOutcome {
             )
         } else {
             // several channels: one entry per controller input and output,
-            // and Q's taps as nu x ny matrices (DESIGN.md §8)
+            // and Q's taps as nu x ny matrices (docs/conventions.md §11)
             let inputs: Vec<String> = plant
                 .measured
                 .iter()

@@ -74,14 +74,14 @@ pub struct DesignOutcome {
     pub baselines: Vec<(String, BaselineResult)>,
     /// Each baseline's margins (None when its loop is unstable).
     pub baseline_margins: Vec<Option<Margins>>,
-    /// The design's margins two ways (DESIGN.md §6): from the shared S
+    /// The design's margins two ways (docs/conventions.md §9): from the shared S
     /// data (as a sweep computes them), and from the plant and the
     /// recovered controller directly.
     pub margins: Option<(Margins, Margins)>,
     /// The first LP's controller's margins (from the shared S data), when
     /// a second stage replaced it (docs/conventions.md §13).
     pub first_margins: Option<Margins>,
-    /// The recovered controller reduced (DESIGN.md §7), when the design
+    /// The recovered controller reduced (docs/conventions.md §8), when the design
     /// has one; an error message when a step of the reduction failed.
     pub reduction: Option<Result<ReducedDesign, String>>,
     /// gamma at the mode's m* with the design's bounds (the dual bound,
@@ -100,12 +100,12 @@ pub struct ReducedDesign {
     /// gamma-equivalent from them, beside the Markov one of `reduction`).
     pub simulated: BaselineResult,
     /// ms of each order tried (`reduction.orders`; None when its loop is
-    /// unstable), and the reduced loop's margins (DESIGN.md §6).
+    /// unstable), and the reduced loop's margins (docs/conventions.md §9).
     pub order_ms: Vec<Option<f64>>,
     pub margins: Option<Margins>,
 }
 
-/// Reduces a verified design's controller (DESIGN.md §7,
+/// Reduces a verified design's controller (docs/conventions.md §8,
 /// [`reduce_design`], as a sweep does) and checks the result: the full
 /// controller on the same criterion, the reduced loop by simulation.
 pub fn reduce_checked(

@@ -171,7 +171,7 @@ impl DesignOutcome {
         }
     }
 
-    /// summary.json's `peaks`: per peak bound (DESIGN.md §6) its grid and
+    /// summary.json's `peaks`: per peak bound (docs/conventions.md §10) its grid and
     /// rows, and at the design's Q the largest |H| on the LP's grid and
     /// on a grid 16 times denser (where |H| may exceed M between grid
     /// points by the grid's gap). Empty without peak bounds.
@@ -228,7 +228,7 @@ impl DesignOutcome {
             meets: t.meets,
         };
         Some(ReductionSummary::Reduced(Box::new(ReducedSummary {
-            method: "balanced residualization of the stable part (DESIGN.md §7)".into(),
+            method: "balanced residualization of the stable part (docs/conventions.md §8)".into(),
             tolerance: self.spec.reduce_tolerance,
             threshold: red.threshold,
             hankel_singular_values: red.hankel_singular_values().to_vec(),

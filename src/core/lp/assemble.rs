@@ -13,7 +13,7 @@ use crate::core::qparam::MarkovData;
 impl LpProblem {
     /// Assembles the LP for Q order m from the Markov data and the pairs'
     /// bounds on 0..=N, plus the steady-state rows of `mode`: nq·(m+1) + 1
-    /// columns, x = [Q_0 row-major, .., Q_m row-major, gamma] (DESIGN.md
+    /// columns, x = [Q_0 row-major, .., Q_m row-major, gamma] (docs/conventions.md
     /// §8; nq = nu·ny entries per tap, 1 for one actuator and one
     /// measurement).
     ///

@@ -195,7 +195,7 @@ impl LpProblem {
     /// cones instead of polygon rows: `|H(e^{jω_f h})| <= M` at every grid
     /// frequency, i.e. `(M, Re H, Im H)` (`(t, Re H, Im H)` for a
     /// [`PeakRows::variable`] peak) in the cone of dimension 3 with
-    /// `H = W + R Q` affine in q (DESIGN.md §6's rows are an inner
+    /// `H = W + R Q` affine in q (docs/conventions.md §10's rows are an inner
     /// approximation of it). clarabel at 1e-10, no certificate or polish
     /// (an SOCP has no vertex): the reference of the polygon's gap,
     /// `gamma(inner p-gon) >= gamma_soc >= gamma(outer p-gon)`.

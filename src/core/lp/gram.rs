@@ -23,7 +23,7 @@ use nalgebra::DMatrix;
 
 /// One row of A, or two whose q entries are negatives of each other (a
 /// sample's upper and lower bound: `sigma r` and `-sigma r`, bit for bit,
-/// DESIGN.md §2's two sides): `first`'s q entries serve both, `second`'s
+/// docs/conventions.md §4's two sides): `first`'s q entries serve both, `second`'s
 /// only its gamma coefficient differs. At m* every two-sided bound's rows
 /// come in such pairs, which halves the normal equations' and the
 /// products' work on them.

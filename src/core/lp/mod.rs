@@ -11,7 +11,7 @@
 //! - [`fast`]: the fast path (interior point, simplex from a neighbour's
 //!   basis, the screened tail);
 //! - [`ipm`]: the dense interior-point method on the normal equations;
-//! - [`peak`]: peak bounds' rows (DESIGN.md §6) and constraint generation;
+//! - [`peak`]: peak bounds' rows (docs/conventions.md §10) and constraint generation;
 //! - [`simplex`]: the dense simplex method;
 //! - [`solve`]: the one entry, [`LpProblem::solve`], that chooses among them;
 //! - [`cancel`]: a stop flag over the LPs under way ([`cancel::with_cancel`]).

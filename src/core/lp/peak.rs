@@ -1,4 +1,4 @@
-//! Peak bounds as LP rows (DESIGN.md §6) and the LP with them solved by
+//! Peak bounds as LP rows (docs/conventions.md §10) and the LP with them solved by
 //! constraint generation.
 //!
 //! A peak bound `|H_ij(e^{jωh})| <= M` on a pair becomes, at every grid
@@ -119,7 +119,7 @@ impl PeakRows {
         let x = self.data.delay[f];
         let start = lp.a.len();
         lp.a.resize(start + n, 0.0);
-        // column k·ne + e: Re(e^{-jθ_i} R^e_f e^{-jω_f h k}) (DESIGN.md §8)
+        // column k·ne + e: Re(e^{-jθ_i} R^e_f e^{-jω_f h k}) (docs/conventions.md §11)
         let ne = self.data.entries;
         for e in 0..ne {
             let mut c = rot * self.data.r[f * ne + e];

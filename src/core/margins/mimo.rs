@@ -1,5 +1,5 @@
 //! Robustness margins of a loop with several actuators or measurements
-//! (DESIGN.md §8): `ms = max_ω σ_max(S_o)` and `mt = max_ω σ_max(T_o)`,
+//! (docs/conventions.md §11): `ms = max_ω σ_max(S_o)` and `mt = max_ω σ_max(T_o)`,
 //! S_o the ny×ny output sensitivity (from the noises n1..n_ny to the
 //! measured entries of z) and `T_o = I - S_o`. Loop-at-a-time gain and
 //! phase margins are not defined here (left empty).

@@ -1,4 +1,4 @@
-//! Robustness margins of a loop (DESIGN.md §6): the peaks of |S| and |T|
+//! Robustness margins of a loop (docs/conventions.md §9): the peaks of |S| and |T|
 //! and the gain and phase margins, from the sensitivity S on the unit
 //! circle alone (`L = (1 - S)/S`, `T = 1 - S`).
 //!
@@ -40,7 +40,7 @@ pub enum LoopFrequencyData {
     /// One actuator and one measurement: S of the pair n -> measured
     /// output.
     Loop(SensitivityData),
-    /// Several actuators or measurements (DESIGN.md §8): S_o's parts.
+    /// Several actuators or measurements (docs/conventions.md §11): S_o's parts.
     Output(OutputSensitivity),
 }
 
@@ -54,7 +54,7 @@ impl LoopFrequencyData {
 
     /// `(|S|, |T|)` at one frequency (rad/s) for FIR taps q; with several
     /// actuators or measurements the largest singular values of S_o and
-    /// T_o (DESIGN.md §8).
+    /// T_o (docs/conventions.md §11).
     pub fn norms_at(&self, q: &[f64], omega: f64) -> (f64, f64) {
         match self {
             Self::Output(o) => o.norms_at(q, omega),

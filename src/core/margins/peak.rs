@@ -45,7 +45,7 @@ pub struct Margins {
     pub pm: Option<f64>,
     pub pm_omega: Option<f64>,
     /// Whether gm and pm are defined: one actuator and one measurement. With
-    /// several (DESIGN.md §8) ms and mt are the peaks of the largest
+    /// several (docs/conventions.md §11) ms and mt are the peaks of the largest
     /// singular value of S_o and T_o, and gm, pm are empty, not infinite.
     pub loop_at_a_time: bool,
 }
@@ -79,7 +79,7 @@ impl Margins {
 /// where the parabola is not trusted), to x within 1e-7 relative (plus
 /// 1e-12 of the bracket, for a maximum at 0): near a smooth maximum the
 /// value is then exact to about 1e-14 relative, far below the 1e-6
-/// DESIGN.md §6 asks. A grid bracket of |S| or |T| takes about 8
+/// docs/conventions.md §9 asks. A grid bracket of |S| or |T| takes about 8
 /// evaluations of f, against about 25 by golden section alone.
 pub(super) fn maximize(f: &dyn Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
     // (3 - sqrt 5) / 2

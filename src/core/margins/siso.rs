@@ -100,7 +100,7 @@ pub fn siso_margins_of_loop(plant: &GeneralizedPlant, controller: &StateSpace) -
     margins_from(&omega, &s, &at)
 }
 
-/// DESIGN.md §6's margins from S on a sorted grid `omega` (values `s`) and
+/// docs/conventions.md §9's margins from S on a sorted grid `omega` (values `s`) and
 /// at any frequency (`at`).
 pub fn margins_from(omega: &[f64], s: &[C64], at: &dyn Fn(f64) -> C64) -> Margins {
     // the grid's local maxima of |S| and |T| = |1 - S| from the squared

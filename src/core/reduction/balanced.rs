@@ -1,6 +1,6 @@
 //! Balanced realization by the square-root method and balanced singular
 //! perturbation (residualization) of a stable discrete system
-//! (DESIGN.md §7; Laub, Heath, Paige & Ward, IEEE TAC 32(2), 1987, for the
+//! (docs/conventions.md §8; Laub, Heath, Paige & Ward, IEEE TAC 32(2), 1987, for the
 //! square-root balancing; Liu & Anderson, Int. J. Control 50(4), 1989, for
 //! singular perturbation; its discrete form as in Matlab `balred`
 //! 'MatchDC').

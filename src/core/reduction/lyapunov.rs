@@ -1,5 +1,5 @@
 //! The discrete Lyapunov (Stein) equation `A X A' - X + Q = 0` and the
-//! Gramians of a stable discrete system (DESIGN.md §7).
+//! Gramians of a stable discrete system (docs/conventions.md §8).
 //!
 //! Two methods for the square-root factor: Hammarling's (IMA J. Numer.
 //! Anal. 2, 1982, §6) when A is quasi-upper triangular and B one column

@@ -1,4 +1,4 @@
-//! Controller order reduction (DESIGN.md §7, docs/conventions.md §8): the
+//! Controller order reduction (docs/conventions.md §8, docs/conventions.md §8): the
 //! smallest controller that still meets a design's bounds.
 //!
 //! The recovered controller C (2-14), order n + m, is split additively,
@@ -32,7 +32,7 @@ use super::plant::GeneralizedPlant;
 use balanced::{Balanced, balance, residualize};
 use schur::{AdditiveSplit, additive_split};
 
-/// Modes of at least this modulus are kept exactly (DESIGN.md §7).
+/// Modes of at least this modulus are kept exactly (docs/conventions.md §8).
 pub const SLOW_RADIUS: f64 = 1.0 - 1e-6;
 
 /// The default `reduce_tolerance`: reduced controllers may be 5 % worse
@@ -113,7 +113,7 @@ pub struct ReductionCriterion<'a> {
     pub horizon: usize,
     /// The steady-state mode: its final-value rows and held tail count.
     pub mode: SteadyState,
-    /// The design's peak rows (DESIGN.md §6): hard, so a row violated by
+    /// The design's peak rows (docs/conventions.md §10): hard, so a row violated by
     /// more than 1e-9 makes the gamma-equivalent infinite.
     pub peaks: &'a [PeakRows],
     /// The design's gamma.
@@ -370,7 +370,7 @@ impl Reduction {
     }
 }
 
-/// DESIGN.md §7's criterion: for r = n_u, n_u + 1, ... the first order
+/// docs/conventions.md §8's criterion: for r = n_u, n_u + 1, ... the first order
 /// whose loop is stable with gamma-equivalent <= [`ReductionCriterion::threshold`].
 /// Each order costs one closed loop of order n + r: its eigenvalues and
 /// Markov parameters to max(3N, last constrained sample).

@@ -1,5 +1,5 @@
 //! Ordered real Schur form and the additive split of a system into its
-//! slow/unstable and stable parts (docs/conventions.md §7; DESIGN.md §7).
+//! slow/unstable and stable parts (docs/conventions.md §7; docs/conventions.md §8).
 //!
 //! Method: nalgebra's real Schur form `A = U T U'` (T quasi-upper
 //! triangular, 1x1 and 2x2 diagonal blocks), 2x2 blocks with real
@@ -307,7 +307,7 @@ pub struct AdditiveSplit {
     pub stable: StateSpace,
 }
 
-/// Splits `g` at the modulus `radius` (DESIGN.md §7: `1 - 1e-6`): the
+/// Splits `g` at the modulus `radius` (docs/conventions.md §8: `1 - 1e-6`): the
 /// ordered Schur form puts the slow modes first, `x = U [I X; 0 I] eta`
 /// with `T11 X - X T22 = -T12` makes the state matrix block diagonal, so
 /// `G_slow = (T11, B1 - X B2, C1, 0)` and
