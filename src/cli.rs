@@ -89,32 +89,55 @@ pub enum Command {
         #[arg(long = "at", value_name = "AXIS=VALUE")]
         at: Vec<String>,
     },
-    /// Solve and verify the base design of a sweep file in full detail.
+    /// Solve and verify one design in full detail: a sweep file's base
+    /// design, or one row of a finished run (`--from RUN_DIR --id N`).
     ///
-    /// Writes summary.json, responses.csv/svg and controller.json (and
-    /// baselines/<name>/responses.csv/svg per [[baseline]]) into the
-    /// output directory (default results/<name>/design).
-    Design {
-        /// The sweep file (TOML).
-        sweep: PathBuf,
-        /// Override a field: sweep-axis names (settle_time, steady_error,
-        /// actuator_limit, peak, q_order), design fields (horizon,
-        /// stabilizer, steady_state, tail_samples, frequencies,
-        /// polygon_sides, reduce, reduce_tolerance, then_minimize, then_gamma)
-        /// or PAIR.FIELD (e.g.
-        /// d->u.upper, n->y1.peak).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Output directory.
-        #[arg(long, value_name = "DIR")]
-        out: Option<PathBuf>,
-        /// The LP solver: "fast" or "clarabel" (see `run --help`).
-        #[arg(long, default_value = "fast", value_parser = solver_parser())]
-        solver: Solver,
-        /// Print nothing on success.
-        #[arg(long, short)]
-        quiet: bool,
-    },
+    /// Writes into the output directory summary.json, responses.csv and
+    /// responses.svg, controller.json and plant.json, frequency.csv,
+    /// controller_reduced.json and reduced/responses.csv (with a reduced
+    /// controller), and baselines/<name>/responses.csv and .svg per
+    /// [[baseline]].
+    Design(DesignArgs),
+}
+
+/// `qsweep design`'s options.
+#[derive(Args)]
+#[command(group(clap::ArgGroup::new("row").args(["id", "frontier_row"])))]
+pub struct DesignArgs {
+    /// The sweep file (TOML); not with --from.
+    #[arg(required_unless_present = "from", conflicts_with = "from")]
+    pub sweep: Option<PathBuf>,
+    /// A run directory: design one of its rows (--id or --frontier-row),
+    /// from the sweep file its run.json names, whose hash must still
+    /// match. Default output directory: RUN_DIR/design-N (or
+    /// RUN_DIR/frontier-row-K).
+    #[arg(long, value_name = "RUN_DIR", requires = "row")]
+    pub from: Option<PathBuf>,
+    /// With --from: the row of designs.csv with this design_id.
+    #[arg(long, value_name = "N", requires = "from")]
+    pub id: Option<u64>,
+    /// With --from: the K-th row of frontier.csv (from 1), its pushed
+    /// axis at the frontier value.
+    #[arg(long, value_name = "K", requires = "from")]
+    pub frontier_row: Option<usize>,
+    /// Override a field: sweep-axis names (settle_time, steady_error,
+    /// actuator_limit, peak, q_order), design fields (horizon,
+    /// stabilizer, steady_state, tail_samples, frequencies,
+    /// polygon_sides, reduce, reduce_tolerance, then_minimize, then_gamma)
+    /// or PAIR.FIELD (e.g.
+    /// d->u.upper, n->y1.peak); with --from, after the row's values.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Output directory (default results/<name>/design).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// The LP solver: "fast" or "clarabel" (see `run --help`); default
+    /// fast, or with --from the run's.
+    #[arg(long, value_parser = solver_parser())]
+    pub solver: Option<Solver>,
+    /// Print nothing on success.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// `qsweep run`'s options.

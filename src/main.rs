@@ -10,9 +10,10 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::Parser;
-use cli::{Cli, Command, RunArgs};
+use cli::{Cli, Command, DesignArgs, RunArgs};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qsweep::app::design::DesignOutcome;
+use qsweep::app::design::from::{RowDesign, RunRow};
 use qsweep::app::plot::plot_dir;
 use qsweep::app::run::{RunOptions, RunRequest, run_pipeline};
 use qsweep::batch::compare::compare_with;
@@ -146,6 +147,45 @@ fn run_command(args: RunArgs) -> Result<Exit, Error> {
     Ok(Exit::Success)
 }
 
+fn design_command(args: DesignArgs) -> Result<Exit, Error> {
+    let (mut spec, solver, source, default_dir) = match (&args.from, &args.sweep) {
+        (Some(dir), _) => {
+            let (row, sub) = match (args.id, args.frontier_row) {
+                (Some(id), _) => (RunRow::Design(id), format!("design-{id}")),
+                (None, Some(k)) => (RunRow::Frontier(k), format!("frontier-row-{k}")),
+                (None, None) => unreachable!("clap requires --id or --frontier-row with --from"),
+            };
+            let row = RowDesign::load(dir, row)?;
+            (row.spec, row.solver, Some(row.source), dir.join(sub))
+        }
+        (None, Some(sweep)) => {
+            let spec = DesignSpec::from_file(sweep)?;
+            let dir = PathBuf::from("results").join(&spec.name).join("design");
+            (spec, None, None, dir)
+        }
+        (None, None) => unreachable!("clap requires a sweep file or --from"),
+    };
+    spec.set_all(&args.set)?;
+    let dir = args.out.unwrap_or(default_dir);
+    let solver = args.solver.or(solver).unwrap_or_default();
+    let mut outcome = DesignOutcome::compute(spec, solver)?;
+    outcome.source = source;
+    let written = outcome.write(&dir)?;
+    if !args.quiet {
+        say(&outcome.human_summary());
+        let names: Vec<String> = written
+            .iter()
+            .map(|p| p.strip_prefix(&dir).unwrap_or(p).display().to_string())
+            .collect();
+        say(&format!(
+            "  wrote {} into {}\n",
+            names.join(", "),
+            dir.display()
+        ));
+    }
+    Ok(Exit::Success)
+}
+
 fn run(cli: Cli) -> Result<Exit, Error> {
     match cli.command {
         Command::Run(args) => run_command(args),
@@ -195,32 +235,6 @@ fn run(cli: Cli) -> Result<Exit, Error> {
             say(&format!("wrote {}\n", names.join(", ")));
             Ok(Exit::Success)
         }
-        Command::Design {
-            sweep,
-            set,
-            out,
-            solver,
-            quiet,
-        } => {
-            let mut spec = DesignSpec::from_file(&sweep)?;
-            spec.set_all(&set)?;
-            let dir =
-                out.unwrap_or_else(|| PathBuf::from("results").join(&spec.name).join("design"));
-            let outcome = DesignOutcome::compute(spec, solver)?;
-            let written = outcome.write(&dir)?;
-            if !quiet {
-                say(&outcome.human_summary());
-                let names: Vec<String> = written
-                    .iter()
-                    .map(|p| p.strip_prefix(&dir).unwrap_or(p).display().to_string())
-                    .collect();
-                say(&format!(
-                    "  wrote {} into {}\n",
-                    names.join(", "),
-                    dir.display()
-                ));
-            }
-            Ok(Exit::Success)
-        }
+        Command::Design(args) => design_command(args),
     }
 }

@@ -46,6 +46,24 @@ pub struct DesignSummary {
     pub reduction: Option<ReductionSummary>,
     pub then: Option<ThenSummary>,
     pub baselines: Vec<BaselineSummary>,
+    /// The run row this design rebuilds (`design --from`; absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub from: Option<RowSource>,
+}
+
+/// summary.json's `from`: the run row a design rebuilds
+/// (`qsweep design --from`) and what that row recorded.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RowSource {
+    pub run_dir: String,
+    /// `design_id N` or `frontier row K`.
+    pub row: String,
+    /// The axis values written, `name = value`, in axis order.
+    pub values: Vec<(String, f64)>,
+    /// The row's status (`solved`, ...; a frontier row's verdict).
+    pub status: String,
+    /// The row's gamma (None when empty).
+    pub gamma: Option<f64>,
 }
 
 /// summary.json's `lp`: who solved the design's LP, and its size.

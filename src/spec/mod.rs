@@ -302,6 +302,24 @@ impl DesignSpec {
         PlantKey::resolve(&self.plant_table, name)
     }
 
+    /// Writes one value into every field `targets` name, as a grid writes
+    /// an axis value into its design point (a plant value re-reads the
+    /// plant, as the grid's prepared plant of that value does); then the
+    /// held tail follows the horizon. Serves `--set` and `design --from`.
+    /// An error names the plant key a plant value failed on.
+    pub fn apply_targets(&mut self, targets: &[sweep::Target], v: f64) -> Result<(), SpecError> {
+        for t in targets {
+            match t {
+                sweep::Target::Plant { key, scale } => self.set_plant(key, scale * v)?,
+                _ => t.apply(v, self),
+            }
+        }
+        self.steady_state = self
+            .steady_state
+            .for_horizon(self.horizon, self.tail_samples);
+        Ok(())
+    }
+
     /// Writes a plant value into the design's plant (`--set plant.NAME`).
     fn set_plant(&mut self, key: &PlantKey, v: f64) -> Result<(), SpecError> {
         self.plant = self.plant_with(&[(key, v)])?;
@@ -535,17 +553,8 @@ impl DesignSpec {
                 } else {
                     f64::from_value(value).map_err(err)?
                 };
-                for t in &targets {
-                    match t {
-                        sweep::Target::Plant { key, scale } => self
-                            .set_plant(key, scale * v)
-                            .map_err(|e| err(format!("{}: {}", e.key, e.message)))?,
-                        _ => t.apply(v, self),
-                    }
-                }
-                self.steady_state = self
-                    .steady_state
-                    .for_horizon(self.horizon, self.tail_samples);
+                self.apply_targets(&targets, v)
+                    .map_err(|e| err(format!("{}: {}", e.key, e.message)))?;
             }
         }
         // the file passed these checks: what fails now is this override's

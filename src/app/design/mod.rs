@@ -2,6 +2,7 @@
 //! (summary.json, responses.csv, controller.json).
 
 mod files;
+pub mod from;
 mod summary;
 mod text;
 
@@ -88,6 +89,8 @@ pub struct DesignOutcome {
     /// [`limit_gamma`]): the limit over every stable Q, or with peak
     /// bounds an upper bound of it. None when the design is not solved.
     pub gamma_limit: Option<f64>,
+    /// The run row this design rebuilds (`design --from`).
+    pub source: Option<crate::records::summary::RowSource>,
 }
 
 /// A design's controller reduction with its independent checks.
@@ -223,6 +226,7 @@ impl DesignOutcome {
             first_margins,
             reduction,
             gamma_limit,
+            source: None,
         })
     }
 

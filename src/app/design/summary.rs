@@ -168,6 +168,7 @@ impl DesignOutcome {
                     gamma_equivalent_markov: b.gamma_equivalent_markov,
                 })
                 .collect(),
+            from: self.source.clone(),
         }
     }
 

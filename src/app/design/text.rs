@@ -68,6 +68,24 @@ impl DesignOutcome {
             _ => "",
         };
         s += &format!("{}: {}{gamma}{verdict}\n", self.spec.name, r.status);
+        if let Some(src) = &self.source {
+            let values: Vec<String> = src
+                .values
+                .iter()
+                .map(|(k, v)| format!("{k} = {}", fmt_num(*v)))
+                .collect();
+            let row_gamma = src
+                .gamma
+                .map(|g| format!(", gamma = {g:.6}"))
+                .unwrap_or_default();
+            s += &format!(
+                "  {} of {} ({}): {}{row_gamma}\n",
+                src.row,
+                src.run_dir,
+                values.join(", "),
+                src.status
+            );
+        }
         let stab = match &self.spec.stabilizer {
             StabilizerKind::Place { .. } => "pole placement".to_string(),
             k => k.name().to_string(),
