@@ -4,6 +4,7 @@
 //! writes, and the one CSV table reader. Below the batch layer and the
 //! pictures (which write and read these records), above the sweep spec.
 
+pub mod controller;
 pub mod designs;
 pub mod files;
 pub mod format;

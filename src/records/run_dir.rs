@@ -53,6 +53,8 @@ pub mod design {
     pub const SUMMARY_JSON: &str = "summary.json";
     /// The recovered controller.
     pub const CONTROLLER_JSON: &str = "controller.json";
+    /// The discrete plant the design used.
+    pub const PLANT_JSON: &str = "plant.json";
     /// The reduced controller.
     pub const CONTROLLER_REDUCED_JSON: &str = "controller_reduced.json";
     /// The step responses, LP-predicted and simulated.
@@ -68,8 +70,9 @@ pub mod design {
     pub const BASELINES: &str = "baselines";
     /// The outputs a design without a controller does not write, removed
     /// when an earlier design left them.
-    pub const CONTROLLER_OUTPUTS: [&str; 6] = [
+    pub const CONTROLLER_OUTPUTS: [&str; 7] = [
         CONTROLLER_JSON,
+        PLANT_JSON,
         CONTROLLER_REDUCED_JSON,
         FREQUENCY_CSV,
         RESPONSES_CSV,

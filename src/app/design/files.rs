@@ -3,27 +3,34 @@
 //! and the write of them all.
 
 use super::*;
+use crate::records::controller::{
+    Channels, ControllerRecord, PlantRecord, ReducedFrom, Rows, StabilizerRecord, Taps, rows,
+    to_json_bytes,
+};
 use crate::records::files::{create_dir_clean, remove_created};
 use crate::records::run_dir::design::*;
 
 impl DesignOutcome {
     /// controller_reduced.json: the reduced controller in controller.json's
     /// format (no FIR taps: it is not of the form 2-14 any more).
-    pub fn reduced_controller_json(&self) -> Option<Value> {
+    pub fn reduced_controller_record(&self) -> Option<ControllerRecord> {
         let d = self.reduction.as_ref()?.as_ref().ok()?;
-        let mut v = self.controller_json()?;
+        let full = self.controller_record()?;
         let sys = &d.reduction.controller;
-        let o = v.as_object_mut()?;
-        o.insert("order".into(), json!(sys.order()));
-        o.insert("a".into(), json!(rows(&sys.a)));
-        o.insert("b".into(), json!(rows(&sys.b)));
-        o.insert("c".into(), json!(rows(&sys.c)));
-        o.insert("d".into(), json!(rows(&sys.d)));
-        o.remove("q");
-        o.remove("stabilizer");
-        o.insert("reduced_from".into(), json!(d.reduction.full_order));
-        o.insert("gamma_equivalent".into(), json!(d.reduction.reduced_gamma));
-        Some(v)
+        Some(ControllerRecord {
+            order: sys.order(),
+            a: rows(&sys.a),
+            b: rows(&sys.b),
+            c: rows(&sys.c),
+            d: rows(&sys.d),
+            q: None,
+            stabilizer: None,
+            reduced: Some(ReducedFrom {
+                reduced_from: d.reduction.full_order,
+                gamma_equivalent: d.reduction.reduced_gamma,
+            }),
+            ..full
+        })
     }
 
     /// reduced/responses.csv: the reduced loop's simulated responses
@@ -34,7 +41,7 @@ impl DesignOutcome {
     }
 
     /// controller.json, or None when the LP gave no Q.
-    pub fn controller_json(&self) -> Option<Value> {
+    pub fn controller_record(&self) -> Option<ControllerRecord> {
         let v = self.verification.as_ref()?;
         let c = &v.controller;
         let plant = &self.spec.plant;
@@ -43,11 +50,11 @@ impl DesignOutcome {
         let (input, output, q) = if nu == 1 && ny == 1 {
             let meas = &plant.output_names[plant.measured[0]];
             (
-                json!(format!(
+                Channels::One(format!(
                     "{meas} + n (the measured output, including sensor noise)"
                 )),
-                json!("u (the plant input is d - u: u is the compensating action)"),
-                json!(c.q),
+                Channels::One("u (the plant input is d - u: u is the compensating action)".into()),
+                Taps::Scalar(c.q.clone()),
             )
         } else {
             // several channels: one entry per controller input and output,
@@ -63,28 +70,56 @@ impl DesignOutcome {
                 .zip(&names.inputs[..nu])
                 .map(|(u, d)| format!("{u} (actuator input {d} - {u})"))
                 .collect();
-            let taps: Vec<Vec<Vec<f64>>> =
+            let taps: Vec<Rows> =
                 c.q.chunks(nu * ny)
                     .map(|t| t.chunks(ny).map(|r| r.to_vec()).collect())
                     .collect();
-            (json!(inputs), json!(outputs), json!(taps))
+            (
+                Channels::Many(inputs),
+                Channels::Many(outputs),
+                Taps::Matrices(taps),
+            )
         };
-        Some(json!({
-            "sample_time": c.sample_time,
-            "order": c.order(),
-            "input": input,
-            "output": output,
-            "a": rows(&c.sys.a),
-            "b": rows(&c.sys.b),
-            "c": rows(&c.sys.c),
-            "d": rows(&c.sys.d),
-            "q": q,
-            "stabilizer": {
-                "kind": self.spec.stabilizer.name(),
-                "l": rows(&self.prep.stabilizer.l),
-                "k": rows(&self.prep.stabilizer.k),
-            },
-        }))
+        Some(ControllerRecord {
+            sample_time: c.sample_time,
+            order: c.order(),
+            input,
+            output,
+            a: rows(&c.sys.a),
+            b: rows(&c.sys.b),
+            c: rows(&c.sys.c),
+            d: rows(&c.sys.d),
+            q: Some(q),
+            stabilizer: Some(StabilizerRecord {
+                kind: self.spec.stabilizer.name().to_string(),
+                l: rows(&self.prep.stabilizer.l),
+                k: rows(&self.prep.stabilizer.k),
+            }),
+            reduced: None,
+        })
+    }
+
+    /// plant.json: the discrete plant the design used (after ZOH), with
+    /// its channel names.
+    pub fn plant_record(&self) -> PlantRecord {
+        let plant = &self.spec.plant;
+        let names = self.names();
+        let sys = &plant.sys;
+        PlantRecord {
+            sample_time: plant.sample_time,
+            order: sys.order(),
+            inputs: names.outputs[..plant.actuators()].to_vec(),
+            outputs: plant.output_names.clone(),
+            measured: plant
+                .measured
+                .iter()
+                .map(|&m| plant.output_names[m].clone())
+                .collect(),
+            a: rows(&sys.a),
+            b: rows(&sys.b),
+            c: rows(&sys.c),
+            d: rows(&sys.d),
+        }
     }
 
     /// responses.csv: one row per simulated sample; per pair the simulated
@@ -320,15 +355,12 @@ impl DesignOutcome {
         let mut summary = serde_json::to_vec_pretty(&self.summary_json()).expect("json");
         summary.push(b'\n');
         files.push((SUMMARY_JSON, summary));
-        if let Some(c) = self.controller_json() {
-            let mut b = serde_json::to_vec_pretty(&c).expect("json");
-            b.push(b'\n');
-            files.push((CONTROLLER_JSON, b));
+        if let Some(c) = self.controller_record() {
+            files.push((CONTROLLER_JSON, to_json_bytes(&c)));
+            files.push((PLANT_JSON, to_json_bytes(&self.plant_record())));
         }
-        if let Some(c) = self.reduced_controller_json() {
-            let mut b = serde_json::to_vec_pretty(&c).expect("json");
-            b.push(b'\n');
-            files.push((CONTROLLER_REDUCED_JSON, b));
+        if let Some(c) = self.reduced_controller_record() {
+            files.push((CONTROLLER_REDUCED_JSON, to_json_bytes(&c)));
         }
         let reduced = self.reduced_responses_csv();
         let frequency = self.frequency_csv();

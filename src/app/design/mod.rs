@@ -12,8 +12,7 @@ use crate::records::files::write_temp;
 use crate::records::format::fmt_num;
 use std::path::{Path, PathBuf};
 
-use nalgebra::DMatrix;
-use serde_json::{Value, json};
+use serde_json::Value;
 use thiserror::Error;
 
 use crate::core::baseline::{BaselineResult, evaluate, pid, state_feedback, state_feedback_gains};
@@ -269,10 +268,4 @@ pub fn slug(name: &str) -> String {
 
 fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
-}
-
-fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows())
-        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
-        .collect()
 }
