@@ -63,6 +63,13 @@ pub enum Command {
         #[arg(long)]
         ignore_controller: bool,
     },
+    /// A run on one screen, as markdown: its designs by status, the
+    /// frontier as a table (rounded, with units), the limit, where the
+    /// time went. Reads run.json and frontier.csv; solves nothing.
+    Summary {
+        /// A run directory (with run.json).
+        dir: PathBuf,
+    },
     /// Redraw frontier.svg, gamma.svg (and then_peak.svg) of a results directory from its
     /// CSV tables, without solving.
     Plot {

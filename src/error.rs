@@ -23,6 +23,9 @@ pub enum Error {
     Design(#[from] DesignError),
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// A record read by a command that reads only records (`summary`).
+    #[error(transparent)]
+    Record(#[from] crate::records::RecordError),
     /// A failure outside the library's layers (the binary's signal handler).
     #[error("{0}")]
     Other(String),
@@ -38,6 +41,7 @@ impl Error {
             Self::Run(RunError::Io { .. })
             | Self::Design(DesignError::Io { .. })
             | Self::Plot(PlotError::Io { .. })
+            | Self::Record(crate::records::RecordError::Io { .. })
             | Self::Other(_) => 1,
             _ => 2,
         }

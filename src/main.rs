@@ -236,5 +236,9 @@ fn run(cli: Cli) -> Result<Exit, Error> {
             Ok(Exit::Success)
         }
         Command::Design(args) => design_command(args),
+        Command::Summary { dir } => {
+            say(&qsweep::app::summary::summarize(&dir)?);
+            Ok(Exit::Success)
+        }
     }
 }

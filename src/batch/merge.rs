@@ -391,6 +391,7 @@ mod tests {
             name: "s".into(),
             solver: Some(solver.into()),
             gamma_limit: None,
+            units: Default::default(),
             complete: true,
             grid: Some(GridManifest {
                 axes: Vec::new(),

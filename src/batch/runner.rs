@@ -1254,6 +1254,7 @@ mod tests {
             name: "s".into(),
             solver: Some("fast".into()),
             gamma_limit: None,
+            units: Default::default(),
             complete: false,
             grid: None,
             frontier: None,

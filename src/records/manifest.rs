@@ -163,6 +163,10 @@ pub struct RunManifest {
     /// otherwise).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gamma_limit: Option<String>,
+    /// The unit of each axis that has one (`unit = "..."`, or `s` for
+    /// a time axis): for tables and pictures.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub units: BTreeMap<String, String>,
     #[serde(flatten)]
     pub grid: Option<GridManifest>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -181,6 +185,12 @@ impl RunManifest {
             name: spec.name.clone(),
             solver: Some(solver.to_string()),
             gamma_limit: gamma_limit_label(spec),
+            units: spec
+                .sweep_axes(u64::MAX)
+                .unwrap_or_default()
+                .into_iter()
+                .filter_map(|a| Some((a.name, a.unit?)))
+                .collect(),
             complete: false,
             grid: None,
             frontier: None,
@@ -228,6 +238,7 @@ mod tests {
             name: "s".into(),
             solver: Some("fast".into()),
             gamma_limit: None,
+            units: Default::default(),
             complete: false,
             grid: None,
             frontier: None,

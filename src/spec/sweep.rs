@@ -50,6 +50,10 @@ pub struct Axis {
     pub targets: Vec<Target>,
     /// Human description of the targets, e.g. `d->u.upper, n->u.upper`.
     pub sets: Vec<String>,
+    /// The unit of its values, for tables and pictures: `unit = "..."` as
+    /// written, else `s` for an axis that sets only times (settle times,
+    /// the sample time), else none.
+    pub unit: Option<String>,
 }
 
 impl Target {
@@ -263,13 +267,45 @@ fn read_axis(
     check_values(&r, &values, max_designs)?;
     let (targets, sets) = axis_targets(&r, spec, name, sets_value)?;
     let integer = check_targets(&r, spec, &targets, &values)?;
+    let unit = match v.get("unit") {
+        None => default_unit(&targets),
+        Some(Value::String(u))
+            if !u.trim().is_empty() && u.len() <= 24 && !u.contains(['\n', ',']) =>
+        {
+            Some(u.trim().to_string())
+        }
+        Some(x) => {
+            return Err(r.err(
+                "unit",
+                format!(
+                    "expected a short unit name (a string of 1 to 24 characters, no comma), got {}",
+                    match x {
+                        Value::String(s) => format!("\"{s}\""),
+                        _ => type_name(x).to_string(),
+                    }
+                ),
+            ));
+        }
+    };
     Ok(Axis {
         name: name.to_string(),
         values,
         integer,
         targets,
         sets,
+        unit,
     })
+}
+
+/// `s` for an axis whose every target is a time in seconds (a settle
+/// time, the sample time); None otherwise.
+fn default_unit(targets: &[Target]) -> Option<String> {
+    let time = |t: &Target| match t {
+        Target::Bound { field, scale, .. } => *field == BoundField::SettleTime && *scale == 1.0,
+        Target::Plant { key, scale } => *key == PlantKey::SampleTime && *scale == 1.0,
+        _ => false,
+    };
+    (!targets.is_empty() && targets.iter().all(time)).then(|| "s".to_string())
 }
 
 /// An axis' values (a list, `values`, or a range by step or count, counted
@@ -293,10 +329,10 @@ fn axis_values<'v>(
         }
     };
     for k in t.keys() {
-        if !["values", "start", "stop", "step", "count", "sets"].contains(&k.as_str()) {
+        if !["values", "start", "stop", "step", "count", "sets", "unit"].contains(&k.as_str()) {
             return Err(r.err(
                 k,
-                "unknown key (expected values, or start/stop with step or count; and optionally sets)".into(),
+                "unknown key (expected values, or start/stop with step or count; and optionally sets, unit)".into(),
             ));
         }
     }

@@ -1,0 +1,309 @@
+//! `qsweep summary RUN_DIR`: a run on one screen, as markdown to paste
+//! into a report: what ran, the designs by status, the frontier as a table
+//! (the pushed axis' smallest feasible value per combination of the other
+//! axes, one column per Q order and one for the limit over every
+//! controller), and where the time went. Reads run.json and frontier.csv;
+//! solves nothing.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::records::RecordError;
+use crate::records::format::parse_cell;
+use crate::records::frontier::FrontierSchema;
+use crate::records::manifest::{GridManifest, RunManifest};
+use crate::records::run_dir::{FRONTIER_CSV, RUN_JSON};
+use crate::records::table::Table;
+
+/// A number rounded for a reader: 4 significant digits, no trailing
+/// zeros, plain notation from 1e-4 to 1e6.
+pub fn rounded(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let a = x.abs();
+    if !(1e-4..1e6).contains(&a) {
+        return format!("{x:.3e}");
+    }
+    let digits = (3 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{x:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// An axis' name with its unit: `settle_time [s]`.
+fn with_unit(name: &str, units: &BTreeMap<String, String>) -> String {
+    match units.get(name) {
+        Some(u) => format!("{name} [{u}]"),
+        None => name.to_string(),
+    }
+}
+
+/// The summary of the run in `dir`, as markdown.
+pub fn summarize(dir: &Path) -> Result<String, RecordError> {
+    let path = dir.join(RUN_JSON);
+    let m = RunManifest::read(&path).ok_or_else(|| RecordError::Input {
+        file: path.display().to_string(),
+        message: "expected a qsweep run.json (is this a run directory?)".into(),
+    })?;
+    let mut s = format!("# {}\n\n", m.name);
+    let _ = writeln!(
+        s,
+        "{}: `{}` by {}, solver {}{}.\n",
+        dir.display(),
+        m.sweep_file,
+        m.tool,
+        m.solver.as_deref().unwrap_or("?"),
+        if m.complete {
+            ""
+        } else {
+            " (incomplete: `qsweep run --resume` continues it)"
+        }
+    );
+    if let Some(g) = &m.grid {
+        s += &designs_section(g, &m.units);
+    }
+    let frontier = dir.join(FRONTIER_CSV);
+    if frontier.is_file() {
+        s += &frontier_section(&Table::read(&frontier)?, &m)?;
+    }
+    if let Some(label) = &m.gamma_limit {
+        let _ = writeln!(s, "gamma_limit here is an {label}.\n");
+    }
+    s += &time_section(&m);
+    Ok(s)
+}
+
+/// The grid: its axes and its designs by status.
+fn designs_section(g: &GridManifest, units: &BTreeMap<String, String>) -> String {
+    let mut s = "## Designs\n\n".to_string();
+    let axes: Vec<String> = g
+        .axes
+        .iter()
+        .map(|a| {
+            let lo = a.values.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = a.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let span = if a.count == 1 {
+                rounded(lo)
+            } else {
+                format!("{} values, {} to {}", a.count, rounded(lo), rounded(hi))
+            };
+            format!("{} ({span})", with_unit(&a.name, units))
+        })
+        .collect();
+    let _ = writeln!(s, "Axes: {}.\n", axes.join("; "));
+    let scope = if g.designs == g.grid_designs {
+        format!("{} designs", g.designs)
+    } else {
+        format!(
+            "{} of the grid's {} designs (a shard)",
+            g.designs, g.grid_designs
+        )
+    };
+    let _ = writeln!(
+        s,
+        "{scope}, {} finished; {} feasible (gamma <= 1).\n",
+        g.finished, g.feasible
+    );
+    s += "| status | designs |\n|---|---:|\n";
+    for (status, n) in &g.status_counts {
+        if *n > 0 {
+            let _ = writeln!(s, "| {status} | {n} |");
+        }
+    }
+    s + "\n"
+}
+
+/// How a frontier cell reads: the value, `> hi` (infeasible at the
+/// loosest value), `<= lo` (feasible at the tightest), or empty.
+fn cell(value: Option<f64>, verdict: &str, range: Option<(f64, f64)>) -> String {
+    match (value, verdict, range) {
+        (Some(v), "ok", _) => rounded(v),
+        (_, "infeasible_in_range", Some((_, hi))) => format!("> {}", rounded(hi)),
+        (_, "infeasible_in_range", None) => "infeasible".into(),
+        (Some(v), "feasible_at_min", _) => format!("<= {}", rounded(v)),
+        (_, "feasible_at_min", Some((lo, _))) => format!("<= {}", rounded(lo)),
+        (Some(v), _, _) => rounded(v),
+        _ => String::new(),
+    }
+}
+
+/// The frontier as a markdown table: one row per combination of the
+/// other axes but the pivot (q_order when it is one, else the last), one
+/// column per pivot value, and the limit frontier's column when the run
+/// computed it.
+fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
+    let input = |message: String| RecordError::Input {
+        file: t.file.clone(),
+        message,
+    };
+    let schema = FrontierSchema::from_header(&t.header)
+        .ok_or_else(|| input("expected a qsweep frontier.csv header".into()))?;
+    let num = |r: &[String], c: usize| -> Result<Option<f64>, RecordError> {
+        parse_cell::<f64>(&r[c]).ok_or_else(|| input(format!("not a number: {}", r[c])))
+    };
+    let (vc, verdict_c, limit_c) = (
+        schema.value_column(),
+        t.need("verdict")?,
+        t.need("limit_value")?,
+    );
+    let range = m.grid.as_ref().and_then(|g| {
+        let a = g.axes.iter().find(|a| a.name == schema.pushed)?;
+        let lo = a.values.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = a.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Some((lo, hi))
+    });
+    let others = &schema.others;
+    let pivot = others
+        .iter()
+        .position(|o| o == "q_order")
+        .or(others.len().checked_sub(1));
+    // rows keyed by the non-pivot values (as written), in file order
+    let mut keys: Vec<Vec<String>> = Vec::new();
+    let mut pivots: Vec<String> = Vec::new();
+    let mut cells: BTreeMap<(usize, usize), String> = BTreeMap::new();
+    let mut limits: BTreeMap<usize, String> = BTreeMap::new();
+    for r in &t.rows {
+        if r.len() != t.header.len() {
+            return Err(input(format!(
+                "a row of {} fields, expected {}",
+                r.len(),
+                t.header.len()
+            )));
+        }
+        let key: Vec<String> = (0..others.len())
+            .filter(|k| Some(*k) != pivot)
+            .map(|k| r[k].clone())
+            .collect();
+        let ki = keys.iter().position(|k| *k == key).unwrap_or_else(|| {
+            keys.push(key);
+            keys.len() - 1
+        });
+        let p = pivot.map_or(String::new(), |p| r[p].clone());
+        let pi = pivots.iter().position(|x| *x == p).unwrap_or_else(|| {
+            pivots.push(p);
+            pivots.len() - 1
+        });
+        cells.insert((ki, pi), cell(num(r, vc)?, &r[verdict_c], range));
+        if let Some(l) = num(r, limit_c)? {
+            limits.entry(ki).or_insert_with(|| rounded(l));
+        }
+    }
+    let mut s = format!(
+        "## Frontier: the smallest feasible {}\n\n",
+        with_unit(&schema.pushed, &m.units)
+    );
+    if let Some(range) = range {
+        let _ = writeln!(
+            s,
+            "Searched from {} to {}: `> {}` is infeasible even at the loosest value, `<= {}` feasible at the tightest.",
+            rounded(range.0),
+            rounded(range.1),
+            rounded(range.1),
+            rounded(range.0)
+        );
+    }
+    if !limits.is_empty() {
+        s += "`any order`: the limit over every controller (gamma at m* <= 1).\n";
+    }
+    s += "\n";
+    let mut head: Vec<String> = (0..others.len())
+        .filter(|k| Some(*k) != pivot)
+        .map(|k| with_unit(&others[k], &m.units))
+        .collect();
+    let fixed = head.len();
+    head.extend(pivots.iter().map(|p| match pivot {
+        Some(k) => format!("{} = {p}", others[k]),
+        None => schema.pushed.clone(),
+    }));
+    if !limits.is_empty() {
+        head.push("any order".into());
+    }
+    let _ = writeln!(s, "| {} |", head.join(" | "));
+    let align: Vec<&str> = (0..head.len())
+        .map(|i| if i < fixed { "---" } else { "---:" })
+        .collect();
+    let _ = writeln!(s, "|{}|", align.join("|"));
+    for (ki, key) in keys.iter().enumerate() {
+        let mut row = key.clone();
+        row.extend((0..pivots.len()).map(|pi| cells.get(&(ki, pi)).cloned().unwrap_or_default()));
+        if !limits.is_empty() {
+            // no limit value: not even m* meets the bounds at the loosest value
+            let none = cell(None, "infeasible_in_range", range);
+            row.push(limits.get(&ki).cloned().unwrap_or(none));
+        }
+        let _ = writeln!(s, "| {} |", row.join(" | "));
+    }
+    Ok(s + "\n")
+}
+
+/// Where the time went: wall times, and the grid's thread-seconds by stage.
+fn time_section(m: &RunManifest) -> String {
+    let mut s = "## Time\n\n| stage | seconds |\n|---|---:|\n".to_string();
+    if let Some(g) = &m.grid {
+        let _ = writeln!(
+            s,
+            "| grid, wall ({} threads, {} designs/s) | {} |",
+            g.threads,
+            rounded(g.designs_per_second),
+            rounded(g.wall_time_s)
+        );
+        let st = &g.stage_seconds;
+        for (name, x) in [
+            ("design LPs", st.design_lp),
+            ("verification", st.verification),
+            ("gamma_limit (m* LPs)", st.gamma_limit),
+            ("reduction", st.reduction),
+            ("margins", st.margins),
+            ("formatting", st.format),
+        ] {
+            if x > 0.0 {
+                let _ = writeln!(s, "| {name}, thread time | {} |", rounded(x));
+            }
+        }
+    }
+    if let Some(f) = &m.frontier {
+        let _ = writeln!(
+            s,
+            "| frontier, wall ({} LPs, {} read from the grid) | {} |",
+            f.lps,
+            f.read_from_grid.unwrap_or(0),
+            rounded(f.wall_time_s)
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_rounded_to_four_significant_digits() {
+        assert_eq!(rounded(0.35000000000000003), "0.35");
+        assert_eq!(rounded(3074.1803950831613), "3074");
+        assert_eq!(rounded(1203.7856), "1204");
+        assert_eq!(rounded(0.488071147), "0.4881");
+        assert_eq!(rounded(105.0), "105");
+        assert_eq!(rounded(2.5e-7), "2.500e-7");
+        assert_eq!(rounded(-1.5), "-1.5");
+    }
+
+    #[test]
+    fn a_frontier_cell_says_which_side_of_the_range() {
+        assert_eq!(cell(Some(0.65), "ok", Some((0.3, 0.95))), "0.65");
+        assert_eq!(
+            cell(None, "infeasible_in_range", Some((0.3, 0.95))),
+            "> 0.95"
+        );
+        assert_eq!(
+            cell(Some(0.3), "feasible_at_min", Some((0.3, 0.95))),
+            "<= 0.3"
+        );
+        assert_eq!(cell(None, "infeasible_in_range", None), "infeasible");
+    }
+}
