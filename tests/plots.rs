@@ -109,19 +109,32 @@ fn responses_svg_draws_every_pair_at_its_csv_values() {
         let col = h.iter().position(|c| c == pair).unwrap();
         let resp = descendants_of_class(*p, "response");
         assert_eq!(resp.len(), 1);
+        // stairs: sample k is the corner 2k, each value held to the next
+        // sample (the corner 2k - 1 is (t_k, v_{k-1}))
         let pts = points(&resp[0]);
-        assert_eq!(pts.len(), n + 1, "{pair}: samples 0..N in the solid line");
+        assert_eq!(
+            pts.len(),
+            2 * n + 1,
+            "{pair}: samples 0..N in the solid line"
+        );
         let tail = points(&descendants_of_class(*p, "response-tail")[0]);
-        assert_eq!(tail.len(), rows.len() - n, "{pair}: the tail from N on");
+        assert_eq!(
+            tail.len(),
+            2 * (rows.len() - n) - 1,
+            "{pair}: the tail from N on"
+        );
         // 0.01 px of rounding in the file
         let (tol_x, tol_y) = (0.011 * sx.abs(), 0.011 * sy.abs());
-        for (k, (px, py)) in pts.iter().chain(&tail[1..]).enumerate() {
+        let corners: Vec<&(f64, f64)> = pts.iter().chain(&tail[1..]).collect();
+        assert_eq!(corners.len(), 2 * rows.len() - 1);
+        for (i, (px, py)) in corners.iter().enumerate() {
+            let (k, held) = (i.div_ceil(2), i % 2 == 1);
             let t: f64 = rows[k][1].parse().unwrap();
-            let v: f64 = rows[k][col].parse().unwrap();
-            assert!((sx * px + ox - t).abs() <= tol_x, "{pair} sample {k}: time");
+            let v: f64 = rows[if held { k - 1 } else { k }][col].parse().unwrap();
+            assert!((sx * px + ox - t).abs() <= tol_x, "{pair} corner {i}: time");
             assert!(
                 (sy * py + oy - v).abs() <= tol_y,
-                "{pair} sample {k}: {} vs {v}",
+                "{pair} corner {i}: {} vs {v}",
                 sy * py + oy
             );
         }
@@ -191,10 +204,30 @@ fn frontier_svg_has_a_panel_per_combination_and_its_points_are_the_frontier() {
         );
         assert_eq!(
             descendants_of_class(*p, "ylabel")[0].text(),
-            Some("settle_time")
+            Some("settle_time [s]"),
+            "a time axis in seconds (run.json's units)"
         );
         let (sx, ox) = tick_map(*p, "xtick", "x");
         let (sy, oy) = tick_map(*p, "ytick", "y");
+        // the infeasible markers sit above the frame, outside the data
+        let frame = descendants_of_class(*p, "frame")[0];
+        let frame_top = f(&frame, "y");
+        for c in descendants_of_class(*p, "infeasible") {
+            // a path "Mx y Lx y Mx y Lx y": every second number is a y
+            let nums: Vec<f64> = c
+                .attribute("d")
+                .unwrap()
+                .replace(['M', 'L'], " ")
+                .split_whitespace()
+                .map(|v| v.parse().unwrap())
+                .collect();
+            let ys: Vec<f64> = nums.iter().skip(1).step_by(2).copied().collect();
+            assert_eq!(ys.len(), 4);
+            assert!(
+                ys.iter().all(|y| *y < frame_top),
+                "{fixed}: a marker inside the frame"
+            );
+        }
         for s in &series {
             let q = s
                 .attribute("data-series")
@@ -236,6 +269,88 @@ fn frontier_svg_has_a_panel_per_combination_and_its_points_are_the_frontier() {
         .filter(|r| r[col("verdict")] == "infeasible_in_range")
         .count();
     assert_eq!(crosses, infeasible);
+}
+
+#[test]
+fn no_frontier_line_crosses_a_value_the_grid_leaves_out() {
+    // the split sweep's flow_split skips 0.5 (where the zero crosses)
+    let (dir, out) = plot_shipped("quadruple_tank_split", &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = read_text(&dir.path().join("frontier.svg"));
+    let doc = Document::parse(&text).unwrap();
+    let p = descendants_of_class(doc.root(), "panel")[0];
+    let (sx, ox) = tick_map(p, "xtick", "x");
+    let mut segments = 0;
+    for line in descendants_of_class(p, "frontier") {
+        for w in points(&line).windows(2) {
+            let (a, b) = (sx * w[0].0 + ox, sx * w[1].0 + ox);
+            assert!(!(a < 0.5 && b > 0.5), "a line from {a} to {b} across 0.5");
+            segments += 1;
+        }
+    }
+    assert!(segments >= 10, "{segments} segments drawn");
+    // nothing is infeasible there: no marker, and no legend entry for one
+    assert!(descendants_of_class(doc.root(), "infeasible").is_empty());
+    assert!(
+        !text.contains("infeasible in range"),
+        "a legend entry for nothing"
+    );
+}
+
+#[test]
+fn the_robustness_frontier_is_drawn_against_the_peak_on_a_log_axis() {
+    // sweeps/mass_spring_robust.toml's [plot] x = "peak", through run.json
+    let (dir, out) = plot_shipped("mass_spring_robust", &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = read_text(&dir.path().join("frontier.svg"));
+    let doc = Document::parse(&text).unwrap();
+    let panels = descendants_of_class(doc.root(), "panel");
+    assert_eq!(panels.len(), 3, "one panel per actuator_limit");
+    for p in &panels {
+        assert_eq!(descendants_of_class(*p, "xlabel")[0].text(), Some("peak"));
+        // log scale: 2 -> 10 is log10(5) of the decade 2 -> 20
+        let ticks: Vec<(f64, f64)> = descendants_of_class(*p, "xtick")
+            .iter()
+            .map(|t| (f(t, "x"), t.text().unwrap().parse::<f64>().unwrap()))
+            .collect();
+        let at = |v: f64| ticks.iter().find(|t| t.1 == v).unwrap().0;
+        let decade = at(20.0) - at(2.0);
+        assert!(((at(10.0) - at(2.0)) / decade - 5f64.log10()).abs() < 0.01);
+    }
+    // the figure is as wide as its title and legend need
+    let root_el = doc.root_element();
+    let width: f64 = root_el.attribute("width").unwrap().parse().unwrap();
+    for t in descendants_of_class(doc.root(), "figure-title") {
+        let chars = t.text().unwrap().chars().count() as f64;
+        assert!(f(&t, "x") + chars * 0.6 * 14.0 <= width, "the title is cut");
+    }
+}
+
+#[test]
+fn siso_designs_draw_a_nyquist_panel_and_mimo_ones_label_the_singular_value() {
+    let siso = read_text(&root().join("results/mass_spring/design/responses.svg"));
+    let doc = Document::parse(&siso).unwrap();
+    let nyq = descendants_of_class(doc.root(), "nyquist-panel");
+    assert_eq!(nyq.len(), 1);
+    assert_eq!(descendants_of_class(nyq[0], "nyquist").len(), 1);
+    assert_eq!(descendants_of_class(nyq[0], "critical-point").len(), 1);
+    let mimo = read_text(&root().join("results/quadruple_tank/design/responses.svg"));
+    let doc = Document::parse(&mimo).unwrap();
+    assert!(descendants_of_class(doc.root(), "nyquist-panel").is_empty());
+    let mag = descendants_of_class(doc.root(), "magnitude-panel")[0];
+    let title = descendants_of_class(mag, "panel-title")[0].text().unwrap();
+    assert!(
+        title.contains("singular value") && title.contains("S_o"),
+        "{title}"
+    );
 }
 
 #[test]

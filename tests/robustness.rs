@@ -462,7 +462,10 @@ fn a_peak_only_pair_is_designed_and_drawn() {
     assert!(p["row_excess"].as_f64().unwrap() <= 1e-9);
     let freq = common::read_text(&out.join("frequency.csv"));
     let header = freq.lines().next().unwrap();
-    assert_eq!(header, "omega,S,T,d->y1,peak:d->y1,n->y1,peak:n->y1");
+    assert_eq!(
+        header,
+        "omega,S,T,d->y1,peak:d->y1,n->y1,peak:n->y1,L.re,L.im"
+    );
     // the band ends at 30 rad/s: no bound beyond
     for line in freq.lines().skip(1) {
         let v: Vec<&str> = line.split(',').collect();

@@ -211,11 +211,12 @@ fn shipped_runs_draw_both_pictures() {
     // their content is tested in tests/plots.rs
     for name in SHIPPED {
         // a frontier panel per value of the first axis but the pushed one
-        // (steady_error's 4 values; the robust sweep's 8 peak bounds)
+        // (steady_error's 4 values; the robust sweep draws against the
+        // peak bound, its [plot] x: one panel per actuator limit, 3)
         // (the quadruple tanks' actuator limits are the horizontal axis:
         // one panel)
         let panels = match name {
-            "mass_spring_robust" => 8,
+            "mass_spring_robust" => 3,
             n if is_mimo(n) => 1,
             _ => 4,
         };

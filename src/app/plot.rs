@@ -8,14 +8,34 @@ use crate::plot::PlotOptions;
 use crate::plot::frontier::FrontierFigure;
 use crate::plot::heatmap::{HeatValue, gamma_svg, has_then_peak, heat_svg};
 use crate::records::files::{atomic_write, create_dir_clean, remove_created};
-use crate::records::run_dir::{DESIGNS_CSV, FRONTIER_CSV, FRONTIER_SVG, GAMMA_SVG, THEN_PEAK_SVG};
+use crate::records::manifest::RunManifest;
+use crate::records::run_dir::{
+    DESIGNS_CSV, FRONTIER_CSV, FRONTIER_SVG, GAMMA_SVG, RUN_JSON, THEN_PEAK_SVG,
+};
 use crate::records::table::Table;
+
+/// `opts` completed from the run's run.json: the axes' units, and the
+/// sweep's `[plot]` axes where `opts` names none.
+fn with_run_defaults(dir: &Path, opts: &PlotOptions) -> PlotOptions {
+    let mut o = opts.clone();
+    if let Some(m) = RunManifest::read(&dir.join(RUN_JSON)) {
+        o.frontier.units = m.units.clone();
+        o.heat.units = m.units;
+        let p = m.plot;
+        o.frontier.x = o.frontier.x.or(p.x);
+        o.frontier.series = o.frontier.series.or(p.series);
+        o.heat.x = o.heat.x.or(p.heat_x);
+        o.heat.y = o.heat.y.or(p.heat_y);
+    }
+    o
+}
 
 /// Draws frontier.svg (from frontier.csv) and gamma.svg (from designs.csv) of a
 /// results directory into `out` (default: the directory itself). Each file
 /// is written to a temporary name and renamed. Returns the files written;
 /// an error when the directory has neither table.
 pub fn plot_dir(dir: &Path, out: &Path, opts: &PlotOptions) -> Result<Vec<PathBuf>, PlotError> {
+    let opts = &with_run_defaults(dir, opts);
     let designs = dir.join(DESIGNS_CSV);
     let frontier = dir.join(FRONTIER_CSV);
     let has_d = designs.is_file() && !opts.skip_heatmap;

@@ -1255,6 +1255,7 @@ mod tests {
             solver: Some("fast".into()),
             gamma_limit: None,
             units: Default::default(),
+            plot: Default::default(),
             complete: false,
             grid: None,
             frontier: None,

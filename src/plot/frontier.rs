@@ -6,17 +6,33 @@
 //! range marked as such.
 
 use super::PlotError;
-use super::svg::{AxisLabels, Panel, Stroke, Svg, legend, nice_range, tick_label};
+use super::svg::{
+    AxisLabels, Panel, Stroke, Svg, legend, nice_range, tick_label, title_block, title_block_end,
+};
 use crate::records::frontier::FrontierSchema;
 use crate::records::table::{Table, distinct};
 
-/// `--x` and `--series` of `qsweep plot` (None: the defaults).
+/// `--x` and `--series` of `qsweep plot` (None: the defaults), and the
+/// axes' units.
 #[derive(Debug, Clone, Default)]
 pub struct FrontierOptions {
     pub x: Option<String>,
     /// An axis name, or "none" for one line per panel.
     pub series: Option<String>,
+    /// Axis name -> unit (run.json's `units`), shown as `name [unit]`.
+    pub units: std::collections::BTreeMap<String, String>,
 }
+
+/// An axis' label: its name, with its unit when it has one.
+pub fn axis_label(name: &str, units: &std::collections::BTreeMap<String, String>) -> String {
+    match units.get(name) {
+        Some(u) => format!("{name} [{u}]"),
+        None => name.to_string(),
+    }
+}
+
+/// The legend's entry for the infeasible markers.
+const INFEASIBLE_LEGEND: &str = "infeasible in range (above the panel)";
 
 /// Most panels a frontier figure draws.
 pub const MAX_PANELS: usize = 36;
@@ -46,6 +62,13 @@ pub struct FrontierFigure {
     panels: Vec<(Vec<f64>, Vec<Line>)>,
     /// Whether the table has a limit frontier (a `limit_value` in some row).
     has_limit: bool,
+    /// The x axis' values (sorted), and whether the step after each is a
+    /// value the grid leaves out ([`omitted_steps`]): no line crosses it.
+    x_values: Vec<f64>,
+    gap_after: Vec<bool>,
+    /// x drawn on a log scale (positive values spanning a factor of 10 or more).
+    x_log: bool,
+    units: std::collections::BTreeMap<String, String>,
 }
 
 impl FrontierFigure {
@@ -177,7 +200,20 @@ impl FrontierFigure {
             }
             panels.push((fixed, lines));
         }
+        let x_log = x_values.first().is_some_and(|lo| *lo > 0.0)
+            && x_values
+                .last()
+                .zip(x_values.first())
+                .is_some_and(|(hi, lo)| hi / lo >= 10.0);
+        let plotted: Vec<f64> = x_values
+            .iter()
+            .map(|v| if x_log { v.log10() } else { *v })
+            .collect();
         Ok(Self {
+            gap_after: omitted_steps(&plotted),
+            x_values,
+            x_log,
+            units: opts.units.clone(),
             value_axis,
             x_axis: others[x].clone(),
             series_axis: series.map(|s| others[s].clone()),
@@ -194,41 +230,67 @@ impl FrontierFigure {
         self.panels.len()
     }
 
+    /// x as plotted (log10 on a log scale).
+    fn px(&self, x: f64) -> f64 {
+        if self.x_log { x.log10() } else { x }
+    }
+
+    /// Whether a line may join the grid values `a` < `b`: they are
+    /// neighbours on the x axis and no omitted value lies between them.
+    fn joined(&self, a: f64, b: f64) -> bool {
+        let i = self.x_values.iter().position(|v| *v == a);
+        i.is_some_and(|i| self.x_values.get(i + 1) == Some(&b) && !self.gap_after[i])
+    }
+
+    /// Whether some series is infeasible in range somewhere.
+    fn has_infeasible(&self) -> bool {
+        self.panels
+            .iter()
+            .any(|(_, ls)| ls.iter().any(|l| l.points.iter().any(|p| p.1.is_none())))
+    }
+
     /// The SVG document.
     pub fn render(&self) -> String {
         let cols = self.panels.len().clamp(1, 3);
         let rows = self.panels.len().div_ceil(cols);
-        let (pw, ph, left, top, gx, gy, right) = (330.0, 220.0, 75.0, 66.0, 80.0, 80.0, 220.0);
+        let (pw, ph, left, gx, gy) = (330.0, 220.0, 75.0, 80.0, 80.0);
+        // the legend's column: its longest entry at 10 px, after the 28 px sample
+        let longest = self
+            .panels
+            .first()
+            .map_or(0, |(_, ls)| {
+                ls.iter()
+                    .filter_map(|l| l.series_value)
+                    .map(|v| {
+                        self.series_axis.as_deref().unwrap_or("").len() + 3 + tick_label(v).len()
+                    })
+                    .max()
+                    .unwrap_or(0)
+            })
+            .max(INFEASIBLE_LEGEND.len());
+        let right = 24.0 + 28.0 + longest as f64 * super::svg::CHAR_WIDTH * 10.0 + 12.0;
         let width = left + cols as f64 * (pw + gx) - gx + right;
-        let height = top + rows as f64 * (ph + gy) - gy + 55.0;
-        let mut svg = Svg::new(width, height);
+        let value_label = axis_label(&self.value_axis, &self.units);
+        let x_label = axis_label(&self.x_axis, &self.units);
         let title = format!(
-            "Frontier: smallest feasible {} against {}{}",
-            self.value_axis,
-            self.x_axis,
+            "Frontier: smallest feasible {value_label} against {x_label}{}",
             self.series_axis
                 .as_ref()
                 .map(|s| format!(", one line per {s}"))
                 .unwrap_or_default()
         );
-        svg.text(left, 24.0, &title, 14.0, "start", "figure-title");
-        svg.text(
-            left,
-            42.0,
-            if self.has_limit {
-                "dashed black: the limit of performance (smallest value with gamma at m* <= 1): no controller of any order does better"
-            } else {
-                "no limit line: no row of this frontier.csv has a limit_value (design.gamma_limit = false, none in range, or an older file)"
-            },
-            11.0,
-            "start",
-            "figure-subtitle");
+        let subtitle = if self.has_limit {
+            "dashed black: the limit of performance (smallest value with gamma at m* <= 1): no controller of any order does better"
+        } else {
+            "no limit line: no row of this frontier.csv has a limit_value (design.gamma_limit = false, none in range, or an older file)"
+        };
+        // the title block is laid out first: its height sets the panels' top
+        let top = title_block_end(width - left - 10.0, &title, subtitle) + 24.0;
+        let height = top + rows as f64 * (ph + gy) - gy + 55.0;
+        let mut svg = Svg::new(width, height);
+        title_block(&mut svg, left, width - left - 10.0, &title, subtitle);
         // common ranges
-        let all_x: Vec<f64> = self
-            .panels
-            .iter()
-            .flat_map(|(_, ls)| ls.iter().flat_map(|l| l.points.iter().map(|p| p.0)))
-            .collect();
+        let all_x: Vec<f64> = self.x_values.iter().map(|x| self.px(*x)).collect();
         let all_v: Vec<f64> = self
             .panels
             .iter()
@@ -243,12 +305,20 @@ impl FrontierFigure {
             .collect();
         let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
         let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let (x0, x1, xt) = padded(min(&all_x), max(&all_x), 6);
+        let (x0, x1, xt) = if self.x_log {
+            log_padded(min(&all_x), max(&all_x))
+        } else {
+            padded(min(&all_x), max(&all_x), 6)
+        };
         let (y0, y1, yt) = padded(min(&all_v), max(&all_v), 5);
-        // a band above the data for the infeasible markers, one row per series
+        // a band above each panel's frame for the infeasible markers, one
+        // row per series: outside the data area
         let n_series = self.panels.first().map_or(1, |(_, ls)| ls.len()).max(1);
-        let band_px = 6.0 + 7.0 * n_series as f64;
-        let y1 = y1 + (y1 - y0) * band_px / (ph - band_px);
+        let band_px = if self.has_infeasible() {
+            6.0 + 7.0 * n_series as f64
+        } else {
+            0.0
+        };
         let series_values: Vec<Option<f64>> = self
             .panels
             .first()
@@ -262,25 +332,33 @@ impl FrontierFigure {
             let (c, r) = (pi % cols, pi / cols);
             let px0 = left + c as f64 * (pw + gx);
             let py0 = top + r as f64 * (ph + gy);
-            let panel = Panel::new(px0, py0, pw, ph, (x0, x1), (y0, y1));
+            let panel = Panel::new(px0, py0 + band_px, pw, ph - band_px, (x0, x1), (y0, y1));
             let fixed_label: Vec<String> = self
                 .panel_axes
                 .iter()
                 .zip(fixed)
-                .map(|(a, v)| format!("{a} = {}", tick_label(*v)))
+                .map(|(a, v)| format!("{} = {}", a, tick_label(*v)))
                 .collect();
             svg.open_group("panel", &[("data-fixed", fixed_label.join(", "))]);
             panel.draw_axes(
                 &mut svg,
                 &AxisLabels {
-                    title: &fixed_label.join(", "),
-                    x_label: &self.x_axis,
-                    y_label: &self.value_axis,
+                    title: "",
+                    x_label: &x_label,
+                    y_label: &value_label,
                     x_ticks: &xt,
                     y_ticks: &yt,
-                    x_log: false,
+                    x_log: self.x_log,
                 },
                 Stroke::solid("#444", 1.0),
+            );
+            svg.text(
+                px0 + pw / 2.0,
+                py0 - 7.0,
+                &fixed_label.join(", "),
+                12.0,
+                "middle",
+                "panel-title",
             );
             for l in lines {
                 let row = series_values
@@ -292,53 +370,74 @@ impl FrontierFigure {
                     &panel,
                     l,
                     color(l.series_value),
-                    (py0 + 6.0 + 7.0 * row as f64, y1),
+                    py0 + 5.0 + 7.0 * row as f64,
                 );
             }
-            draw_limits(&mut svg, &panel, lines);
+            self.draw_limits(&mut svg, &panel, lines);
             svg.close_group();
         }
         let lx = left + cols as f64 * (pw + gx) - gx + 24.0;
-        let labels: Vec<String> = series_values
+        // legend entries only for what is drawn
+        let drawn = |sv: Option<f64>| {
+            self.panels.iter().any(|(_, ls)| {
+                ls.iter()
+                    .any(|l| l.series_value == sv && !l.points.is_empty())
+            })
+        };
+        let labels: Vec<(Option<f64>, String)> = series_values
             .iter()
-            .map(|sv| match (sv, &self.series_axis) {
-                (Some(v), Some(a)) => format!("{a} = {}", tick_label(*v)),
-                _ => "frontier".into(),
+            .filter(|sv| drawn(**sv))
+            .map(|sv| {
+                let label = match (sv, &self.series_axis) {
+                    (Some(v), Some(a)) => format!("{a} = {}", tick_label(*v)),
+                    _ => "frontier".into(),
+                };
+                (*sv, label)
             })
             .collect();
-        let mut entries: Vec<(Stroke, &str)> = series_values
+        let mut entries: Vec<(Stroke, &str)> = labels
             .iter()
-            .zip(&labels)
             .map(|(sv, l)| (Stroke::solid(color(*sv), 1.8), l.as_str()))
             .collect();
         if self.has_limit {
             entries.push((Stroke::dashed("#000", 1.6, "7 4"), "limit (m = m*)"));
         }
         legend(&mut svg, lx, top + 8.0, &entries);
-        let yy = top + 8.0 + 14.0 * entries.len() as f64;
-        svg.cross(lx + 11.0, yy, 4.0, "#444", "legend-marker", "");
-        svg.text(
-            lx + 28.0,
-            yy + 3.5,
-            "infeasible in range (at the top)",
-            10.0,
-            "start",
-            "legend-text",
-        );
+        if band_px > 0.0 {
+            let yy = top + 8.0 + 14.0 * entries.len() as f64;
+            svg.cross(lx + 11.0, yy, 4.0, "#444", "legend-marker", "");
+            svg.text(
+                lx + 28.0,
+                yy + 3.5,
+                INFEASIBLE_LEGEND,
+                10.0,
+                "start",
+                "legend-text",
+            );
+        }
         svg.finish(&title)
     }
 
-    /// One series of a panel: its frontier as polylines with a point per
-    /// value, and a cross at `marker_y` (its row of the band above the
-    /// data, `y1` the band's value) where it is infeasible in range.
-    fn draw_series(
+    /// A polyline through each run of points a line may join
+    /// ([`FrontierFigure::joined`]).
+    fn draw_runs(
         &self,
         svg: &mut Svg,
         panel: &Panel,
-        l: &Line,
-        col: &str,
-        (marker_y, y1): (f64, f64),
+        points: &[(f64, Option<f64>)],
+        stroke: Stroke,
+        class: &str,
     ) {
+        for run in runs(points, &|a, b| self.joined(a, b)) {
+            let pts: Vec<(f64, f64)> = run.iter().map(|(x, v)| panel.at(self.px(*x), *v)).collect();
+            svg.polyline(&pts, stroke, class, "");
+        }
+    }
+
+    /// One series of a panel: its frontier as polylines with a point per
+    /// value, and a cross at pixel row `marker_y` of the band above the
+    /// frame where it is infeasible in range.
+    fn draw_series(&self, svg: &mut Svg, panel: &Panel, l: &Line, col: &str, marker_y: f64) {
         let series_attr = l
             .series_value
             .map(|v| {
@@ -350,14 +449,11 @@ impl FrontierFigure {
             })
             .unwrap_or_default();
         svg.open_group("series", &[("data-series", series_attr)]);
-        for run in runs(&l.points) {
-            let pts: Vec<(f64, f64)> = run.iter().map(|(x, v)| panel.at(*x, *v)).collect();
-            svg.polyline(&pts, Stroke::solid(col, 1.8), "frontier", "");
-        }
+        self.draw_runs(svg, panel, &l.points, Stroke::solid(col, 1.8), "frontier");
         for &(x, v) in &l.points {
             match v {
                 Some(v) => {
-                    let (a, b) = panel.at(x, v);
+                    let (a, b) = panel.at(self.px(x), v);
                     svg.circle(
                         a,
                         b,
@@ -368,7 +464,7 @@ impl FrontierFigure {
                     );
                 }
                 None => {
-                    let (a, _) = panel.at(x, y1);
+                    let (a, _) = panel.at(self.px(x), 0.0);
                     svg.cross(
                         a,
                         marker_y,
@@ -382,18 +478,21 @@ impl FrontierFigure {
         }
         svg.close_group();
     }
-}
 
-/// The limit lines of a panel's series (each distinct one once), dashed.
-fn draw_limits(svg: &mut Svg, panel: &Panel, lines: &[Line]) {
-    let mut drawn_limits: Vec<Vec<(f64, Option<f64>)>> = Vec::new();
-    for l in lines {
-        if l.limit.iter().any(|p| p.1.is_some()) && !drawn_limits.contains(&l.limit) {
-            for run in runs(&l.limit) {
-                let pts: Vec<(f64, f64)> = run.iter().map(|(x, v)| panel.at(*x, *v)).collect();
-                svg.polyline(&pts, Stroke::dashed("#000", 1.6, "7 4"), "limit", "");
+    /// The limit lines of a panel's series (each distinct one once), dashed.
+    fn draw_limits(&self, svg: &mut Svg, panel: &Panel, lines: &[Line]) {
+        let mut drawn_limits: Vec<Vec<(f64, Option<f64>)>> = Vec::new();
+        for l in lines {
+            if l.limit.iter().any(|p| p.1.is_some()) && !drawn_limits.contains(&l.limit) {
+                self.draw_runs(
+                    svg,
+                    panel,
+                    &l.limit,
+                    Stroke::dashed("#000", 1.6, "7 4"),
+                    "limit",
+                );
+                drawn_limits.push(l.limit.clone());
             }
-            drawn_limits.push(l.limit.clone());
         }
     }
 }
@@ -412,13 +511,67 @@ fn padded(lo: f64, hi: f64, target: usize) -> (f64, f64, Vec<f64>) {
     (lo, hi, ticks)
 }
 
-/// Consecutive points with a value, as separate runs.
-fn runs(points: &[(f64, Option<f64>)]) -> Vec<Vec<(f64, f64)>> {
+/// Decades of a log10 range, padded by 4 %, with ticks at 1, 2 and 5 times
+/// each power of ten inside it (in log10 units).
+fn log_padded(lo: f64, hi: f64) -> (f64, f64, Vec<f64>) {
+    let pad = 0.04 * (hi - lo).max(0.1);
+    let (lo, hi) = (lo - pad, hi + pad);
+    let mut ticks = Vec::new();
+    for e in lo.floor() as i32..=hi.ceil() as i32 {
+        for f in [1.0f64, 2.0, 5.0] {
+            let t = (f * 10f64.powi(e)).log10();
+            if t >= lo && t <= hi {
+                ticks.push(t);
+            }
+        }
+    }
+    (lo, hi, ticks)
+}
+
+/// Which steps of a sorted list of (plotted) values skip a value the grid
+/// leaves out: a step over 1.5 times both of its neighbours, or, where
+/// every other step is the same, a step of about twice it or more.
+/// (0.3, 0.35, 0.4, 0.45, 0.55, 0.6): the step 0.45 -> 0.55 skips 0.5.
+pub fn omitted_steps(xs: &[f64]) -> Vec<bool> {
+    let steps: Vec<f64> = xs.windows(2).map(|w| w[1] - w[0]).collect();
+    (0..steps.len())
+        .map(|i| {
+            let s = steps[i];
+            let (prev, next) = (
+                i.checked_sub(1).map(|k| steps[k]),
+                steps.get(i + 1).copied(),
+            );
+            if let (Some(p), Some(n)) = (prev, next) {
+                return s > 1.5 * p.max(n);
+            }
+            let others: Vec<f64> = (0..steps.len())
+                .filter(|k| *k != i)
+                .map(|k| steps[k])
+                .collect();
+            let uniform = others.len() >= 2
+                && others
+                    .iter()
+                    .all(|o| (o - others[0]).abs() <= 1e-6 * others[0].abs());
+            uniform && s >= 1.9 * others[0]
+        })
+        .collect()
+}
+
+/// Consecutive points with a value that `joined` lets a line connect, as
+/// separate runs.
+fn runs(points: &[(f64, Option<f64>)], joined: &dyn Fn(f64, f64) -> bool) -> Vec<Vec<(f64, f64)>> {
     let mut out = Vec::new();
-    let mut cur = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
     for &(x, v) in points {
         match v {
-            Some(v) => cur.push((x, v)),
+            Some(v) => {
+                if let Some(&(px, _)) = cur.last()
+                    && !joined(px, x)
+                {
+                    out.push(std::mem::take(&mut cur));
+                }
+                cur.push((x, v));
+            }
             None => {
                 if !cur.is_empty() {
                     out.push(std::mem::take(&mut cur));
@@ -430,4 +583,50 @@ fn runs(points: &[(f64, Option<f64>)]) -> Vec<Vec<(f64, f64)>> {
         out.push(cur);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_step_over_an_omitted_value_is_found_and_uneven_grids_are_not_cut() {
+        let split = [0.3, 0.35, 0.4, 0.45, 0.55, 0.6, 0.65, 0.7];
+        let gaps = omitted_steps(&split);
+        assert_eq!(gaps.iter().filter(|g| **g).count(), 1);
+        assert!(gaps[3], "0.45 -> 0.55");
+        for uneven in [
+            &[1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0][..],
+            &[2.0, 4.0, 8.0],
+            &[5.0, 10.0, 20.0, 40.0],
+        ] {
+            assert!(omitted_steps(uneven).iter().all(|g| !g), "{uneven:?}");
+        }
+        // an omitted last-but-one value of an even grid
+        assert_eq!(
+            omitted_steps(&[1.0, 2.0, 3.0, 5.0]),
+            vec![false, false, true]
+        );
+    }
+
+    #[test]
+    fn runs_break_at_infeasible_points_and_at_gaps() {
+        let pts = [
+            (1.0, Some(1.0)),
+            (2.0, Some(2.0)),
+            (3.0, None),
+            (4.0, Some(4.0)),
+            (6.0, Some(6.0)),
+        ];
+        let joined = |a: f64, b: f64| b - a < 1.5;
+        let r = runs(&pts, &joined);
+        assert_eq!(
+            r,
+            vec![
+                vec![(1.0, 1.0), (2.0, 2.0)],
+                vec![(4.0, 4.0)],
+                vec![(6.0, 6.0)]
+            ]
+        );
+    }
 }

@@ -14,7 +14,8 @@
 use std::path::Path;
 
 use super::PlotError;
-use super::svg::{Svg, escape, tick_label};
+use super::frontier::axis_label;
+use super::svg::{Svg, escape, tick_label, title_block, title_block_end};
 use crate::records::table::{TableStream, designs_axes, distinct};
 
 /// `--heat-x`, `--heat-y` and `--at AXIS=VALUE` of `qsweep plot`.
@@ -23,6 +24,8 @@ pub struct HeatOptions {
     pub x: Option<String>,
     pub y: Option<String>,
     pub at: Vec<(String, f64)>,
+    /// Axis name -> unit (run.json's `units`), shown as `name [unit]`.
+    pub units: std::collections::BTreeMap<String, String>,
 }
 
 /// A diverging colour for gamma: blue below 1, white at 1, red above, on
@@ -120,18 +123,10 @@ pub fn heat_svg(
     let (nx, ny) = (values[x].len(), values[y].len());
     let cw = (640.0 / nx as f64).clamp(14.0, 60.0);
     let ch = (420.0 / ny as f64).clamp(14.0, 40.0);
-    let (left, top) = (90.0, 70.0);
-    let (w, h) = (cw * nx as f64, ch * ny as f64);
-    let mut svg = Svg::new(left + w + 150.0, top + h + 70.0);
-    let at = Layout {
-        left,
-        top,
-        cw,
-        ch,
-        w,
-        h,
-        ny,
-    };
+    let left = 90.0;
+    let w = cw * nx as f64;
+    let h = ch * ny as f64;
+    let width = left + w + 150.0;
     let fixed_text: Vec<String> = fixed
         .iter()
         .map(|(k, v)| format!("{} = {}", axes[*k], tick_label(*v)))
@@ -149,19 +144,24 @@ pub fn heat_svg(
             "darker: a larger peak; bounds met inside the black line (gamma <= 1)"
         }
     };
-    svg.text(left, 24.0, &title, 14.0, "start", "figure-title");
-    svg.text(
+    let subtitle = if fixed_text.is_empty() {
+        legend.to_string()
+    } else {
+        format!("at {}; {legend}", fixed_text.join(", "))
+    };
+    // the title block first: its height sets the map's top
+    let top = (title_block_end(width - left - 10.0, &title, &subtitle) + 14.0).max(70.0);
+    let mut svg = Svg::new(width, top + h + 70.0);
+    title_block(&mut svg, left, width - left - 10.0, &title, &subtitle);
+    let at = Layout {
         left,
-        42.0,
-        &if fixed_text.is_empty() {
-            legend.to_string()
-        } else {
-            format!("at {}; {legend}", fixed_text.join(", "))
-        },
-        11.0,
-        "start",
-        "figure-subtitle",
-    );
+        top,
+        cw,
+        ch,
+        w,
+        h,
+        ny,
+    };
     svg.open_group(
         "heatmap",
         &[
@@ -173,7 +173,11 @@ pub fn heat_svg(
     draw_cells(&mut svg, &slice, &at, value);
     svg.close_group();
     draw_boundary(&mut svg, cells, &at);
-    draw_axes(&mut svg, &slice, &at);
+    let labels = (
+        axis_label(&axes[x], &opts.units),
+        axis_label(&axes[y], &opts.units),
+    );
+    draw_axes(&mut svg, &slice, &at, &labels);
     draw_colorbar(&mut svg, &at, value);
     Ok(svg.finish(&title))
 }
@@ -451,8 +455,8 @@ fn draw_boundary(svg: &mut Svg, cells: &[Cell], at: &Layout) {
 }
 
 /// The tick labels and the axis names.
-fn draw_axes(svg: &mut Svg, slice: &HeatSlice, at: &Layout) {
-    let (axes, values, x, y) = (&slice.axes, &slice.values, slice.x, slice.y);
+fn draw_axes(svg: &mut Svg, slice: &HeatSlice, at: &Layout, (x_label, y_label): &(String, String)) {
+    let (values, x, y) = (&slice.values, slice.x, slice.y);
     let Layout {
         left,
         top,
@@ -483,7 +487,7 @@ fn draw_axes(svg: &mut Svg, slice: &HeatSlice, at: &Layout) {
     svg.text(
         left + w / 2.0,
         top + h + 34.0,
-        &axes[x],
+        x_label,
         11.0,
         "middle",
         "xlabel",
@@ -491,7 +495,7 @@ fn draw_axes(svg: &mut Svg, slice: &HeatSlice, at: &Layout) {
     svg.text_vertical(
         left - 55.0,
         top + h / 2.0,
-        &axes[y],
+        y_label,
         11.0,
         "middle",
         "ylabel",

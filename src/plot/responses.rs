@@ -7,7 +7,9 @@
 //! summary.json), so `qsweep design` and `qsweep plot` share one path.
 
 use super::PlotError;
-use super::svg::{AxisLabels, Panel, Stroke, Svg, legend, nice_range};
+use super::svg::{
+    AxisLabels, Panel, Stroke, Svg, legend, nice_range, title_block, title_block_end,
+};
 use crate::records::table::TableStream;
 
 /// One pair's signals, sample by sample.
@@ -63,6 +65,12 @@ pub struct Magnitudes {
     /// Peak bounds (docs/conventions.md §10): (the curve bounded, M per frequency,
     /// NaN outside its band), from the columns `peak:PAIR`.
     pub bounds: Vec<(String, Vec<f64>)>,
+    /// The loop gain L = P C per frequency (re, im), from the columns
+    /// `L.re`, `L.im` (one actuator and one measurement): the Nyquist panel.
+    pub loop_gain: Vec<(f64, f64)>,
+    /// Several actuators or measurements: S and T are the largest
+    /// singular values of S_o and T_o = I - S_o (docs/conventions.md §11).
+    pub several_loops: bool,
 }
 
 /// Responses of another controller on the same pairs and samples.
@@ -177,8 +185,15 @@ impl ResponsesFigure {
     }
 
     /// Adds the magnitude panel from a frequency.csv (`omega` in rad/s,
-    /// then one column of magnitudes per curve).
-    pub fn with_magnitudes(mut self, bytes: &[u8], source: &str) -> Result<Self, PlotError> {
+    /// then one column of magnitudes per curve; `L.re`, `L.im` add the
+    /// Nyquist panel). `several_loops`: the design has several actuators
+    /// or measurements.
+    pub fn with_magnitudes(
+        mut self,
+        bytes: &[u8],
+        source: &str,
+        several_loops: bool,
+    ) -> Result<Self, PlotError> {
         let err = |m: String| PlotError::Input {
             file: source.to_string(),
             message: m,
@@ -214,6 +229,14 @@ impl ResponsesFigure {
         if omega.len() < 2 || omega.iter().any(|w| *w <= 0.0) {
             return Err(err("expected at least two positive frequencies".into()));
         }
+        let (parts, curves): (Vec<_>, Vec<_>) = curves
+            .into_iter()
+            .partition(|(n, _)| n == "L.re" || n == "L.im");
+        let part = |name: &str| parts.iter().find(|(n, _)| n == name).map(|(_, v)| v);
+        let loop_gain = match (part("L.re"), part("L.im")) {
+            (Some(re), Some(im)) => re.iter().copied().zip(im.iter().copied()).collect(),
+            _ => Vec::new(),
+        };
         let (bounds, curves): (Vec<_>, Vec<_>) = curves
             .into_iter()
             .partition(|(n, _)| n.starts_with("peak:"));
@@ -225,12 +248,20 @@ impl ResponsesFigure {
             omega,
             curves,
             bounds,
+            loop_gain,
+            several_loops,
         });
         Ok(self)
     }
 
-    /// The magnitude panel: log frequency, dB.
-    fn magnitude_panel(&self, svg: &mut Svg, m: &Magnitudes, rect: (f64, f64, f64, f64)) {
+    /// The magnitude panel: log frequency, dB; its legend at `legend_x`.
+    fn magnitude_panel(
+        &self,
+        svg: &mut Svg,
+        m: &Magnitudes,
+        rect: (f64, f64, f64, f64),
+        legend_x: f64,
+    ) {
         let (x, y, w, h) = rect;
         let lx: Vec<f64> = m.omega.iter().map(|v| v.log10()).collect();
         let (x0, x1) = (lx[0], lx[lx.len() - 1]);
@@ -253,11 +284,15 @@ impl ResponsesFigure {
         panel.draw_axes(
             svg,
             &AxisLabels {
-                title: if m.bounds.is_empty() {
-                    "magnitude on the unit circle (S = n -> measured output, T = 1 - S)"
-                } else {
-                    "magnitude on the unit circle (S = n -> measured output, T = 1 - S; dashed: peak bounds)"
-                },
+                title: &format!(
+                    "{}{}",
+                    if m.several_loops {
+                        "largest singular value on the unit circle (S: of S_o, the noises -> the measured outputs; T: of I - S_o)"
+                    } else {
+                        "magnitude on the unit circle (S = n -> measured output, T = 1 - S)"
+                    },
+                    if m.bounds.is_empty() { "" } else { "; dashed: peak bounds" }
+                ),
                 x_label: "frequency [rad/s]",
                 y_label: "dB",
                 x_ticks: &xt,
@@ -328,7 +363,78 @@ impl ResponsesFigure {
                     (Stroke::dashed(color_of(n), 1.4, "6 3"), label.as_str())
                 }))
                 .collect();
-        legend(svg, x + w + 24.0, y + 8.0, &entries);
+        legend(svg, legend_x, y + 8.0, &entries);
+        svg.close_group();
+    }
+
+    /// The Nyquist panel of one loop: L = P C for 0 < w <= pi/h (solid;
+    /// its mirror for negative frequencies faded), the critical point -1
+    /// and the circle around it of radius 1/ms (the curve's closest
+    /// approach, docs/conventions.md §9), in a square view of -1's
+    /// neighbourhood (the curve is clipped to it).
+    fn nyquist_panel(&self, svg: &mut Svg, m: &Magnitudes, rect: (f64, f64, f64, f64)) {
+        let (x, y, w, h) = rect;
+        let panel = Panel::new(x, y, w, h, (-2.5, 1.5), (-2.0, 2.0));
+        svg.open_group("nyquist-panel", &[]);
+        panel.draw_axes(
+            svg,
+            &AxisLabels {
+                title: "Nyquist of L = P C",
+                x_label: "Re L",
+                y_label: "Im L",
+                x_ticks: &[-2.0, -1.0, 0.0, 1.0],
+                y_ticks: &[-2.0, -1.0, 0.0, 1.0, 2.0],
+                x_log: false,
+            },
+            Stroke::solid("#444", 1.0),
+        );
+        svg.raw(&format!(
+            "<clipPath id=\"clipnyq\"><rect x=\"{x}\" y=\"{y}\" width=\"{w}\" height=\"{h}\"/></clipPath>\n"
+        ));
+        svg.open_group("plot-area", &[("clip-path", "url(#clipnyq)".to_string())]);
+        let ms = m
+            .curves
+            .iter()
+            .find(|(n, _)| n == "S")
+            .map(|(_, v)| v.iter().copied().fold(0.0, f64::max))
+            .unwrap_or(0.0);
+        if ms > 0.0 {
+            let circle: Vec<(f64, f64)> = (0..=96)
+                .map(|k| {
+                    let t = k as f64 / 96.0 * std::f64::consts::TAU;
+                    panel.at(-1.0 + t.cos() / ms, t.sin() / ms)
+                })
+                .collect();
+            svg.polyline(
+                &circle,
+                Stroke::dashed(DESIRED, 1.0, "3 3"),
+                "ms-circle",
+                "",
+            );
+        }
+        let finite = |(a, b): &(f64, f64)| a.is_finite() && b.is_finite();
+        let curve: Vec<(f64, f64)> = m
+            .loop_gain
+            .iter()
+            .filter(|p| finite(p))
+            .map(|&(re, im)| panel.at(re, im))
+            .collect();
+        let mirror: Vec<(f64, f64)> = m
+            .loop_gain
+            .iter()
+            .filter(|p| finite(p))
+            .map(|&(re, im)| panel.at(re, -im))
+            .collect();
+        svg.polyline(
+            &mirror,
+            Stroke::solid(RESPONSE, 1.4).faded(0.35),
+            "nyquist-mirror",
+            "",
+        );
+        svg.polyline(&curve, Stroke::solid(RESPONSE, 1.6), "nyquist", "");
+        svg.close_group();
+        let (cx, cy) = panel.at(-1.0, 0.0);
+        svg.cross(cx, cy, 4.0, BOUND, "critical-point", "");
         svg.close_group();
     }
 
@@ -381,8 +487,22 @@ impl ResponsesFigure {
     pub fn render(&self) -> String {
         let (inputs, outputs) = self.layout();
         let (pw, ph) = (300.0, 165.0);
-        let (left, top, gx, gy, right) = (70.0, 62.0, 78.0, 72.0, 235.0);
+        let (left, gx, gy, right) = (70.0, 78.0, 72.0, 235.0);
         let width = left + inputs.len() as f64 * (pw + gx) - gx + right;
+        let t_end = *self.time.last().expect("samples");
+        let t_n = self
+            .time
+            .get(self.horizon)
+            .copied()
+            .unwrap_or(f64::INFINITY);
+        let subtitle = format!(
+            "samples 0..{} in the LP (N = {}, t = {}); lighter: the tail beyond N",
+            self.horizon,
+            self.horizon,
+            super::svg::tick_label(super::svg::round_sig(t_n.min(t_end), 9))
+        );
+        // the title block first: its height sets the panels' top
+        let top = title_block_end(width - left - 10.0, &self.title, &subtitle) + 26.0;
         let responses_height = top + outputs.len() as f64 * (ph + gy) - gy;
         let height = responses_height
             + 50.0
@@ -392,26 +512,7 @@ impl ResponsesFigure {
                 0.0
             };
         let mut svg = Svg::new(width, height);
-        svg.text(left, 24.0, &self.title, 14.0, "start", "figure-title");
-        let t_end = *self.time.last().expect("samples");
-        let t_n = self
-            .time
-            .get(self.horizon)
-            .copied()
-            .unwrap_or(f64::INFINITY);
-        svg.text(
-            left,
-            42.0,
-            &format!(
-                "samples 0..{} in the LP (N = {}, t = {}); lighter: the tail beyond N",
-                self.horizon,
-                self.horizon,
-                super::svg::tick_label(super::svg::round_sig(t_n.min(t_end), 9))
-            ),
-            11.0,
-            "start",
-            "figure-subtitle",
-        );
+        title_block(&mut svg, left, width - left - 10.0, &self.title, &subtitle);
         let (x0, x1, xt) = nice_range(0.0, t_end, 6);
         let x1 = if xt.len() > 1 && x1 > t_end {
             t_end
@@ -450,7 +551,14 @@ impl ResponsesFigure {
         legend(&mut svg, lx, top + 8.0, &entries);
         if let Some(m) = &self.magnitudes {
             let w = inputs.len() as f64 * (pw + gx) - gx;
-            self.magnitude_panel(&mut svg, m, (left, responses_height + gy, w, ph));
+            let y = responses_height + gy;
+            if m.loop_gain.is_empty() {
+                self.magnitude_panel(&mut svg, m, (left, y, w, ph), lx);
+            } else {
+                // one loop: the Nyquist panel, square, at the right end
+                self.magnitude_panel(&mut svg, m, (left, y, w - ph - gx, ph), lx);
+                self.nyquist_panel(&mut svg, m, (left + w - ph, y, ph, ph));
+            }
         }
         svg.finish(&self.title)
     }
@@ -560,10 +668,13 @@ impl ResponsesFigure {
                 "horizon",
             );
         }
+        // a discrete signal: each sample held until the next ([`stairs`])
         let pts = |r: std::ops::Range<usize>| -> Vec<(f64, f64)> {
-            r.filter(|k| p.response[*k].is_finite())
+            let samples: Vec<(f64, f64)> = r
+                .filter(|k| p.response[*k].is_finite())
                 .map(|k| panel.at(self.time[k], p.response[k]))
-                .collect()
+                .collect();
+            stairs(&samples)
         };
         svg.polyline(&pts(0..n + 1), Stroke::solid(RESPONSE, 1.8), "response", "");
         if n + 1 < self.time.len() {
@@ -581,7 +692,7 @@ impl ResponsesFigure {
                 .map(|k| panel.at(self.time[k], r[k]))
                 .collect();
             svg.polyline(
-                &pts,
+                &stairs(&pts),
                 Stroke::dashed(OVERLAY, 1.6, "5 2"),
                 "overlay-response",
                 "",
@@ -604,6 +715,20 @@ const HORIZON: &str = "#555555";
 const BINDING: &str = "#d35400";
 const OVERLAY: &str = "#27ae60";
 const MAGNITUDE: [&str; 4] = ["#1f5fa8", "#e67e22", "#8e44ad", "#16a085"];
+
+/// Samples (t_k, v_k) drawn as a discrete signal: v_k held until t_{k+1},
+/// a riser there: (t_0, v_0), (t_1, v_0), (t_1, v_1), ..., (t_n, v_n).
+/// Sample k is the point 2k.
+fn stairs(samples: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(2 * samples.len());
+    for (i, &(t, v)) in samples.iter().enumerate() {
+        if i > 0 {
+            out.push((t, samples[i - 1].1));
+        }
+        out.push((t, v));
+    }
+    out
+}
 
 /// A bound sequence as staircases (the value at sample k holds on
 /// [t_k, t_{k+1}), the last one on a half-sample), broken where the bound
@@ -649,7 +774,17 @@ fn staircases(time: &[f64], vals: &[Option<f64>], n: usize) -> Vec<(Vec<(f64, f6
 
 #[cfg(test)]
 mod tests {
-    use super::staircases;
+    use super::{staircases, stairs};
+
+    #[test]
+    fn a_discrete_signal_holds_each_sample_until_the_next() {
+        let s = stairs(&[(0.0, 1.0), (1.0, 3.0), (2.0, 2.0)]);
+        assert_eq!(
+            s,
+            vec![(0.0, 1.0), (1.0, 1.0), (1.0, 3.0), (2.0, 3.0), (2.0, 2.0)]
+        );
+        assert!(stairs(&[]).is_empty());
+    }
 
     #[test]
     fn staircases_break_at_gaps_and_at_the_horizon() {

@@ -425,14 +425,16 @@ impl Panel {
                 px(frame.width)
             ),
         );
-        svg.text(
-            self.x + self.w / 2.0,
-            self.y - 7.0,
-            labels.title,
-            12.0,
-            "middle",
-            "panel-title",
-        );
+        if !labels.title.is_empty() {
+            svg.text(
+                self.x + self.w / 2.0,
+                self.y - 7.0,
+                labels.title,
+                12.0,
+                "middle",
+                "panel-title",
+            );
+        }
         svg.text(
             self.x + self.w / 2.0,
             self.y + self.h + 30.0,
@@ -444,6 +446,54 @@ impl Panel {
         let (lx, ly) = (self.x - 42.0, self.y + self.h / 2.0);
         svg.text_vertical(lx, ly, labels.y_label, 11.0, "middle", "ylabel");
     }
+}
+
+/// Average advance of a character of the generic sans-serif font, as a
+/// fraction of the font size (an estimate on the wide side, so that text
+/// laid out by it fits).
+pub const CHAR_WIDTH: f64 = 0.6;
+
+/// `text` broken at spaces into lines of at most `width` pixels at font
+/// `size` ([`CHAR_WIDTH`]); a word longer than a line stays whole.
+pub fn wrap(text: &str, width: f64, size: f64) -> Vec<String> {
+    let max_chars = ((width / (CHAR_WIDTH * size)).floor() as usize).max(8);
+    let mut lines: Vec<String> = Vec::new();
+    let mut cur = String::new();
+    for word in text.split(' ') {
+        if !cur.is_empty() && cur.chars().count() + 1 + word.chars().count() > max_chars {
+            lines.push(std::mem::take(&mut cur));
+        }
+        if !cur.is_empty() {
+            cur.push(' ');
+        }
+        cur.push_str(word);
+    }
+    if !cur.is_empty() {
+        lines.push(cur);
+    }
+    lines
+}
+
+/// The y below a [`title_block`] of `title` and `subtitle` wrapped to
+/// `width` pixels (where a figure's content may start).
+pub fn title_block_end(width: f64, title: &str, subtitle: &str) -> f64 {
+    24.0 + 18.0 * wrap(title, width, 14.0).len() as f64
+        + 14.0 * wrap(subtitle, width, 11.0).len() as f64
+}
+
+/// A figure's title (14 px) and subtitle (11 px) from (x, 24) down,
+/// each wrapped to `width` pixels; returns the y below the last line.
+pub fn title_block(svg: &mut Svg, x: f64, width: f64, title: &str, subtitle: &str) -> f64 {
+    let mut y = 24.0;
+    for line in wrap(title, width, 14.0) {
+        svg.text(x, y, &line, 14.0, "start", "figure-title");
+        y += 18.0;
+    }
+    for line in wrap(subtitle, width, 11.0) {
+        svg.text(x, y, &line, 11.0, "start", "figure-subtitle");
+        y += 14.0;
+    }
+    y
 }
 
 /// A legend: one row per (stroke or marker, text), at the top-left corner
@@ -483,6 +533,18 @@ mod tests {
         assert_eq!(p.at(0.0, -1.0), (10.0, 70.0));
         assert_eq!(p.at(2.0, 1.0), (110.0, 20.0));
         assert_eq!(p.at(1.0, 0.0), (60.0, 45.0));
+    }
+
+    #[test]
+    fn wrapped_lines_fit_their_width_and_keep_every_word() {
+        let t = "Frontier: smallest feasible settle_time [s] against actuator_limit, one line per q_order";
+        let lines = wrap(t, 550.0, 14.0);
+        assert!(lines.len() > 1);
+        for l in &lines {
+            assert!(l.chars().count() as f64 * CHAR_WIDTH * 14.0 <= 550.0, "{l}");
+        }
+        assert_eq!(lines.join(" "), t);
+        assert_eq!(wrap("short", 550.0, 14.0), vec!["short"]);
     }
 
     #[test]

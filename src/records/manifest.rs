@@ -3,6 +3,7 @@
 
 use std::collections::BTreeMap;
 
+use crate::spec::plot::PlotRequest;
 use serde::{Deserialize, Serialize};
 
 /// FNV-1a, 64 bits, fed piece by piece: the content hash of sweep files
@@ -167,6 +168,10 @@ pub struct RunManifest {
     /// a time axis): for tables and pictures.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub units: BTreeMap<String, String>,
+    /// The sweep file's `[plot]` table: the pictures' axes (absent when
+    /// it sets none).
+    #[serde(default, skip_serializing_if = "PlotRequest::is_empty")]
+    pub plot: PlotRequest,
     #[serde(flatten)]
     pub grid: Option<GridManifest>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -191,6 +196,7 @@ impl RunManifest {
                 .into_iter()
                 .filter_map(|a| Some((a.name, a.unit?)))
                 .collect(),
+            plot: spec.plot.clone(),
             complete: false,
             grid: None,
             frontier: None,
@@ -239,6 +245,7 @@ mod tests {
             solver: Some("fast".into()),
             gamma_limit: None,
             units: Default::default(),
+            plot: Default::default(),
             complete: false,
             grid: None,
             frontier: None,

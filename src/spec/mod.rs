@@ -20,6 +20,7 @@ mod baseline;
 mod bounds;
 pub mod frontier;
 mod plant;
+pub mod plot;
 mod reader;
 pub mod sweep;
 pub mod then;
@@ -132,6 +133,8 @@ pub struct DesignSpec {
     sweep: Option<Table>,
     /// The `[frontier]` table, read by [`DesignSpec::frontier_request`].
     frontier: Option<Table>,
+    /// `[plot]`: the axes of the run's pictures.
+    pub plot: plot::PlotRequest,
     /// `[[baseline]]`: classical controllers evaluated on the same bounds.
     pub baselines: Vec<BaselineSpec>,
 }
@@ -239,6 +242,8 @@ impl DesignSpec {
         let bounds = read_bounds(file, &top.table("bounds")?, &names)?;
         let sweep = top.opt_table("sweep")?;
         let frontier = top.opt_table("frontier")?;
+        let plot_table = top.opt_table("plot")?;
+        let plot = plot::read_plot(file, plot_table.as_ref(), sweep.as_ref())?;
         let baselines = match top.raw("baseline") {
             None => Vec::new(),
             Some(v) => read_baselines(
@@ -269,6 +274,7 @@ impl DesignSpec {
             bounds,
             sweep,
             frontier,
+            plot,
             baselines,
         };
         spec.check_fields()?;

@@ -196,6 +196,15 @@ impl DesignOutcome {
             let data = PairFrequency::new(&self.prep.qparam, *pair, omega.clone(), h);
             peaks.push((data, *bound));
         }
+        // one loop: L = P C as (re, im), for the Nyquist panel
+        let one_loop = self
+            .prep
+            .frequency
+            .loop_gain_at(&self.result.q, omega[0])
+            .is_some();
+        if one_loop {
+            header.extend(["L.re".to_string(), "L.im".to_string()]);
+        }
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(&header).ok()?;
         for (k, &om) in omega.iter().enumerate() {
@@ -210,6 +219,9 @@ impl DesignOutcome {
                 } else {
                     "nan".into()
                 });
+            }
+            if let Some(l) = self.prep.frequency.loop_gain_at(&self.result.q, om) {
+                rec.extend([fmt_num(l.re), fmt_num(l.im)]);
             }
             w.write_record(&rec).ok()?;
         }
@@ -315,7 +327,12 @@ impl DesignOutcome {
             _ => fig,
         };
         let fig = match frequency {
-            Some(f) => fig.clone().with_magnitudes(f, FREQUENCY_CSV).unwrap_or(fig),
+            Some(f) => {
+                let several = !self.prep.plant.is_siso();
+                fig.clone()
+                    .with_magnitudes(f, FREQUENCY_CSV, several)
+                    .unwrap_or(fig)
+            }
             None => fig,
         };
         Some(fig.render())

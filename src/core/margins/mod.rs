@@ -65,6 +65,20 @@ impl LoopFrequencyData {
         }
     }
 
+    /// The loop gain `L = P C` at one frequency (rad/s) for FIR taps q,
+    /// from `S = 1/(1 + L)`: `L = (1 - S)/S` (docs/conventions.md §9; the
+    /// loop of a standard negative feedback, conventions §1). None with
+    /// several actuators or measurements (no scalar loop).
+    pub fn loop_gain_at(&self, q: &[f64], omega: f64) -> Option<C64> {
+        match self {
+            Self::Output(_) => None,
+            Self::Loop(l) => {
+                let sv = l.s_at(q, omega);
+                Some((C64::new(1.0, 0.0) - sv) / sv)
+            }
+        }
+    }
+
     /// The margins of the design with FIR taps q.
     pub fn margins(&self, q: &[f64]) -> Margins {
         match self {
