@@ -1,9 +1,9 @@
 //! Per-stage and per-design cost on the shipped sweeps (criterion).
 //!
 //! `cargo bench --bench stages` (add `-- STAGE` to run one group). The
-//! whole-sweep figures are the documented `qsweep run` commands of the
-//! README's "Measured" table, not a criterion bench (one iteration is tens
-//! of seconds).
+//! whole-sweep figures are the documented `qsweep run` commands of
+//! docs/performance.md "Whole sweeps", not a criterion bench (one
+//! iteration is seconds).
 
 use std::hint::black_box;
 use std::path::Path;

@@ -1,5 +1,5 @@
-//! Two routes to a small controller, compared per bound set (README
-//! "Controller order reduction"): the lowest Q order that meets the bounds
+//! Two routes to a small controller, compared per bound set (docs/guide.md
+//! "Reduce the controller's order"): the lowest Q order that meets the bounds
 //! (a `minimize = "q_order"` frontier: controller order n + m*), that
 //! design reduced (its frontier.csv `reduced_order`), and the smallest
 //! `reduced_order` among the grid's feasible designs of the same bound set.

@@ -1,6 +1,6 @@
 //! The run directory's integrity and the input limits: each test here
 //! covers one item of the "nothing can corrupt a results directory" list
-//! (README "Faults").
+//! (docs/guide.md "Stops, resumes and failures").
 
 mod common;
 

@@ -1,6 +1,6 @@
 //! The source tree's structure: no module of src/ imports, directly or
 //! through others, a module that imports it back (an import circle), so
-//! that data flows one way between the layers (README "Layout"). Doc
+//! that data flows one way between the layers (ARCHITECTURE.md). Doc
 //! comments and test modules are not imports.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -145,7 +145,7 @@ fn no_module_imports_a_module_that_imports_it_back() {
     );
 }
 
-/// The layers, lowest first (README "Layout"): a module imports only
+/// The layers, lowest first (ARCHITECTURE.md): a module imports only
 /// modules of its own top-level module or of a lower layer; batch and plot
 /// share a layer and do not import each other.
 const LAYERS: [&[&str]; 6] = [

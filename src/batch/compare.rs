@@ -417,7 +417,7 @@ mod tests {
     }
 
     /// A `nan` gamma cell is bad input (an error, exit 2), not a
-    /// regression (README: "a gamma or frontier cell is not a number").
+    /// regression (docs/guide.md: exit 2 on unusable input, a cell that is not a number).
     #[test]
     fn a_nan_cell_is_an_input_error() {
         let dir = tempfile::tempdir().unwrap();
