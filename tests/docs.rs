@@ -73,6 +73,68 @@ fn the_guide_shows_the_mass_spring_frontier_as_qsweep_summary_prints_it() {
 }
 
 #[test]
+fn the_guides_reading_of_the_mass_spring_frontier_holds() {
+    let rows = table("results/mass_spring/frontier.csv");
+    for r in rows.iter().filter(|r| r["actuator_limit"] == "1") {
+        assert_eq!(r["verdict"], "infeasible_in_range", "±1: no order settles");
+        assert_eq!(r["limit_value"], "", "±1: no controller at all settles");
+    }
+    for e in ["0.005", "0.01", "0.02", "0.05"] {
+        let at = |m: &str| {
+            row(
+                &rows,
+                &[("steady_error", e), ("actuator_limit", "3"), ("q_order", m)],
+            )
+        };
+        assert_eq!(
+            at("12")["settle_time"],
+            "0.65",
+            "±3, m = 12, steady error {e}"
+        );
+        assert_eq!(
+            at("12")["limit_value"],
+            "0.65",
+            "±3: the limit, steady error {e}"
+        );
+        let ten = &at("10")["settle_time"];
+        assert!(
+            ten.is_empty() || ten.parse::<f64>().unwrap() > 0.65,
+            "m = 10 is slower"
+        );
+    }
+    // no design of the grid that meets its bounds has ms below 3.2
+    let designs = table("results/mass_spring/designs.csv");
+    let least = designs
+        .iter()
+        .filter(|r| r["feasible"] == "true")
+        .map(|r| r["ms"].parse::<f64>().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        least >= 3.2,
+        "the smallest ms of a feasible design is {least}"
+    );
+    // the mass-spring grid has 14 warm-start trees (the guide's Slurm array)
+    let o = qsweep()
+        .current_dir(root())
+        .args([
+            "run",
+            "sweeps/mass_spring.toml",
+            "--dry-run",
+            "--shard",
+            "1/14",
+        ])
+        .output()
+        .unwrap();
+    let plan = String::from_utf8(o.stdout).unwrap();
+    assert!(plan.contains("of 14)"), "{plan}");
+    assert_contains(
+        "docs/guide.md",
+        "#SBATCH --array=1-14",
+        "the array over the 14 trees",
+    );
+}
+
+#[test]
 fn the_quadruple_tank_table_is_the_two_frontiers() {
     let minus = table("results/quadruple_tank/frontier.csv");
     let plus = table("results/quadruple_tank_nmp/frontier.csv");
@@ -103,6 +165,10 @@ fn the_quadruple_tank_table_is_the_two_frontiers() {
         &lines.join("\n"),
         "the quadruple-tank table",
     );
+    // P-'s limit frontier is its grid frontier wherever that exists
+    for r in minus.iter().filter(|r| !r["settle_time"].is_empty()) {
+        assert_eq!(r["limit_value"], r["settle_time"], "P- {r:?}");
+    }
 }
 
 #[test]
