@@ -28,17 +28,7 @@ const SHIPPED: [&str; 7] = [
 
 /// A CSV table as rows of (column, cell) maps.
 fn table(p: &Path) -> Vec<std::collections::HashMap<String, String>> {
-    let mut r = csv::Reader::from_path(p).unwrap();
-    let header: Vec<String> = r.headers().unwrap().iter().map(str::to_string).collect();
-    r.records()
-        .map(|rec| {
-            header
-                .iter()
-                .cloned()
-                .zip(rec.unwrap().iter().map(str::to_string))
-                .collect()
-        })
-        .collect()
+    table_rows(p)
 }
 
 /// `qsweep design --from RUN --ARG VALUE --out OUT`, run from the

@@ -6,22 +6,12 @@
 
 mod common;
 
-use common::{qsweep, read_json, read_text, root};
+use common::{qsweep, read_json, read_text, root, table_rows};
 use std::collections::HashMap;
 
-/// A CSV table as rows of (column, cell) maps.
+/// A CSV table of the repository as rows of (column, cell) maps.
 fn table(rel: &str) -> Vec<HashMap<String, String>> {
-    let mut r = csv::Reader::from_path(root().join(rel)).unwrap();
-    let header: Vec<String> = r.headers().unwrap().iter().map(str::to_string).collect();
-    r.records()
-        .map(|rec| {
-            header
-                .iter()
-                .cloned()
-                .zip(rec.unwrap().iter().map(str::to_string))
-                .collect()
-        })
-        .collect()
+    table_rows(&root().join(rel))
 }
 
 /// The row of a frontier table with these values of the other axes.

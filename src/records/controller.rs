@@ -107,12 +107,3 @@ pub fn rows(m: &nalgebra::DMatrix<f64>) -> Rows {
         .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
         .collect()
 }
-
-/// A record as written: pretty JSON, keys sorted (through a Value), a
-/// final newline.
-pub fn to_json_bytes(record: &impl Serialize) -> Vec<u8> {
-    let v = serde_json::to_value(record).expect("serializable");
-    let mut b = serde_json::to_vec_pretty(&v).expect("json");
-    b.push(b'\n');
-    b
-}

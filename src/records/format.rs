@@ -1,5 +1,5 @@
-//! Numbers as the tables and pictures write them: the one formatter
-//! below every output (the batch records, the design report, the SVG
+//! Numbers as the tables and pictures write them, and JSON as the records
+//! are written: the one formatter below every output (the batch records, the design report, the SVG
 //! labels), so that none of them imports another for it.
 
 /// A number in the shortest form that round-trips, in plain notation for
@@ -29,6 +29,16 @@ pub fn parse_cell<T: std::str::FromStr>(s: &str) -> Option<Option<T>> {
     } else {
         s.parse().ok().map(Some)
     }
+}
+
+/// A JSON record as every JSON file of a run or a design is written:
+/// pretty, keys sorted (through a `serde_json::Value`, whatever the field
+/// order), a final newline.
+pub fn json_bytes(record: &impl serde::Serialize) -> Vec<u8> {
+    let v = serde_json::to_value(record).expect("serializable");
+    let mut b = serde_json::to_vec_pretty(&v).expect("json");
+    b.push(b'\n');
+    b
 }
 
 #[cfg(test)]

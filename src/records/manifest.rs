@@ -206,11 +206,7 @@ impl RunManifest {
     /// The manifest as written: pretty JSON with sorted keys and a final
     /// newline.
     pub fn to_bytes(&self) -> Vec<u8> {
-        // through a Value: its maps sort the keys, whatever the field order
-        let v = serde_json::to_value(self).expect("serializable");
-        let mut b = serde_json::to_vec_pretty(&v).expect("json");
-        b.push(b'\n');
-        b
+        super::format::json_bytes(self)
     }
 
     /// Reads a manifest; None when missing or not a qsweep run.json.

@@ -37,6 +37,21 @@ pub fn read_json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&read_text(p)).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+/// A CSV table as rows of (column, cell) maps.
+pub fn table_rows(p: &Path) -> Vec<std::collections::HashMap<String, String>> {
+    let mut r = csv::Reader::from_path(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    let header: Vec<String> = r.headers().unwrap().iter().map(str::to_string).collect();
+    r.records()
+        .map(|rec| {
+            header
+                .iter()
+                .cloned()
+                .zip(rec.unwrap().iter().map(str::to_string))
+                .collect()
+        })
+        .collect()
+}
+
 /// The command `qsweep run SWEEP --out OUT ARGS...`.
 pub fn run_command(args: &[&str], sweep: &Path, out: &Path) -> Command {
     let mut c = qsweep();

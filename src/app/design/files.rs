@@ -5,9 +5,9 @@
 use super::*;
 use crate::records::controller::{
     Channels, ControllerRecord, PlantRecord, ReducedFrom, Rows, StabilizerRecord, Taps, rows,
-    to_json_bytes,
 };
 use crate::records::files::{create_dir_clean, remove_created};
+use crate::records::format::json_bytes;
 use crate::records::run_dir::design::*;
 
 impl DesignOutcome {
@@ -369,15 +369,13 @@ impl DesignOutcome {
         };
         written.folders(dir)?;
         let mut files: Vec<(&str, Vec<u8>)> = Vec::new();
-        let mut summary = serde_json::to_vec_pretty(&self.summary_json()).expect("json");
-        summary.push(b'\n');
-        files.push((SUMMARY_JSON, summary));
+        files.push((SUMMARY_JSON, json_bytes(&self.summary())));
         if let Some(c) = self.controller_record() {
-            files.push((CONTROLLER_JSON, to_json_bytes(&c)));
-            files.push((PLANT_JSON, to_json_bytes(&self.plant_record())));
+            files.push((CONTROLLER_JSON, json_bytes(&c)));
+            files.push((PLANT_JSON, json_bytes(&self.plant_record())));
         }
         if let Some(c) = self.reduced_controller_record() {
-            files.push((CONTROLLER_REDUCED_JSON, to_json_bytes(&c)));
+            files.push((CONTROLLER_REDUCED_JSON, json_bytes(&c)));
         }
         let reduced = self.reduced_responses_csv();
         let frequency = self.frequency_csv();

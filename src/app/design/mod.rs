@@ -12,7 +12,6 @@ use crate::records::files::write_temp;
 use crate::records::format::fmt_num;
 use std::path::{Path, PathBuf};
 
-use serde_json::Value;
 use thiserror::Error;
 
 use crate::core::baseline::{BaselineResult, evaluate, pid, state_feedback, state_feedback_gains};

@@ -64,11 +64,6 @@ impl DesignOutcome {
             .reduce(f64::max)
     }
 
-    /// summary.json.
-    pub fn summary_json(&self) -> Value {
-        serde_json::to_value(self.summary()).expect("serializable")
-    }
-
     /// summary.json as a typed record.
     pub fn summary(&self) -> DesignSummary {
         let r = &self.result;
