@@ -31,6 +31,12 @@ pub fn axis_label(name: &str, units: &std::collections::BTreeMap<String, String>
     }
 }
 
+/// A series' colour: the palette's, by its position among the series.
+fn series_color(series_values: &[Option<f64>], sv: Option<f64>) -> &'static str {
+    let i = series_values.iter().position(|s| *s == sv).unwrap_or(0);
+    PALETTE[i % PALETTE.len()]
+}
+
 /// The legend's entry for the infeasible markers.
 const INFEASIBLE_LEGEND: &str = "infeasible in range (above the panel)";
 
@@ -324,10 +330,7 @@ impl FrontierFigure {
             .first()
             .map(|(_, ls)| ls.iter().map(|l| l.series_value).collect())
             .unwrap_or_default();
-        let color = |sv: Option<f64>| {
-            let i = series_values.iter().position(|s| *s == sv).unwrap_or(0);
-            PALETTE[i % PALETTE.len()]
-        };
+        let color = |sv: Option<f64>| series_color(&series_values, sv);
         for (pi, (fixed, lines)) in self.panels.iter().enumerate() {
             let (c, r) = (pi % cols, pi / cols);
             let px0 = left + c as f64 * (pw + gx);
@@ -377,6 +380,19 @@ impl FrontierFigure {
             svg.close_group();
         }
         let lx = left + cols as f64 * (pw + gx) - gx + 24.0;
+        self.draw_legend(&mut svg, (lx, top + 8.0), &series_values, band_px > 0.0);
+        svg.finish(&title)
+    }
+
+    /// The legend at (lx, y): a line per drawn series, the limit line, and
+    /// the infeasible marker when `markers` are drawn.
+    fn draw_legend(
+        &self,
+        svg: &mut Svg,
+        (lx, y): (f64, f64),
+        series_values: &[Option<f64>],
+        markers: bool,
+    ) {
         // legend entries only for what is drawn
         let drawn = |sv: Option<f64>| {
             self.panels.iter().any(|(_, ls)| {
@@ -397,14 +413,19 @@ impl FrontierFigure {
             .collect();
         let mut entries: Vec<(Stroke, &str)> = labels
             .iter()
-            .map(|(sv, l)| (Stroke::solid(color(*sv), 1.8), l.as_str()))
+            .map(|(sv, l)| {
+                (
+                    Stroke::solid(series_color(series_values, *sv), 1.8),
+                    l.as_str(),
+                )
+            })
             .collect();
         if self.has_limit {
             entries.push((Stroke::dashed("#000", 1.6, "7 4"), "limit (m = m*)"));
         }
-        legend(&mut svg, lx, top + 8.0, &entries);
-        if band_px > 0.0 {
-            let yy = top + 8.0 + 14.0 * entries.len() as f64;
+        legend(svg, lx, y, &entries);
+        if markers {
+            let yy = y + 14.0 * entries.len() as f64;
             svg.cross(lx + 11.0, yy, 4.0, "#444", "legend-marker", "");
             svg.text(
                 lx + 28.0,
@@ -415,7 +436,6 @@ impl FrontierFigure {
                 "legend-text",
             );
         }
-        svg.finish(&title)
     }
 
     /// A polyline through each run of points a line may join
