@@ -734,6 +734,29 @@ steady_state = "horizon"
     }
 
     #[test]
+    fn axis_units_default_to_seconds_for_times_and_are_checked() {
+        let text = format!(
+            "{TANK}\n[sweep]\nsettle_time = [20, 25]\nq_order = [5, 10]\npump = {{ values = [1.5, 2], sets = [\"d->u.upper\"], unit = \"V\" }}\n[plot]\nx = \"pump\"\n"
+        );
+        let s = DesignSpec::from_str(&text, "t.toml").unwrap();
+        let axes = s.sweep_axes(100).unwrap();
+        let unit = |n: &str| axes.iter().find(|a| a.name == n).unwrap().unit.clone();
+        assert_eq!(unit("settle_time").as_deref(), Some("s"));
+        assert_eq!(unit("q_order"), None);
+        assert_eq!(unit("pump").as_deref(), Some("V"));
+        assert_eq!(s.plot.x.as_deref(), Some("pump"));
+        let bad = text.replace("unit = \"V\"", "unit = 3");
+        let e = DesignSpec::from_str(&bad, "t.toml")
+            .unwrap()
+            .sweep_axes(100)
+            .unwrap_err();
+        assert_eq!(e.key, "sweep.pump.unit");
+        let e = err_of(&text.replace("x = \"pump\"", "x = \"gain\""));
+        assert_eq!(e.key, "plot.x");
+        assert!(e.message.contains("pump"), "{}", e.message);
+    }
+
+    #[test]
     fn errors_name_the_key() {
         let e = err_of(&TANK.replace("q_order = 15", "q_order = 15\nqorder = 3"));
         assert_eq!(e.key, "design.qorder");
