@@ -306,3 +306,57 @@ fn the_readme_figures_are_the_mass_spring_run() {
         );
     }
 }
+
+/// A heading's anchor as GitHub makes it: lower case, spaces to `-`, every
+/// character but letters, digits, `-` and `_` dropped.
+fn anchor(heading: &str) -> String {
+    heading
+        .trim_start_matches('#')
+        .trim()
+        .to_lowercase()
+        .chars()
+        .filter(|c| c.is_alphanumeric() || *c == '-' || *c == '_' || *c == ' ')
+        .map(|c| if c == ' ' { '-' } else { c })
+        .collect()
+}
+
+#[test]
+fn every_link_between_the_documents_resolves() {
+    let mut docs = vec!["README.md".to_string(), "ARCHITECTURE.md".to_string()];
+    for e in std::fs::read_dir(root().join("docs")).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        if name.ends_with(".md") {
+            docs.push(format!("docs/{name}"));
+        }
+    }
+    let mut checked = 0;
+    for doc in &docs {
+        let text = read_text(&root().join(doc));
+        let dir = std::path::Path::new(doc).parent().unwrap();
+        for (i, _) in text.match_indices("](") {
+            let rest = &text[i + 2..];
+            let link = &rest[..rest.find(')').unwrap()];
+            if link.starts_with("http") || link.contains(' ') {
+                continue;
+            }
+            let (file, frag) = link.split_once('#').unwrap_or((link, ""));
+            let target = if file.is_empty() {
+                root().join(doc)
+            } else {
+                root().join(dir).join(file)
+            };
+            assert!(target.exists(), "{doc}: a link to {link}: no such file");
+            if !frag.is_empty() {
+                let body = read_text(&target);
+                assert!(
+                    body.lines()
+                        .filter(|l| l.starts_with('#'))
+                        .any(|l| anchor(l) == frag),
+                    "{doc}: a link to {link}: no such heading"
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked > 30, "{checked} links");
+}
