@@ -171,6 +171,17 @@ fn plot_shipped(name: &str, extra: &[&str]) -> (tempfile::TempDir, std::process:
     (dir, out)
 }
 
+/// frontier.svg of a shipped results directory, redrawn by `qsweep plot`.
+fn shipped_frontier_svg(name: &str) -> String {
+    let (dir, out) = plot_shipped(name, &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    read_text(&dir.path().join("frontier.svg"))
+}
+
 #[test]
 fn frontier_svg_has_a_panel_per_combination_and_its_points_are_the_frontier() {
     let (dir, out) = plot_shipped("mass_spring", &[]);
@@ -274,13 +285,7 @@ fn frontier_svg_has_a_panel_per_combination_and_its_points_are_the_frontier() {
 #[test]
 fn no_frontier_line_crosses_a_value_the_grid_leaves_out() {
     // the split sweep's flow_split skips 0.5 (where the zero crosses)
-    let (dir, out) = plot_shipped("quadruple_tank_split", &[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = read_text(&dir.path().join("frontier.svg"));
+    let text = shipped_frontier_svg("quadruple_tank_split");
     let doc = Document::parse(&text).unwrap();
     let p = descendants_of_class(doc.root(), "panel")[0];
     let (sx, ox) = tick_map(p, "xtick", "x");
@@ -304,13 +309,7 @@ fn no_frontier_line_crosses_a_value_the_grid_leaves_out() {
 #[test]
 fn the_robustness_frontier_is_drawn_against_the_peak_on_a_log_axis() {
     // sweeps/mass_spring_robust.toml's [plot] x = "peak", through run.json
-    let (dir, out) = plot_shipped("mass_spring_robust", &[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = read_text(&dir.path().join("frontier.svg"));
+    let text = shipped_frontier_svg("mass_spring_robust");
     let doc = Document::parse(&text).unwrap();
     let panels = descendants_of_class(doc.root(), "panel");
     assert_eq!(panels.len(), 3, "one panel per actuator_limit");
