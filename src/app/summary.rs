@@ -10,37 +10,23 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::records::RecordError;
-use crate::records::format::parse_cell;
+use crate::records::format::{axis_label, parse_cell, round_sig, shortest};
 use crate::records::frontier::FrontierSchema;
 use crate::records::manifest::{GridManifest, RunManifest};
 use crate::records::run_dir::{FRONTIER_CSV, RUN_JSON};
 use crate::records::table::Table;
 
-/// A number rounded for a reader: 4 significant digits, no trailing
-/// zeros, plain notation from 1e-4 to 1e6.
+/// A number rounded for a reader: 4 significant digits in the tables'
+/// shortest form, plain notation from 1e-4 to 1e6.
 pub fn rounded(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    let a = x.abs();
-    if !(1e-4..1e6).contains(&a) {
-        return format!("{x:.3e}");
-    }
-    let digits = (3 - a.log10().floor() as i32).max(0) as usize;
-    let s = format!("{x:.digits$}");
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
+    shortest(round_sig(x, 4), 1e-4..1e6)
 }
 
-/// An axis' name with its unit: `settle_time [s]`.
-fn with_unit(name: &str, units: &BTreeMap<String, String>) -> String {
-    match units.get(name) {
-        Some(u) => format!("{name} [{u}]"),
-        None => name.to_string(),
-    }
+/// The smallest and largest of an axis' values.
+fn span(values: &[f64]) -> (f64, f64) {
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (lo, hi)
 }
 
 /// The summary of the run in `dir`, as markdown.
@@ -85,14 +71,13 @@ fn designs_section(g: &GridManifest, units: &BTreeMap<String, String>) -> String
         .axes
         .iter()
         .map(|a| {
-            let lo = a.values.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = a.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let (lo, hi) = span(&a.values);
             let span = if a.count == 1 {
                 rounded(lo)
             } else {
                 format!("{} values, {} to {}", a.count, rounded(lo), rounded(hi))
             };
-            format!("{} ({span})", with_unit(&a.name, units))
+            format!("{} ({span})", axis_label(&a.name, units))
         })
         .collect();
     let _ = writeln!(s, "Axes: {}.\n", axes.join("; "));
@@ -153,9 +138,7 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
     );
     let range = m.grid.as_ref().and_then(|g| {
         let a = g.axes.iter().find(|a| a.name == schema.pushed)?;
-        let lo = a.values.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = a.values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        Some((lo, hi))
+        Some(span(&a.values))
     });
     let others = &schema.others;
     let pivot = others
@@ -195,7 +178,7 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
     }
     let mut s = format!(
         "## Frontier: the smallest feasible {}\n\n",
-        with_unit(&schema.pushed, &m.units)
+        axis_label(&schema.pushed, &m.units)
     );
     if let Some(range) = range {
         let _ = writeln!(
@@ -213,7 +196,7 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
     s += "\n";
     let mut head: Vec<String> = (0..others.len())
         .filter(|k| Some(*k) != pivot)
-        .map(|k| with_unit(&others[k], &m.units))
+        .map(|k| axis_label(&others[k], &m.units))
         .collect();
     let fixed = head.len();
     head.extend(pivots.iter().map(|p| match pivot {
@@ -289,7 +272,7 @@ mod tests {
         assert_eq!(rounded(1203.7856), "1204");
         assert_eq!(rounded(0.488071147), "0.4881");
         assert_eq!(rounded(105.0), "105");
-        assert_eq!(rounded(2.5e-7), "2.500e-7");
+        assert_eq!(rounded(2.5e-7), "2.5e-7");
         assert_eq!(rounded(-1.5), "-1.5");
     }
 

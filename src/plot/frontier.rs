@@ -9,6 +9,7 @@ use super::PlotError;
 use super::svg::{
     AxisLabels, Panel, Stroke, Svg, legend, nice_range, tick_label, title_block, title_block_end,
 };
+use crate::records::format::axis_label;
 use crate::records::frontier::FrontierSchema;
 use crate::records::table::{Table, distinct};
 
@@ -21,14 +22,6 @@ pub struct FrontierOptions {
     pub series: Option<String>,
     /// Axis name -> unit (run.json's `units`), shown as `name [unit]`.
     pub units: std::collections::BTreeMap<String, String>,
-}
-
-/// An axis' label: its name, with its unit when it has one.
-pub fn axis_label(name: &str, units: &std::collections::BTreeMap<String, String>) -> String {
-    match units.get(name) {
-        Some(u) => format!("{name} [{u}]"),
-        None => name.to_string(),
-    }
 }
 
 /// A series' colour: the palette's, by its position among the series.

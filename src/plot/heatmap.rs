@@ -14,8 +14,8 @@
 use std::path::Path;
 
 use super::PlotError;
-use super::frontier::axis_label;
 use super::svg::{Svg, escape, tick_label, title_block, title_block_end};
+use crate::records::format::axis_label;
 use crate::records::table::{TableStream, designs_axes, distinct};
 
 /// `--heat-x`, `--heat-y` and `--at AXIS=VALUE` of `qsweep plot`.

@@ -72,16 +72,7 @@ pub fn tick_label(x: f64) -> String {
     crate::records::format::shortest(x, 1e-4..1e6)
 }
 
-/// `x` rounded to `digits` significant digits (for labels: 0.9500000000000001
-/// prints as 0.95).
-pub fn round_sig(x: f64, digits: i32) -> f64 {
-    if x == 0.0 || !x.is_finite() {
-        return x;
-    }
-    let e = x.abs().log10().floor() as i32;
-    let f = 10f64.powi(digits - 1 - e);
-    (x * f).round() / f
-}
+pub use crate::records::format::round_sig;
 
 /// XML text escaping.
 pub fn escape(s: &str) -> String {

@@ -31,6 +31,26 @@ pub fn parse_cell<T: std::str::FromStr>(s: &str) -> Option<Option<T>> {
     }
 }
 
+/// `x` rounded to `digits` significant digits (for labels: 0.9500000000000001
+/// prints as 0.95).
+pub fn round_sig(x: f64, digits: i32) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let e = x.abs().log10().floor() as i32;
+    let f = 10f64.powi(digits - 1 - e);
+    (x * f).round() / f
+}
+
+/// An axis' label: its name, with its unit (run.json's `units`) when it
+/// has one: `settle_time [s]`.
+pub fn axis_label(name: &str, units: &std::collections::BTreeMap<String, String>) -> String {
+    match units.get(name) {
+        Some(u) => format!("{name} [{u}]"),
+        None => name.to_string(),
+    }
+}
+
 /// A JSON record as every JSON file of a run or a design is written:
 /// pretty, keys sorted (through a `serde_json::Value`, whatever the field
 /// order), a final newline.

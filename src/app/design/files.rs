@@ -197,12 +197,7 @@ impl DesignOutcome {
             peaks.push((data, *bound));
         }
         // one loop: L = P C as (re, im), for the Nyquist panel
-        let one_loop = self
-            .prep
-            .frequency
-            .loop_gain_at(&self.result.q, omega[0])
-            .is_some();
-        if one_loop {
+        if self.prep.plant.is_siso() {
             header.extend(["L.re".to_string(), "L.im".to_string()]);
         }
         let mut w = csv::Writer::from_writer(Vec::new());

@@ -62,15 +62,14 @@ impl RowDesign {
                 ),
             )
         })?;
-        if content_hash(&bytes) != manifest.sweep_hash {
+        let hash = content_hash(&bytes);
+        if hash != manifest.sweep_hash {
             return Err(SpecError::new(
                 &shown,
                 "sweep_hash",
                 format!(
                     "the sweep file `{}` has changed since this run (its hash is {}, the run's {}): its rows no longer describe it",
-                    manifest.sweep_file,
-                    content_hash(&bytes),
-                    manifest.sweep_hash
+                    manifest.sweep_file, hash, manifest.sweep_hash
                 ),
             ));
         }
