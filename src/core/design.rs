@@ -676,8 +676,8 @@ fn solve_with_peak_rows(
     Ok((generated.lp, generated.solution, generated.rows))
 }
 
-/// The dual lower bound of a solved first LP's gamma (docs/conventions.md
-/// §7), capped at gamma: from the solution's duals, or, when a polished
+/// The proven lower bound of a solved first LP's gamma (docs/conventions.md
+/// §7), capped at gamma, or None where none is proven: from the solution's duals, or, when a polished
 /// vertex's basis duals certify it more loosely than `certified`, from an
 /// answer certified by its duals ([`LpProblem::solve_bound`]).
 fn dual_lower_bound(lp: &LpProblem, sol: &LpSolution, certified: f64) -> Option<f64> {
@@ -685,6 +685,7 @@ fn dual_lower_bound(lp: &LpProblem, sol: &LpSolution, certified: f64) -> Option<
         let mut x = sol.q.clone();
         x.extend(sol.gamma);
         lp.certify(&x, &sol.duals)
+            .filter(|(_, lower)| lower.is_finite())
             .zip(sol.gamma)
             .map(|((_, lower), g)| lower.min(g))
     };

@@ -42,6 +42,7 @@ impl LpProblem {
             b: Vec::new(),
             meta: Vec::new(),
             horizon,
+            tap_entries: nq,
         };
         for (pi, pb) in bounds.iter().enumerate() {
             let pm = md.pair(pb.pair.output, pb.pair.input);

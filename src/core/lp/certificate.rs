@@ -75,12 +75,11 @@ impl LpProblem {
             return Some(c.clone());
         }
         if let Some((xv, zv)) = polish.then(|| self.polish(x, z)).flatten() {
-            // the vertex counts as exact (primal feasible to 1e-12, basis
-            // duals non-negative); its basis duals, though, certify it only
-            // up to the basis' conditioning (at m* with peak rows, 60
-            // columns, |A'z + c| |x|1 reached 1e-4 of gamma), and they give
-            // gamma_limit's dual bound: corrected to stationarity when that
-            // narrows their certificate
+            // the vertex counts as exact for the answer (primal feasible
+            // to 1e-12, basis duals non-negative); its proven bound
+            // (docs/conventions.md §7) gives gamma_limit's, from the basis
+            // duals or, when that narrows it, the duals corrected to
+            // stationarity
             let at_vertex = |z: &[f64]| {
                 self.certify(&xv, z)
                     .map(|(xf, lower)| certificate_width(xf[n - 1], lower))
@@ -108,11 +107,10 @@ impl LpProblem {
     /// `d = Z A y`, `(A' Z A) y = -r` (Cholesky, twice for refinement),
     /// each z_i scaled by (1 + a_i'y), clipped at 0. An interior-point
     /// answer near the optimum keeps its residual in z, not in the
-    /// objective: at gamma_limit's m* (60 to 150 columns) the term
-    /// |r|inf |x|1 of the certificate is 1e-5 relative where the gap is
-    /// 1e-10, and the correction removes it without moving a dual far
-    /// (a dual basis of k rows would: those LPs are dual degenerate and
-    /// their bases ill-conditioned). O(m k^2) ([`weighted_gram`]); None when
+    /// objective (at gamma_limit's m*, 60 to 150 columns, 1e-5 relative
+    /// where the gap is 1e-10); the correction removes most of it without
+    /// moving a dual far, so that the proof (docs/conventions.md §7),
+    /// which solves the rest exactly on a basis, starts close. O(m k^2) ([`weighted_gram`]); None when
     /// A'ZA is singular.
     pub fn correct_duals(&self, z: &[f64]) -> Option<Vec<f64>> {
         let mut zc: Vec<f64> = z.iter().map(|v| v.max(0.0)).collect();
@@ -225,11 +223,12 @@ impl LpProblem {
         best
     }
 
-    /// Bounds the optimum from an interior-point answer (x, z): returns a
-    /// feasible point, x with gamma raised just enough to absorb every row
-    /// violation (an upper bound on gamma*), and the dual bound
-    /// `-b'z - |A'z + e_gamma|inf |x|1` (weak duality, with the dual
-    /// residual charged against an estimate of |x*|1).
+    /// Bounds the optimum from an answer (x, z): returns a feasible point,
+    /// x with gamma raised just enough to absorb every row violation (an
+    /// upper bound on gamma*), and the proven lower bound of an exactly
+    /// dual-feasible multiplier vector near z
+    /// ([`LpProblem::prove_lower_bound`]), or minus infinity where none is
+    /// proven.
     /// None when a hard row (gamma coefficient 0) is violated by more than
     /// 1e-12 relative, so that raising gamma cannot make x feasible.
     pub fn certify(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, f64)> {
@@ -259,26 +258,26 @@ impl LpProblem {
         // one ulp of slack on top, so that the raised point is feasible in
         // floating point too
         xf[n - 1] += raise * (1.0 + 1e-12) + f64::EPSILON * xf[n - 1].abs();
-        // gamma* = c'x* >= -b'z + r'x* with r = c + A'z for z >= 0 and
-        // any feasible x*; |r'x*| is bounded by |r|inf |x*|1, with |x*|1
-        // estimated by the near-optimal point's
-        let mut r = vec![0.0; n];
-        r[n - 1] = 1.0;
-        for (i, zi) in z.iter().enumerate() {
-            let zi = zi.max(0.0);
-            for (rj, a) in r.iter_mut().zip(self.row(i)) {
-                *rj += a * zi;
+        // and exactly: each row gamma loosens checked in double-double
+        // (an upper bound on its exact excess), gamma raised further where
+        // one is not proven to hold (raising gamma keeps the rows checked)
+        for i in 0..self.n_rows() {
+            let g = self.row(i)[n - 1];
+            if g < 0.0 {
+                let excess = self.row_excess(i, &xf);
+                if excess > 0.0 {
+                    xf[n - 1] = (xf[n - 1] + (excess / -g).next_up()).next_up();
+                }
             }
         }
-        let r_inf = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let x1: f64 = xf.iter().map(|v| v.abs()).sum();
-        let lower: f64 = -self
-            .b
-            .iter()
-            .zip(z)
-            .map(|(b, z)| b * z.max(0.0))
-            .sum::<f64>()
-            - r_inf * x1;
+        if !xf[n - 1].is_finite() {
+            return None;
+        }
+        // the dual side: an exactly dual-feasible y near z, proven
+        // (docs/conventions.md §7); none proven, no bound
+        let lower = self
+            .prove_lower_bound(Some(&xf), z)
+            .map_or(f64::NEG_INFINITY, |p| p.lower);
         Some((xf, lower))
     }
 }

@@ -263,7 +263,7 @@ impl LpProblem {
     }
 
     /// The vertex of [`LpProblem::polish`].
-    fn polished_vertex(&self, x: &[f64], z: &[f64]) -> Option<Vertex> {
+    pub fn polished_vertex(&self, x: &[f64], z: &[f64]) -> Option<Vertex> {
         let lp = self.dense();
         let cols = lp.used_columns();
         let basis = lp.start_basis(&cols, x, z)?;

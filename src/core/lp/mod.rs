@@ -30,6 +30,7 @@ pub mod fast;
 pub mod gram;
 pub mod ipm;
 pub mod peak;
+pub mod proof;
 pub mod simplex;
 pub mod solve;
 
@@ -135,6 +136,9 @@ pub struct LpProblem {
     pub meta: Vec<RowMeta>,
     /// N: rows of samples beyond it are the `held` tail.
     pub horizon: usize,
+    /// nq: the entries of one tap (column j is entry j mod nq of tap
+    /// j / nq).
+    pub tap_entries: usize,
 }
 
 /// The LP `minimize x_last s.t. A x <= b` as the dense methods see it
@@ -177,6 +181,32 @@ impl LpProblem {
         &self.a[i * self.n_var..(i + 1) * self.n_var]
     }
 
+    /// `minimize x_last s.t. A x <= b` from dense row-major rows (m x
+    /// `n_var`, the last column gamma's), with no pairs or samples behind
+    /// them (every row's meta is a placeholder), one entry per tap: an LP
+    /// of any origin for the solvers and the proof (tests, probes).
+    pub fn from_dense(n_var: usize, a: Vec<f64>, b: Vec<f64>) -> LpProblem {
+        assert_eq!(a.len(), b.len() * n_var, "A is m x n_var");
+        let meta = RowMeta {
+            pair: 0,
+            kind: RowKind::Sample(0),
+            bound: SampleBound {
+                k: 0,
+                side: Side::Upper,
+                bound: 1.0,
+                desired: 0.0,
+            },
+        };
+        LpProblem {
+            n_var,
+            meta: vec![meta; b.len()],
+            a,
+            b,
+            horizon: 0,
+            tap_entries: 1,
+        }
+    }
+
     /// The LP of the given rows only (in that order).
     pub fn subset(&self, rows: &[usize]) -> LpProblem {
         LpProblem {
@@ -188,6 +218,7 @@ impl LpProblem {
             b: rows.iter().map(|&i| self.b[i]).collect(),
             meta: rows.iter().map(|&i| self.meta[i]).collect(),
             horizon: self.horizon,
+            tap_entries: self.tap_entries,
         }
     }
 }
@@ -567,9 +598,9 @@ mod tests {
     }
 
     /// The dual correction at gamma_limit's m* (58 taps, 708 rows): the
-    /// interior point's own duals leave a residual |A'z + c| that the
-    /// certificate charges against |x|1; the corrected duals are stationary
-    /// to rounding, non-negative, and certify the same x to the duality gap.
+    /// interior point's own duals leave a residual |A'z + c|; the
+    /// corrected duals are stationary to rounding, non-negative, and their
+    /// proven bound certifies the same x to the duality gap.
     #[test]
     fn corrected_duals_certify_the_limit_lp() {
         let mode = SteadyState::Held { tail_samples: 57 };

@@ -499,6 +499,7 @@ mod tests {
             b: b.to_vec(),
             meta: vec![meta; rows.len()],
             horizon: 0,
+            tap_entries: 1,
         }
     }
 
