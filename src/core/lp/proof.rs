@@ -354,6 +354,49 @@ impl LpProblem {
             worst = worst.max(up(s, k + 1) + k as f64 * UNDERFLOW);
         }
         let delta = (worst / (1.0 - rho).next_down()).next_up();
+        let lifts = self.sign_lifts(sys, &basis, &yh, &yl, delta)?;
+        // S = b_B' y~ + b_N' y_N; L = -S - e_S - delta ||b_B||1, rounded down
+        let mut s = Dot2::default();
+        let mut b1 = 0.0f64;
+        for (t, &i) in basis.iter().enumerate() {
+            let b = self.b[i] * sys.row_scale[i];
+            s.add_prod(b, yh[t]);
+            s.add_small(b, yl[t]);
+            b1 += b.abs();
+        }
+        for i in (0..m).filter(|&i| !in_basis[i] && y[i] > 0.0) {
+            s.add_prod(self.b[i] * sys.row_scale[i], y[i]);
+        }
+        let sv = s.value();
+        let charge = up(s.error() + U * sv.abs() + up(up(b1, k) * delta, 1), 3);
+        let mut lower = ((-sv).next_down() - charge).next_down();
+        if !lifts.is_empty() {
+            lower = self.lifted_bound(lower, &lifts);
+        }
+        if !lower.is_finite() {
+            return Err(fail(ProofFailure::NotFinite));
+        }
+        Ok(DualProof {
+            lower,
+            basis_rows: k,
+            rho,
+            delta,
+        })
+    }
+
+    /// Step 5's sign check: y~ - delta >= 0 for every basis row, or the
+    /// lifts ([`LpProblem::lifted_bound`]) of those not proven
+    /// non-negative that have a partner row; otherwise a sign failure
+    /// with the rows that have none.
+    fn sign_lifts(
+        &self,
+        sys: &DualSystem,
+        basis: &[usize],
+        yh: &[f64],
+        yl: &[f64],
+        delta: f64,
+    ) -> Result<Vec<(usize, usize, f64)>, (ProofFailure, Vec<usize>)> {
+        let k = basis.len();
         // y~ - delta >= 0, componentwise; a basis row not proven
         // non-negative may be lifted with its partner (`lift`)
         let mut smallest = f64::INFINITY;
@@ -395,33 +438,7 @@ impl LpProblem {
                 return Err((ProofFailure::Sign { delta, smallest }, negative));
             }
         }
-        // S = b_B' y~ + b_N' y_N; L = -S - e_S - delta ||b_B||1, rounded down
-        let mut s = Dot2::default();
-        let mut b1 = 0.0f64;
-        for (t, &i) in basis.iter().enumerate() {
-            let b = self.b[i] * sys.row_scale[i];
-            s.add_prod(b, yh[t]);
-            s.add_small(b, yl[t]);
-            b1 += b.abs();
-        }
-        for i in (0..m).filter(|&i| !in_basis[i] && y[i] > 0.0) {
-            s.add_prod(self.b[i] * sys.row_scale[i], y[i]);
-        }
-        let sv = s.value();
-        let charge = up(s.error() + U * sv.abs() + up(up(b1, k) * delta, 1), 3);
-        let mut lower = ((-sv).next_down() - charge).next_down();
-        if !lifts.is_empty() {
-            lower = self.lifted_bound(lower, &lifts);
-        }
-        if !lower.is_finite() {
-            return Err(fail(ProofFailure::NotFinite));
-        }
-        Ok(DualProof {
-            lower,
-            basis_rows: k,
-            rho,
-            delta,
-        })
+        Ok(lifts)
     }
 
     /// An upper bound on the exact `a_i'x - b_i` (double-double, with its
