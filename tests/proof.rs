@@ -179,7 +179,8 @@ fn planted_solver_answers_are_proven_within_their_width() {
         let sol = lp.solve_to(1e-8);
         let mut x = sol.q.clone();
         x.push(sol.gamma.expect("solved"));
-        let (xf, lower) = lp.certify(&x, &sol.duals).expect("feasible");
+        let (xf, _) = lp.certify(&x, &sol.duals).expect("feasible");
+        let lower = lp.proven_bound(&x, &sol.duals).expect("proven");
         assert!(exact(lower) <= gamma, "eps {eps}");
         assert!(exact(xf[2]) >= gamma, "eps {eps}");
         let width = (xf[2] - lower) / lower.abs().max(1.0);
@@ -238,8 +239,9 @@ proptest! {
             let Some(g) = sol.gamma else { continue };
             let mut x = sol.q.clone();
             x.push(g);
-            let (xf, lower) = lp.certify(&x, &sol.duals).expect("feasible");
-            prop_assert!(exact(lower) <= gamma, "proven {} above optimum {}", lower, gamma);
+            let (xf, _) = lp.certify(&x, &sol.duals).expect("feasible");
+            let lower = lp.proven_bound(&x, &sol.duals).unwrap_or(f64::NEG_INFINITY);
+            prop_assert!(exact(lower.max(-1e300)) <= gamma, "proven {} above optimum {}", lower, gamma);
             // the raised point satisfies every row that gamma loosens
             // exactly, and the hard rows (the box) within the 1e-12
             // relative that `certify` allows them (docs/conventions.md §7)

@@ -684,10 +684,9 @@ fn dual_lower_bound(lp: &LpProblem, sol: &LpSolution, certified: f64) -> Option<
     let bound = |sol: &LpSolution| {
         let mut x = sol.q.clone();
         x.extend(sol.gamma);
-        lp.certify(&x, &sol.duals)
-            .filter(|(_, lower)| lower.is_finite())
+        lp.proven_bound(&x, &sol.duals)
             .zip(sol.gamma)
-            .map(|((_, lower), g)| lower.min(g))
+            .map(|(lower, g)| lower.min(g))
     };
     let mut lower = bound(sol);
     let wide = match (lower, sol.gamma) {

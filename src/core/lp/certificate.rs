@@ -223,12 +223,45 @@ impl LpProblem {
         best
     }
 
+    /// The proven lower bound of an answer (x, z) with x feasible up to
+    /// gamma ([`LpProblem::certify`]'s point), or None where no proof is
+    /// reached: the only lower bound the tool reports (gamma_limit).
+    pub fn proven_bound(&self, x: &[f64], z: &[f64]) -> Option<f64> {
+        let (xf, _) = self.certify(x, z)?;
+        self.prove_lower_bound(Some(&xf), z).ok().map(|p| p.lower)
+    }
+
+    /// `-b'z+ - |A'z+ + e_gamma|inf |x|1`: weak duality with the dual
+    /// residual charged against x's norm, an estimate of an optimum's,
+    /// not a bound (docs/conventions.md §7).
+    fn charged_estimate(&self, x: &[f64], z: &[f64]) -> f64 {
+        let n = self.n_var;
+        let mut r = vec![0.0; n];
+        r[n - 1] = 1.0;
+        for (i, zi) in z.iter().enumerate() {
+            let zi = zi.max(0.0);
+            for (rj, a) in r.iter_mut().zip(self.row(i)) {
+                *rj += a * zi;
+            }
+        }
+        let r_inf = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let x1: f64 = x.iter().map(|v| v.abs()).sum();
+        -self
+            .b
+            .iter()
+            .zip(z)
+            .map(|(b, z)| b * z.max(0.0))
+            .sum::<f64>()
+            - r_inf * x1
+    }
+
     /// Bounds the optimum from an answer (x, z): returns a feasible point,
     /// x with gamma raised just enough to absorb every row violation (an
     /// upper bound on gamma*), and the proven lower bound of an exactly
     /// dual-feasible multiplier vector near z
-    /// ([`LpProblem::prove_lower_bound`]), or minus infinity where none is
-    /// proven.
+    /// ([`LpProblem::prove_lower_bound`]), or where none is proven the
+    /// residual-charged estimate (for accepting the answer, never
+    /// reported as a bound).
     /// None when a hard row (gamma coefficient 0) is violated by more than
     /// 1e-12 relative, so that raising gamma cannot make x feasible.
     pub fn certify(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, f64)> {
@@ -274,10 +307,14 @@ impl LpProblem {
             return None;
         }
         // the dual side: an exactly dual-feasible y near z, proven
-        // (docs/conventions.md §7); none proven, no bound
-        let lower = self
-            .prove_lower_bound(Some(&xf), z)
-            .map_or(f64::NEG_INFINITY, |p| p.lower);
+        // (docs/conventions.md §7); where none is proven (a tap direction
+        // null to rounding), the estimate with the dual residual charged
+        // against the point's norm, for the answer's acceptance only: a
+        // reported lower bound is always a proof (`proven_bound`)
+        let lower = match self.prove_lower_bound(Some(&xf), z) {
+            Ok(p) => p.lower,
+            Err(_) => self.charged_estimate(&xf, z),
+        };
         Some((xf, lower))
     }
 }

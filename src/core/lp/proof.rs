@@ -532,13 +532,20 @@ impl LpProblem {
         let mut hi_cols: Vec<Vec<f64>> = Vec::with_capacity(n);
         let mut lo_cols: Vec<Vec<f64>> = Vec::with_capacity(n);
         let a = |i: usize, j: usize| self.a[i * n + j];
+        let mut seen = std::collections::HashSet::new();
+        // per tap entry, the last column that some row uses
+        let mut last_used: Vec<Option<usize>> = vec![None; stride];
         for j in 0..gcol {
+            if (0..m).all(|i| a(i, j) == 0.0) {
+                // in no row: the equation 0 = 0
+                continue;
+            }
+            let before = last_used[j % stride].replace(j);
             let (mut hi, mut lo) = (vec![0.0; m], vec![0.0; m]);
             for i in 0..m {
-                (hi[i], lo[i]) = if j >= stride {
-                    two_sum(a(i, j), -a(i, j - stride))
-                } else {
-                    (a(i, j), 0.0)
+                (hi[i], lo[i]) = match before {
+                    Some(l) => two_sum(a(i, j), -a(i, l)),
+                    None => (a(i, j), 0.0),
                 };
             }
             let big = hi.iter().fold(0.0f64, |b, v| b.max(v.abs()));
@@ -555,6 +562,17 @@ impl LpProblem {
                 })
             {
                 hi.iter_mut().chain(lo.iter_mut()).for_each(|v| *v *= scale);
+            }
+            // an equation equal to one kept (or its negative, bit for bit)
+            // adds nothing: a_j'y = 0 holds when the other does
+            let sign = hi.iter().find(|v| **v != 0.0).map_or(1.0, |v| v.signum());
+            let key: Vec<u64> = hi
+                .iter()
+                .chain(&lo)
+                .map(|v| (sign * v + 0.0).to_bits())
+                .collect();
+            if !seen.insert(key) {
+                continue;
             }
             hi_cols.push(hi);
             lo_cols.push(lo);
@@ -606,9 +624,10 @@ impl LpProblem {
 
 /// The equations `A'y = -e_gamma` in the coordinates of the proof:
 /// `(A T D)' y = -e_gamma`, exactly equivalent (T, D invertible, T'D
-/// leaves e_gamma as it is). T differences each tap column with the
-/// same entry of the tap before (column j minus column j - nq, nq =
-/// [`LpProblem::tap_entries`]), so that the taps the optimum moves
+/// leaves e_gamma as it is), over the columns some row uses. T
+/// differences each tap column with the same entry of the last tap
+/// before it that some row uses (column j minus column j - nq, nq =
+/// [`LpProblem::tap_entries`], where that one is used), so that the taps the optimum moves
 /// together (late taps, whose step-response columns agree to rounding,
 /// and the taps past the horizon, equal in the final-value rows) become
 /// columns of their own scale; D scales each column by a power of two to
