@@ -661,11 +661,10 @@ fn peak_bounds_on_mimo_pairs_hold_on_the_recovered_loop() {
 
 /// On the P+ tank's design LP at (settle 15 s, actuator 2, Q order 16)
 /// the interior point's normal equations lose definiteness before its
-/// stop (the point is `stalled`); that last iterate is certified as it is
-/// (within `CERTIFIED`, against clarabel's polished vertex), so the fast
-/// path answers instead of leaving the LP to clarabel.
+/// stop (the point is `stalled`); the design is answered within
+/// `CERTIFIED` of clarabel's polished vertex.
 #[test]
-fn a_stalled_interior_point_is_certified_before_clarabel_is_asked() {
+fn a_stalled_interior_point_design_agrees_with_clarabel() {
     use qsweep::batch::grid::Grid;
     use qsweep::batch::runner::prepare;
     use qsweep::core::design::step_lp;
@@ -683,15 +682,14 @@ fn a_stalled_interior_point_is_certified_before_clarabel_is_asked() {
     let lp = step_lp(&prep, &spec.point()).unwrap();
     let plain = lp.dense().interior_point(1e-9, 1e-14, 80).unwrap();
     assert!(plain.stalled && !plain.converged, "the case stalls");
-    let fast = lp
-        .solve_fast_screened(CERTIFIED)
-        .expect("the fast path answers");
+    // the stalled iterate's proven bound is wider than CERTIFIED
+    // (docs/conventions.md §7), so the design goes on to clarabel: the
+    // design's gamma is clarabel's, within the width
     let reference = lp.solve_to(CERTIFIED).gamma.unwrap();
-    let g = fast.gamma.unwrap();
+    let r = solve_design(&prep, &spec.point(), &SolveOptions::new(Solver::Fast)).unwrap();
+    let g = r.gamma.unwrap();
     assert!(
         (g - reference).abs() <= 2.0 * CERTIFIED * reference.abs(),
         "{g} vs clarabel {reference}"
     );
-    let r = solve_design(&prep, &spec.point(), &SolveOptions::new(Solver::Fast)).unwrap();
-    assert_eq!(r.solved_by, qsweep::core::design::SolvedBy::Fast);
 }
