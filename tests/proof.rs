@@ -4,6 +4,9 @@
 //! optimum uses (closed form), and random small LPs (every vertex
 //! enumerated exactly).
 
+// dense rational elimination reads best with indices
+#![allow(clippy::needless_range_loop)]
+
 use num_bigint::BigInt;
 use num_rational::BigRational;
 use num_traits::{One, Signed, Zero};

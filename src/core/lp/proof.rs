@@ -76,6 +76,9 @@ const SIGN_RETRIES: usize = 3;
 /// The largest rho accepted: delta grows as 1 / (1 - rho).
 const RHO_MAX: f64 = 0.5;
 
+/// A lift of a row pair: (row, partner, eta) ([`LpProblem::lifted_bound`]).
+type Lift = (usize, usize, f64);
+
 /// A proven lower bound on an LP's optimum and what proved it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DualProof {
@@ -344,7 +347,7 @@ impl LpProblem {
             .collect();
         let rinv = lu.try_inverse().ok_or(fail(ProofFailure::Rank))?;
         let rho = rho_bound(&rinv, &mat, &mat_lo);
-        if !(rho < RHO_MAX) {
+        if rho.is_nan() || rho >= RHO_MAX {
             return Err(fail(ProofFailure::Conditioning { rho }));
         }
         // delta = || |R| (|r^| + e) ||inf / (1 - rho)
@@ -395,7 +398,7 @@ impl LpProblem {
         yh: &[f64],
         yl: &[f64],
         delta: f64,
-    ) -> Result<Vec<(usize, usize, f64)>, (ProofFailure, Vec<usize>)> {
+    ) -> Result<Vec<Lift>, (ProofFailure, Vec<usize>)> {
         let k = basis.len();
         // y~ - delta >= 0, componentwise; a basis row not proven
         // non-negative may be lifted with its partner (`lift`)
@@ -404,12 +407,12 @@ impl LpProblem {
         for t in 0..k {
             let margin = (yh[t] - delta) + yl[t] - 4.0 * U * (yh[t].abs() + delta);
             smallest = smallest.min(margin);
-            if !(margin >= 0.0) {
+            if margin.is_nan() || margin < 0.0 {
                 // (in the units of the LP as assembled)
                 short.push((t, (-margin).next_up() * sys.row_scale[basis[t]]));
             }
         }
-        let mut lifts: Vec<(usize, usize, f64)> = Vec::new();
+        let mut lifts: Vec<Lift> = Vec::new();
         if !short.is_empty() {
             let partners = self.partner_rows();
             let mut negative = Vec::new();
@@ -463,7 +466,7 @@ impl LpProblem {
     /// rows), so y'/f is dual feasible with the bound
     /// `-b'y'/f = (-b'y* - eta (b_i + b_p)) / f` (b_i + b_p = 0 for a
     /// sample's two bounds): from L <= -b'y*, the returned bound.
-    fn lifted_bound(&self, lower: f64, lifts: &[(usize, usize, f64)]) -> f64 {
+    fn lifted_bound(&self, lower: f64, lifts: &[Lift]) -> f64 {
         let n = self.n_var;
         let g = |i: usize| self.a[i * n + n - 1];
         let mut spread = 0.0f64;
