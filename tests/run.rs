@@ -387,17 +387,17 @@ fn check_fast_against_clarabel(fast: &Path, reference: &Path, name: &str) {
             );
             compared += 1;
         }
-        // gamma_limit (m*) from the run's own solver: both certified like
-        // gamma (CERTIFIED = 1e-8; clarabel's answer may be up to 1e-6 wide
-        // where it certifies no tighter) as dual bounds, and solved in
-        // every cell: compared as gamma is
+        // gamma_limit (m*) from the run's own solver: both proven lower
+        // bounds (docs/conventions.md §7), within CERTIFIED = 1e-8 of the
+        // m* optimum, or, where clarabel's answer certifies no tighter, up
+        // to 1e-6 below it, and solved in every cell
         let (g, h) = (x.gamma_limit, y.gamma_limit);
         let (g, h) = (
             g.unwrap_or_else(|| panic!("{name} design {i}: fast gamma_limit missing")),
             h.unwrap_or_else(|| panic!("{name} design {i}: clarabel gamma_limit missing")),
         );
         assert!(
-            (g - h).abs() <= 1e-7 * h.abs().max(1.0),
+            (g - h).abs() <= 1e-6 * h.abs().max(1.0),
             "{name} design {i}: gamma_limit fast {g} vs clarabel {h}"
         );
         // and no Q order does better than the limit: a dual bound is never

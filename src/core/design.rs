@@ -677,9 +677,10 @@ fn solve_with_peak_rows(
 }
 
 /// The proven lower bound of a solved first LP's gamma (docs/conventions.md
-/// §7), capped at gamma, or None where none is proven: from the solution's duals, or, when a polished
-/// vertex's basis duals certify it more loosely than `certified`, from an
-/// answer certified by its duals ([`LpProblem::solve_bound`]).
+/// §7), capped at gamma, or None where none is proven: from the solution's
+/// duals; where that is wider than `certified`, the best of it, its
+/// polished vertex's basis duals and an answer certified by its own duals
+/// ([`LpProblem::solve_bound`]).
 fn dual_lower_bound(lp: &LpProblem, sol: &LpSolution, certified: f64) -> Option<f64> {
     let bound = |sol: &LpSolution| {
         let mut x = sol.q.clone();
@@ -689,11 +690,27 @@ fn dual_lower_bound(lp: &LpProblem, sol: &LpSolution, certified: f64) -> Option<
             .map(|(lower, g)| lower.min(g))
     };
     let mut lower = bound(sol);
-    let wide = match (lower, sol.gamma) {
+    let wide = |lower: Option<f64>| match (lower, sol.gamma) {
         (Some(lo), Some(g)) => (g - lo) > certified * lo.abs().max(1.0),
         _ => true,
     };
-    if wide {
+    // the polished vertex's basis duals: a basis the proof can use as it
+    // is, where the answer's duals (an interior point's) give none or a
+    // wide one
+    if wide(lower)
+        && let Some(g) = sol.gamma
+    {
+        let mut x = sol.q.clone();
+        x.push(g);
+        if let Some(lo) = lp
+            .polished_vertex(&x, &sol.duals)
+            .and_then(|v| lp.proven_bound(&v.x, &v.z))
+            && lower.is_none_or(|l| lo > l)
+        {
+            lower = Some(lo.min(g));
+        }
+    }
+    if wide(lower) {
         let again = lp
             .solve(LpRequest {
                 solver: Solver::Clarabel,

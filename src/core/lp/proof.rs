@@ -70,6 +70,20 @@ const INDEPENDENT: [f64; 4] = [1e-2, 1e-5, 1e-8, 1e-11];
 /// Refinement steps of the basis duals.
 const REFINEMENTS: usize = 3;
 
+/// How the basis search orders the rows ([`DualSystem::basis`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum BasisOrder {
+    /// By multiplier times row norm, then by slack.
+    Weight,
+    /// The rows whose weight exceeds [`SIGNIFICANT`] of the largest by
+    /// weight, the others by slack (smallest first): where an interior
+    /// point's tiny multipliers on inactive rows order them badly.
+    SlackAfterSignificant,
+}
+
+/// See [`BasisOrder::SlackAfterSignificant`].
+const SIGNIFICANT: f64 = 1e-6;
+
 /// Times a basis is chosen again after a sign failure.
 const SIGN_RETRIES: usize = 3;
 
@@ -229,18 +243,23 @@ impl LpProblem {
         }
         // a basis row whose multiplier is not proven non-negative leaves
         // the basis (its multiplier 0) and the basis is chosen again
-        let mut excluded = vec![false; m];
         let mut failure = ProofFailure::Rank;
-        for _ in 0..=SIGN_RETRIES {
-            match self.verify_basis(&sys, x, z, &excluded) {
-                Ok(proof) => return Ok(proof),
-                Err((f @ ProofFailure::Sign { .. }, negative)) if !negative.is_empty() => {
-                    failure = f;
-                    for i in negative {
-                        excluded[i] = true;
+        for order in [BasisOrder::Weight, BasisOrder::SlackAfterSignificant] {
+            let mut excluded = vec![false; m];
+            for _ in 0..=SIGN_RETRIES {
+                match self.verify_basis(&sys, x, z, &excluded, order) {
+                    Ok(proof) => return Ok(proof),
+                    Err((f @ ProofFailure::Sign { .. }, negative)) if !negative.is_empty() => {
+                        failure = f;
+                        for i in negative {
+                            excluded[i] = true;
+                        }
+                    }
+                    Err((f, _)) => {
+                        failure = f;
+                        break;
                     }
                 }
-                Err((f, _)) => return Err(f),
             }
         }
         Err(failure)
@@ -255,6 +274,7 @@ impl LpProblem {
         x: Option<&[f64]>,
         z: &[f64],
         excluded: &[bool],
+        order: BasisOrder,
     ) -> Result<DualProof, (ProofFailure, Vec<usize>)> {
         let fail = |f: ProofFailure| (f, Vec::new());
         let m = self.n_rows();
@@ -266,7 +286,7 @@ impl LpProblem {
             .map(|((v, &e), r)| if e { 0.0 } else { v.max(0.0) / r })
             .collect();
         let basis = sys
-            .basis(self, x, &y, excluded)
+            .basis(self, x, &y, excluded, order)
             .ok_or(fail(ProofFailure::Rank))?;
         let mut in_basis = vec![false; m];
         for &i in &basis {
@@ -670,13 +690,22 @@ impl DualSystem {
         x: Option<&[f64]>,
         y: &[f64],
         excluded: &[bool],
+        order_by: BasisOrder,
     ) -> Option<Vec<usize>> {
         let m = lp.n_rows();
         let k = self.k;
         let rnorm: Vec<f64> = (0..m)
             .map(|i| self.hi(i).iter().fold(0.0f64, |a, v| a.max(v.abs())))
             .collect();
-        let weight: Vec<f64> = (0..m).map(|i| y[i] * rnorm[i]).collect();
+        let mut weight: Vec<f64> = (0..m).map(|i| y[i] * rnorm[i]).collect();
+        if order_by == BasisOrder::SlackAfterSignificant {
+            let top = weight.iter().fold(0.0f64, |a, w| a.max(*w));
+            for w in weight.iter_mut() {
+                if *w <= SIGNIFICANT * top {
+                    *w = 0.0;
+                }
+            }
+        }
         let slack: Vec<f64> = (0..m)
             .map(|i| match x {
                 Some(x) => {
