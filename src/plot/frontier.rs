@@ -22,6 +22,9 @@ pub struct FrontierOptions {
     pub series: Option<String>,
     /// Axis name -> unit (run.json's `units`), shown as `name [unit]`.
     pub units: std::collections::BTreeMap<String, String>,
+    /// The limit line is an upper bound of the limit (gamma at m* with
+    /// peak bounds: run.json's `gamma_limit` label), not the limit.
+    pub limit_is_upper_bound: bool,
 }
 
 /// A series' colour: the palette's, by its position among the series.
@@ -59,8 +62,11 @@ pub struct FrontierFigure {
     pub series_axis: Option<String>,
     pub panel_axes: Vec<String>,
     panels: Vec<(Vec<f64>, Vec<Line>)>,
-    /// Whether the table has a limit frontier (a `limit_value` in some row).
+    /// Whether the table has a limit frontier (a `limit_value` in some
+    /// row; empty throughout under design.gamma_limit = false).
     has_limit: bool,
+    /// [`FrontierOptions::limit_is_upper_bound`].
+    limit_is_upper_bound: bool,
     /// The x axis' values (sorted), and whether the step after each is a
     /// value the grid leaves out ([`omitted_steps`]): no line crosses it.
     x_values: Vec<f64>,
@@ -218,9 +224,9 @@ impl FrontierFigure {
             series_axis: series.map(|s| others[s].clone()),
             panel_axes: panel_idx.iter().map(|k| others[*k].clone()).collect(),
             panels,
-            // (empty throughout under design.gamma_limit = false)
             has_limit: limit_col
                 .is_some_and(|c| (0..ft.rows.len()).any(|r| ft.num(r, c).is_some())),
+            limit_is_upper_bound: opts.limit_is_upper_bound,
         })
     }
 
@@ -278,8 +284,10 @@ impl FrontierFigure {
                 .map(|s| format!(", one line per {s}"))
                 .unwrap_or_default()
         );
-        let subtitle = if self.has_limit {
-            "dashed black: the limit of performance (smallest value with gamma at m* <= 1): no controller of any order does better"
+        let subtitle = if self.has_limit && self.limit_is_upper_bound {
+            "dashed black: smallest value with gamma at m* <= 1, peak bounds included: an upper bound of the limit (with peak bounds no finite Q order is exact), not a line no controller can beat"
+        } else if self.has_limit {
+            "dashed black: the limit of performance (smallest value with gamma at m* <= 1, proven): no controller of any order does better"
         } else {
             "no limit line: no row of this frontier.csv has a limit_value (design.gamma_limit = false, none in range, or an older file)"
         };

@@ -227,7 +227,7 @@ impl LpProblem {
     /// gamma ([`LpProblem::certify`]'s point), or None where no proof is
     /// reached: the only lower bound the tool reports (gamma_limit).
     pub fn proven_bound(&self, x: &[f64], z: &[f64]) -> Option<f64> {
-        let (xf, _) = self.certify(x, z)?;
+        let xf = self.raised_point(x)?;
         self.prove_lower_bound(Some(&xf), z).ok().map(|p| p.lower)
     }
 
@@ -255,18 +255,13 @@ impl LpProblem {
             - r_inf * x1
     }
 
-    /// Bounds the optimum from an answer (x, z): returns a feasible point,
-    /// x with gamma raised just enough to absorb every row violation (an
-    /// upper bound on gamma*), and the proven lower bound of an exactly
-    /// dual-feasible multiplier vector near z
-    /// ([`LpProblem::prove_lower_bound`]), or where none is proven the
-    /// residual-charged estimate (for accepting the answer, never
-    /// reported as a bound).
-    /// None when a hard row (gamma coefficient 0) is violated by more than
-    /// 1e-12 relative, so that raising gamma cannot make x feasible.
-    pub fn certify(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, f64)> {
+    /// The primal side of [`LpProblem::certify`]: x with gamma raised
+    /// until every row that gamma loosens holds exactly (checked in
+    /// double-double), or None when a hard row is violated by more than
+    /// 1e-12 relative.
+    fn raised_point(&self, x: &[f64]) -> Option<Vec<f64>> {
         let n = self.n_var;
-        if !x.iter().chain(z).all(|v| v.is_finite()) {
+        if !x.iter().all(|v| v.is_finite()) {
             return None;
         }
         let xnorm = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
@@ -306,6 +301,23 @@ impl LpProblem {
         if !xf[n - 1].is_finite() {
             return None;
         }
+        Some(xf)
+    }
+
+    /// Bounds the optimum from an answer (x, z): returns a feasible point,
+    /// x with gamma raised just enough to absorb every row violation (an
+    /// upper bound on gamma*), and the proven lower bound of an exactly
+    /// dual-feasible multiplier vector near z
+    /// ([`LpProblem::prove_lower_bound`]), or where none is proven the
+    /// residual-charged estimate (for accepting the answer, never
+    /// reported as a bound).
+    /// None when a hard row (gamma coefficient 0) is violated by more than
+    /// 1e-12 relative, so that raising gamma cannot make x feasible.
+    pub fn certify(&self, x: &[f64], z: &[f64]) -> Option<(Vec<f64>, f64)> {
+        if !z.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let xf = self.raised_point(x)?;
         // the dual side: an exactly dual-feasible y near z, proven
         // (docs/conventions.md §7); where none is proven (a tap direction
         // null to rounding), the estimate with the dual residual charged
