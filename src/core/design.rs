@@ -679,7 +679,8 @@ fn solve_with_peak_rows(
 /// The proven lower bound of a solved first LP's gamma (docs/conventions.md
 /// §7), capped at gamma, or None where none is proven: from the solution's
 /// duals; where that is wider than `certified`, the best of it, its
-/// polished vertex's basis duals and an answer certified by its own duals
+/// polished vertex's basis duals, the dense interior point's corrected
+/// duals and an answer certified by its own duals
 /// ([`LpProblem::solve_bound`]).
 fn dual_lower_bound(lp: &LpProblem, sol: &LpSolution, certified: f64) -> Option<f64> {
     let bound = |sol: &LpSolution| {
@@ -705,6 +706,20 @@ fn dual_lower_bound(lp: &LpProblem, sol: &LpSolution, certified: f64) -> Option<
         if let Some(lo) = lp
             .polished_vertex(&x, &sol.duals)
             .and_then(|v| lp.proven_bound(&v.x, &v.z))
+            && lower.is_none_or(|l| lo > l)
+        {
+            lower = Some(lo.min(g));
+        }
+    }
+    // multipliers from the dense interior point, corrected to
+    // stationarity: another basis for the proof where the answer's (a
+    // clarabel run's) order their rows badly
+    if wide(lower)
+        && let Some(g) = sol.gamma
+        && let Some(p) = lp.dense().interior_point(1e-9, 1e-14, 80)
+    {
+        let z = lp.correct_duals(&p.z).unwrap_or(p.z);
+        if let Some(lo) = lp.proven_bound(&p.x, &z)
             && lower.is_none_or(|l| lo > l)
         {
             lower = Some(lo.min(g));
