@@ -13,6 +13,8 @@ use num_traits::{One, Signed, Zero};
 use proptest::prelude::*;
 use qsweep::core::lp::LpProblem;
 
+mod common;
+
 /// A float as the exact rational it is.
 fn exact(v: f64) -> BigRational {
     BigRational::from_float(v).expect("finite")
@@ -261,4 +263,37 @@ proptest! {
             }
         }
     }
+}
+
+#[test]
+fn the_design_printout_and_summary_state_the_proven_widths() {
+    // the double tank's base design: its gamma and its limit, each with
+    // the proven bound below it and the width between them
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d");
+    let o = common::design(&common::sweep("double_tank"), &out);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("of a proven lower bound"), "{text}");
+    assert!(text.contains("; proven, within "), "{text}");
+    let s = common::read_json(&out.join("summary.json"));
+    let lp = &s["lp"];
+    let gamma = s["gamma"].as_f64().unwrap();
+    let lower = lp["gamma_lower"].as_f64().unwrap();
+    assert!(lower <= gamma, "{lp}");
+    let width = lp["certified_width"].as_f64().unwrap();
+    assert!(
+        (width - (gamma - lower) / lower.abs().max(1.0)).abs() <= 1e-15,
+        "{lp}"
+    );
+    assert!(width <= 1e-8, "{lp}");
+    assert!(
+        lp["limit_certified_width"].as_f64().unwrap() <= 1e-8,
+        "{lp}"
+    );
+    let limit = s["gamma_limit"].as_f64().unwrap();
+    assert!(
+        limit <= gamma,
+        "the limit {limit} above the design's {gamma}"
+    );
+    assert!(lp["certificate"].as_str().unwrap().contains("§7"));
 }

@@ -161,9 +161,19 @@ impl DesignPoint {
 /// design with the same bounds (whose gamma is a feasible point's). None
 /// when its LP gives no certified optimum.
 pub fn limit_gamma(prep: &PreparedPlant, point: DesignPoint, solver: Solver) -> Option<f64> {
+    limit_bounds(prep, point, solver).map(|(lower, _)| lower)
+}
+
+/// [`limit_gamma`] with the m* LP's gamma (a feasible point's): the
+/// proven bound and the upper side of its certificate.
+pub fn limit_bounds(
+    prep: &PreparedPlant,
+    point: DesignPoint,
+    solver: Solver,
+) -> Option<(f64, f64)> {
     let opts = SolveOptions::new(solver).with_dual_bound();
     let r = solve_design(prep, &point.at_limit_order(), &opts).ok()?;
-    (r.status == SolveStatus::Solved).then_some(r.gamma_lower?)
+    (r.status == SolveStatus::Solved).then_some((r.gamma_lower?, r.gamma?))
 }
 
 /// A pair's part in the optimum.

@@ -7,6 +7,10 @@ use serde::Serialize;
 
 use crate::core::margins::Margins;
 
+/// summary.json's `lp.certificate`: how a lower bound is proven.
+pub const CERTIFICATE_METHOD: &str =
+    "exact dual feasibility on a basis, verified in double-double (Rump; docs/conventions.md §7)";
+
 /// summary.json.
 #[derive(Debug, Clone, Serialize)]
 pub struct DesignSummary {
@@ -76,6 +80,16 @@ pub struct LpSummary {
     pub peak_rounds: Option<usize>,
     pub variables: usize,
     pub iterations: u32,
+    /// The proven lower bound on the LP's optimum (docs/conventions.md
+    /// §7); null where none was reached.
+    pub gamma_lower: Option<f64>,
+    /// `(gamma - gamma_lower) / max(1, |gamma_lower|)`.
+    pub certified_width: Option<f64>,
+    /// The same for gamma_limit: the m* LP's gamma against its proven
+    /// bound.
+    pub limit_certified_width: Option<f64>,
+    /// How the lower bounds are proven.
+    pub certificate: String,
 }
 
 /// One peak bound's grid, rows and check at the design's Q.

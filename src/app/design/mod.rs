@@ -17,10 +17,11 @@ use thiserror::Error;
 use crate::core::baseline::{BaselineResult, evaluate, pid, state_feedback, state_feedback_gains};
 use crate::core::design::{
     DesignPoint, DesignResult, PreparedPlant, SolveOptions, SolvedBy, Solver, Verification,
-    constrained_bounds, limit_gamma, reduce_design, reduction_criterion, solve_design, verify,
+    constrained_bounds, limit_bounds, reduce_design, reduction_criterion, solve_design, verify,
 };
 use crate::core::frequency::PairFrequency;
 use crate::core::lp::SolveStatus;
+use crate::core::lp::certificate::certificate_width;
 use crate::core::margins::{Margins, margins_of_loop};
 use crate::core::plant::ChannelNames;
 use crate::core::qparam::StabilizerKind;
@@ -29,8 +30,9 @@ use crate::core::second_stage::CAP_ROOM;
 use crate::plot::responses::ResponsesFigure;
 use crate::records::manifest::GAMMA_LIMIT_UPPER_BOUND;
 use crate::records::summary::{
-    BaselineSummary, DesignSummary, LoopMargins, LpSummary, MarginsSummary, OrderSummary,
-    PairSummary, PeakSummary, ReducedSummary, ReductionSummary, ThenSummary, VerificationSummary,
+    BaselineSummary, CERTIFICATE_METHOD, DesignSummary, LoopMargins, LpSummary, MarginsSummary,
+    OrderSummary, PairSummary, PeakSummary, ReducedSummary, ReductionSummary, ThenSummary,
+    VerificationSummary,
 };
 use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 
@@ -84,9 +86,12 @@ pub struct DesignOutcome {
     /// has one; an error message when a step of the reduction failed.
     pub reduction: Option<Result<ReducedDesign, String>>,
     /// gamma at the mode's m* with the design's bounds (the dual bound,
-    /// [`limit_gamma`]): the limit over every stable Q, or with peak
+    /// [`limit_bounds`]): the limit over every stable Q, or with peak
     /// bounds an upper bound of it. None when the design is not solved.
     pub gamma_limit: Option<f64>,
+    /// The certified relative width of gamma_limit: the m* LP's gamma
+    /// against its proven bound (docs/conventions.md §7).
+    pub limit_width: Option<f64>,
     /// The run row this design rebuilds (`design --from`).
     pub source: Option<crate::records::summary::RowSource>,
 }
@@ -161,7 +166,8 @@ impl DesignOutcome {
         let samples = PreparedPlant::samples_needed(point.horizon, point.steady_state);
         let prep = PreparedPlant::new(&spec.plant, spec.stabilizer.clone(), samples)
             .map_err(|e| core_error(&spec, &e))?;
-        let result = solve_design(&prep, &point, &SolveOptions::new(solver))
+        // with its proven lower bound (summary.json's lp.certified_width)
+        let result = solve_design(&prep, &point, &SolveOptions::new(solver).with_dual_bound())
             .map_err(|e| core_error(&spec, &e))?;
         let verification = verify(&prep, &point, &result);
         let mut baselines = Vec::new();
@@ -209,9 +215,11 @@ impl DesignOutcome {
             .filter(|t| t.status == SolveStatus::Solved)
             .map(|t| prep.frequency.margins(&t.first_q));
 
-        let gamma_limit = (result.status == SolveStatus::Solved && spec.gamma_limit)
-            .then(|| limit_gamma(&prep, point.clone(), solver))
+        let limit = (result.status == SolveStatus::Solved && spec.gamma_limit)
+            .then(|| limit_bounds(&prep, point.clone(), solver))
             .flatten();
+        let gamma_limit = limit.map(|(lower, _)| lower);
+        let limit_width = limit.map(|(lower, g)| certificate_width(g, lower));
         Ok(Self {
             spec,
             point,
@@ -224,6 +232,7 @@ impl DesignOutcome {
             first_margins,
             reduction,
             gamma_limit,
+            limit_width,
             source: None,
         })
     }

@@ -132,6 +132,13 @@ impl DesignOutcome {
                 peak_rounds: (!r.peak_rows.is_empty()).then_some(r.peak_rounds),
                 variables: r.lp_variables,
                 iterations: r.iterations,
+                gamma_lower: r.gamma_lower,
+                certified_width: r
+                    .gamma
+                    .zip(r.gamma_lower)
+                    .map(|(g, lo)| certificate_width(g, lo)),
+                limit_certified_width: self.limit_width,
+                certificate: CERTIFICATE_METHOD.to_string(),
             },
             peaks: self.peak_summaries(),
             invalid_spec: r

@@ -103,15 +103,25 @@ impl DesignOutcome {
         if let Some((p, i)) = &r.invalid {
             s += &format!("  invalid spec: {}: {}\n", p.label(&names), i.message);
         }
+        if r.status == SolveStatus::Solved {
+            s += &match (r.gamma, r.gamma_lower) {
+                (Some(g), Some(lo)) => format!(
+                    "  certificate: gamma within {:.1e} (relative) of a proven lower bound (exact dual feasibility, docs/conventions.md §7)\n",
+                    certificate_width(g, lo)
+                ),
+                _ => "  certificate: no proven lower bound reached; gamma accepted on the dual-residual estimate (docs/conventions.md §7)\n".to_string(),
+            };
+        }
         if let Some(g) = self.gamma_limit {
             let m = self.point.steady_state.limit_order(self.point.horizon);
             s += &format!(
-                "  gamma_limit = {g:.6} (m* = {m}: {})\n",
+                "  gamma_limit = {g:.6} (m* = {m}: {}; proven, within {:.1e} of the m* LP's gamma)\n",
                 if self.point.peaks.is_empty() {
                     "no controller of any order does better"
                 } else {
                     "with peak bounds an upper bound of the limit"
-                }
+                },
+                self.limit_width.unwrap_or(f64::NAN)
             );
         } else if !self.spec.gamma_limit {
             s += "  gamma_limit: not computed (design.gamma_limit = false)\n";
