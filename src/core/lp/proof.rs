@@ -236,7 +236,7 @@ impl LpProblem {
         {
             return Err(ProofFailure::NotFinite);
         }
-        let sys = self.dual_system();
+        let sys = self.dual_system(x);
         if !sys.has_gamma {
             // gamma in no row: the LP is unbounded or has no rows
             return Err(ProofFailure::Rank);
@@ -247,7 +247,7 @@ impl LpProblem {
         for order in [BasisOrder::Weight, BasisOrder::SlackAfterSignificant] {
             let mut excluded = vec![false; m];
             for _ in 0..=SIGN_RETRIES {
-                match self.verify_basis(&sys, x, z, &excluded, order) {
+                match self.verify_basis(&sys, z, &excluded, order) {
                     Ok(proof) => return Ok(proof),
                     Err((f @ ProofFailure::Sign { .. }, negative)) if !negative.is_empty() => {
                         failure = f;
@@ -271,7 +271,6 @@ impl LpProblem {
     fn verify_basis(
         &self,
         sys: &DualSystem,
-        x: Option<&[f64]>,
         z: &[f64],
         excluded: &[bool],
         order: BasisOrder,
@@ -286,7 +285,7 @@ impl LpProblem {
             .map(|((v, &e), r)| if e { 0.0 } else { v.max(0.0) / r })
             .collect();
         let basis = sys
-            .basis(self, x, &y, excluded, order)
+            .basis(self, &y, excluded, order)
             .ok_or(fail(ProofFailure::Rank))?;
         let mut in_basis = vec![false; m];
         for &i in &basis {
@@ -547,7 +546,7 @@ impl LpProblem {
 
     /// The dual equations in the coordinates of the proof
     /// ([`DualSystem`]).
-    fn dual_system(&self) -> DualSystem {
+    fn dual_system(&self, x: Option<&[f64]>) -> DualSystem {
         let n = self.n_var;
         let m = self.n_rows();
         let stride = self.tap_entries.max(1);
@@ -635,11 +634,24 @@ impl LpProblem {
                 row_scale[i] = r;
             }
         }
+        // each row's slack at x, scaled to its largest entry (0 without x)
+        let slack = (0..m)
+            .map(|i| match x {
+                Some(x) => {
+                    let row = self.row(i);
+                    let ax: f64 = row.iter().zip(x).map(|(a, v)| a * v).sum();
+                    let scale = row.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    (self.b[i] - ax) / scale.max(1e-300)
+                }
+                None => 0.0,
+            })
+            .collect();
         DualSystem {
             k,
             hi,
             lo,
             row_scale,
+            slack,
             has_gamma,
         }
     }
@@ -666,6 +678,9 @@ struct DualSystem {
     /// r_i: row i of A T D and b_i are scaled by it (a power of two), so
     /// that the system's multipliers are y_i / r_i.
     row_scale: Vec<f64>,
+    /// Each row's slack at the answer's x relative to the row's largest
+    /// entry: the basis search's order among rows of equal weight.
+    slack: Vec<f64>,
     /// Some row has a gamma coefficient.
     has_gamma: bool,
 }
@@ -687,7 +702,6 @@ impl DualSystem {
     fn basis(
         &self,
         lp: &LpProblem,
-        x: Option<&[f64]>,
         y: &[f64],
         excluded: &[bool],
         order_by: BasisOrder,
@@ -706,17 +720,7 @@ impl DualSystem {
                 }
             }
         }
-        let slack: Vec<f64> = (0..m)
-            .map(|i| match x {
-                Some(x) => {
-                    let row = lp.row(i);
-                    let ax: f64 = row.iter().zip(x).map(|(a, v)| a * v).sum();
-                    let scale = row.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                    (lp.b[i] - ax) / scale.max(1e-300)
-                }
-                None => 0.0,
-            })
-            .collect();
+        let slack = &self.slack;
         let mut order: Vec<usize> = (0..m).filter(|&i| rnorm[i] > 0.0 && !excluded[i]).collect();
         order.sort_by(|&i, &j| {
             weight[j]
@@ -782,29 +786,9 @@ fn rho_bound(r: &DMatrix<f64>, m: &DMatrix<f64>, m_lo: &DMatrix<f64>) -> f64 {
         }
     }
     let c_norm = row_sum.iter().fold(0.0f64, |a, v| a.max(*v));
-    let m_rows: Vec<f64> = (0..k)
-        .map(|i| up((0..k).map(|j| m[(i, j)].abs()).sum::<f64>(), k))
-        .collect();
-    let rm_norm = (0..k)
-        .map(|i| {
-            up(
-                (0..k).map(|t| r[(i, t)].abs() * m_rows[t]).sum::<f64>(),
-                k + 1,
-            )
-        })
-        .fold(0.0f64, f64::max);
-    // the low parts: ||R M_lo|| <= || |R| (|M_lo| 1) ||
-    let lo_rows: Vec<f64> = (0..k)
-        .map(|i| up((0..k).map(|j| m_lo[(i, j)].abs()).sum::<f64>(), k))
-        .collect();
-    let lo_norm = (0..k)
-        .map(|i| {
-            up(
-                (0..k).map(|t| r[(i, t)].abs() * lo_rows[t]).sum::<f64>(),
-                k + 1,
-            )
-        })
-        .fold(0.0f64, f64::max);
+    let rm_norm = abs_product_norm(r, m);
+    // the low parts: ||R M_lo|| <= || |R| |M_lo| ||
+    let lo_norm = abs_product_norm(r, m_lo);
     if !(c_norm.is_finite() && rm_norm.is_finite() && lo_norm.is_finite()) {
         return f64::INFINITY;
     }
@@ -812,6 +796,20 @@ fn rho_bound(r: &DMatrix<f64>, m: &DMatrix<f64>, m_lo: &DMatrix<f64>) -> f64 {
         up(c_norm, k + 1) * (1.0 + U) + up(gamma(k) * rm_norm, 1) + lo_norm + k as f64 * UNDERFLOW,
         2,
     )
+}
+
+/// `|| |R| |M| ||inf` as `|| |R| (|M| 1) ||inf` (O(k^2)), rounded up.
+fn abs_product_norm(r: &DMatrix<f64>, m: &DMatrix<f64>) -> f64 {
+    let k = r.nrows();
+    let m_rows: Vec<f64> = (0..k)
+        .map(|i| up((0..k).map(|j| m[(i, j)].abs()).sum::<f64>(), k))
+        .collect();
+    (0..k)
+        .map(|i| {
+            let s: f64 = (0..k).map(|t| r[(i, t)].abs() * m_rows[t]).sum();
+            up(s, k + 1)
+        })
+        .fold(0.0f64, f64::max)
 }
 
 #[cfg(test)]

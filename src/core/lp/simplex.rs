@@ -476,31 +476,14 @@ pub const REFACTOR_PIVOTS: usize = 32;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::core::bounds::{SampleBound, Side};
-    use crate::core::lp::{LpProblem, RowKind, RowMeta};
+
+    use crate::core::lp::LpProblem;
 
     /// `min x_last s.t. A x <= b` from dense rows (the last column is
     /// gamma's).
     fn lp(rows: &[&[f64]], b: &[f64]) -> LpProblem {
-        let n_var = rows[0].len();
-        let meta = RowMeta {
-            pair: 0,
-            kind: RowKind::Sample(0),
-            bound: SampleBound {
-                k: 0,
-                side: Side::Upper,
-                bound: 1.0,
-                desired: 0.0,
-            },
-        };
-        LpProblem {
-            n_var,
-            a: rows.iter().flat_map(|r| r.iter().copied()).collect(),
-            b: b.to_vec(),
-            meta: vec![meta; rows.len()],
-            horizon: 0,
-            tap_entries: 1,
-        }
+        let a = rows.iter().flat_map(|r| r.iter().copied()).collect();
+        LpProblem::from_dense(rows[0].len(), a, b.to_vec())
     }
 
     fn assert_optimal(p: &LpProblem, v: &Vertex, want: &[f64]) {
