@@ -22,7 +22,9 @@ use qsweep::core::design::{
 };
 use qsweep::core::lp::{SolveStatus, SteadyState};
 use qsweep::core::qparam::StabilizerKind;
-use qsweep::core::second_stage::{GammaCap, SecondStage, capped_lp, gamma_of, peak_variable_rows};
+use qsweep::core::second_stage::{
+    GammaCap, SecondStage, StageScope, capped_lp, gamma_of, peak_variable_rows,
+};
 
 const N: usize = 12;
 const SIDES: usize = 16;
@@ -58,6 +60,7 @@ fn then_point(m: usize, mode: SteadyState, settle: f64, cap: GammaCap) -> Design
         then: Some(SecondStage {
             pairs: vec![S],
             cap,
+            scope: StageScope::Every,
         }),
         bounds: vec![
             (p(0, 0), act(1.0)),

@@ -9,6 +9,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
+use crate::core::margins::SHIPPABLE_MS;
 use crate::records::RecordError;
 use crate::records::format::{axis_label, parse_cell, round_sig, shortest};
 use crate::records::frontier::FrontierSchema;
@@ -117,10 +118,80 @@ fn cell(value: Option<f64>, verdict: &str, range: Option<(f64, f64)>) -> String 
     }
 }
 
-/// The frontier as a markdown table: one row per combination of the
-/// other axes but the pivot (q_order when it is one, else the last), one
-/// column per pivot value, and the limit frontier's column when the run
-/// computed it.
+/// A frontier laid out for tables: one row per combination of the other
+/// axes but the pivot (q_order when it is one, else the last), one column
+/// per pivot value.
+struct PivotGrid {
+    /// The non-pivot values of each table row (as written), in file order.
+    keys: Vec<Vec<String>>,
+    /// The pivot's values, in file order.
+    pivots: Vec<String>,
+    /// (table row, pivot column) of each frontier.csv row.
+    place: Vec<(usize, usize)>,
+}
+
+impl PivotGrid {
+    fn of(t: &Table, others: &[String], pivot: Option<usize>) -> Self {
+        let mut g = Self {
+            keys: Vec::new(),
+            pivots: Vec::new(),
+            place: Vec::new(),
+        };
+        for r in &t.rows {
+            let key: Vec<String> = (0..others.len())
+                .filter(|k| Some(*k) != pivot)
+                .map(|k| r[k].clone())
+                .collect();
+            let ki = g.keys.iter().position(|k| *k == key).unwrap_or_else(|| {
+                g.keys.push(key);
+                g.keys.len() - 1
+            });
+            let p = pivot.map_or(String::new(), |p| r[p].clone());
+            let pi = g.pivots.iter().position(|x| *x == p).unwrap_or_else(|| {
+                g.pivots.push(p);
+                g.pivots.len() - 1
+            });
+            g.place.push((ki, pi));
+        }
+        g
+    }
+
+    /// The markdown table: `head` (the key columns' and pivot columns'
+    /// labels, then `extra`'s), each row's cells from `cells` (by table
+    /// row and pivot column), then `extra`'s cell of the table row.
+    fn table(
+        &self,
+        head: &[String],
+        cells: &BTreeMap<(usize, usize), String>,
+        extra: Option<(&str, &dyn Fn(usize) -> String)>,
+    ) -> String {
+        let mut head = head.to_vec();
+        let fixed = head.len() - self.pivots.len();
+        if let Some((label, _)) = extra {
+            head.push(label.into());
+        }
+        let mut s = format!("| {} |\n", head.join(" | "));
+        let align: Vec<&str> = (0..head.len())
+            .map(|i| if i < fixed { "---" } else { "---:" })
+            .collect();
+        let _ = writeln!(s, "|{}|", align.join("|"));
+        for (ki, key) in self.keys.iter().enumerate() {
+            let mut row = key.clone();
+            row.extend(
+                (0..self.pivots.len()).map(|pi| cells.get(&(ki, pi)).cloned().unwrap_or_default()),
+            );
+            if let Some((_, f)) = extra {
+                row.push(f(ki));
+            }
+            let _ = writeln!(s, "| {} |", row.join(" | "));
+        }
+        s + "\n"
+    }
+}
+
+/// The frontier as markdown tables: the values (one column per pivot
+/// value, and the limit frontier's column when the run computed it),
+/// then how robust each frontier design is (ms and gm).
 fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
     let input = |message: String| RecordError::Input {
         file: t.file.clone(),
@@ -136,6 +207,7 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
         t.need("verdict")?,
         t.need("limit_value")?,
     );
+    let (ms_c, gm_c) = (t.need("ms")?, t.need("gm")?);
     let range = m.grid.as_ref().and_then(|g| {
         let a = g.axes.iter().find(|a| a.name == schema.pushed)?;
         Some(span(&a.values))
@@ -145,35 +217,29 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
         .iter()
         .position(|o| o == "q_order")
         .or(others.len().checked_sub(1));
-    // rows keyed by the non-pivot values (as written), in file order
-    let mut keys: Vec<Vec<String>> = Vec::new();
-    let mut pivots: Vec<String> = Vec::new();
-    let mut cells: BTreeMap<(usize, usize), String> = BTreeMap::new();
+    if let Some(r) = t.rows.iter().find(|r| r.len() != t.header.len()) {
+        return Err(input(format!(
+            "a row of {} fields, expected {}",
+            r.len(),
+            t.header.len()
+        )));
+    }
+    let grid = PivotGrid::of(t, others, pivot);
+    let mut cells = BTreeMap::new();
+    let mut robustness = BTreeMap::new();
     let mut limits: BTreeMap<usize, String> = BTreeMap::new();
-    for r in &t.rows {
-        if r.len() != t.header.len() {
-            return Err(input(format!(
-                "a row of {} fields, expected {}",
-                r.len(),
-                t.header.len()
-            )));
-        }
-        let key: Vec<String> = (0..others.len())
-            .filter(|k| Some(*k) != pivot)
-            .map(|k| r[k].clone())
-            .collect();
-        let ki = keys.iter().position(|k| *k == key).unwrap_or_else(|| {
-            keys.push(key);
-            keys.len() - 1
-        });
-        let p = pivot.map_or(String::new(), |p| r[p].clone());
-        let pi = pivots.iter().position(|x| *x == p).unwrap_or_else(|| {
-            pivots.push(p);
-            pivots.len() - 1
-        });
+    let (mut designs, mut fragile) = (0, 0);
+    for (r, &(ki, pi)) in t.rows.iter().zip(&grid.place) {
         cells.insert((ki, pi), cell(num(r, vc)?, &r[verdict_c], range));
         if let Some(l) = num(r, limit_c)? {
             limits.entry(ki).or_insert_with(|| rounded(l));
+        }
+        if let Some(ms) = num(r, ms_c)? {
+            designs += 1;
+            fragile += usize::from(ms > SHIPPABLE_MS);
+            // several loops have no gain margin (conventions §9)
+            let gm = num(r, gm_c)?.map_or("-".into(), rounded);
+            robustness.insert((ki, pi), format!("{} / {gm}", rounded(ms)));
         }
     }
     let mut s = format!(
@@ -198,30 +264,33 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
         .filter(|k| Some(*k) != pivot)
         .map(|k| axis_label(&others[k], &m.units))
         .collect();
-    let fixed = head.len();
-    head.extend(pivots.iter().map(|p| match pivot {
+    head.extend(grid.pivots.iter().map(|p| match pivot {
         Some(k) => format!("{} = {p}", others[k]),
-        None => schema.pushed.clone(),
+        None => axis_label(&schema.pushed, &m.units),
     }));
-    if !limits.is_empty() {
-        head.push("any order".into());
+    // no limit value: not even m* meets the bounds at the loosest value
+    let none = cell(None, "infeasible_in_range", range);
+    let limit_cell = |ki: usize| limits.get(&ki).cloned().unwrap_or(none.clone());
+    let extra: Option<(&str, &dyn Fn(usize) -> String)> =
+        (!limits.is_empty()).then_some(("any order", &limit_cell));
+    s += &grid.table(&head, &cells, extra);
+    if designs > 0 {
+        let controller = if schema.then {
+            "each its most robust controller that meets the bounds (the second stage)"
+        } else {
+            "each the first LP's controller (no second stage)"
+        };
+        let _ = writeln!(
+            s,
+            "### Robustness of the frontier designs: ms / gm\n\n\
+             ms: the peak of |S| (at most {SHIPPABLE_MS} for a loop one would ship); gm: the gain \
+             margin; {controller}. {fragile} of {designs} frontier designs are fragile \
+             (ms > {SHIPPABLE_MS}): a peak bound on S (`peak = M` in the measured output's \
+             `n->y` bound) gives the frontier at a robustness one would ship.\n"
+        );
+        s += &grid.table(&head, &robustness, None);
     }
-    let _ = writeln!(s, "| {} |", head.join(" | "));
-    let align: Vec<&str> = (0..head.len())
-        .map(|i| if i < fixed { "---" } else { "---:" })
-        .collect();
-    let _ = writeln!(s, "|{}|", align.join("|"));
-    for (ki, key) in keys.iter().enumerate() {
-        let mut row = key.clone();
-        row.extend((0..pivots.len()).map(|pi| cells.get(&(ki, pi)).cloned().unwrap_or_default()));
-        if !limits.is_empty() {
-            // no limit value: not even m* meets the bounds at the loosest value
-            let none = cell(None, "infeasible_in_range", range);
-            row.push(limits.get(&ki).cloned().unwrap_or(none));
-        }
-        let _ = writeln!(s, "| {} |", row.join(" | "));
-    }
-    Ok(s + "\n")
+    Ok(s)
 }
 
 /// Where the time went: wall times, and the grid's thread-seconds by stage.

@@ -842,7 +842,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         row.margins = margins;
         row.then = then;
     }
-    design_cells(&mut row, prep, grid, &at, solver);
+    design_cells(&mut row, prep, grid, &at, || point_of(value), solver);
     row.gamma_tighter = tighter.and_then(|p| p.gamma);
     row.gamma_looser = looser;
     row.verdict = if frontier == 0 {
@@ -858,19 +858,26 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
 
 /// The frontier design's reduction, margins and second stage into `row`:
 /// solved here with its second stage (docs/conventions.md §13) when the
-/// grid has one, else from its probe (a grid row's cells are already in).
+/// sweep has one and the probe's cells lack it (a probe solved here, or a
+/// grid row without the default second stage, whose design is `point`),
+/// else from its probe (a grid row's cells are already in).
 fn design_cells(
     row: &mut FrontierRow,
     prep: &PreparedPlant,
     grid: &Grid,
     at: &Probe,
+    point: impl FnOnce() -> DesignPoint,
     solver: Solver,
 ) {
-    let with_then = at.solved.as_ref().and_then(|solved| {
-        let then = grid.base.then.as_ref()?;
+    let with_then = grid.base.then.as_ref().and_then(|then| {
+        let design = match (&at.solved, &at.from_grid) {
+            (Some(solved), _) => solved.0.clone(),
+            (None, Some(_)) if !grid.rows_have_then() && at.feasible => point(),
+            _ => return None,
+        };
         let point = DesignPoint {
             then: Some(then.clone()),
-            ..solved.0.clone()
+            ..design
         };
         let r = solve_design(prep, &point, &SolveOptions::new(solver)).ok()?;
         Some(std::rc::Rc::new((point, r)))
@@ -880,7 +887,7 @@ fn design_cells(
             prep,
             &solved.0,
             &solved.1,
-            row.then.is_some(),
+            grid.base.then.is_some(),
             grid.reduce,
             None,
         );

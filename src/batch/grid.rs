@@ -5,6 +5,7 @@
 use crate::core::bounds::{BoundSpec, FrequencyGrid, PeakBound};
 use crate::core::design::{DesignPoint, PreparedPlant};
 use crate::core::lp::SteadyState;
+use crate::core::second_stage::StageScope;
 use crate::spec::sweep::DesignFields;
 pub use crate::spec::sweep::{Axis, Target};
 use crate::spec::{DesignSpec, MAX_SAMPLES, SpecError};
@@ -415,7 +416,22 @@ impl Grid {
 
     fn finish_point(&self, mut p: DesignPoint, tail: Option<usize>) -> DesignPoint {
         p.steady_state = p.steady_state.for_horizon(p.horizon, tail);
+        if !self.rows_have_then() {
+            // the default second stage is the frontier's (and `design`'s)
+            p.then = None;
+        }
         p
+    }
+
+    /// Whether the grid's own designs run the second stage (a sweep that
+    /// names `then_minimize`): designs.csv then has its columns. The
+    /// default second stage (docs/conventions.md §13) runs on the
+    /// frontier's designs alone ([`StageScope::WhereMet`]).
+    pub fn rows_have_then(&self) -> bool {
+        self.base
+            .then
+            .as_ref()
+            .is_some_and(|t| t.scope == StageScope::Every)
     }
 
     /// Markov samples the largest design of the grid needs.

@@ -180,7 +180,7 @@ pub struct RunSummary {
 /// designs.csv's schema for a grid.
 pub fn schema(grid: &Grid) -> DesignSchema {
     let names: Vec<String> = grid.axes.iter().map(|a| a.name.clone()).collect();
-    DesignSchema::for_axes(&names, grid.base.then.is_some())
+    DesignSchema::for_axes(&names, grid.rows_have_then())
 }
 
 /// gamma at m* for the design's bounds ([`limit_gamma`]): the best
@@ -1235,6 +1235,7 @@ mod tests {
             r.extend(
                 [
                     "solved", "0.5", "true", "true", "n->u", "7", "0.25", "", "", "", "", "", "",
+                    "", "", "",
                 ]
                 .map(String::from),
             );

@@ -16,7 +16,8 @@ use super::plant::{GeneralizedPlant, Plant};
 use super::qparam::{MarkovData, QParameterization, Stabilizer, StabilizerKind};
 use super::reduction::{Reduction, ReductionCriterion, reduce};
 use super::second_stage::{
-    SecondStage, SecondStageResult, capped_lp, gamma_of, peak_variable_rows,
+    SecondStage, SecondStageResult, StageScope, capped_lp, gamma_of, least_t, peak_variable_rows,
+    pull_within,
 };
 
 /// Slack allowed on gamma <= 1 for a design to count as feasible.
@@ -573,6 +574,7 @@ pub fn solve_design(
     }
     if let (Some(then), Some(step), Some(gamma)) = (&point.then, &step, result.gamma)
         && result.status == SolveStatus::Solved
+        && (then.scope == StageScope::Every || result.feasible)
     {
         let first = FirstLp {
             result: &result,
@@ -882,6 +884,25 @@ fn solve_second_stage(
     });
     let sol = generated.solution;
     let solved = sol.status == SolveStatus::Solved;
+    // the reported taps meet the step rows at the cap, and at 1 where the
+    // design meets its bounds (docs/conventions.md §13): pulled toward the
+    // first LP's where the answer misses by its tolerance
+    let target = if gamma <= 1.0 { cap.min(1.0) } else { cap };
+    let mut taps = solved.then(|| sol.q.clone());
+    let mut peak = if solved { sol.gamma } else { None };
+    let mut pull = 0.0;
+    if let Some((q, l)) = taps
+        .as_deref()
+        .and_then(|q| pull_within(step, q, first_q, target))
+        .filter(|(_, l)| *l > 0.0)
+    {
+        peak = peaks[n_fixed..]
+            .iter()
+            .map(|pk| least_t(pk, &q))
+            .reduce(f64::max);
+        taps = Some(q);
+        pull = l;
+    }
     let stage = SecondStageResult {
         // the first LP's answer meets every row at the cap: a second LP
         // said infeasible is a solver's failure at its tolerance (seen at
@@ -891,15 +912,16 @@ fn solve_second_stage(
             s => s,
         },
         cap,
-        peak: if solved { sol.gamma } else { None },
-        gamma: if solved { gamma_of(step, &sol.q) } else { None },
+        peak,
+        gamma: taps.as_deref().and_then(|q| gamma_of(step, q)),
+        pull,
         first_q: first.q.clone(),
         rows: generated.lp.n_rows() - n_step,
         full_rows: generated.full_rows - n_step,
         rounds: generated.rounds,
         basis: generated.basis.clone(),
     };
-    (stage, solved.then_some(sol.q))
+    (stage, taps)
 }
 
 /// A start for the second LP `l` at the first LP's optimum: x = (q*, t)

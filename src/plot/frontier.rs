@@ -9,6 +9,7 @@ use super::PlotError;
 use super::svg::{
     AxisLabels, Panel, Stroke, Svg, legend, nice_range, tick_label, title_block, title_block_end,
 };
+use crate::core::margins::SHIPPABLE_MS;
 use crate::records::format::axis_label;
 use crate::records::frontier::FrontierSchema;
 use crate::records::table::{Table, distinct};
@@ -52,7 +53,13 @@ struct Line {
     points: Vec<(f64, Option<f64>)>,
     /// (x, the limit frontier's value, None when there is none)
     limit: Vec<(f64, Option<f64>)>,
+    /// The ms of each point's design (None: no margins in the table).
+    ms: Vec<Option<f64>>,
 }
+
+/// The legend's entries for the two point styles.
+const ROBUST_LEGEND: &str = "ms <= 2 (a loop one would ship)";
+const FRAGILE_LEGEND: &str = "ms > 2: fragile (or no ms)";
 
 /// The frontier figure's data, by panel.
 #[derive(Debug, Clone)]
@@ -153,6 +160,7 @@ impl FrontierFigure {
             });
         }
         let limit_col = ft.col("limit_value");
+        let ms_col = ft.col("ms");
         let series_values = series.map(col_values).unwrap_or_default();
         let x_values = {
             let mut v = col_values(x);
@@ -177,6 +185,7 @@ impl FrontierFigure {
             for sv in svals {
                 let mut points = Vec::new();
                 let mut limit = Vec::new();
+                let mut ms = Vec::new();
                 for &xv in &x_values {
                     let row = (0..ft.rows.len()).find(|&r| {
                         ft.num(r, x) == Some(xv)
@@ -193,6 +202,7 @@ impl FrontierFigure {
                         ft.num(r, vi)
                     };
                     points.push((xv, v));
+                    ms.push(ms_col.and_then(|c| ft.num(r, c)));
                     if let Some(lc) = limit_col {
                         limit.push((xv, ft.num(r, lc)));
                     }
@@ -201,6 +211,7 @@ impl FrontierFigure {
                     series_value: sv,
                     points,
                     limit,
+                    ms,
                 });
             }
             panels.push((fixed, lines));
@@ -272,7 +283,9 @@ impl FrontierFigure {
                     .max()
                     .unwrap_or(0)
             })
-            .max(INFEASIBLE_LEGEND.len());
+            .max(INFEASIBLE_LEGEND.len())
+            .max(ROBUST_LEGEND.len())
+            .max(FRAGILE_LEGEND.len());
         let right = 24.0 + 28.0 + longest as f64 * super::svg::CHAR_WIDTH * 10.0 + 12.0;
         let width = left + cols as f64 * (pw + gx) - gx + right;
         let value_label = axis_label(&self.value_axis, &self.units);
@@ -425,8 +438,17 @@ impl FrontierFigure {
             entries.push((Stroke::dashed("#000", 1.6, "7 4"), "limit (m = m*)"));
         }
         legend(svg, lx, y, &entries);
+        let mut yy = y + 14.0 * entries.len() as f64;
+        for (robust, text) in [(true, ROBUST_LEGEND), (false, FRAGILE_LEGEND)] {
+            if robust {
+                svg.circle(lx + 11.0, yy, 3.0, "#444", "legend-marker", "");
+            } else {
+                svg.ring(lx + 11.0, yy, 3.0, "#444", "legend-marker", "");
+            }
+            svg.text(lx + 28.0, yy + 3.5, text, 10.0, "start", "legend-text");
+            yy += 14.0;
+        }
         if markers {
-            let yy = y + 14.0 * entries.len() as f64;
             svg.cross(lx + 11.0, yy, 4.0, "#444", "legend-marker", "");
             svg.text(
                 lx + 28.0,
@@ -471,18 +493,18 @@ impl FrontierFigure {
             .unwrap_or_default();
         svg.open_group("series", &[("data-series", series_attr)]);
         self.draw_runs(svg, panel, &l.points, Stroke::solid(col, 1.8), "frontier");
-        for &(x, v) in &l.points {
+        for (&(x, v), ms) in l.points.iter().zip(&l.ms) {
             match v {
                 Some(v) => {
                     let (a, b) = panel.at(self.px(x), v);
-                    svg.circle(
-                        a,
-                        b,
-                        3.0,
-                        col,
-                        "point",
-                        &format!("data-x=\"{x}\" data-value=\"{v}\""),
-                    );
+                    let ms_attr = ms.map(|m| format!(" data-ms=\"{m}\"")).unwrap_or_default();
+                    let extra = format!("data-x=\"{x}\" data-value=\"{v}\"{ms_attr}");
+                    // filled: a design one would ship; hollow: fragile
+                    if ms.is_some_and(|m| m <= SHIPPABLE_MS) {
+                        svg.circle(a, b, 3.0, col, "point robust", &extra);
+                    } else {
+                        svg.ring(a, b, 3.0, col, "point fragile", &extra);
+                    }
                 }
                 None => {
                     let (a, _) = panel.at(self.px(x), 0.0);

@@ -218,6 +218,17 @@ impl Svg {
         );
     }
 
+    /// A hollow circle: a white disc ringed in `color`.
+    pub fn ring(&mut self, x: f64, y: f64, r: f64, color: &str, class: &str, extra: &str) {
+        let _ = writeln!(
+            self.body,
+            "<circle class=\"{class}\" cx=\"{}\" cy=\"{}\" r=\"{}\" fill=\"#fff\" stroke=\"{color}\" stroke-width=\"1.5\" {extra}/>",
+            px(x),
+            px(y),
+            px(r)
+        );
+    }
+
     /// A cross marker (for infeasible points).
     pub fn cross(&mut self, x: f64, y: f64, r: f64, color: &str, class: &str, extra: &str) {
         let _ = writeln!(

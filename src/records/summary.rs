@@ -203,6 +203,9 @@ pub struct LoopMargins {
     pub margins: MarginsSummary,
     pub direct: MarginsSummary,
     pub two_way_difference: f64,
+    /// The shippable margins the loop misses (docs/conventions.md §9: ms
+    /// <= 2, gm >= 2, pm >= 30 deg), as `ms 12.9900 > 2`; empty when none.
+    pub fragile: Vec<String>,
 }
 
 /// summary.json's `reduction`: the reduced controller, or why the

@@ -118,7 +118,8 @@ pub struct DesignSpec {
     pub gamma_limit: bool,
     /// `design.frequencies` and `design.polygon_sides` (docs/conventions.md §10).
     pub frequency_grid: FrequencyGrid,
-    /// `design.then_minimize` (default `"none"`): the second stage's
+    /// `design.then_minimize` (default: `"peak"` on the designs that meet
+    /// their bounds, [`then::ThenMinimize::DefaultPeak`]): the second stage's
     /// objective (docs/conventions.md §13).
     pub then_minimize: then::ThenMinimize,
     /// `design.then_gamma` (default `"bounds"`): the second stage's cap.
@@ -230,7 +231,7 @@ impl DesignSpec {
         let names =
             ChannelNames::rejection(plant.actuators(), plant.measured.len(), &plant.output_names);
         let then_minimize = match dr.raw("then_minimize") {
-            None => then::ThenMinimize::None,
+            None => then::ThenMinimize::DefaultPeak,
             Some(v) => then::read_minimize(v, &names).map_err(|m| dr.err("then_minimize", m))?,
         };
         let then_gamma_raw = dr.raw("then_gamma");
@@ -362,6 +363,7 @@ impl DesignSpec {
         (!pairs.is_empty()).then_some(SecondStage {
             pairs,
             cap: self.then_gamma,
+            scope: self.then_minimize.scope(),
         })
     }
 
@@ -458,7 +460,7 @@ impl DesignSpec {
                 ));
             }
         }
-        if self.then_gamma_written && self.then_minimize == then::ThenMinimize::None {
+        if self.then_gamma_written && self.second_stage().is_none() {
             return Err(SpecError::new(
                 &self.file,
                 "design.then_gamma",
@@ -682,7 +684,9 @@ impl sweep::DesignFields for DesignSpec {
     }
     fn then_cap(&mut self) -> Option<&mut GammaCap> {
         self.then_gamma_written = true;
-        (self.then_minimize != then::ThenMinimize::None).then_some(&mut self.then_gamma)
+        self.second_stage()
+            .is_some()
+            .then_some(&mut self.then_gamma)
     }
 }
 

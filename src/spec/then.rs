@@ -7,14 +7,21 @@ use toml::Value;
 use super::reader::{expected, value_f64};
 use crate::core::bounds::Pair;
 use crate::core::plant::ChannelNames;
-use crate::core::second_stage::GammaCap;
+use crate::core::second_stage::{GammaCap, StageScope};
 
 /// What `then_minimize` asks for.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub enum ThenMinimize {
     /// `"none"`: the design LP alone.
-    #[default]
     None,
+    /// Not written: on a plant with one actuator and one measurement, the
+    /// sensitivity peak as [`Self::SensitivityPeak`] on the designs that
+    /// meet their bounds (docs/conventions.md §13), so that a deployable
+    /// design reports its most robust controller; none with several loops
+    /// (every entry of S_o as t rows made the shipped quadruple tank's run
+    /// 28 times slower: "peak" asks for it).
+    #[default]
+    DefaultPeak,
     /// `"peak"`: the largest entry of the output sensitivity S_o, every
     /// pair n_j -> (k-th measured output) (one measurement: n -> y, |S|).
     SensitivityPeak,
@@ -34,7 +41,8 @@ impl ThenMinimize {
     pub fn pairs(&self, nu: usize, measured: &[usize]) -> Vec<Pair> {
         match self {
             Self::None => Vec::new(),
-            Self::SensitivityPeak => {
+            Self::DefaultPeak if nu != 1 || measured.len() != 1 => Vec::new(),
+            Self::SensitivityPeak | Self::DefaultPeak => {
                 let entry = |k: usize, j: usize| Pair {
                     input: nu + j,
                     output: nu + measured[k],
@@ -53,11 +61,20 @@ impl ThenMinimize {
         }
     }
 
+    /// The designs the second stage runs on: those that meet their bounds
+    /// by default, every solved one when the sweep names an objective.
+    pub fn scope(&self) -> StageScope {
+        match self {
+            Self::DefaultPeak => StageScope::WhereMet,
+            _ => StageScope::Every,
+        }
+    }
+
     /// As written: `none`, `peak`, or the pair labels with `.peak`.
     pub fn name(&self, names: &ChannelNames) -> String {
         match self {
             Self::None => "none".into(),
-            Self::SensitivityPeak => "peak".into(),
+            Self::SensitivityPeak | Self::DefaultPeak => "peak".into(),
             Self::Pairs(p) => p
                 .iter()
                 .map(|p| format!("{}.peak", p.label(names)))

@@ -22,7 +22,7 @@ use crate::core::design::{
 use crate::core::frequency::PairFrequency;
 use crate::core::lp::SolveStatus;
 use crate::core::lp::certificate::certificate_width;
-use crate::core::margins::{Margins, margins_of_loop};
+use crate::core::margins::{Margins, fragility, margins_of_loop};
 use crate::core::plant::ChannelNames;
 use crate::core::qparam::StabilizerKind;
 use crate::core::reduction::{OrderTrial, Reduction};

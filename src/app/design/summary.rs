@@ -152,6 +152,7 @@ impl DesignOutcome {
                 margins: m.into(),
                 direct: direct.into(),
                 two_way_difference: m.difference(direct),
+                fragile: fragility(m.ms, m.gm, m.pm),
             }),
             reduction: self.reduction_summary(),
             then: self.then_summary(),

@@ -53,6 +53,41 @@ impl DesignOutcome {
         s
     }
 
+    /// "WARNING: a fragile loop (ms 12.9900 > 2, ...)" with its remedies,
+    /// when the loop misses a shippable margin (docs/conventions.md §9).
+    pub(super) fn fragile_line(&self) -> String {
+        let Some((m, _)) = &self.margins else {
+            return String::new();
+        };
+        let missed = fragility(m.ms, m.gm, m.pm);
+        if missed.is_empty() {
+            return String::new();
+        }
+        let names = self.names();
+        let s_pair = crate::spec::then::ThenMinimize::SensitivityPeak
+            .pairs(self.spec.plant.actuators(), &self.spec.plant.measured)
+            .first()
+            .map_or("n->y".into(), |p| p.label(&names));
+        let robust = self
+            .result
+            .then
+            .as_ref()
+            .is_some_and(|t| t.status == SolveStatus::Solved);
+        let remedy = if robust {
+            format!(
+                "this is already the most robust controller within the bounds: loosen them, or bound the peak (`peak = M` in the \"{s_pair}\" bound) to trade speed for robustness"
+            )
+        } else {
+            format!(
+                "bound the peak (`peak = M` in the \"{s_pair}\" bound), or let the second stage minimize it (then_minimize = \"peak\")"
+            )
+        };
+        format!(
+            "  WARNING: a fragile loop ({}; a loop one would ship has ms <= 2, gm >= 2, pm >= 30 deg): {remedy}\n",
+            missed.join(", ")
+        )
+    }
+
     /// A few lines for the terminal.
     pub fn human_summary(&self) -> String {
         let r = &self.result;
@@ -181,6 +216,7 @@ impl DesignOutcome {
                     m.difference(direct)
                 );
             }
+            s += &self.fragile_line();
             s += &self.then_line();
             s += &self.reduction_line();
             s += &format!(

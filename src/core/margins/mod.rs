@@ -31,6 +31,29 @@ use super::qparam::QParameterization;
 
 type C64 = Complex<f64>;
 
+/// The robustness of a loop one would ship (docs/conventions.md §9):
+/// ms <= 2, gm >= 2 and pm >= 30 degrees. ms <= 2 alone implies gm >= 2
+/// and pm >= 29 degrees (`gm >= ms/(ms - 1)`, `pm >= 2 asin(1/(2 ms))`).
+pub const SHIPPABLE_MS: f64 = 2.0;
+pub const SHIPPABLE_GM: f64 = 2.0;
+pub const SHIPPABLE_PM_DEG: f64 = 30.0;
+
+/// Which of the shippable margins a loop misses, as `ms 12.99 > 2`
+/// (empty: none). gm and pm are absent with several loops.
+pub fn fragility(ms: f64, gm: Option<f64>, pm: Option<f64>) -> Vec<String> {
+    let mut out = Vec::new();
+    if ms.is_nan() || ms > SHIPPABLE_MS {
+        out.push(format!("ms {ms:.4} > {SHIPPABLE_MS}"));
+    }
+    if let Some(g) = gm.filter(|g| g.is_nan() || *g < SHIPPABLE_GM) {
+        out.push(format!("gm {g:.4} < {SHIPPABLE_GM}"));
+    }
+    if let Some(p) = pm.filter(|p| p.is_nan() || *p < SHIPPABLE_PM_DEG) {
+        out.push(format!("pm {p:.2} deg < {SHIPPABLE_PM_DEG} deg"));
+    }
+    out
+}
+
 /// S of a design from the shared data: `S(e^{jwh}) = W(e^{jwh}) +
 /// R(e^{jwh}) Q(e^{jwh})` for the pair n -> measured output, with W and R
 /// evaluated exactly from the T realization (2-11) on [`margin_grid`]
