@@ -135,9 +135,13 @@ pub struct DesignArgs {
     /// d->u.upper, n->y1.peak); with --from, after the row's values.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Output directory (default results/<name>/design).
+    /// Output directory (default results/<name>/design, or with --from
+    /// RUN_DIR/design-N).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Overwrite an output directory that already holds files.
+    #[arg(long)]
+    pub force: bool,
     /// The LP solver: "fast" or "clarabel" (see `run --help`); default
     /// fast, or with --from the run's.
     #[arg(long, value_parser = solver_parser())]

@@ -167,6 +167,7 @@ fn design_command(args: DesignArgs) -> Result<Exit, Error> {
     };
     spec.set_all(&args.set)?;
     let dir = args.out.unwrap_or(default_dir);
+    refuse_a_full_folder(&dir, args.force)?;
     let solver = args.solver.or(solver).unwrap_or_default();
     let mut outcome = DesignOutcome::compute(spec, solver)?;
     outcome.source = source;
@@ -184,6 +185,20 @@ fn design_command(args: DesignArgs) -> Result<Exit, Error> {
         ));
     }
     Ok(Exit::Success)
+}
+
+/// A design's output folder that already holds files is refused without
+/// `--force`, as `run` refuses a run directory.
+fn refuse_a_full_folder(dir: &std::path::Path, force: bool) -> Result<(), Error> {
+    let full = std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_some());
+    if full && !force {
+        return Err(qsweep::app::design::DesignError::Exists(format!(
+            "{} already holds files (an earlier design?): pass --force to overwrite it, or --out another folder",
+            dir.display()
+        ))
+        .into());
+    }
+    Ok(())
 }
 
 fn run(cli: Cli) -> Result<Exit, Error> {

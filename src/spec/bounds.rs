@@ -33,6 +33,8 @@ pub(crate) fn read_bound(r: &mut Reader) -> Result<BoundSpec, SpecError> {
             let limit = a.req("limit")?;
             let st: Option<f64> = a.opt("settle_time")?;
             let se: Option<f64> = a.opt("steady_error")?;
+            // a misspelt key is named before the missing one it stands for
+            a.finish()?;
             let settling = match (st, se) {
                 (Some(settle_time), Some(steady_error)) => Some(Settling {
                     settle_time,
@@ -46,7 +48,6 @@ pub(crate) fn read_bound(r: &mut Reader) -> Result<BoundSpec, SpecError> {
                     return Err(a.err("settle_time", "missing: steady_error needs settle_time"));
                 }
             };
-            a.finish()?;
             Ok(BoundSpec::Reject {
                 desired,
                 limit,

@@ -497,7 +497,13 @@ impl DesignSpec {
     pub fn set_all(&mut self, overrides: &[String]) -> Result<(), SpecError> {
         for kv in overrides {
             let (k, v) = kv.split_once('=').ok_or_else(|| {
-                SpecError::new(&self.file, format!("--set {kv}"), "expected KEY=VALUE")
+                // `--set d->u.upper=6` unquoted: the shell took `>` as a redirect
+                let hint = if kv.ends_with('-') {
+                    ": quote it, --set 'PAIR.FIELD=VALUE' (unquoted, the shell reads `>` in `->` as a redirect)"
+                } else {
+                    ""
+                };
+                SpecError::new(&self.file, format!("--set {kv}"), format!("expected KEY=VALUE{hint}"))
             })?;
             self.set(k.trim(), v.trim())?;
         }

@@ -83,25 +83,33 @@ pub(crate) fn read_plant(r: &mut Reader) -> Result<Plant, SpecError> {
     Ok(plant)
 }
 
+/// `model = "mass_spring"` (the thesis section 3.2): `parameters` optional,
+/// each key defaulting to the thesis value ([`MassSpringParameters::thesis`]).
 fn read_mass_spring(r: &mut Reader, sample_time: f64) -> Result<Plant, SpecError> {
-    let mut pr = r.table("parameters")?;
-    let mut get = |k: &str| -> Result<f64, SpecError> {
-        let v: f64 = pr.req(k)?;
-        if v <= 0.0 {
-            return Err(pr.err(k, format!("expected a positive value, got {v}")));
+    let mut p = MassSpringParameters::thesis();
+    let empty = toml::Table::new();
+    let mut pr = match r.raw("parameters") {
+        None => Reader::new(r.file, &r.path_of("parameters"), &empty),
+        Some(Value::Table(t)) => Reader::new(r.file, &r.path_of("parameters"), t),
+        Some(v) => return Err(r.err("parameters", expected("a table", v))),
+    };
+    for (k, slot) in [
+        ("m1", &mut p.m1),
+        ("m2", &mut p.m2),
+        ("d1", &mut p.d1),
+        ("d2", &mut p.d2),
+        ("k", &mut p.k),
+        ("km", &mut p.km),
+        ("ky1", &mut p.ky1),
+        ("ky2", &mut p.ky2),
+    ] {
+        if let Some(v) = pr.opt::<f64>(k)? {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(pr.err(k, format!("expected a positive value, got {v}")));
+            }
+            *slot = v;
         }
-        Ok(v)
-    };
-    let p = MassSpringParameters {
-        m1: get("m1")?,
-        m2: get("m2")?,
-        d1: get("d1")?,
-        d2: get("d2")?,
-        k: get("k")?,
-        km: get("km")?,
-        ky1: get("ky1")?,
-        ky2: get("ky2")?,
-    };
+    }
     pr.finish()?;
     Plant::mass_spring(&p, sample_time).map_err(|e| r.err("model", e.to_string()))
 }

@@ -168,9 +168,21 @@ impl<'a> Reader<'a> {
         }
     }
 
+    /// A required key; when it is missing and the table holds an unknown
+    /// key near it (a misspelling), the error names that key instead.
     pub(crate) fn req<T: FromValue>(&mut self, key: &str) -> Result<T, SpecError> {
-        self.opt(key)?
-            .ok_or_else(|| self.err(key, "missing (required)"))
+        if let Some(v) = self.opt(key)? {
+            return Ok(v);
+        }
+        let near = self
+            .table
+            .keys()
+            .filter(|k| !self.used.contains(k.as_str()))
+            .find(|k| nearest(k, [key]).is_some());
+        Err(match near {
+            Some(k) => self.err(k, format!("unknown key (did you mean `{key}`?)")),
+            None => self.err(key, "missing (required)"),
+        })
     }
 
     pub(crate) fn opt_table(&mut self, key: &str) -> Result<Option<Table>, SpecError> {
@@ -198,14 +210,50 @@ impl<'a> Reader<'a> {
                     v
                 };
                 let known: Vec<&str> = known.iter().map(|s| s.as_str()).collect();
+                let hint = nearest(k, known.iter().copied())
+                    .map(|n| format!("did you mean `{n}`? "))
+                    .unwrap_or_default();
                 return Err(self.err(
                     k,
-                    format!("unknown key (expected one of: {})", known.join(", ")),
+                    format!("unknown key ({hint}expected one of: {})", known.join(", ")),
                 ));
             }
         }
         Ok(())
     }
+}
+
+/// The candidate nearest to `word` in edits (insertions, deletions,
+/// substitutions, case ignored), when it is within a third of its length
+/// (at least 1, at most 3 edits): a likely misspelling.
+pub(crate) fn nearest<'c>(
+    word: &str,
+    candidates: impl IntoIterator<Item = &'c str>,
+) -> Option<&'c str> {
+    let w: Vec<char> = word.to_lowercase().chars().collect();
+    let distance = |c: &str| -> usize {
+        let c: Vec<char> = c.to_lowercase().chars().collect();
+        let mut row: Vec<usize> = (0..=c.len()).collect();
+        for (i, a) in w.iter().enumerate() {
+            let mut prev = row[0];
+            row[0] = i + 1;
+            for (j, b) in c.iter().enumerate() {
+                let next = (prev + usize::from(a != b))
+                    .min(row[j] + 1)
+                    .min(row[j + 1] + 1);
+                prev = row[j + 1];
+                row[j + 1] = next;
+            }
+        }
+        row[c.len()]
+    };
+    let limit = (w.len() / 3).clamp(1, 3);
+    candidates
+        .into_iter()
+        .map(|c| (distance(c), c))
+        .filter(|(d, _)| *d <= limit && *d > 0)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
 }
 
 /// Parses the VALUE of `--set KEY=VALUE` as a TOML value; a bare word
@@ -215,5 +263,24 @@ pub(crate) fn parse_set_value(text: &str) -> Value {
     match doc.parse::<Table>() {
         Ok(mut t) => t.remove("v").unwrap_or(Value::String(text.to_string())),
         Err(_) => Value::String(text.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_misspelling_finds_its_key() {
+        let keys = ["settle_time", "steady_error"];
+        assert_eq!(nearest("steady_eror", keys), Some("steady_error"));
+        assert_eq!(nearest("qorder", ["q_order", "horizon"]), Some("q_order"));
+        assert_eq!(
+            nearest("uper", ["upper", "lower", "desired"]),
+            Some("upper")
+        );
+        assert_eq!(nearest("banana", ["upper", "lower"]), None);
+        // the same word is no misspelling
+        assert_eq!(nearest("upper", ["upper"]), None);
     }
 }

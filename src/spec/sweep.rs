@@ -746,7 +746,25 @@ pub fn named_targets(spec: &DesignSpec, name: &str) -> Result<(Vec<Target>, Vec<
         }
         _ => {
             let t = resolve_field(spec, name, 1.0).map_err(|m| {
-                format!("`{name}` names no field ({m}): expected settle_time, steady_error, actuator_limit, peak, q_order, horizon, tail_samples, frequencies, polygon_sides, plant.NAME (e.g. plant.sample_time) or PAIR.FIELD (e.g. d->u.upper)")
+                if name.contains('.') && !name.starts_with("plant.") {
+                    // a PAIR.FIELD whose pair or field is wrong: say which
+                    return format!("`{name}`: {m}");
+                }
+                const NAMES: [&str; 9] = [
+                    "settle_time",
+                    "steady_error",
+                    "actuator_limit",
+                    "peak",
+                    "q_order",
+                    "horizon",
+                    "tail_samples",
+                    "frequencies",
+                    "polygon_sides",
+                ];
+                let hint = super::reader::nearest(name, NAMES)
+                    .map(|n| format!("did you mean `{n}`? "))
+                    .unwrap_or_default();
+                format!("`{name}` names no field ({m}): {hint}expected {}, plant.NAME (e.g. plant.sample_time) or PAIR.FIELD (e.g. d->u.upper)", NAMES.join(", "))
             })?;
             targets.push(t);
             sets.push(name.to_string());
@@ -774,7 +792,24 @@ pub(crate) fn resolve_field(spec: &DesignSpec, field: &str, scale: f64) -> Resul
     let (label, f) = field
         .rsplit_once('.')
         .ok_or_else(|| format!("`{field}` is not PAIR.FIELD"))?;
-    let bf = BoundField::parse(f).ok_or_else(|| format!("`{f}` is not a bound field"))?;
+    let bf = BoundField::parse(f).ok_or_else(|| {
+        const FIELDS: [&str; 7] = [
+            "desired",
+            "upper",
+            "lower",
+            "limit",
+            "settle_time",
+            "steady_error",
+            "peak",
+        ];
+        let hint = super::reader::nearest(f, FIELDS)
+            .map(|n| format!(" (did you mean `{label}.{n}`?)"))
+            .unwrap_or_default();
+        format!(
+            "`{f}` is not a bound field{hint}; a bound's fields are {}",
+            FIELDS.join(", ")
+        )
+    })?;
     let index = spec
         .bounds
         .iter()

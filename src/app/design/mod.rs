@@ -41,6 +41,9 @@ use crate::spec::{BaselineKind, DesignSpec, SpecError, core_error};
 pub enum DesignError {
     #[error(transparent)]
     Spec(#[from] SpecError),
+    /// The output folder holds files and `--force` was not given.
+    #[error("{0}")]
+    Exists(String),
     /// Said with its source (`path: os error`), once.
     #[error("{path}")]
     Io {
