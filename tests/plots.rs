@@ -11,8 +11,10 @@ use common::{qsweep, read_text, root};
 
 use roxmltree::{Document, Node};
 
+/// Whether `c` is one of the node's classes (`class="point robust"`).
 fn class_is(n: &Node, c: &str) -> bool {
-    n.attribute("class") == Some(c)
+    n.attribute("class")
+        .is_some_and(|a| a.split_whitespace().any(|k| k == c))
 }
 
 fn descendants_of_class<'a, 'i>(n: Node<'a, 'i>, c: &str) -> Vec<Node<'a, 'i>> {
@@ -261,6 +263,10 @@ fn frontier_svg_has_a_panel_per_combination_and_its_points_are_the_frontier() {
                     (v - want).abs() < 0.011 * sy.abs(),
                     "{fixed} q {q}: {v} vs {want}"
                 );
+                // filled exactly where the row's design has ms <= 2
+                let ms: f64 = row[col("ms")].parse().unwrap();
+                assert_eq!(class_is(&c, "robust"), ms <= 2.0, "{fixed} q {q}: ms {ms}");
+                assert_eq!(class_is(&c, "fragile"), ms > 2.0, "{fixed} q {q}: ms {ms}");
                 points_seen += 1;
             }
             crosses += descendants_of_class(*s, "infeasible").len();

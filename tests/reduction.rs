@@ -286,7 +286,12 @@ fn frontier_rows_carry_their_designs_reduction_and_margins() {
             .iter()
             .map(|a| r[col(&a.name)].parse().unwrap())
             .collect();
-        let point = grid.point_at(&values);
+        // the frontier design with the sweep's second stage (the default:
+        // its most robust controller that meets the bounds)
+        let point = qsweep::core::design::DesignPoint {
+            then: grid.base.then.clone(),
+            ..grid.point_at(&values)
+        };
         let d = solve_design(&prep, &point, &SolveOptions::new(Solver::Fast)).unwrap();
         let red =
             qsweep::core::design::reduce_design(&prep, &point, &d, spec.reduce_tolerance, false)

@@ -451,7 +451,12 @@ fn bad_second_stage_input_is_refused_naming_the_key() {
             "then_minimize = \"peak\"\nthen_gamma = \"best\"",
             "design.then_gamma",
         ),
-        ("then_gamma = 1.05", "design.then_gamma"),
+        // a cap with no second stage (the default one has one on this
+        // single-loop plant: "none" turns it off)
+        (
+            "then_minimize = \"none\"\nthen_gamma = 1.05",
+            "design.then_gamma",
+        ),
     ] {
         assert_bad_design_input(dir.path(), lines, &with(lines), key);
     }

@@ -21,6 +21,7 @@ fn with_run_defaults(dir: &Path, opts: &PlotOptions) -> PlotOptions {
     if let Some(m) = RunManifest::read(&dir.join(RUN_JSON)) {
         o.frontier.units = m.units.clone();
         o.frontier.limit_is_upper_bound = m.gamma_limit.is_some();
+        o.frontier.robust_peak = m.frontier_peak;
         o.heat.units = m.units;
         let p = m.plot;
         o.frontier.x = o.frontier.x.or(p.x);

@@ -225,12 +225,22 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
         )));
     }
     let grid = PivotGrid::of(t, others, pivot);
+    let robust_c = schema.robust.then(|| t.header.len() - 1);
     let mut cells = BTreeMap::new();
+    let mut robust_cells = BTreeMap::new();
     let mut robustness = BTreeMap::new();
     let mut limits: BTreeMap<usize, String> = BTreeMap::new();
     let (mut designs, mut fragile) = (0, 0);
     for (r, &(ki, pi)) in t.rows.iter().zip(&grid.place) {
         cells.insert((ki, pi), cell(num(r, vc)?, &r[verdict_c], range));
+        if let Some(c) = robust_c {
+            let v = num(r, c)?;
+            let verdict = match v {
+                Some(_) => "ok",
+                None => "infeasible_in_range",
+            };
+            robust_cells.insert((ki, pi), cell(v, verdict, range));
+        }
         if let Some(l) = num(r, limit_c)? {
             limits.entry(ki).or_insert_with(|| rounded(l));
         }
@@ -274,6 +284,17 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
     let extra: Option<(&str, &dyn Fn(usize) -> String)> =
         (!limits.is_empty()).then_some(("any order", &limit_cell));
     s += &grid.table(&head, &cells, extra);
+    if robust_c.is_some() {
+        let m_text = m.frontier_peak.map_or("M".into(), rounded);
+        let _ = writeln!(
+            s,
+            "### Frontier at a robustness one would ship: the smallest feasible {} with |S| <= {m_text}\n\n\
+             The same bounds with a peak bound on every entry of the output sensitivity S (`[frontier] peak`); \
+             |S| <= {m_text} holds on the peak rows' frequency grid (docs/conventions.md §10).\n",
+            axis_label(&schema.pushed, &m.units)
+        );
+        s += &grid.table(&head, &robust_cells, None);
+    }
     if designs > 0 {
         let controller = if schema.then {
             "each its most robust controller that meets the bounds (the second stage)"
@@ -285,8 +306,8 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
             "### Robustness of the frontier designs: ms / gm\n\n\
              ms: the peak of |S| (at most {SHIPPABLE_MS} for a loop one would ship); gm: the gain \
              margin; {controller}. {fragile} of {designs} frontier designs are fragile \
-             (ms > {SHIPPABLE_MS}): a peak bound on S (`peak = M` in the measured output's \
-             `n->y` bound) gives the frontier at a robustness one would ship.\n"
+             (ms > {SHIPPABLE_MS}): `[frontier] peak = M` gives the frontier at a robustness \
+             one would ship, a peak bound on S (`peak = M` in the `n->y` bound) such designs.\n"
         );
         s += &grid.table(&head, &robustness, None);
     }

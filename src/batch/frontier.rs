@@ -15,7 +15,7 @@ use super::grid::{Grid, Target};
 use super::grid_rows::GridRows;
 use super::limits::LimitTable;
 use super::plants::PreparedPlants;
-use crate::core::bounds::settle_sample;
+use crate::core::bounds::{BoundSpec, Pair, PeakBound, settle_sample};
 use crate::core::design::{
     DesignPoint, DesignResult, PreparedPlant, SolveOptions, Solver, solve_design,
 };
@@ -46,6 +46,10 @@ pub struct FrontierSpec {
     pub resolution: Resolution,
     pub lo: f64,
     pub hi: f64,
+    /// `[frontier] peak = M`: M, and the pairs it bounds (every entry of
+    /// the output sensitivity S_o, `then_minimize = "peak"`'s pairs): the
+    /// robust frontier (frontier.csv's `robust_value`).
+    pub robust: Option<(f64, Vec<Pair>)>,
 }
 
 impl FrontierSpec {
@@ -79,11 +83,17 @@ impl FrontierSpec {
         } else {
             Resolution::Tolerance(tolerance.unwrap_or((hi - lo) / 1000.0).max(1e-12))
         };
+        let robust = req.peak.map(|m| {
+            let pairs = crate::spec::then::ThenMinimize::SensitivityPeak
+                .pairs(spec.plant.actuators(), &spec.plant.measured);
+            (m, pairs)
+        });
         Ok(Some(Self {
             axis,
             resolution,
             lo,
             hi,
+            robust,
         }))
     }
 
@@ -234,6 +244,9 @@ pub struct FrontierRow {
     /// The frontier design's second stage (Some exactly when the sweep
     /// has one).
     pub then: Option<ThenCells>,
+    /// With `[frontier] peak = M`: the smallest value whose design meets
+    /// the bounds with |S| <= M too (None: not within the range).
+    pub robust_value: Option<f64>,
     /// Candidate index of `value`.
     frontier_index: Option<i64>,
     /// `frontier_index - 1` when its LP found it infeasible (not when it
@@ -775,6 +788,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         reduced: Reduced::default(),
         margins: MarginCells::default(),
         then: grid.base.then.as_ref().map(|_| ThenCells::default()),
+        robust_value: None,
     };
     // hints that contradict each other (rounding at gamma ~ 1) are dropped
     let hints = match (hints.feasible_at, hints.infeasible_at) {
@@ -837,12 +851,17 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     }
     row.gamma = at.gamma;
     row.binding = at.binding.clone();
-    if let Some((reduced, margins, then)) = at.from_grid {
-        row.reduced = reduced;
-        row.margins = margins;
-        row.then = then;
-    }
     design_cells(&mut row, prep, grid, &at, || point_of(value), solver);
+    let (robust, robust_lps) = fs.robust.as_ref().map_or((None, 0), |(m, pairs)| {
+        robust_frontier(frontier, last, &mut |i| {
+            let point = with_peak(point_of(value_of(i)), pairs, *m);
+            match stop.load(Ordering::Relaxed) {
+                true => Probe::unsolved(true),
+                false => Probe::solve(prep, point, solver, names),
+            }
+        })
+    });
+    row.robust_value = robust.map(value_of);
     row.gamma_tighter = tighter.and_then(|p| p.gamma);
     row.gamma_looser = looser;
     row.verdict = if frontier == 0 {
@@ -851,9 +870,72 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
         Verdict::Ok
     };
     row.limit_at = Some(value);
-    row.lps = cache.len() as u64;
+    row.lps = cache.len() as u64 + robust_lps;
     row.read_from_grid = cache.values().filter(|p| p.from_grid.is_some()).count() as u64;
     row
+}
+
+/// `point` with |H| <= `m` on each of `pairs` too (docs/conventions.md
+/// §10): a tighter existing peak bound is kept; a pair without a bound
+/// gets one with no step-response rows ([`BoundSpec::Free`]). No second
+/// stage: a verdict needs the first LP only.
+fn with_peak(mut point: DesignPoint, pairs: &[Pair], m: f64) -> DesignPoint {
+    point.then = None;
+    for p in pairs {
+        if let Some((_, b)) = point.peaks.iter_mut().find(|(q, _)| q == p) {
+            b.peak = b.peak.min(m);
+            continue;
+        }
+        if !point.bounds.iter().any(|(q, _)| q == p) {
+            point.bounds.push((*p, BoundSpec::Free));
+        }
+        point.peaks.push((
+            *p,
+            PeakBound {
+                peak: m,
+                band: None,
+            },
+        ));
+    }
+    point
+}
+
+/// The robust frontier's index: the smallest candidate index, at or above
+/// the nominal frontier `frontier` (a peak bound only tightens), whose
+/// design `probe` finds feasible; None when not even `last` is. A failed
+/// LP gives no verdict ([`bisect`]). With the LPs probed.
+fn robust_frontier(
+    frontier: i64,
+    last: i64,
+    probe: &mut dyn FnMut(i64) -> Probe,
+) -> (Option<i64>, u64) {
+    let mut lps = 0;
+    let index = robust_index(frontier, last, &mut |i| {
+        lps += 1;
+        probe(i)
+    });
+    (index, lps)
+}
+
+/// [`robust_frontier`]'s search.
+fn robust_index(frontier: i64, last: i64, probe: &mut dyn FnMut(i64) -> Probe) -> Option<i64> {
+    let mut decide = |i: i64| {
+        let p = probe(i);
+        if p.feasible {
+            Some(true)
+        } else if p.failed {
+            None
+        } else {
+            Some(false)
+        }
+    };
+    if decide(last) != Some(true) {
+        return None;
+    }
+    if frontier >= last || decide(frontier) == Some(true) {
+        return Some(frontier.min(last));
+    }
+    Some(bisect(frontier, last, decide))
 }
 
 /// The frontier design's reduction, margins and second stage into `row`:
@@ -869,6 +951,13 @@ fn design_cells(
     point: impl FnOnce() -> DesignPoint,
     solver: Solver,
 ) {
+    if let Some((reduced, margins, then)) = at.from_grid {
+        row.reduced = reduced;
+        row.margins = margins;
+        if grid.rows_have_then() {
+            row.then = then;
+        }
+    }
     let with_then = grid.base.then.as_ref().and_then(|then| {
         let design = match (&at.solved, &at.from_grid) {
             (Some(solved), _) => solved.0.clone(),
@@ -947,7 +1036,7 @@ use crate::records::frontier::{FrontierRecord, frontier_header};
 /// sample), gamma at the frontier and one step tighter and looser, the
 /// binding pairs, the LPs solved and the verdict.
 /// A row's frontier.csv record.
-fn record_of(r: &FrontierRow, settle: bool) -> FrontierRecord<'_> {
+fn record_of(r: &FrontierRow, settle: bool, robust: bool) -> FrontierRecord<'_> {
     FrontierRecord {
         others: &r.others,
         value: r.value,
@@ -963,6 +1052,7 @@ fn record_of(r: &FrontierRow, settle: bool) -> FrontierRecord<'_> {
         reduced: r.reduced,
         margins: r.margins,
         then: r.then,
+        robust_value: robust.then_some(r.robust_value),
     }
 }
 
@@ -988,6 +1078,7 @@ fn pending_header(grid: &Grid, fs: &FrontierSpec) -> Vec<String> {
         fs.name(grid),
         settle,
         grid.base.then.is_some(),
+        fs.robust.is_some(),
     ));
     header.extend(PENDING_EXTRA.map(String::from));
     header
@@ -1004,7 +1095,7 @@ fn pending_rows(grid: &Grid, fs: &FrontierSpec, done: &[Option<FrontierRow>]) ->
     for (c, r) in done.iter().enumerate() {
         let Some(r) = r else { continue };
         let mut rec = vec![c.to_string()];
-        rec.extend(record_of(r, settle).to_record());
+        rec.extend(record_of(r, settle, fs.robust.is_some()).to_record());
         rec.push(r.read_from_grid.to_string());
         rec.push(opt(r.frontier_index));
         rec.push(opt(r.infeasible_below));
@@ -1038,7 +1129,9 @@ fn read_pending_rows(
     for rec in table.records() {
         let Ok(rec) = rec else { break };
         let fields: Vec<&str> = rec.iter().collect();
-        if let Some((c, row)) = parse_pending_row(&fields, n_others, settle, then) {
+        if let Some((c, row)) =
+            parse_pending_row(&fields, n_others, (settle, then, fs.robust.is_some()))
+        {
             if done.len() <= c {
                 done.resize(c + 1, None);
             }
@@ -1052,12 +1145,12 @@ fn read_pending_rows(
 fn parse_pending_row(
     f: &[&str],
     n_others: usize,
-    settle: bool,
-    then: bool,
+    (settle, then, robust): (bool, bool, bool),
 ) -> Option<(usize, FrontierRow)> {
     let num = parse_cell::<f64>;
     let int = parse_cell::<i64>;
-    let n = 1 + n_others + 1 + settle as usize + 14 + if then { 3 } else { 0 } + 4;
+    let n =
+        1 + n_others + 1 + settle as usize + 14 + if then { 3 } else { 0 } + robust as usize + 4;
     if f.len() != n {
         return None;
     }
@@ -1097,6 +1190,7 @@ fn parse_pending_row(
     } else {
         None
     };
+    let robust_value = if robust { num(next())? } else { None };
     let read_from_grid = next().parse().ok()?;
     let frontier_index = int(next())?;
     let infeasible_below = int(next())?;
@@ -1119,6 +1213,7 @@ fn parse_pending_row(
             reduced,
             margins,
             then,
+            robust_value,
             frontier_index,
             infeasible_below,
             limit_at,
@@ -1138,10 +1233,11 @@ pub fn to_csv(grid: &Grid, fs: &FrontierSpec, rows: &[FrontierRow]) -> Vec<u8> {
         fs.name(grid),
         settle,
         grid.base.then.is_some(),
+        fs.robust.is_some(),
     ))
     .expect("in memory");
     for r in rows {
-        let rec = record_of(r, settle);
+        let rec = record_of(r, settle, fs.robust.is_some());
         w.write_record(rec.to_record()).expect("in memory");
     }
     w.into_inner().expect("in memory")

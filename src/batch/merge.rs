@@ -392,6 +392,7 @@ mod tests {
             solver: Some(solver.into()),
             gamma_limit: None,
             units: Default::default(),
+            frontier_peak: None,
             plot: Default::default(),
             complete: true,
             grid: Some(GridManifest {

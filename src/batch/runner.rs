@@ -1235,7 +1235,6 @@ mod tests {
             r.extend(
                 [
                     "solved", "0.5", "true", "true", "n->u", "7", "0.25", "", "", "", "", "", "",
-                    "", "", "",
                 ]
                 .map(String::from),
             );
@@ -1256,6 +1255,7 @@ mod tests {
             solver: Some("fast".into()),
             gamma_limit: None,
             units: Default::default(),
+            frontier_peak: None,
             plot: Default::default(),
             complete: false,
             grid: None,

@@ -884,16 +884,16 @@ fn solve_second_stage(
     });
     let sol = generated.solution;
     let solved = sol.status == SolveStatus::Solved;
-    // the reported taps meet the step rows at the cap, and at 1 where the
-    // design meets its bounds (docs/conventions.md §13): pulled toward the
-    // first LP's where the answer misses by its tolerance
-    let target = if gamma <= 1.0 { cap.min(1.0) } else { cap };
+    // a cap within the bounds keeps them: the reported taps meet the step
+    // rows at 1 (docs/conventions.md §13), pulled toward the first LP's
+    // where the answer misses by its tolerance
     let mut taps = solved.then(|| sol.q.clone());
     let mut peak = if solved { sol.gamma } else { None };
     let mut pull = 0.0;
     if let Some((q, l)) = taps
         .as_deref()
-        .and_then(|q| pull_within(step, q, first_q, target))
+        .filter(|_| cap <= 1.0)
+        .and_then(|q| pull_within(step, q, first_q, 1.0))
         .filter(|(_, l)| *l > 0.0)
     {
         peak = peaks[n_fixed..]

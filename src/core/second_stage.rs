@@ -13,14 +13,14 @@
 //!       these plus 1e-9 max(1, |gamma*|) of room.
 //! ```
 //!
-//! The answer's taps are then pulled toward the first LP's on the segment
-//! between them ([`pull_within`]) until they meet the step rows at the
-//! cap, and at 1 when the design meets its bounds: the rows are linear in
-//! (q, gamma) jointly, so every point of the segment meets them at the
-//! interpolated gamma. The controller a design reports therefore meets
-//! the bounds whenever the design does, to the rounding of one row
-//! evaluation, and its reduction (threshold 1, §8) starts from a controller
-//! that passes.
+//! Where the cap is at most 1 (the bounds kept), the answer's taps are
+//! then pulled toward the first LP's on the segment between them
+//! ([`pull_within`]) until they meet the step rows at 1: the rows are
+//! linear in (q, gamma) jointly, so every point of the segment meets them
+//! at the interpolated gamma. The controller a design that meets its
+//! bounds reports therefore meets them, to the rounding of one row
+//! evaluation, and its reduction (threshold 1, §8) starts from a
+//! controller that passes.
 //!
 //! The inscribed p-gon makes `|H_k| <= t` at every grid frequency, and
 //! `t* cos(π/p) <= max_f |H_k(q*)| <= t*` for the minimizer.

@@ -26,6 +26,9 @@ pub struct FrontierOptions {
     /// The limit line is an upper bound of the limit (gamma at m* with
     /// peak bounds: run.json's `gamma_limit` label), not the limit.
     pub limit_is_upper_bound: bool,
+    /// `[frontier] peak = M` (run.json's `frontier_peak`): the M of the
+    /// robust frontier's dotted lines.
+    pub robust_peak: Option<f64>,
 }
 
 /// A series' colour: the palette's, by its position among the series.
@@ -55,6 +58,8 @@ struct Line {
     limit: Vec<(f64, Option<f64>)>,
     /// The ms of each point's design (None: no margins in the table).
     ms: Vec<Option<f64>>,
+    /// (x, the robust frontier's value) with `[frontier] peak`.
+    robust: Vec<(f64, Option<f64>)>,
 }
 
 /// The legend's entries for the two point styles.
@@ -74,6 +79,8 @@ pub struct FrontierFigure {
     has_limit: bool,
     /// [`FrontierOptions::limit_is_upper_bound`].
     limit_is_upper_bound: bool,
+    /// The table has a `robust_value` column, and its M.
+    robust: Option<Option<f64>>,
     /// The x axis' values (sorted), and whether the step after each is a
     /// value the grid leaves out ([`omitted_steps`]): no line crosses it.
     x_values: Vec<f64>,
@@ -102,44 +109,7 @@ impl FrontierFigure {
                 message: "the frontier has no other axis to plot against".into(),
             });
         }
-        let pick = |opt: &str, name: &str| -> Result<usize, PlotError> {
-            others
-                .iter()
-                .position(|o| o == name)
-                .ok_or_else(|| PlotError::Option {
-                    option: opt.into(),
-                    message: format!(
-                        "expected one of {} (the frontier's other axes), got \"{name}\"",
-                        others.join(", ")
-                    ),
-                })
-        };
-        let x = match &opts.x {
-            Some(n) => pick("--x", n)?,
-            None => others
-                .iter()
-                .position(|o| o == "actuator_limit")
-                .or_else(|| others.iter().position(|o| o != "q_order"))
-                .unwrap_or(0),
-        };
-        let series = match opts.series.as_deref() {
-            Some("none") => None,
-            Some(n) => {
-                let s = pick("--series", n)?;
-                if s == x {
-                    return Err(PlotError::Option {
-                        option: "--series".into(),
-                        message: format!("\"{n}\" is already the x axis"),
-                    });
-                }
-                Some(s)
-            }
-            None => others
-                .iter()
-                .position(|o| o == "q_order")
-                .filter(|s| *s != x)
-                .or_else(|| (0..others.len()).find(|k| *k != x)),
-        };
+        let (x, series) = choose_axes(&others, opts)?;
         let panel_idx: Vec<usize> = (0..others.len())
             .filter(|k| *k != x && Some(*k) != series)
             .collect();
@@ -161,6 +131,7 @@ impl FrontierFigure {
         }
         let limit_col = ft.col("limit_value");
         let ms_col = ft.col("ms");
+        let robust_col = schema.robust.then(|| ft.header.len() - 1);
         let series_values = series.map(col_values).unwrap_or_default();
         let x_values = {
             let mut v = col_values(x);
@@ -186,6 +157,7 @@ impl FrontierFigure {
                 let mut points = Vec::new();
                 let mut limit = Vec::new();
                 let mut ms = Vec::new();
+                let mut robust = Vec::new();
                 for &xv in &x_values {
                     let row = (0..ft.rows.len()).find(|&r| {
                         ft.num(r, x) == Some(xv)
@@ -203,6 +175,9 @@ impl FrontierFigure {
                     };
                     points.push((xv, v));
                     ms.push(ms_col.and_then(|c| ft.num(r, c)));
+                    if let Some(c) = robust_col {
+                        robust.push((xv, ft.num(r, c)));
+                    }
                     if let Some(lc) = limit_col {
                         limit.push((xv, ft.num(r, lc)));
                     }
@@ -212,6 +187,7 @@ impl FrontierFigure {
                     points,
                     limit,
                     ms,
+                    robust,
                 });
             }
             panels.push((fixed, lines));
@@ -238,6 +214,7 @@ impl FrontierFigure {
             has_limit: limit_col
                 .is_some_and(|c| (0..ft.rows.len()).any(|r| ft.num(r, c).is_some())),
             limit_is_upper_bound: opts.limit_is_upper_bound,
+            robust: schema.robust.then_some(opts.robust_peak),
         })
     }
 
@@ -320,6 +297,7 @@ impl FrontierFigure {
                         .iter()
                         .filter_map(|p| p.1)
                         .chain(l.limit.iter().filter_map(|p| p.1))
+                        .chain(l.robust.iter().filter_map(|p| p.1))
                 })
             })
             .collect();
@@ -437,6 +415,12 @@ impl FrontierFigure {
         if self.has_limit {
             entries.push((Stroke::dashed("#000", 1.6, "7 4"), "limit (m = m*)"));
         }
+        let robust_label = self
+            .robust
+            .map(|m| format!("dotted: with |S| <= {}", m.map_or("M".into(), tick_label)));
+        if let Some(label) = &robust_label {
+            entries.push((Stroke::dashed("#444", 1.8, "2 3"), label.as_str()));
+        }
         legend(svg, lx, y, &entries);
         let mut yy = y + 14.0 * entries.len() as f64;
         for (robust, text) in [(true, ROBUST_LEGEND), (false, FRAGILE_LEGEND)] {
@@ -493,6 +477,13 @@ impl FrontierFigure {
             .unwrap_or_default();
         svg.open_group("series", &[("data-series", series_attr)]);
         self.draw_runs(svg, panel, &l.points, Stroke::solid(col, 1.8), "frontier");
+        self.draw_runs(
+            svg,
+            panel,
+            &l.robust,
+            Stroke::dashed(col, 1.8, "2 3"),
+            "robust",
+        );
         for (&(x, v), ms) in l.points.iter().zip(&l.ms) {
             match v {
                 Some(v) => {
@@ -538,6 +529,54 @@ impl FrontierFigure {
             }
         }
     }
+}
+
+/// The frontier figure's x axis and series axis among the other axes:
+/// `--x` and `--series` where given, else actuator_limit (or the first
+/// axis that is not q_order) against one line per q_order.
+fn choose_axes(
+    others: &[String],
+    opts: &FrontierOptions,
+) -> Result<(usize, Option<usize>), PlotError> {
+    let pick = |opt: &str, name: &str| -> Result<usize, PlotError> {
+        others
+            .iter()
+            .position(|o| o == name)
+            .ok_or_else(|| PlotError::Option {
+                option: opt.into(),
+                message: format!(
+                    "expected one of {} (the frontier's other axes), got \"{name}\"",
+                    others.join(", ")
+                ),
+            })
+    };
+    let x = match &opts.x {
+        Some(n) => pick("--x", n)?,
+        None => others
+            .iter()
+            .position(|o| o == "actuator_limit")
+            .or_else(|| others.iter().position(|o| o != "q_order"))
+            .unwrap_or(0),
+    };
+    let series = match opts.series.as_deref() {
+        Some("none") => None,
+        Some(n) => {
+            let s = pick("--series", n)?;
+            if s == x {
+                return Err(PlotError::Option {
+                    option: "--series".into(),
+                    message: format!("\"{n}\" is already the x axis"),
+                });
+            }
+            Some(s)
+        }
+        None => others
+            .iter()
+            .position(|o| o == "q_order")
+            .filter(|s| *s != x)
+            .or_else(|| (0..others.len()).find(|k| *k != x)),
+    };
+    Ok((x, series))
 }
 
 /// A data range padded by 4 % on each side, with the nice ticks inside it.

@@ -21,10 +21,21 @@ pub const FRONTIER_COLUMNS: [&str; 14] = concat(
     CONTROLLER_COLUMNS,
 );
 
+/// The last column of a frontier with `[frontier] peak = M`: per
+/// combination, the smallest value meeting the bounds with |S| <= M too.
+pub const ROBUST_COLUMN: &str = "robust_value";
+
 /// frontier.csv's header: the other axes, the pushed axis, `settle_sample`
 /// for a settle-time frontier, then [`FRONTIER_COLUMNS`] (and
-/// [`THEN_COLUMNS`] with a second stage).
-pub fn frontier_header(others: &[String], pushed: &str, settle: bool, then: bool) -> Vec<String> {
+/// [`THEN_COLUMNS`] with a second stage, [`ROBUST_COLUMN`] with
+/// `[frontier] peak`).
+pub fn frontier_header(
+    others: &[String],
+    pushed: &str,
+    settle: bool,
+    then: bool,
+    robust: bool,
+) -> Vec<String> {
     let mut h = others.to_vec();
     h.push(pushed.to_string());
     if settle {
@@ -33,6 +44,9 @@ pub fn frontier_header(others: &[String], pushed: &str, settle: bool, then: bool
     h.extend(FRONTIER_COLUMNS.iter().map(|c| c.to_string()));
     if then {
         h.extend(THEN_COLUMNS.iter().map(|c| c.to_string()));
+    }
+    if robust {
+        h.push(ROBUST_COLUMN.into());
     }
     h
 }
@@ -62,6 +76,9 @@ pub struct FrontierRecord<'a> {
     pub margins: MarginCells,
     /// The frontier design's second stage, when the sweep has one.
     pub then: Option<ThenCells>,
+    /// `Some` with `[frontier] peak` (the column exists): the robust
+    /// frontier's value (None: not within the range).
+    pub robust_value: Option<Option<f64>>,
 }
 
 impl FrontierRecord<'_> {
@@ -86,6 +103,9 @@ impl FrontierRecord<'_> {
         if let Some(t) = &self.then {
             rec.extend(t.cells());
         }
+        if let Some(v) = self.robust_value {
+            rec.push(opt(v));
+        }
         rec
     }
 }
@@ -102,6 +122,8 @@ pub struct FrontierSchema {
     pub pushed: String,
     pub settle: bool,
     pub then: bool,
+    /// The last column is [`ROBUST_COLUMN`].
+    pub robust: bool,
 }
 
 impl FrontierSchema {
@@ -116,6 +138,8 @@ impl FrontierSchema {
                     .zip(tail)
                     .all(|(a, b)| a == b)
         };
+        let robust = header.last().is_some_and(|c| c == ROBUST_COLUMN);
+        let header = &header[..header.len() - usize::from(robust)];
         let then = ends_with(header, &THEN_COLUMNS);
         let head = &header[..header.len() - if then { THEN_COLUMNS.len() } else { 0 }];
         if !ends_with(head, &FRONTIER_COLUMNS) {
@@ -132,6 +156,7 @@ impl FrontierSchema {
             pushed,
             settle,
             then,
+            robust,
         })
     }
 
@@ -148,17 +173,18 @@ mod tests {
     #[test]
     fn a_written_header_reads_back_and_others_are_refused() {
         let others = vec!["actuator_limit".to_string(), "q_order".to_string()];
-        for (settle, then) in [(false, false), (true, false), (false, true), (true, true)] {
-            let h = frontier_header(&others, "settle_time", settle, then);
+        for k in 0..8 {
+            let (settle, then, robust) = (k & 1 == 1, k & 2 == 2, k & 4 == 4);
+            let h = frontier_header(&others, "settle_time", settle, then, robust);
             let s = FrontierSchema::from_header(&h).expect("a frontier header");
             assert_eq!(s.others, others);
             assert_eq!(
-                (s.pushed.as_str(), s.settle, s.then),
-                ("settle_time", settle, then)
+                (s.pushed.as_str(), s.settle, s.then, s.robust),
+                ("settle_time", settle, then, robust)
             );
             assert_eq!(s.value_column(), 2);
         }
-        let mut h = frontier_header(&others, "settle_time", true, false);
+        let mut h = frontier_header(&others, "settle_time", true, false, false);
         h.swap(4, 5); // gamma_tighter before gamma
         assert_eq!(FrontierSchema::from_header(&h), None);
         // no frontier column before the tail

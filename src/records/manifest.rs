@@ -168,6 +168,10 @@ pub struct RunManifest {
     /// a time axis): for tables and pictures.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub units: BTreeMap<String, String>,
+    /// `[frontier] peak = M`: the M of frontier.csv's `robust_value`
+    /// (absent without one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frontier_peak: Option<f64>,
     /// The sweep file's `[plot]` table: the pictures' axes (absent when
     /// it sets none).
     #[serde(default, skip_serializing_if = "PlotRequest::is_empty")]
@@ -196,6 +200,7 @@ impl RunManifest {
                 .into_iter()
                 .filter_map(|a| Some((a.name, a.unit?)))
                 .collect(),
+            frontier_peak: spec.frontier_request().ok().flatten().and_then(|f| f.peak),
             plot: spec.plot.clone(),
             complete: false,
             grid: None,
@@ -241,6 +246,7 @@ mod tests {
             solver: Some("fast".into()),
             gamma_limit: None,
             units: Default::default(),
+            frontier_peak: None,
             plot: Default::default(),
             complete: false,
             grid: None,

@@ -26,6 +26,10 @@ pub struct FrontierRequest {
     /// A continuous axis' bisection tolerance (positive; default 1/1000 of
     /// the axis' range).
     pub tolerance: Option<f64>,
+    /// `peak = M` (M > 1): a second frontier per combination, with
+    /// |S| <= M on every measured output's sensitivity too (frontier.csv's
+    /// `robust_value`).
+    pub peak: Option<f64>,
 }
 
 impl DesignSpec {
@@ -36,10 +40,32 @@ impl DesignSpec {
         };
         let err = |k: &str, m: String| SpecError::new(&self.file, format!("frontier.{k}"), m);
         for k in t.keys() {
-            if k != "minimize" && k != "tolerance" {
-                return Err(err(k, "unknown key (expected minimize, tolerance)".into()));
+            if !["minimize", "tolerance", "peak"].contains(&k.as_str()) {
+                let hint = super::reader::nearest(k, ["minimize", "tolerance", "peak"])
+                    .map(|n| format!("did you mean `{n}`? "))
+                    .unwrap_or_default();
+                return Err(err(
+                    k,
+                    format!("unknown key ({hint}expected minimize, tolerance, peak)"),
+                ));
             }
         }
+        let peak = match t.get("peak") {
+            None => None,
+            Some(v) => {
+                let x = v.as_float().or(v.as_integer().map(|i| i as f64));
+                match x {
+                    Some(x) if x > 1.0 && x.is_finite() => Some(x),
+                    _ => {
+                        return Err(err(
+                            "peak",
+                            "expected a number M > 1 (|S| <= M; max |S| >= 1 for every loop)"
+                                .into(),
+                        ));
+                    }
+                }
+            }
+        };
         let minimize = match t.get("minimize") {
             None => "settle_time",
             Some(Value::String(s)) => s.as_str(),
@@ -67,6 +93,7 @@ impl DesignSpec {
         Ok(Some(FrontierRequest {
             minimize: minimize.to_string(),
             tolerance,
+            peak,
         }))
     }
 }

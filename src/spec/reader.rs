@@ -224,8 +224,9 @@ impl<'a> Reader<'a> {
 }
 
 /// The candidate nearest to `word` in edits (insertions, deletions,
-/// substitutions, case ignored), when it is within a third of its length
-/// (at least 1, at most 3 edits): a likely misspelling.
+/// substitutions, case ignored), when it is within a quarter of its
+/// length (at most 3 edits; none for words under 4 letters, where `ki`
+/// and `kp` are two keys, not a misspelling): a likely misspelling.
 pub(crate) fn nearest<'c>(
     word: &str,
     candidates: impl IntoIterator<Item = &'c str>,
@@ -247,7 +248,7 @@ pub(crate) fn nearest<'c>(
         }
         row[c.len()]
     };
-    let limit = (w.len() / 3).clamp(1, 3);
+    let limit = (w.len() / 4).min(3);
     candidates
         .into_iter()
         .map(|c| (distance(c), c))
@@ -280,7 +281,8 @@ mod tests {
             Some("upper")
         );
         assert_eq!(nearest("banana", ["upper", "lower"]), None);
-        // the same word is no misspelling
+        // the same word is no misspelling, nor a short one
         assert_eq!(nearest("upper", ["upper"]), None);
+        assert_eq!(nearest("ki", ["kp"]), None);
     }
 }
