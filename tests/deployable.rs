@@ -46,22 +46,21 @@ fn num(r: &HashMap<String, String>, c: &str) -> Option<f64> {
 #[test]
 fn the_robust_frontier_is_the_frontier_with_the_peak_bound() {
     let d = tempfile::tempdir().unwrap();
-    let robust = small_mass_spring(
-        d.path(),
-        "robust",
-        &[(
-            "minimize = \"settle_time\"     # sample",
-            "peak = 2.0\nminimize = \"settle_time\"     # sample",
-        )],
-    );
+    // the shipped sweep has `[frontier] peak = 2.0`
+    let frontier_peak = "peak = 2.0                   # and the same with |S| <= 2, a loop one would ship (robust_value)";
+    let robust = small_mass_spring(d.path(), "robust", &[]);
     let bounded = small_mass_spring(
         d.path(),
         "bounded",
-        &[(
-            "\"n->y1\" = { reject = { desired = 0.0,  limit = 3.0, settle_time = 0.8, steady_error = 0.02 } }",
-            "\"n->y1\" = { reject = { desired = 0.0,  limit = 3.0, settle_time = 0.8, steady_error = 0.02 }, peak = 2.0 }",
-        )],
+        &[
+            (frontier_peak, ""),
+            (
+                "\"n->y1\" = { reject = { desired = 0.0,  limit = 3.0, settle_time = 0.8, steady_error = 0.02 } }",
+                "\"n->y1\" = { reject = { desired = 0.0,  limit = 3.0, settle_time = 0.8, steady_error = 0.02 }, peak = 2.0 }",
+            ),
+        ],
     );
+    assert!(common::read_text(&robust).contains(frontier_peak));
     let (a, b) = (d.path().join("a"), d.path().join("b"));
     ok(&run(&["--quiet"], &robust, &a));
     ok(&run(&["--quiet"], &bounded, &b));

@@ -360,3 +360,43 @@ fn every_link_between_the_documents_resolves() {
     }
     assert!(checked > 30, "{checked} links");
 }
+
+/// The README's caption and the guide's reading of the frontier's
+/// robustness: every frontier design is fragile, the robust frontier of
+/// the shipped `[frontier] peak = 2` lies above the nominal one.
+#[test]
+fn the_frontiers_robustness_claims_hold() {
+    let rows = table("results/mass_spring/frontier.csv");
+    let ok: Vec<_> = rows.iter().filter(|r| r["verdict"] == "ok").collect();
+    assert_eq!(ok.len(), 85, "the guide's 85 frontier designs");
+    let mut ms: Vec<f64> = ok.iter().map(|r| r["ms"].parse().unwrap()).collect();
+    assert!(ms.iter().all(|m| *m > 2.0), "every frontier point hollow");
+    ms.sort_by(f64::total_cmp);
+    let median = (ms[42] * 10.0).round() / 10.0;
+    assert_eq!(median, 6.4, "the guide's median ms");
+    for r in &ok {
+        let gm: f64 = r["gm"].parse().unwrap();
+        assert!((1.05..1.75).contains(&gm), "gm {gm}: about 1.1 to 1.7");
+        assert_eq!(r["then_status"], "solved", "its most robust controller");
+        if let Ok(v) = r["robust_value"].parse::<f64>() {
+            assert!(v >= r["settle_time"].parse::<f64>().unwrap());
+        }
+    }
+    let r = row(
+        &rows,
+        &[
+            ("steady_error", "0.005"),
+            ("actuator_limit", "8"),
+            ("q_order", "19"),
+        ],
+    );
+    assert_eq!(r["settle_time"], "0.6");
+    assert_eq!(format!("{:.1}", r["ms"].parse::<f64>().unwrap()), "8.1");
+    assert_eq!(r["robust_value"], "0.85");
+    assert_contains(
+        "docs/guide.md",
+        "settles in 0.6 s\nat ms 8.1, the fastest with ms <= 2 in 0.85 s",
+        "the robust frontier's example",
+    );
+    assert_contains("README.md", "Every point is hollow", "the caption");
+}

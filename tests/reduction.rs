@@ -6,8 +6,7 @@
 mod common;
 
 use common::{
-    check_tank_controller, derived_sweep, design, input_error, ok, qsweep, read_json, read_text,
-    sweep,
+    check_tank_controller, derived_sweep, input_error, ok, qsweep, read_json, read_text, sweep,
 };
 use qsweep::batch::grid::Grid;
 use qsweep::batch::runner::prepare;
@@ -138,11 +137,25 @@ fn the_criterion_holds_on_every_shipped_cell() {
 fn the_design_reports_and_writes_its_reduced_controller() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("design");
-    let o = design(&sweep("double_tank"), &out);
+    // the first LP's controller: the default second stage's most robust
+    // one spends the room the bounds leave, and no lower order keeps them
+    let o = qsweep()
+        .arg("design")
+        .arg(sweep("double_tank"))
+        .args(["--set", "then_minimize=none", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    common::ok(&o);
     let stdout = String::from_utf8_lossy(&o.stdout);
     let s = read_json(&out.join("summary.json"));
     let red = &s["reduction"];
-    let gamma = s["gamma"].as_f64().unwrap();
+    // the full-order controller's gamma-equivalent is the gamma of its
+    // taps: the first LP's gamma, or the second stage's (the default, here
+    // a design that meets its bounds: conventions §13)
+    let gamma = s["then"]["gamma"]
+        .as_f64()
+        .unwrap_or_else(|| s["gamma"].as_f64().unwrap());
     let full = red["full_gamma_equivalent"].as_f64().unwrap();
     assert!(
         (full - gamma).abs() <= 1e-7 * gamma.max(1.0),

@@ -1145,17 +1145,22 @@ fn the_frontier_reads_its_grids_rows_and_agrees_with_a_frontier_alone() {
             continue;
         };
         shared += 1;
-        for c in [
-            "gamma",
-            "binding",
-            "reduced_order",
-            "reduced_gamma",
-            "ms",
-            "mt",
-            "gm",
-            "pm",
-        ] {
+        for c in ["gamma", "binding"] {
             assert_eq!(d[dcol(c)], f[fcol(c)], "{c} of {:?}", &f);
+        }
+        // the controller: the grid row's, or (the default second stage,
+        // conventions §13) the most robust one that meets the same bounds
+        if f[fcol("then_status")].is_empty() {
+            for c in ["reduced_order", "reduced_gamma", "ms", "mt", "gm", "pm"] {
+                assert_eq!(d[dcol(c)], f[fcol(c)], "{c} of {:?}", &f);
+            }
+        } else {
+            let ms = |s: &str| s.parse::<f64>().unwrap();
+            assert!(
+                ms(&f[fcol("ms")]) <= ms(&d[dcol("ms")]) * (1.0 + 1e-9),
+                "{:?}",
+                &f
+            );
         }
     }
     assert!(shared > 0, "no frontier row on a grid design");

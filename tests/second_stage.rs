@@ -284,9 +284,11 @@ fn the_shipped_second_stage_sweep() {
         // either solver; one that does not has the cap gamma* (+ room),
         // gamma* certified to 1e-8 by each, and t* is steep in the cap
         // just above gamma* (docs/conventions.md §13)
+        // (a clarabel answer whose rows miss by its tolerance is pulled
+        // toward the first LP's taps, which raises t by up to 1e-7)
         let tol = if a[i][fe] == "true" {
             exact += 1;
-            1e-7
+            1e-6
         } else {
             1e-5
         };
@@ -518,9 +520,9 @@ fn the_cap_is_a_sweep_axis() {
     for (what, axis, bad) in [
         ("below 1", "then_gamma = [1.0, 0.5]", String::new()),
         (
-            "without then_minimize",
+            "with then_minimize = \"none\"",
             "then_gamma = [1.0, 1.1]",
-            base.replace("then_minimize = \"peak\"", "")
+            base.replace("then_minimize = \"peak\"", "then_minimize = \"none\"")
                 .replace("then_gamma = \"bounds\"", ""),
         ),
     ] {
