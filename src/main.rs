@@ -79,8 +79,14 @@ impl Bar {
         }
         let b = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
         b.set_style(
-            ProgressStyle::with_template("{pos}/{len} designs [{bar:30}] {per_sec} ETA {eta}")
+            ProgressStyle::with_template("{pos}/{len} designs [{bar:30}] {rate} ETA {eta}")
                 .expect("valid template")
+                .with_key(
+                    "rate",
+                    |s: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                        let _ = w.write_fmt(format_args!("{:.0} designs/s", s.per_sec()));
+                    },
+                )
                 .progress_chars("=> "),
         );
         Self(b)

@@ -249,4 +249,17 @@ fn mass_spring_parameters_default_and_misspellings_are_named() {
         .output()
         .unwrap();
     assert!(input_error(&o).contains("redirect"));
+    // --from a design's folder points to its run directory
+    let o = qsweep()
+        .args(["design", "--from"])
+        .arg(common::root().join("results/mass_spring/design"))
+        .args(["--id", "3", "--out"])
+        .arg(d.path().join("from"))
+        .output()
+        .unwrap();
+    let err = input_error(&o);
+    assert!(
+        err.contains("a design's folder") && err.contains("--from takes its run directory"),
+        "{err}"
+    );
 }

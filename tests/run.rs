@@ -326,7 +326,13 @@ fn shipped_run_json_reports_a_complete_run_and_its_lp_counts() {
             }
             continue;
         }
-        let most = if name == "double_tank" { 0.17 } else { 0.15 };
+        // (the mass-spring's lps include its robust frontier's, about 1.4
+        // per combination: conventions §14)
+        let most = match name {
+            "double_tank" => 0.17,
+            "mass_spring" => 0.25,
+            _ => 0.15,
+        };
         assert!(f["lp_ratio"].as_f64().unwrap() <= most, "{name}: {f}");
         // the frontier reads the grid's m* answers (batch::limits): where
         // the grid lists every settle sample the frontier can ask for, it

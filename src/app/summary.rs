@@ -314,16 +314,22 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
     Ok(s)
 }
 
+/// Seconds as the time table writes them: three decimals (0.000 for less
+/// than half a millisecond), one number format down the column.
+fn seconds(x: f64) -> String {
+    format!("{x:.3}")
+}
+
 /// Where the time went: wall times, and the grid's thread-seconds by stage.
 fn time_section(m: &RunManifest) -> String {
     let mut s = "## Time\n\n| stage | seconds |\n|---|---:|\n".to_string();
     if let Some(g) = &m.grid {
         let _ = writeln!(
             s,
-            "| grid, wall ({} threads, {} designs/s) | {} |",
+            "| grid, wall ({} threads, {:.0} designs/s) | {} |",
             g.threads,
-            rounded(g.designs_per_second),
-            rounded(g.wall_time_s)
+            g.designs_per_second,
+            seconds(g.wall_time_s)
         );
         let st = &g.stage_seconds;
         for (name, x) in [
@@ -335,7 +341,7 @@ fn time_section(m: &RunManifest) -> String {
             ("formatting", st.format),
         ] {
             if x > 0.0 {
-                let _ = writeln!(s, "| {name}, thread time | {} |", rounded(x));
+                let _ = writeln!(s, "| {name}, thread time | {} |", seconds(x));
             }
         }
     }
@@ -345,7 +351,7 @@ fn time_section(m: &RunManifest) -> String {
             "| frontier, wall ({} LPs, {} read from the grid) | {} |",
             f.lps,
             f.read_from_grid.unwrap_or(0),
-            rounded(f.wall_time_s)
+            seconds(f.wall_time_s)
         );
     }
     s

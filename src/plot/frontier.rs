@@ -81,6 +81,8 @@ pub struct FrontierFigure {
     limit_is_upper_bound: bool,
     /// The table has a `robust_value` column, and its M.
     robust: Option<Option<f64>>,
+    /// Why there is no limit line, read from the table (the subtitle).
+    no_limit_reason: &'static str,
     /// The x axis' values (sorted), and whether the step after each is a
     /// value the grid leaves out ([`omitted_steps`]): no line crosses it.
     x_values: Vec<f64>,
@@ -215,6 +217,7 @@ impl FrontierFigure {
                 .is_some_and(|c| (0..ft.rows.len()).any(|r| ft.num(r, c).is_some())),
             limit_is_upper_bound: opts.limit_is_upper_bound,
             robust: schema.robust.then_some(opts.robust_peak),
+            no_limit_reason: no_limit_reason(ft, &schema.pushed),
         })
     }
 
@@ -279,7 +282,7 @@ impl FrontierFigure {
         } else if self.has_limit {
             "dashed black: the limit of performance (smallest value with gamma at m* <= 1, proven): no controller of any order does better"
         } else {
-            "no limit line: no row of this frontier.csv has a limit_value (design.gamma_limit = false, none in range, or an older file)"
+            self.no_limit_reason
         };
         // the title block is laid out first: its height sets the panels' top
         let top = title_block_end(width - left - 10.0, &title, subtitle) + 24.0;
@@ -528,6 +531,22 @@ impl FrontierFigure {
                 drawn_limits.push(l.limit.clone());
             }
         }
+    }
+}
+
+/// Why a frontier.csv has no limit line, from its own columns: no m* LPs
+/// (every `gamma_limit` empty), a Q-order frontier (m* is an order
+/// itself), or no combination whose gamma at m* reaches 1 in the range.
+fn no_limit_reason(ft: &Table, pushed: &str) -> &'static str {
+    let any_limit = ft
+        .col("gamma_limit")
+        .is_some_and(|c| (0..ft.rows.len()).any(|r| ft.num(r, c).is_some()));
+    if pushed == "q_order" {
+        "no limit line: the frontier pushes q_order, and the limit is an order of its own (m*, in gamma_limit)"
+    } else if !any_limit {
+        "no limit line: no m* LPs were solved (design.gamma_limit = false)"
+    } else {
+        "no limit line: in no combination does gamma at m* reach 1 within the range: no controller of any order meets the bounds there"
     }
 }
 

@@ -156,8 +156,11 @@ impl DesignOutcome {
         w.write_record(&header).ok()?;
         let h = self.prep.plant.sample_time;
         let opt = |x: Option<f64>| x.map(fmt_num).unwrap_or_default();
+        // k h to the sample time's decimals: 0.7, not 0.7000000000000001
+        let digits = crate::spec::sweep::decimals(h);
         for k in 0..samples {
-            let mut rec = vec![k.to_string(), fmt_num(k as f64 * h)];
+            let t = crate::spec::sweep::round_to(k as f64 * h, digits);
+            let mut rec = vec![k.to_string(), fmt_num(t)];
             for (pi, resp) in responses.iter().enumerate() {
                 let cb = cons[pi][k];
                 let (lo, up, d) = (cb.lower, cb.upper, cb.desired);

@@ -45,11 +45,19 @@ impl RowDesign {
         let manifest_path = run_dir.join(RUN_JSON);
         let shown = manifest_path.display().to_string();
         let manifest = RunManifest::read(&manifest_path).ok_or_else(|| {
-            SpecError::new(
-                &shown,
-                "",
-                "expected a qsweep run.json (is this a run directory?)",
-            )
+            // a design's folder (its summary.json) inside a run directory
+            let parent = run_dir
+                .parent()
+                .filter(|p| run_dir.join("summary.json").is_file() && p.join(RUN_JSON).is_file());
+            let message = match parent {
+                Some(p) => format!(
+                    "expected a qsweep run.json: {} is a design's folder; --from takes its run directory, {}",
+                    run_dir.display(),
+                    p.display()
+                ),
+                None => "expected a qsweep run.json (is this a run directory?)".to_string(),
+            };
+            SpecError::new(&shown, "", message)
         })?;
         let sweep_path = PathBuf::from(&manifest.sweep_file);
         let bytes = std::fs::read(&sweep_path).map_err(|e| {

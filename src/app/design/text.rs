@@ -219,25 +219,46 @@ impl DesignOutcome {
             s += &self.fragile_line();
             s += &self.then_line();
             s += &self.reduction_line();
-            s += &format!(
-                "  simulation vs LP prediction: max |error| = {:.1e}; tail to sample {}: {}\n",
-                v.max_prediction_error,
-                v.samples - 1,
-                if v.tail_ok {
-                    "stays in the bounds in force at N".to_string()
-                } else {
-                    let worst: Vec<String> = v
-                        .tails
-                        .iter()
-                        .filter(|t| t.tail_max_violation > 1e-6)
-                        .map(|t| format!("{} by {:.3}", t.pair.label(&names), t.tail_max_violation))
-                        .collect();
-                    format!("LEAVES the bounds in force at N ({})", worst.join(", "))
-                }
-            );
+            s += &self.tail_line(v);
         }
         s
     }
+    /// "simulation vs LP prediction: ...; tail to sample K: stays in the
+    /// bounds in force at N" and the like.
+    fn tail_line(&self, v: &Verification) -> String {
+        let r = &self.result;
+        let names = self.names();
+        let mut s = String::new();
+        s += &format!(
+            "  simulation vs LP prediction: max |error| = {:.1e}; tail to sample {}: {}\n",
+            v.max_prediction_error,
+            v.samples - 1,
+            if v.tail_ok {
+                "stays in the bounds in force at N".to_string()
+            } else {
+                let worst: Vec<String> = v
+                    .tails
+                    .iter()
+                    .filter(|t| t.tail_max_violation > 1e-6)
+                    .map(|t| format!("{} by {:.3}", t.pair.label(&names), t.tail_max_violation))
+                    .collect();
+                // the bounds as written (gamma = 1), not the LP's
+                // envelope at gamma: a design with gamma > 1 misses them
+                let relative = match r.gamma {
+                    Some(g) if g > 1.0 => {
+                        format!("; as written, gamma = 1: the LP's envelope here is gamma = {g:.4}")
+                    }
+                    _ => String::new(),
+                };
+                format!(
+                    "LEAVES the bounds in force at N ({}{relative})",
+                    worst.join(", ")
+                )
+            }
+        );
+        s
+    }
+
     /// "controller order 12 -> 9 still meets the bounds (gamma-equivalent
     /// 0.71)" and the like.
     pub(super) fn reduction_line(&self) -> String {
