@@ -127,12 +127,12 @@ pub struct DesignArgs {
     /// axis at the frontier value.
     #[arg(long, value_name = "K", requires = "from")]
     pub frontier_row: Option<usize>,
-    /// Override a field: sweep-axis names (settle_time, steady_error,
-    /// actuator_limit, peak, q_order), design fields (horizon,
-    /// stabilizer, steady_state, tail_samples, frequencies,
-    /// polygon_sides, reduce, reduce_tolerance, then_minimize, then_gamma)
-    /// or PAIR.FIELD (e.g.
-    /// d->u.upper, n->y1.peak); with --from, after the row's values.
+    /// Override a field: a sweep-axis name (settle_time, steady_error,
+    /// actuator_limit, peak, q_order, horizon, tail_samples, frequencies,
+    /// polygon_sides, PAIR.FIELD such as d->u.upper or n->y1.peak,
+    /// plant.NAME), or a design field (steady_state, stabilizer, reduce,
+    /// reduce_tolerance, gamma_limit, then_minimize, then_gamma); with
+    /// --from, after the row's values. Quote pair keys: 'd->u.upper=2'.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Output directory (default results/<name>/design, or with --from

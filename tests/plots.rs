@@ -495,3 +495,25 @@ minimize = "settle_time"
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no other axis"));
 }
+
+/// Coinciding frontier lines do not hide each other: within a panel each
+/// series is drawn thinner than the one before (nested strokes), and the
+/// robust frontier (`[frontier] peak`) is drawn dotted beside them.
+#[test]
+fn coinciding_series_nest_and_the_robust_frontier_is_drawn() {
+    let text = shipped_frontier_svg("mass_spring");
+    let doc = Document::parse(&text).unwrap();
+    let p = descendants_of_class(doc.root(), "panel")[0];
+    let widths: Vec<f64> = descendants_of_class(p, "series")
+        .iter()
+        .filter_map(|s| {
+            descendants_of_class(*s, "frontier")
+                .first()
+                .map(|l| f(l, "stroke-width"))
+        })
+        .collect();
+    assert!(widths.len() >= 2, "{widths:?}");
+    assert!(widths.windows(2).all(|w| w[0] > w[1]), "{widths:?}");
+    assert!(!descendants_of_class(doc.root(), "robust").is_empty());
+    assert!(text.contains("dotted: with |S| &lt;= 2"));
+}

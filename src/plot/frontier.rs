@@ -37,6 +37,14 @@ fn series_color(series_values: &[Option<f64>], sv: Option<f64>) -> &'static str 
     PALETTE[i % PALETTE.len()]
 }
 
+/// A series' line width: the first widest, each next 0.5 px thinner down
+/// to 1.5 px, so that coinciding lines show as nested strokes instead of
+/// hiding each other.
+fn series_width(series_values: &[Option<f64>], sv: Option<f64>) -> f64 {
+    let i = series_values.iter().position(|s| *s == sv).unwrap_or(0);
+    1.5 + 0.5 * series_values.len().saturating_sub(1 + i) as f64
+}
+
 /// The legend's entry for the infeasible markers.
 const INFEASIBLE_LEGEND: &str = "infeasible in range (above the panel)";
 
@@ -367,7 +375,10 @@ impl FrontierFigure {
                     &mut svg,
                     &panel,
                     l,
-                    color(l.series_value),
+                    (
+                        color(l.series_value),
+                        series_width(&series_values, l.series_value),
+                    ),
                     py0 + 5.0 + 7.0 * row as f64,
                 );
             }
@@ -410,7 +421,10 @@ impl FrontierFigure {
             .iter()
             .map(|(sv, l)| {
                 (
-                    Stroke::solid(series_color(series_values, *sv), 1.8),
+                    Stroke::solid(
+                        series_color(series_values, *sv),
+                        series_width(series_values, *sv),
+                    ),
                     l.as_str(),
                 )
             })
@@ -467,7 +481,14 @@ impl FrontierFigure {
     /// One series of a panel: its frontier as polylines with a point per
     /// value, and a cross at pixel row `marker_y` of the band above the
     /// frame where it is infeasible in range.
-    fn draw_series(&self, svg: &mut Svg, panel: &Panel, l: &Line, col: &str, marker_y: f64) {
+    fn draw_series(
+        &self,
+        svg: &mut Svg,
+        panel: &Panel,
+        l: &Line,
+        (col, width): (&str, f64),
+        marker_y: f64,
+    ) {
         let series_attr = l
             .series_value
             .map(|v| {
@@ -479,7 +500,7 @@ impl FrontierFigure {
             })
             .unwrap_or_default();
         svg.open_group("series", &[("data-series", series_attr)]);
-        self.draw_runs(svg, panel, &l.points, Stroke::solid(col, 1.8), "frontier");
+        self.draw_runs(svg, panel, &l.points, Stroke::solid(col, width), "frontier");
         self.draw_runs(
             svg,
             panel,

@@ -547,7 +547,15 @@ impl DesignSpec {
                 _ => return Err(err(expected("\"dlqr\" or \"none\"", value))),
             },
             _ => {
-                let (targets, _) = sweep::named_targets(self, key).map_err(err)?;
+                let (targets, _) = sweep::named_targets(self, key).map_err(|m| {
+                    err(if m.contains("names no field") {
+                        format!(
+                            "{m}, or a design field (steady_state, stabilizer, reduce, reduce_tolerance, gamma_limit, then_minimize, then_gamma)"
+                        )
+                    } else {
+                        m
+                    })
+                })?;
                 let integer = targets.iter().any(sweep::Target::is_integer);
                 let v = if integer {
                     match value {
