@@ -263,6 +263,9 @@ pub struct ThenSummary {
     /// The first LP's controller's largest |H| over the pairs.
     pub first_stage_value: Option<f64>,
     pub gamma: Option<f64>,
+    /// How far the answer's taps were pulled toward the first LP's to
+    /// meet the bounds (docs/conventions.md §13; 0: not at all).
+    pub pull: f64,
     pub rows: usize,
     pub full_rows: usize,
     pub rounds: usize,

@@ -22,6 +22,7 @@ impl DesignOutcome {
             value: t.peak,
             first_stage_value: self.first_stage_peak(),
             gamma: t.gamma,
+            pull: t.pull,
             rows: t.rows,
             full_rows: t.full_rows,
             rounds: t.rounds,

@@ -75,7 +75,7 @@ impl DesignOutcome {
             .is_some_and(|t| t.status == SolveStatus::Solved);
         let remedy = if robust {
             format!(
-                "this is already the most robust controller within the bounds: loosen them, or bound the peak (`peak = M` in the \"{s_pair}\" bound) to trade speed for robustness"
+                "this is already the most robust controller of this Q order within the bounds: loosen them, raise the order, or bound the peak (`peak = M` in the \"{s_pair}\" bound) to trade speed for robustness"
             )
         } else {
             format!(
