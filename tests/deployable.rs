@@ -61,6 +61,18 @@ fn the_robust_frontier_is_the_frontier_with_the_peak_bound() {
         ],
     );
     assert!(common::read_text(&robust).contains(frontier_peak));
+    // a bad `[frontier] peak` and a misspelt key are refused, naming them
+    for (edit, key) in [
+        ("peak = 0.5", "frontier.peak"),
+        (
+            "peek = 2.0",
+            "frontier.peek: unknown key (did you mean `peak`?",
+        ),
+    ] {
+        let bad = small_mass_spring(d.path(), "bad", &[(frontier_peak, edit)]);
+        let err = input_error(&run(&["--dry-run"], &bad, &d.path().join("bad")));
+        assert!(err.contains(key), "{err}");
+    }
     let (a, b) = (d.path().join("a"), d.path().join("b"));
     ok(&run(&["--quiet"], &robust, &a));
     ok(&run(&["--quiet"], &bounded, &b));

@@ -12,7 +12,7 @@ use std::path::Path;
 use crate::core::margins::SHIPPABLE_MS;
 use crate::records::RecordError;
 use crate::records::format::{axis_label, parse_cell, round_sig, shortest};
-use crate::records::frontier::FrontierSchema;
+use crate::records::frontier::{FrontierSchema, ROBUST_COLUMN};
 use crate::records::manifest::{GridManifest, RunManifest};
 use crate::records::run_dir::{FRONTIER_CSV, RUN_JSON};
 use crate::records::table::Table;
@@ -225,7 +225,7 @@ fn frontier_section(t: &Table, m: &RunManifest) -> Result<String, RecordError> {
         )));
     }
     let grid = PivotGrid::of(t, others, pivot);
-    let robust_c = schema.robust.then(|| t.header.len() - 1);
+    let robust_c = t.col(ROBUST_COLUMN);
     let mut cells = BTreeMap::new();
     let mut robust_cells = BTreeMap::new();
     let mut robustness = BTreeMap::new();

@@ -192,6 +192,18 @@ impl Probe {
         }
     }
 
+    /// The probe's verdict for [`bisect`]: feasible, infeasible, or none
+    /// (a failed LP).
+    fn verdict(&self) -> Option<bool> {
+        if self.feasible {
+            Some(true)
+        } else if self.failed {
+            None
+        } else {
+            Some(false)
+        }
+    }
+
     /// A grid design's answer from its row, as [`search`] reads a solve:
     /// gamma only when solved; a failure (`numerical`, `max_iterations`)
     /// gives no verdict, an `invalid_spec` row is infeasible.
@@ -821,16 +833,7 @@ fn search(ctx: &SearchContext, other_values: Vec<f64>, hints: Hints) -> Frontier
     };
     let frontier = match lo {
         None => 0,
-        Some(lo) => bisect(lo, hi, |i| {
-            let p = probe(i);
-            if p.feasible {
-                Some(true)
-            } else if p.failed {
-                None
-            } else {
-                Some(false)
-            }
-        }),
+        Some(lo) => bisect(lo, hi, |i| probe(i).verdict()),
     };
     let at = probe(frontier);
     let tighter = (frontier > 0).then(|| probe(frontier - 1));
@@ -919,16 +922,7 @@ fn robust_frontier(
 
 /// [`robust_frontier`]'s search.
 fn robust_index(frontier: i64, last: i64, probe: &mut dyn FnMut(i64) -> Probe) -> Option<i64> {
-    let mut decide = |i: i64| {
-        let p = probe(i);
-        if p.feasible {
-            Some(true)
-        } else if p.failed {
-            None
-        } else {
-            Some(false)
-        }
-    };
+    let mut decide = |i: i64| probe(i).verdict();
     if decide(last) != Some(true) {
         return None;
     }

@@ -188,18 +188,20 @@ pub enum BoundField {
 }
 
 impl BoundField {
+    /// Every field, in the order errors list them.
+    pub const ALL: [Self; 7] = [
+        Self::Desired,
+        Self::Upper,
+        Self::Lower,
+        Self::Limit,
+        Self::SettleTime,
+        Self::SteadyError,
+        Self::Peak,
+    ];
+
     /// `desired`, `upper`, ... as written in sweep files.
     pub fn parse(s: &str) -> Option<Self> {
-        Some(match s {
-            "desired" => Self::Desired,
-            "upper" => Self::Upper,
-            "lower" => Self::Lower,
-            "limit" => Self::Limit,
-            "settle_time" => Self::SettleTime,
-            "steady_error" => Self::SteadyError,
-            "peak" => Self::Peak,
-            _ => return None,
-        })
+        Self::ALL.into_iter().find(|f| f.name() == s)
     }
 
     pub fn name(&self) -> &'static str {

@@ -11,7 +11,7 @@ use super::svg::{
 };
 use crate::core::margins::SHIPPABLE_MS;
 use crate::records::format::axis_label;
-use crate::records::frontier::FrontierSchema;
+use crate::records::frontier::{FrontierSchema, ROBUST_COLUMN};
 use crate::records::table::{Table, distinct};
 
 /// `--x` and `--series` of `qsweep plot` (None: the defaults), and the
@@ -141,7 +141,7 @@ impl FrontierFigure {
         }
         let limit_col = ft.col("limit_value");
         let ms_col = ft.col("ms");
-        let robust_col = schema.robust.then(|| ft.header.len() - 1);
+        let robust_col = ft.col(ROBUST_COLUMN);
         let series_values = series.map(col_values).unwrap_or_default();
         let x_values = {
             let mut v = col_values(x);

@@ -2,8 +2,7 @@
 //! and, for a continuous one, the bisection's tolerance. Resolved against
 //! the grid by `batch::frontier::FrontierSpec`.
 
-use toml::Value;
-
+use super::reader::Reader;
 use super::{DesignSpec, SpecError};
 
 /// The loosening axes: a larger value is looser for all five, so gamma
@@ -38,41 +37,11 @@ impl DesignSpec {
         let Some(t) = &self.frontier else {
             return Ok(None);
         };
-        let err = |k: &str, m: String| SpecError::new(&self.file, format!("frontier.{k}"), m);
-        for k in t.keys() {
-            if !["minimize", "tolerance", "peak"].contains(&k.as_str()) {
-                let hint = super::reader::nearest(k, ["minimize", "tolerance", "peak"])
-                    .map(|n| format!("did you mean `{n}`? "))
-                    .unwrap_or_default();
-                return Err(err(
-                    k,
-                    format!("unknown key ({hint}expected minimize, tolerance, peak)"),
-                ));
-            }
-        }
-        let peak = match t.get("peak") {
-            None => None,
-            Some(v) => {
-                let x = v.as_float().or(v.as_integer().map(|i| i as f64));
-                match x {
-                    Some(x) if x > 1.0 && x.is_finite() => Some(x),
-                    _ => {
-                        return Err(err(
-                            "peak",
-                            "expected a number M > 1 (|S| <= M; max |S| >= 1 for every loop)"
-                                .into(),
-                        ));
-                    }
-                }
-            }
-        };
-        let minimize = match t.get("minimize") {
-            None => "settle_time",
-            Some(Value::String(s)) => s.as_str(),
-            Some(_) => return Err(err("minimize", "expected an axis name (a string)".into())),
-        };
-        if !LOOSENING_AXES.contains(&minimize) {
-            return Err(err(
+        // the one table reader: unknown keys named, with a likely spelling
+        let mut r = Reader::new(&self.file, "frontier", t);
+        let minimize: String = r.opt("minimize")?.unwrap_or_else(|| "settle_time".into());
+        if !LOOSENING_AXES.contains(&minimize.as_str()) {
+            return Err(r.err(
                 "minimize",
                 format!(
                     "expected one of {}, got \"{minimize}\"",
@@ -80,18 +49,20 @@ impl DesignSpec {
                 ),
             ));
         }
-        let tolerance = match t.get("tolerance") {
-            None => None,
-            Some(v) => {
-                let x = v.as_float().or(v.as_integer().map(|i| i as f64));
-                match x {
-                    Some(x) if x > 0.0 && x.is_finite() => Some(x),
-                    _ => return Err(err("tolerance", "expected a positive number".into())),
-                }
-            }
-        };
+        let tolerance: Option<f64> = r.opt("tolerance")?;
+        if tolerance.is_some_and(|x| x <= 0.0) {
+            return Err(r.err("tolerance", "expected a positive number"));
+        }
+        let peak: Option<f64> = r.opt("peak")?;
+        if peak.is_some_and(|x| x <= 1.0) {
+            return Err(r.err(
+                "peak",
+                "expected a number M > 1 (|S| <= M; max |S| >= 1 for every loop)",
+            ));
+        }
+        r.finish()?;
         Ok(Some(FrontierRequest {
-            minimize: minimize.to_string(),
+            minimize,
             tolerance,
             peak,
         }))

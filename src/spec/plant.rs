@@ -83,16 +83,24 @@ pub(crate) fn read_plant(r: &mut Reader) -> Result<Plant, SpecError> {
     Ok(plant)
 }
 
+/// A named model's optional `parameters` table (`empty` when absent).
+fn parameters<'a, 'b: 'a>(
+    r: &mut Reader<'b>,
+    empty: &'a toml::Table,
+) -> Result<Reader<'a>, SpecError> {
+    match r.raw("parameters") {
+        None => Ok(Reader::new(r.file, &r.path_of("parameters"), empty)),
+        Some(Value::Table(t)) => Ok(Reader::new(r.file, &r.path_of("parameters"), t)),
+        Some(v) => Err(r.err("parameters", expected("a table", v))),
+    }
+}
+
 /// `model = "mass_spring"` (the thesis section 3.2): `parameters` optional,
 /// each key defaulting to the thesis value ([`MassSpringParameters::thesis`]).
 fn read_mass_spring(r: &mut Reader, sample_time: f64) -> Result<Plant, SpecError> {
     let mut p = MassSpringParameters::thesis();
     let empty = toml::Table::new();
-    let mut pr = match r.raw("parameters") {
-        None => Reader::new(r.file, &r.path_of("parameters"), &empty),
-        Some(Value::Table(t)) => Reader::new(r.file, &r.path_of("parameters"), t),
-        Some(v) => return Err(r.err("parameters", expected("a table", v))),
-    };
+    let mut pr = parameters(r, &empty)?;
     for (k, slot) in [
         ("m1", &mut p.m1),
         ("m2", &mut p.m2),
@@ -120,11 +128,7 @@ fn read_mass_spring(r: &mut Reader, sample_time: f64) -> Result<Plant, SpecError
 fn read_quadruple_tank(r: &mut Reader, sample_time: f64) -> Result<Plant, SpecError> {
     let mut p = QuadrupleTankParameters::minimum_phase();
     let empty = toml::Table::new();
-    let mut pr = match r.raw("parameters") {
-        None => Reader::new(r.file, &r.path_of("parameters"), &empty),
-        Some(Value::Table(t)) => Reader::new(r.file, &r.path_of("parameters"), t),
-        Some(v) => return Err(r.err("parameters", expected("a table", v))),
-    };
+    let mut pr = parameters(r, &empty)?;
     {
         let mut get = |k: &str, slot: &mut f64, unit_interval: bool| -> Result<(), SpecError> {
             if let Some(v) = pr.opt::<f64>(k)? {

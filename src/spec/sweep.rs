@@ -793,21 +793,13 @@ pub(crate) fn resolve_field(spec: &DesignSpec, field: &str, scale: f64) -> Resul
         .rsplit_once('.')
         .ok_or_else(|| format!("`{field}` is not PAIR.FIELD"))?;
     let bf = BoundField::parse(f).ok_or_else(|| {
-        const FIELDS: [&str; 7] = [
-            "desired",
-            "upper",
-            "lower",
-            "limit",
-            "settle_time",
-            "steady_error",
-            "peak",
-        ];
-        let hint = super::reader::nearest(f, FIELDS)
+        let fields = BoundField::ALL.map(|b| b.name());
+        let hint = super::reader::nearest(f, fields)
             .map(|n| format!(" (did you mean `{label}.{n}`?)"))
             .unwrap_or_default();
         format!(
             "`{f}` is not a bound field{hint}; a bound's fields are {}",
-            FIELDS.join(", ")
+            fields.join(", ")
         )
     })?;
     let index = spec
